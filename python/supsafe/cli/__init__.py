@@ -1,0 +1,1 @@
+"""The `supsafe` command. Each sub-command group lives in its own module with a `register` function."""

@@ -1,0 +1,6 @@
+"""The one exception type users catch. C++ errors arrive as ValueError/RuntimeError/OSError/IndexError
+(pybind11's translation of std:: exceptions); the CLI reports any of them as one line."""
+
+
+class SupsafeError(Exception):
+    """Bad input or an impossible request, with a message that names what is wrong."""

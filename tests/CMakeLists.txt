@@ -1,0 +1,18 @@
+find_package(GTest REQUIRED)
+file(GLOB SUPSAFE_CPP_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/*.cpp)
+add_executable(supsafe_tests ${SUPSAFE_CPP_TESTS})
+target_link_libraries(supsafe_tests PRIVATE supsafe::supsafe GTest::gtest GTest::gtest_main)
+target_compile_definitions(supsafe_tests PRIVATE
+  SUPSAFE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+include(GoogleTest)
+gtest_discover_tests(supsafe_tests DISCOVERY_TIMEOUT 60)
+
+if(SUPSAFE_BUILD_PYTHON)
+  # One ctest runs both languages: pytest against the build tree.
+  add_test(NAME pytest
+    COMMAND ${Python_EXECUTABLE} -m pytest -q ${CMAKE_CURRENT_SOURCE_DIR}/python
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(pytest PROPERTIES
+    ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python:${CMAKE_BINARY_DIR}/python"
+    TIMEOUT 3000)
+endif()
