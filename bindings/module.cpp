@@ -5,6 +5,7 @@ PYBIND11_MODULE(_core, m) {
   m.attr("__version__") = "0.1.0";
   supsafe::bindings::bind_vehicle(m);
   supsafe::bindings::bind_grid(m);
+  supsafe::bindings::bind_centerline(m);
   supsafe::bindings::bind_kernel(m);
   supsafe::bindings::bind_pure_pursuit(m);
   supsafe::bindings::bind_supervisor(m);
