@@ -77,6 +77,10 @@ class Vehicle {
   /// Sets the state and fills the steering FIFO with `pending_steer` (f1tenth_gym: zeros).
   void reset(const State& state, double pending_steer = 0.0) noexcept;
 
+  /// Sets the state and the FIFO contents: `pending[0]` is applied next; the first
+  /// `steer_delay_steps()` entries are used (to resume a recorded run mid-way).
+  void reset(const State& state, const std::array<double, kMaxSteerDelay>& pending) noexcept;
+
   /// One physics step of dt: the steering command enters the FIFO, the command leaving it drives
   /// the bang-bang steering; the speed command drives the P controller.
   void step(double steer_cmd, double speed_cmd) noexcept;
