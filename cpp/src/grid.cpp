@@ -118,7 +118,7 @@ OccupancyGrid::OccupancyGrid(int nx, int ny, double resolution, GridOrigin origi
   }
   if (!std::isfinite(resolution) || resolution <= 0.0) {
     throw std::invalid_argument("supsafe: OccupancyGrid: resolution must be finite and > 0, got " +
-                                std::to_string(resolution));
+                                num(resolution));
   }
   if (!std::isfinite(origin.x) || !std::isfinite(origin.y) || !std::isfinite(origin.yaw)) {
     throw std::invalid_argument("supsafe: OccupancyGrid: origin (x, y, yaw) must be finite");
