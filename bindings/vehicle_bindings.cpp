@@ -62,17 +62,17 @@ py::dict params_to_dict(const VehicleParams& p) {
   return d;
 }
 
+// Python's float repr: shortest text that round-trips.
+std::string float_repr(double v) { return py::cast<std::string>(py::repr(py::float_(v))); }
+
 std::string params_repr(const VehicleParams& p) {
-  std::ostringstream s;
-  s.precision(17);
-  s << "VehicleParams(";
+  std::string s = "VehicleParams(";
   bool first = true;
   for (const Field& f : kFields) {
-    s << (first ? "" : ", ") << f.name << "=" << p.*(f.member);
+    s += (first ? "" : ", ") + std::string(f.name) + "=" + float_repr(p.*(f.member));
     first = false;
   }
-  s << ")";
-  return s.str();
+  return s + ")";
 }
 
 void reset_vehicle(Vehicle& v, const py::handle& state, const py::handle& pending) {
@@ -187,10 +187,7 @@ void bind_vehicle(py::module_& m) {
       .def("__iter__",
            [](const ActuatorInput& u) { return py::iter(py::make_tuple(u.steer_rate, u.accel)); })
       .def("__repr__", [](const ActuatorInput& u) {
-        std::ostringstream s;
-        s.precision(17);
-        s << "ActuatorInput(steer_rate=" << u.steer_rate << ", accel=" << u.accel << ")";
-        return s.str();
+        return "ActuatorInput(steer_rate=" + float_repr(u.steer_rate) + ", accel=" + float_repr(u.accel) + ")";
       });
 
   m.def("constrain_steer_rate", &constrain_steer_rate, py::arg("steer"), py::arg("steer_rate"),
@@ -260,10 +257,9 @@ void bind_vehicle(py::module_& m) {
       .def("__copy__", [](const Vehicle& v) { return v; })
       .def("__deepcopy__", [](const Vehicle& v, py::dict) { return v; })
       .def("__repr__", [](const Vehicle& v) {
-        std::ostringstream s;
-        s << "Vehicle(integrator=" << (v.integrator() == Integrator::RK4 ? "RK4" : "Euler")
-          << ", dt=" << v.dt() << ", steer_delay_steps=" << v.steer_delay_steps() << ")";
-        return s.str();
+        return std::string("Vehicle(integrator=") +
+               (v.integrator() == Integrator::RK4 ? "RK4" : "Euler") + ", dt=" + float_repr(v.dt()) +
+               ", steer_delay_steps=" + std::to_string(v.steer_delay_steps()) + ")";
       });
 }
 
