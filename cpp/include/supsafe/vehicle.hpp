@@ -52,7 +52,8 @@ double constrain_accel(double speed, double accel, const VehicleParams& p) noexc
 /// State derivative of the single-track model under (steering rate, acceleration); constraints applied.
 State dynamics(const State& x, double steer_rate, double accel, const VehicleParams& p) noexcept;
 
-/// Actuator inputs for a (steering, speed) command.
+/// Actuator inputs for a (steering, speed) command. A non-finite command (NaN, ±inf) gives a NaN
+/// input and so a NaN state, where f1tenth_gym would silently hold or saturate: a caller bug shows.
 struct ActuatorInput {
   double steer_rate;  ///< bang-bang ±sv_max toward the commanded steering (deadband 1e-4) [rad/s]
   double accel;       ///< proportional speed control [m/s^2]
