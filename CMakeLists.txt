@@ -53,6 +53,8 @@ if(SUPSAFE_BUILD_PYTHON)
   target_link_libraries(_core PRIVATE supsafe)
   if(SKBUILD)
     install(TARGETS _core LIBRARY DESTINATION supsafe COMPONENT python)
+    # Shipped maps: supsafe.maps.shipped_maps() finds them at <site-packages>/supsafe/maps.
+    install(DIRECTORY maps/ DESTINATION supsafe/maps COMPONENT python)
   else()
     # Build tree: python/supsafe/__init__.py extends its __path__ to ${build}/python/supsafe.
     set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/supsafe)

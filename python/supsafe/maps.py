@@ -1,0 +1,372 @@
+"""Track maps: ROS map_server yaml + image (+ centerline csv) -> an occupancy grid with its centerline.
+
+A map is the usual F1Tenth triple beside each other::
+
+    NAME.yaml              image, resolution, origin [x, y, yaw], negate, occupied_thresh, free_thresh
+    NAME.png (or .pgm)     the image the yaml names (relative to the yaml)
+    NAME_centerline.csv    optional: x, y, w_right, w_left per line (driving order, loop not repeated)
+
+Binarisation (which cells are drivable) follows one of two rules:
+
+- ``binarize="yaml"`` (default): ROS map_server. The pixel's luminance v gives the occupancy
+  probability p = (255 - v) / 255, or v / 255 when ``negate`` is set. In ``trinary`` (default) and
+  ``scale`` mode a cell is occupied if p > occupied_thresh, free if p < free_thresh and unknown
+  otherwise; in ``scale`` mode a pixel that is not fully opaque is unknown. In ``raw`` mode the pixel
+  value is the occupancy in percent (0..100, anything above is unknown) and p = v / 100. Only free
+  cells are drivable: unknown is *not*.
+- ``binarize="gym"``: f1tenth_gym's rule, pixel > 128 is free (negate/thresholds ignored).
+
+Images are flipped vertically so grid row j = 0 is the bottom image row, the row at the origin.
+Every bad input raises :class:`~supsafe.errors.SupsafeError` naming the file and the problem.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Union
+
+import numpy as np
+import yaml
+from PIL import Image, UnidentifiedImageError
+
+from ._core import Centerline, OccupancyGrid
+from .errors import SupsafeError
+
+__all__ = [
+    "DEFAULT_MAP",
+    "TrackMap",
+    "binarize_image",
+    "load_centerline_csv",
+    "load_map",
+    "resolve_map",
+    "shipped_maps",
+]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: The map used when none is named: the generated ≈65 m lab loop (the paper's environment 1).
+DEFAULT_MAP = "lab65"
+
+_BINARIZE = ("yaml", "gym")
+_MODES = ("trinary", "scale", "raw")
+# ROS map_server's documented example values, used when a yaml leaves them out.
+_DEFAULT_OCCUPIED_THRESH = 0.65
+_DEFAULT_FREE_THRESH = 0.196
+_GYM_FREE_ABOVE = 128  # f1tenth_gym: pixel > 128 is free
+
+
+@dataclass(frozen=True)
+class TrackMap:
+    """A loaded track. ``image`` is the luminance image as stored (row 0 = top); ``grid`` holds the
+    binarised, flipped occupancy (row 0 = bottom) and its distance field."""
+
+    name: str
+    yaml_path: Path
+    image: np.ndarray
+    grid: OccupancyGrid
+    centerline: Optional[Centerline]
+    centerline_array: Optional[np.ndarray]  #: [N, 4]: x, y, w_right, w_left [m]
+    resolution: float
+    origin: tuple
+
+    @property
+    def free(self) -> np.ndarray:
+        """Drivable cells as a bool (ny, nx) array, row 0 at the origin."""
+        return self.grid.free_cells.astype(bool)
+
+    @property
+    def start_pose(self) -> tuple:
+        """(x, y, yaw) of the centerline's first point, facing the driving direction."""
+        if self.centerline is None:
+            raise SupsafeError(f"{self.yaml_path}: map '{self.name}' has no centerline, so no start pose")
+        x, y = self.centerline_array[0, :2]
+        return float(x), float(y), float(self.centerline.heading_at(0.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# shipped maps
+
+
+def _shipped_dirs() -> list:
+    here = Path(__file__).resolve().parent
+    # Installed wheel: <site-packages>/supsafe/maps; source tree: <repo>/maps beside python/.
+    return [here / "maps", here.parents[1] / "maps"]
+
+
+def shipped_maps() -> dict:
+    """Name -> yaml path of each map shipped with supsafe (``maps/<name>/<name>.yaml``)."""
+    found = {}
+    for root in _shipped_dirs():
+        if not root.is_dir():
+            continue
+        for sub in sorted(root.iterdir()):
+            y = sub / f"{sub.name}.yaml"
+            if sub.is_dir() and y.is_file():
+                found.setdefault(sub.name, y)
+    return found
+
+
+def resolve_map(name_or_path: PathLike) -> Path:
+    """The yaml of a shipped map by name, or a yaml path (a directory ``D`` means ``D/D.yaml``)."""
+    text = os.fspath(name_or_path)
+    maps = shipped_maps()
+    if text in maps:
+        return maps[text]
+    p = Path(text).expanduser()
+    if p.is_dir() and (p / f"{p.name}.yaml").is_file():
+        return p / f"{p.name}.yaml"
+    if p.is_file():
+        return p
+    known = ", ".join(sorted(maps)) or "(none found)"
+    if p.suffix.lower() in (".yaml", ".yml") or os.sep in text or "/" in text:
+        raise SupsafeError(f"{text}: map file not found (shipped maps: {known})")
+    raise SupsafeError(f"unknown map '{text}': not a shipped map (shipped maps: {known}) and not a path")
+
+
+# ---------------------------------------------------------------------------------------------
+# yaml
+
+
+def _number(meta: dict, key: str, where: Path) -> float:
+    v = meta[key]
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise SupsafeError(f"{where}: {key} must be a number, got {v!r}")
+    return float(v)
+
+
+def _read_yaml(path: Path) -> dict:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SupsafeError(f"{path}: map yaml not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SupsafeError(f"{path}: cannot read map yaml: {exc}") from None
+    try:
+        meta = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise SupsafeError(f"{path}: malformed yaml: {exc}") from None
+    if not isinstance(meta, dict):
+        raise SupsafeError(f"{path}: malformed map yaml: expected a mapping of keys, got {type(meta).__name__}")
+    missing = [k for k in ("image", "resolution", "origin") if k not in meta]
+    if missing:
+        raise SupsafeError(f"{path}: map yaml is missing required key(s): {', '.join(missing)}")
+    return meta
+
+
+def _parse_meta(meta: dict, path: Path) -> dict:
+    if not isinstance(meta["image"], str) or not meta["image"].strip():
+        raise SupsafeError(f"{path}: 'image' must be a file name, got {meta['image']!r}")
+    res = _number(meta, "resolution", path)
+    if not math.isfinite(res) or res <= 0:
+        raise SupsafeError(f"{path}: resolution must be finite and > 0, got {meta['resolution']!r}")
+    origin = meta["origin"]
+    if (
+        not isinstance(origin, (list, tuple))
+        or len(origin) != 3
+        or any(isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) for v in origin)
+    ):
+        raise SupsafeError(f"{path}: origin must be 3 finite numbers [x, y, yaw], got {origin!r}")
+    out = {"image": meta["image"], "resolution": res, "origin": tuple(float(v) for v in origin)}
+    for key, default in (("occupied_thresh", _DEFAULT_OCCUPIED_THRESH), ("free_thresh", _DEFAULT_FREE_THRESH)):
+        v = _number(meta, key, path) if key in meta else default
+        if not (0.0 <= v <= 1.0):
+            raise SupsafeError(f"{path}: {key} must be in [0, 1], got {meta[key]!r}")
+        out[key] = v
+    if out["free_thresh"] > out["occupied_thresh"]:
+        raise SupsafeError(
+            f"{path}: free_thresh ({out['free_thresh']}) must not exceed occupied_thresh ({out['occupied_thresh']})"
+        )
+    negate = meta.get("negate", 0)
+    if isinstance(negate, str) or negate not in (0, 1):  # bools and 0.0/1.0 are fine too
+        raise SupsafeError(f"{path}: negate must be 0 or 1, got {negate!r}")
+    out["negate"] = bool(negate)
+    mode = meta.get("mode", "trinary")
+    if mode not in _MODES:
+        raise SupsafeError(f"{path}: mode must be one of {', '.join(_MODES)}, got {mode!r}")
+    out["mode"] = mode
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# image
+
+
+def _read_image(path: Path, yaml_path: Path) -> tuple:
+    """(luminance uint8 (h, w), alpha uint8 (h, w) or None) of the image as stored."""
+    if not path.is_file():
+        raise SupsafeError(f"{yaml_path}: map image {path} not found")
+    try:
+        with Image.open(path) as im:
+            im.load()
+            mode = im.mode
+            if mode in ("1", "L", "P", "RGB", "RGBA", "LA", "PA"):
+                alpha = None
+                if mode in ("RGBA", "LA", "PA") or (mode == "P" and "transparency" in im.info):
+                    alpha = np.asarray(im.convert("RGBA").getchannel("A"), dtype=np.uint8)
+                lum = np.asarray(im.convert("L"), dtype=np.uint8)
+            else:
+                raise SupsafeError(
+                    f"{yaml_path}: map image {path} has unsupported mode {mode} "
+                    "(expected 8-bit grey, palette, RGB or RGBA)"
+                )
+    except SupsafeError:
+        raise
+    except (UnidentifiedImageError, OSError, ValueError) as exc:
+        raise SupsafeError(f"{yaml_path}: cannot read map image {path}: {exc}") from None
+    if lum.ndim != 2 or lum.size == 0:
+        raise SupsafeError(f"{yaml_path}: map image {path} is empty")
+    return np.array(lum), alpha
+
+
+def binarize_image(
+    image: np.ndarray,
+    *,
+    rule: str = "yaml",
+    mode: str = "trinary",
+    negate: bool = False,
+    occupied_thresh: float = _DEFAULT_OCCUPIED_THRESH,
+    free_thresh: float = _DEFAULT_FREE_THRESH,
+    alpha: Optional[np.ndarray] = None,
+) -> np.ndarray:
+    """Drivable mask (bool, same orientation as ``image``) of a uint8 luminance image; see the module
+    docstring for the rules."""
+    v = np.asarray(image)
+    if rule == "gym":
+        return v > _GYM_FREE_ABOVE
+    if rule != "yaml":
+        raise SupsafeError(f"binarize must be one of {', '.join(_BINARIZE)}, got {rule!r}")
+    if mode == "raw":
+        p = v.astype(np.float64) / 100.0
+        return (v <= 100) & (p < free_thresh)
+    p = (v.astype(np.float64) / 255.0) if negate else ((255.0 - v) / 255.0)
+    free = (p < free_thresh) & ~(p > occupied_thresh)
+    if mode == "scale" and alpha is not None:
+        free &= alpha == 255  # map_server: a not fully opaque pixel is unknown in scale mode
+    return free
+
+
+# ---------------------------------------------------------------------------------------------
+# centerline csv
+
+
+def load_centerline_csv(path: PathLike) -> np.ndarray:
+    """[N, 4] array (x, y, w_right, w_left) from a csv; ``#`` comments and one header line allowed.
+    A last point repeating the first (an explicitly closed loop) is dropped."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        raise SupsafeError(f"{path}: centerline csv not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SupsafeError(f"{path}: cannot read centerline csv: {exc}") from None
+    rows = []
+    seen_data = False
+    for lineno, raw in enumerate(lines, start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        fields = [f.strip() for f in line.replace(";", ",").split(",")]
+        try:
+            values = [float(f) for f in fields]
+        except ValueError:
+            if not seen_data and not rows and all(f and not _is_number(f) for f in fields):
+                seen_data = True  # a header line such as "x_m, y_m, w_tr_right_m, w_tr_left_m"
+                continue
+            raise SupsafeError(f"{path}:{lineno}: malformed centerline row {raw.strip()!r}: not numbers") from None
+        seen_data = True
+        if len(values) != 4:
+            raise SupsafeError(
+                f"{path}:{lineno}: malformed centerline row: expected 4 columns (x, y, w_right, w_left), "
+                f"got {len(values)}"
+            )
+        if not all(math.isfinite(x) for x in values):
+            raise SupsafeError(f"{path}:{lineno}: malformed centerline row: non-finite value in {raw.strip()!r}")
+        if values[2] < 0 or values[3] < 0:
+            raise SupsafeError(f"{path}:{lineno}: malformed centerline row: negative half-width")
+        rows.append(values)
+    if len(rows) >= 2 and rows[-1][:2] == rows[0][:2]:
+        rows.pop()
+    if len(rows) < 3:
+        raise SupsafeError(f"{path}: malformed centerline csv: needs at least 3 points, found {len(rows)}")
+    return np.array(rows, dtype=np.float64)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _centerline_from_array(arr: np.ndarray, path: Path) -> Centerline:
+    try:
+        return Centerline(arr[:, :2], arr[:, 2:4])
+    except ValueError as exc:  # e.g. repeated consecutive points
+        raise SupsafeError(f"{path}: malformed centerline: {str(exc).removeprefix('supsafe: ')}") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# the loader
+
+
+def load_map(
+    yaml_path: PathLike,
+    *,
+    binarize: str = "yaml",
+    centerline: Optional[PathLike] = None,
+    require_centerline: bool = False,
+) -> TrackMap:
+    """Load a map_server yaml + image (+ centerline csv) as a :class:`TrackMap`.
+
+    ``yaml_path`` may also name a shipped map (see :func:`resolve_map`). ``centerline`` is a csv
+    path; by default ``<yaml stem>_centerline.csv`` beside the yaml is used when it exists (a path
+    given explicitly must exist). With ``require_centerline`` a missing centerline is an error.
+    An all-occupied map loads: an empty track is reported by whoever needs free space.
+    """
+    if binarize not in _BINARIZE:
+        raise SupsafeError(f"binarize must be one of {', '.join(_BINARIZE)}, got {binarize!r}")
+    path = resolve_map(yaml_path) if not Path(os.fspath(yaml_path)).suffix else Path(yaml_path)
+    meta = _parse_meta(_read_yaml(path), path)
+    image_path = (path.parent / meta["image"]).resolve()
+    image, alpha = _read_image(image_path, path)
+    free = binarize_image(
+        image,
+        rule=binarize,
+        mode=meta["mode"],
+        negate=meta["negate"],
+        occupied_thresh=meta["occupied_thresh"],
+        free_thresh=meta["free_thresh"],
+        alpha=alpha,
+    )
+    # Grid row j = 0 is the bottom image row (the one at the origin).
+    grid = OccupancyGrid(np.ascontiguousarray(free[::-1]), meta["resolution"], meta["origin"])
+
+    if centerline is not None:
+        cl_path = Path(centerline)
+        if not cl_path.is_file():
+            raise SupsafeError(f"{cl_path}: centerline csv not found")
+    else:
+        cl_path = path.with_name(f"{path.stem}_centerline.csv")
+    cl_array = cl = None
+    if cl_path.is_file():
+        cl_array = load_centerline_csv(cl_path)
+        cl = _centerline_from_array(cl_array, cl_path)
+    elif require_centerline:
+        raise SupsafeError(
+            f"{path}: map '{path.stem}' has no centerline: expected {cl_path} (x, y, w_right, w_left per line)"
+        )
+    return TrackMap(
+        name=path.stem,
+        yaml_path=path,
+        image=image,
+        grid=grid,
+        centerline=cl,
+        centerline_array=cl_array,
+        resolution=meta["resolution"],
+        origin=meta["origin"],
+    )
