@@ -94,7 +94,11 @@ class TrackMap:
 def _shipped_dirs() -> list:
     here = Path(__file__).resolve().parent
     # Installed wheel: <site-packages>/supsafe/maps; source tree: <repo>/maps beside python/.
-    return [here / "maps", here.parents[1] / "maps"]
+    dirs = [here / "maps"]
+    repo = here.parents[1]
+    if (repo / "pyproject.toml").is_file():
+        dirs.append(repo / "maps")
+    return dirs
 
 
 def shipped_maps() -> dict:
