@@ -1,5 +1,103 @@
+// Python binding of the supervisor: conversions only; the check itself runs in C++.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <memory>
+#include <stdexcept>
+#include <string>
+
 #include "bindings.hpp"
+#include "supsafe/supervisor.hpp"
+
+namespace py = pybind11;
 
 namespace supsafe::bindings {
-void bind_supervisor(pybind11::module_& /*m*/) {}
+namespace {
+
+using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+State state_from(const DoubleArray& a) {
+  if (a.ndim() != 1 || a.shape(0) != 7)
+    throw std::invalid_argument("supsafe: state must have shape (7,): [x, y, steer, speed, yaw, yaw_rate, slip]");
+  const double* p = a.data();
+  State s;
+  for (int k = 0; k < 7; ++k) s[k] = p[k];
+  return s;
+}
+
+}  // namespace
+
+void bind_supervisor(py::module_& m) {
+  py::enum_<SupervisorStatus>(m, "SupervisorStatus")
+      .value("SAFE", SupervisorStatus::Safe, "the agent's action is applied unchanged")
+      .value("INTERVENED", SupervisorStatus::Intervened, "a checked safe fallback replaces the agent's action")
+      .value("NO_SAFE_ACTION", SupervisorStatus::NoSafeAction, "nothing passed the check: stop commanded");
+  py::enum_<Fallback>(m, "Fallback")
+      .value("NONE", Fallback::None)
+      .value("PURE_PURSUIT", Fallback::PurePursuit)
+      .value("NEAREST_MODE", Fallback::NearestMode)
+      .value("STOP", Fallback::Stop);
+
+  py::class_<Decision>(m, "Decision", "What the supervisor applies for the next planner period.")
+      .def_property_readonly("steer", [](const Decision& d) { return d.applied.steer; }, "applied steering [rad]")
+      .def_property_readonly("speed", [](const Decision& d) { return d.applied.speed; }, "applied speed [m/s]")
+      .def_readonly("status", &Decision::status)
+      .def_readonly("fallback", &Decision::fallback)
+      .def_readonly("mode", &Decision::mode, "kernel mode index for NEAREST_MODE, else -1")
+      .def_property_readonly("intervened", [](const Decision& d) { return d.status != SupervisorStatus::Safe; })
+      .def("__repr__", [](const Decision& d) {
+        return "Decision(steer=" + std::to_string(d.applied.steer) + ", speed=" + std::to_string(d.applied.speed) +
+               ", status=" + to_string(d.status) + ", fallback=" + to_string(d.fallback) + ")";
+      });
+
+  py::class_<SupervisorParams>(m, "SupervisorParams", R"doc(
+How an action is checked: held for ``horizon`` seconds through the vehicle and actuator model at
+the kernel's speed, drivable after every physics step (when ``check_drivable_each_step``) and inside
+the kernel at each of ``kernel_check_times``. ``SupervisorParams.for_kernel(kernel.params)`` gives
+the check matching the kernel's profile.)doc")
+      .def(py::init<>())
+      .def_static("for_kernel", &SupervisorParams::for_kernel, py::arg("kernel_params"))
+      .def_readwrite("horizon", &SupervisorParams::horizon, "[s]")
+      .def_readwrite("kernel_check_times", &SupervisorParams::kernel_check_times, "[s]")
+      .def_readwrite("check_drivable_each_step", &SupervisorParams::check_drivable_each_step)
+      .def_readwrite("integrator", &SupervisorParams::integrator)
+      .def_readwrite("dt", &SupervisorParams::dt, "[s]")
+      .def_readwrite("steer_delay_steps", &SupervisorParams::steer_delay_steps)
+      .def_readwrite("pure_pursuit", &SupervisorParams::pure_pursuit)
+      .def("validate", &SupervisorParams::validate);
+
+  py::class_<Supervisor>(m, "Supervisor", R"doc(
+Safety supervisor over a viability kernel with pure pursuit on ``centerline`` as first fallback.
+``supervise`` never raises: a non-finite state or action gives NO_SAFE_ACTION and a stop.)doc")
+      .def(py::init([](std::shared_ptr<ViabilityKernel> kernel, const std::shared_ptr<Centerline>& centerline,
+                       const py::object& params) {
+             if (!kernel) throw std::invalid_argument("supsafe: Supervisor needs a kernel");
+             if (!centerline) throw std::invalid_argument("supsafe: Supervisor needs a centerline");
+             if (params.is_none()) return Supervisor(kernel, *centerline);
+             return Supervisor(kernel, *centerline, params.cast<SupervisorParams>());
+           }),
+           py::arg("kernel"), py::arg("centerline"), py::arg("params") = py::none())
+      .def(
+          "supervise",
+          [](Supervisor& s, const DoubleArray& state, double steer, double speed) {
+            return s.supervise(state_from(state), {steer, speed});
+          },
+          py::arg("state"), py::arg("steer"), py::arg("speed"),
+          "Check the agent's (steer, speed) from the 7-D state; returns the Decision to apply.")
+      .def(
+          "is_action_safe",
+          [](const Supervisor& s, const DoubleArray& state, double steer, double pending_steer) {
+            return s.is_action_safe(state_from(state), {steer, 0.0}, pending_steer);
+          },
+          py::arg("state"), py::arg("steer"), py::arg("pending_steer"),
+          "The check alone, with `pending_steer` in the actuator FIFO.")
+      .def("reset", &Supervisor::reset, py::arg("pending_steer") = 0.0,
+           "Forget history: the actuator FIFO is assumed to hold `pending_steer`.")
+      .def_property("pending_steer", &Supervisor::pending_steer, &Supervisor::set_pending_steer)
+      .def_property_readonly("params", &Supervisor::params)
+      .def_property_readonly("speed", [](const Supervisor& s) { return s.kernel().params().speed; },
+                             "the speed the check certifies (the kernel's) [m/s]");
+}
+
 }  // namespace supsafe::bindings

@@ -1,0 +1,244 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <random>
+
+#include "supsafe/supervisor.hpp"
+
+namespace {
+
+using supsafe::Action;
+using supsafe::Decision;
+using supsafe::Fallback;
+using supsafe::State;
+using supsafe::Supervisor;
+using supsafe::SupervisorStatus;
+
+constexpr double kRes = 0.05;
+constexpr double kInner = 2.6, kOuter = 4.4;  // ring corridor 1.8 m wide, centre radius 3.5 m
+constexpr double kHalf = 5.0;                 // map spans [-5, 5]²
+
+supsafe::OccupancyGrid ring_grid() {
+  const int n = static_cast<int>(2 * kHalf / kRes);
+  std::vector<std::uint8_t> free(static_cast<std::size_t>(n) * n, 0);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const double x = -kHalf + (i + 0.5) * kRes, y = -kHalf + (j + 0.5) * kRes;
+      const double r = std::hypot(x, y);
+      free[static_cast<std::size_t>(j) * n + i] = (r > kInner && r < kOuter) ? 1 : 0;
+    }
+  return supsafe::OccupancyGrid(n, n, kRes, {-kHalf, -kHalf, 0.0}, free);
+}
+
+supsafe::Centerline circle(double radius, bool counter_clockwise = true) {
+  const int n = 200;
+  Eigen::MatrixX2d pts(n, 2);
+  for (int k = 0; k < n; ++k) {
+    const double a = (counter_clockwise ? 1 : -1) * 2.0 * M_PI * k / n;
+    pts(k, 0) = radius * std::cos(a);
+    pts(k, 1) = radius * std::sin(a);
+  }
+  return supsafe::Centerline(pts);
+}
+
+class SupervisorTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    grid_ = std::make_unique<supsafe::OccupancyGrid>(ring_grid());
+    kernel_ = std::make_shared<supsafe::ViabilityKernel>(
+        supsafe::ViabilityKernel::build(*grid_, supsafe::KernelParams::robust()));
+  }
+  static void TearDownTestSuite() {
+    kernel_.reset();
+    grid_.reset();
+  }
+
+  /// A car on the ring at angle a, radius r, driving counter-clockwise, settled at 2 m/s.
+  static State on_ring(double a, double r, double yaw_offset = 0.0) {
+    State s = State::Zero();
+    s[supsafe::kX] = r * std::cos(a);
+    s[supsafe::kY] = r * std::sin(a);
+    s[supsafe::kYaw] = a + M_PI / 2 + yaw_offset;
+    s[supsafe::kSpeed] = 2.0;
+    return s;
+  }
+
+  /// Independent re-check of an action: the same rollout written out here.
+  static bool rollout_is_safe(const State& s, double steer, double pending) {
+    supsafe::Vehicle car(kernel_->params().vehicle, kernel_->params().integrator, kernel_->params().dt,
+                         kernel_->params().steer_delay_steps);
+    car.reset(s, pending);
+    const int steps = kernel_->params().steps_per_transition();
+    for (int k = 0; k < steps; ++k) {
+      car.step(steer, kernel_->params().speed);
+      const State& x = car.state();
+      if (!kernel_->drivable(x[0], x[1], x[4])) return false;
+    }
+    const State& x = car.state();
+    return kernel_->is_safe(x[0], x[1], x[4], x[2]);
+  }
+
+  static std::unique_ptr<supsafe::OccupancyGrid> grid_;
+  static std::shared_ptr<supsafe::ViabilityKernel> kernel_;
+};
+
+std::unique_ptr<supsafe::OccupancyGrid> SupervisorTest::grid_;
+std::shared_ptr<supsafe::ViabilityKernel> SupervisorTest::kernel_;
+
+TEST_F(SupervisorTest, KernelIsUsable) {
+  ASSERT_FALSE(kernel_->empty());
+  EXPECT_TRUE(kernel_->is_safe(3.5, 0.0, M_PI / 2, 0.0));
+}
+
+TEST_F(SupervisorTest, SafeAgentActionPassesUnchanged) {
+  Supervisor sup(kernel_, circle(3.5));
+  const State s = on_ring(0.0, 3.5);
+  const double follow = std::atan(0.33 / 3.5);  // the steering that follows the ring
+  const Decision d = sup.supervise(s, {follow, 2.0});
+  EXPECT_EQ(d.status, SupervisorStatus::Safe);
+  EXPECT_EQ(d.fallback, Fallback::None);
+  EXPECT_DOUBLE_EQ(d.applied.steer, follow);
+  EXPECT_DOUBLE_EQ(d.applied.speed, 2.0);
+  EXPECT_DOUBLE_EQ(sup.pending_steer(), follow);
+}
+
+TEST_F(SupervisorTest, UnsafeActionFallsBackToPurePursuit) {
+  Supervisor sup(kernel_, circle(3.5));
+  // Close to the outer wall, heading outwards: turning right (away from the centre) is unsafe.
+  const State s = on_ring(0.0, 4.0, -0.35);
+  sup.reset(0.0);
+  const Decision d = sup.supervise(s, {-0.4, 2.0});
+  ASSERT_EQ(d.status, SupervisorStatus::Intervened);
+  EXPECT_EQ(d.fallback, Fallback::PurePursuit);
+  EXPECT_TRUE(rollout_is_safe(s, d.applied.steer, 0.0));
+  EXPECT_FALSE(rollout_is_safe(s, -0.4, 0.0));
+}
+
+TEST_F(SupervisorTest, BadPurePursuitFallsBackToNearestSafeMode) {
+  // A centerline running the other way makes pure pursuit steer toward a U-turn into the wall.
+  Supervisor sup(kernel_, circle(3.5, /*counter_clockwise=*/false));
+  const State s = on_ring(0.0, 4.0, -0.35);
+  sup.reset(0.0);
+  const Decision d = sup.supervise(s, {-0.4, 2.0});
+  ASSERT_EQ(d.status, SupervisorStatus::Intervened);
+  if (d.fallback == Fallback::PurePursuit) GTEST_SKIP() << "pure pursuit happened to be safe here";
+  EXPECT_EQ(d.fallback, Fallback::NearestMode);
+  ASSERT_GE(d.mode, 0);
+  EXPECT_DOUBLE_EQ(d.applied.steer, kernel_->mode_steer(d.mode));
+  EXPECT_TRUE(rollout_is_safe(s, d.applied.steer, 0.0));
+  // Every mode closer to the agent's steering than the chosen one failed the check.
+  for (int m = 0; m < kernel_->modes(); ++m)
+    if (std::abs(kernel_->mode_steer(m) + 0.4) < std::abs(d.applied.steer + 0.4) - 1e-12)
+      EXPECT_FALSE(rollout_is_safe(s, kernel_->mode_steer(m), 0.0)) << "mode " << m;
+}
+
+TEST_F(SupervisorTest, StopsWhenNothingIsSafe) {
+  Supervisor sup(kernel_, circle(3.5));
+  State s = on_ring(0.0, 4.35, -1.2);  // nose into the outer wall
+  const Decision d = sup.supervise(s, {0.0, 2.0});
+  EXPECT_EQ(d.status, SupervisorStatus::NoSafeAction);
+  EXPECT_EQ(d.fallback, Fallback::Stop);
+  EXPECT_EQ(d.applied.speed, 0.0);
+}
+
+TEST_F(SupervisorTest, OffTheMapIsNeverSafe) {
+  Supervisor sup(kernel_, circle(3.5));
+  State s = on_ring(0.0, 3.5);
+  s[supsafe::kX] = 50.0;
+  EXPECT_EQ(sup.supervise(s, {0.0, 2.0}).status, SupervisorStatus::NoSafeAction);
+}
+
+TEST_F(SupervisorTest, NonFiniteInputStopsWithoutThrowing) {
+  Supervisor sup(kernel_, circle(3.5));
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  State s = on_ring(0.0, 3.5);
+  for (double bad : {nan, inf, -inf}) {
+    Decision d = sup.supervise(s, {bad, 2.0});
+    EXPECT_EQ(d.status, SupervisorStatus::NoSafeAction);
+    EXPECT_EQ(d.applied.speed, 0.0);
+    EXPECT_TRUE(std::isfinite(d.applied.steer));
+    d = sup.supervise(s, {0.0, bad});
+    EXPECT_EQ(d.status, SupervisorStatus::NoSafeAction);
+    State t = s;
+    t[supsafe::kYaw] = bad;
+    d = sup.supervise(t, {0.0, 2.0});
+    EXPECT_EQ(d.status, SupervisorStatus::NoSafeAction);
+    EXPECT_TRUE(std::isfinite(d.applied.steer));
+  }
+}
+
+TEST_F(SupervisorTest, NeverPassesAnActionItsRolloutRejects) {
+  Supervisor sup(kernel_, circle(3.5));
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> angle(0, 2 * M_PI), radius(2.8, 4.2), yaw(-0.6, 0.6),
+      steer(-0.4, 0.4);
+  int safe = 0, intervened = 0, stopped = 0;
+  for (int k = 0; k < 3000; ++k) {
+    State s = on_ring(angle(rng), radius(rng), yaw(rng));
+    s[supsafe::kSteer] = steer(rng);
+    const double pending = steer(rng);
+    sup.reset(pending);
+    const double agent = steer(rng);
+    const Decision d = sup.supervise(s, {agent, 2.0});
+    switch (d.status) {
+      case SupervisorStatus::Safe:
+        ++safe;
+        EXPECT_TRUE(rollout_is_safe(s, d.applied.steer, pending));
+        EXPECT_DOUBLE_EQ(d.applied.steer, agent);
+        break;
+      case SupervisorStatus::Intervened:
+        ++intervened;
+        EXPECT_TRUE(rollout_is_safe(s, d.applied.steer, pending));
+        EXPECT_FALSE(rollout_is_safe(s, agent, pending));
+        break;
+      case SupervisorStatus::NoSafeAction:
+        ++stopped;
+        for (int m = 0; m < kernel_->modes(); ++m) EXPECT_FALSE(rollout_is_safe(s, kernel_->mode_steer(m), pending));
+        break;
+    }
+  }
+  // The sample must exercise every branch for the test to mean something.
+  EXPECT_GT(safe, 100);
+  EXPECT_GT(intervened, 20);
+  EXPECT_GT(stopped, 0);
+}
+
+TEST_F(SupervisorTest, SupervisedDrivingNeverLeavesTheTrack) {
+  // A random agent, supervised, drives 60 s on the ring with the full model: no collision.
+  Supervisor sup(kernel_, circle(3.5));
+  supsafe::Vehicle car(kernel_->params().vehicle);
+  car.reset(on_ring(0.0, 3.5));
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> steer(-0.4, 0.4);
+  int interventions = 0;
+  for (int k = 0; k < 600; ++k) {
+    const Decision d = sup.supervise(car.state(), {steer(rng), 2.0});
+    ASSERT_NE(d.status, SupervisorStatus::NoSafeAction) << "at planner step " << k;
+    interventions += d.status == SupervisorStatus::Intervened;
+    for (int p = 0; p < 10; ++p) {
+      car.step(d.applied.steer, d.applied.speed);
+      const double r = car.state().head<2>().norm();
+      ASSERT_GT(r, kInner + 0.15) << "step " << k;
+      ASSERT_LT(r, kOuter - 0.15) << "step " << k;
+    }
+  }
+  EXPECT_GT(interventions, 0);
+}
+
+TEST(SupervisorParams, Validation) {
+  supsafe::SupervisorParams p;
+  p.kernel_check_times = {};
+  EXPECT_THROW(p.validate(), std::invalid_argument);
+  p = {};
+  p.kernel_check_times = {0.5};  // beyond the horizon
+  EXPECT_THROW(p.validate(), std::invalid_argument);
+  p = {};
+  p.dt = -1;
+  EXPECT_THROW(p.validate(), std::invalid_argument);
+  EXPECT_THROW(Supervisor(nullptr, circle(3.5)), std::invalid_argument);
+}
+
+}  // namespace

@@ -1,0 +1,19 @@
+# ctest driver: install the build tree into a scratch prefix, build examples/cpp against it with
+# find_package(supsafe CONFIG), and run the example. Invoked with -DBUILD_DIR -DSOURCE_DIR -DGENERATOR.
+set(prefix "${BUILD_DIR}/_install_test/prefix")
+set(example_build "${BUILD_DIR}/_install_test/example")
+file(REMOVE_RECURSE "${BUILD_DIR}/_install_test")
+
+function(run)
+  execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "command failed (${rc}): ${ARGN}\n${out}\n${err}")
+  endif()
+  message("${out}")
+endfunction()
+
+run(${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "${prefix}")
+run(${CMAKE_COMMAND} -S "${SOURCE_DIR}/examples/cpp" -B "${example_build}" -G "${GENERATOR}"
+    "-DCMAKE_PREFIX_PATH=${prefix};${EXTRA_PREFIX}" -DCMAKE_BUILD_TYPE=Release)
+run(${CMAKE_COMMAND} --build "${example_build}")
+run("${example_build}/supervised_loop")
