@@ -269,7 +269,7 @@ def _actor_forward(layers, x: torch.Tensor, outs: list[torch.Tensor]) -> torch.T
     for l, ((W, b), out) in enumerate(zip(layers, outs)):
         torch.addmm(b, h, W, out=out)
         if l < last:
-            out.clamp_min_(0.0)
+            torch.relu_(out)
         else:
             out.tanh_()
         h = out
@@ -282,7 +282,7 @@ def _critic_forward(layers, x: torch.Tensor, outs: list[torch.Tensor]) -> torch.
     for l, ((W, b), out) in enumerate(zip(layers, outs)):
         torch.baddbmm(b, h, W, out=out)
         if l < last:
-            out.clamp_min_(0.0)
+            torch.relu_(out)
         h = out
     return h
 
@@ -299,8 +299,8 @@ def _critic_backward(net: _FlatNet, x: torch.Tensor, outs, g: torch.Tensor, ws: 
         if l > 0:
             gh = ws.c_grad[l - 1]
             torch.bmm(g, W.transpose(1, 2), out=gh)
-            torch.gt(h_prev, 0.0, out=ws.c_mask[l - 1])
-            gh.mul_(ws.c_mask[l - 1])  # ReLU' (a float mask: a bool one costs a dtype conversion)
+            torch.sign(h_prev, out=ws.c_mask[l - 1])  # h >= 0, so sign(h) = [h > 0]
+            gh.mul_(ws.c_mask[l - 1])  # ReLU'; a float mask, as a bool one costs a dtype conversion
             g = gh
 
 
@@ -318,7 +318,7 @@ def _actor_backward(net: _FlatNet, x: torch.Tensor, outs, g_out: torch.Tensor, w
         if l > 0:
             gh = ws.a_grad[l - 1]
             torch.mm(g, W.t(), out=gh)
-            torch.gt(h_prev, 0.0, out=ws.a_mask[l - 1])
+            torch.sign(h_prev, out=ws.a_mask[l - 1])
             gh.mul_(ws.a_mask[l - 1])
             g = gh
 
@@ -538,14 +538,14 @@ class TD3:
         for l, ((W, b), out) in enumerate(zip(c1, ws.q1_out)):
             torch.addmm(b, h, W, out=out)
             if l < last:
-                out.clamp_min_(0.0)
+                torch.relu_(out)
             h = out
         self._aloss.sub_(h.sum(), alpha=1.0 / B)
         g = ws.q1_gq
         for l in range(last, 0, -1):
             gh = ws.q1_grad[l - 1]
             torch.mm(g, c1[l][0].t(), out=gh)
-            torch.gt(ws.q1_out[l - 1], 0.0, out=ws.q1_mask[l - 1])
+            torch.sign(ws.q1_out[l - 1], out=ws.q1_mask[l - 1])
             gh.mul_(ws.q1_mask[l - 1])
             g = gh
         torch.mm(g, c1[0][0][self.obs_dim :].t(), out=ws.g_action)  # only the action inputs
@@ -567,6 +567,8 @@ class TD3:
 
     def _check_batch(self, batch: Batch) -> int:
         B = len(batch)
+        if B == 0:
+            raise SupsafeError("TD3.update: empty batch")
         want = {
             "obs": (B, self.obs_dim),
             "action": (B, self.act_dim),
@@ -578,8 +580,6 @@ class TD3:
             got = tuple(getattr(batch, name).shape)
             if got != shape and not (name in ("reward", "terminated") and got == (B,)):
                 raise SupsafeError(f"TD3.update: batch.{name} has shape {got}, expected {shape}")
-        if B == 0:
-            raise SupsafeError("TD3.update: empty batch")
         return B
 
     def _load_batch(self, batch: Batch, ws: _Workspace) -> None:
@@ -590,12 +590,13 @@ class TD3:
 
     # ------------------------------------------------------------------------------ queries
     def q_values(self, obs, action) -> np.ndarray:
-        """Both critics' Q(s, a) for a batch: [2, n] (for diagnostics and tests)."""
-        x = torch.as_tensor(np.concatenate([np.asarray(obs, np.float32), np.asarray(action, np.float32)], 1))
-        outs = [torch.zeros(_TWIN, x.shape[0], n) for n in list(self.config.hidden_sizes) + [1]]
+        """Both critics' Q(s, a) for a batch of normalised actions: [2, n] (diagnostics, tests)."""
+        x = np.concatenate([np.asarray(obs, np.float32), np.asarray(action, np.float32)], axis=1)
+        x = torch.as_tensor(x, device=self.device)
+        outs = [torch.zeros(_TWIN, x.shape[0], n, device=self.device) for n in self.critic.sizes[1:]]
         with torch.no_grad():
-            q = _critic_forward(_pair([t.cpu() for W, b in self.critic.layers for t in (W, b)]), x, outs)
-        return q[..., 0].numpy().copy()
+            q = _critic_forward(self.critic.layers, x, outs)
+        return q[..., 0].cpu().numpy().copy()
 
     def actor_module(self) -> torch.nn.Sequential:
         """A standalone ``nn.Sequential`` copy of the actor (for export, e.g. TorchScript/ONNX)."""

@@ -388,3 +388,35 @@ def test_learns_a_toy_control_task():
     trained = _mean_return(agent.act)
     assert random_return < -5.0
     assert trained > -1.5, (trained, random_return)
+
+
+def _bench_args(**kw):
+    import argparse
+
+    from supsafe.bench import td3 as bench
+
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    args = parser.parse_args(["--steps", "150", "--repeats", "1", "--learning-starts", "50"])
+    for k, v in kw.items():
+        setattr(args, k, v)
+    return bench, args
+
+
+def test_bench_td3_reports_its_figures_without_sb3():
+    bench, args = _bench_args(no_sb3=True)
+    figures = bench.run(args)
+    assert figures["env"] in ("supsafe/F1Tenth-v0", "Pendulum-v1")
+    assert figures["steps_per_s"] > 0 and figures["steps"] == 150
+    assert figures["sb3_steps_per_s"] is None and figures["ratio"] is None
+    assert "skipped" in figures["sb3_note"]
+    if figures["env"] == "Pendulum-v1":
+        assert "fell back" in figures["env_note"]
+
+
+def test_bench_td3_runs_stable_baselines3_side_by_side():
+    pytest.importorskip("stable_baselines3")
+    bench, args = _bench_args()
+    figures = bench.run(args)
+    assert figures["sb3_steps_per_s"] > 0
+    assert figures["ratio"] == pytest.approx(figures["steps_per_s"] / figures["sb3_steps_per_s"], rel=0.01)
