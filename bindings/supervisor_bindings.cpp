@@ -8,6 +8,7 @@
 #include <string>
 
 #include "bindings.hpp"
+#include "supsafe/latency.hpp"
 #include "supsafe/supervisor.hpp"
 
 namespace py = pybind11;
@@ -98,6 +99,40 @@ Safety supervisor over a viability kernel with pure pursuit on ``centerline`` as
       .def_property_readonly("params", &Supervisor::params)
       .def_property_readonly("speed", [](const Supervisor& s) { return s.kernel().params().speed; },
                              "the speed the check certifies (the kernel's) [m/s]");
+
+  m.def(
+      "time_supervisor",
+      [](Supervisor& sup, const DoubleArray& states, const DoubleArray& actions, std::size_t calls) {
+        if (states.ndim() != 2 || states.shape(1) != 7 || states.shape(0) == 0)
+          throw std::invalid_argument("supsafe: states must have shape (N, 7), N > 0");
+        if (actions.ndim() != 2 || actions.shape(1) != 2 || actions.shape(0) != states.shape(0))
+          throw std::invalid_argument("supsafe: actions must have shape (N, 2) matching states");
+        const auto n = static_cast<std::size_t>(states.shape(0));
+        const double* S = states.data();
+        const double* A = actions.data();
+        LatencySummary summary;
+        std::size_t intervened = 0;
+        {
+          py::gil_scoped_release release;
+          summary = measure_latency(calls, [&](std::size_t k) {
+            const std::size_t r = k % n;
+            State s;
+            for (int c = 0; c < 7; ++c) s[c] = S[r * 7 + c];
+            sup.reset(A[r * 2]);  // the previous command is still in the FIFO
+            intervened += sup.supervise(s, {A[r * 2], A[r * 2 + 1]}).status != SupervisorStatus::Safe;
+          });
+        }
+        py::dict out;
+        out["calls"] = summary.calls;
+        out["median_us"] = summary.median_us;
+        out["p99_us"] = summary.p99_us;
+        out["max_us"] = summary.max_us;
+        out["mean_us"] = summary.mean_us;
+        out["intervened"] = intervened;
+        return out;
+      },
+      py::arg("supervisor"), py::arg("states"), py::arg("actions"), py::arg("calls") = 1000000,
+      "Benchmark: time `calls` supervise() calls in C++ (GIL released), cycling through the inputs.");
 }
 
 }  // namespace supsafe::bindings

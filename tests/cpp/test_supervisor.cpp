@@ -5,6 +5,7 @@
 #include <memory>
 #include <random>
 
+#include "alloc_counter.hpp"
 #include "supsafe/supervisor.hpp"
 
 namespace {
@@ -226,6 +227,36 @@ TEST_F(SupervisorTest, SupervisedDrivingNeverLeavesTheTrack) {
     }
   }
   EXPECT_GT(interventions, 0);
+}
+
+TEST_F(SupervisorTest, HotPathsDoNotAllocate) {
+  Supervisor sup(kernel_, circle(3.5));
+  supsafe::Vehicle car(kernel_->params().vehicle);
+  supsafe::PurePursuit pp(circle(3.5));
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> angle(0, 2 * M_PI), radius(2.8, 4.2), yaw(-0.6, 0.6),
+      steer(-0.4, 0.4);
+  std::vector<State> states;
+  for (int k = 0; k < 2000; ++k) states.push_back(on_ring(angle(rng), radius(rng), yaw(rng)));
+  int not_safe = 0;
+  const std::size_t before = supsafe_test::allocations();
+  for (const State& s : states) {
+    const Decision d = sup.supervise(s, {steer(rng), 2.0});  // every branch, fallbacks included
+    not_safe += d.status != SupervisorStatus::Safe;
+    car.reset(s);
+    car.step(d.applied.steer, d.applied.speed);
+    (void)pp.steer(s[0], s[1], s[4]);
+    (void)kernel_->safe_modes(s[0], s[1], s[4], s[2]);
+  }
+  const std::size_t after = supsafe_test::allocations();
+  EXPECT_EQ(after - before, 0u) << "heap allocations on the hot path";
+  EXPECT_GT(not_safe, 0);  // the fallbacks ran too
+}
+
+TEST(AllocationCounter, SeesAllocations) {  // so that a zero above means something
+  const std::size_t before = supsafe_test::allocations();
+  std::vector<double> v(100);
+  EXPECT_GT(supsafe_test::allocations(), before);
 }
 
 TEST(SupervisorParams, Validation) {
