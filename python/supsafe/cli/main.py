@@ -8,7 +8,7 @@ import importlib
 import sys
 
 # Sub-command groups, each a module in this package exposing register(subparsers).
-_GROUPS = ("demo", "kernel", "map", "bench", "sim")
+_GROUPS = ("demo", "kernel", "map", "bench", "sim", "train", "reproduce")
 
 
 def build_parser() -> argparse.ArgumentParser:

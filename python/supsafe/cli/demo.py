@@ -1,0 +1,212 @@
+"""`supsafe demo`: the whole method on the shipped lab map with no other input.
+
+1. builds the viability kernel of the map (or reuses the cached one),
+2. trains a randomly initialised TD3 agent with the supervisor (the paper's reformulation) — the
+   car never crashes,
+3. tests the agent with the supervisor removed,
+4. writes a report (markdown + figures) and prints where.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from ..errors import SupsafeError
+
+DEFAULT_OUT = "supsafe-demo"
+DEFAULT_STEPS = 4000
+DEFAULT_LAPS = 10
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="train an agent with the supervisor on the lab map, test it, write a report",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default ./{DEFAULT_OUT})")
+    p.add_argument("--map", default=None, help="shipped map name or map yaml (default: the lab map)")
+    p.add_argument("--steps", default=str(DEFAULT_STEPS), help=f"training steps (default {DEFAULT_STEPS})")
+    p.add_argument("--laps", default=str(DEFAULT_LAPS), help=f"test laps (default {DEFAULT_LAPS})")
+    p.add_argument("--seed", default="0", help="random seed (default 0)")
+    p.add_argument("--kernel-profile", default="robust", help="robust (default) or paper")
+    p.add_argument("--force", action="store_true", help="replace a previous demo in DIR")
+    p.add_argument("--json", action="store_true", help="end with one JSON object of the results")
+    p.set_defaults(func=_demo)
+
+
+def _int(name: str, text, minimum: int = 1) -> int:
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        raise SupsafeError(f"--{name} must be an integer, got {text!r}") from None
+    if value < minimum:
+        raise SupsafeError(f"--{name} must be >= {minimum}, got {value}")
+    return value
+
+
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    result = run_demo(
+        out=args.out, map_name=args.map, steps=_int("steps", args.steps), laps=_int("laps", args.laps),
+        seed=_int("seed", args.seed, minimum=0), kernel_profile=args.kernel_profile, force=args.force,
+        progress=sys.stderr.isatty(), say=_say,
+    )
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"report: {result['report']}")
+    return 0
+
+
+def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_LAPS, seed=0,
+             kernel_profile="robust", force=False, progress=False, say=_say) -> dict:
+    """Run the demo into ``out``; returns a dict of its figures (``report`` is the markdown path)."""
+    from ..evaluation import EvalConfig, evaluate_agent, save_laps
+    from ..maps import DEFAULT_MAP, load_map
+    from ..plots import plot_steering, plot_trajectories, plot_training_rewards
+    from ..supervisor import get_kernel, kernel_params, make_supervisor
+    from ..training import TrainConfig, read_log, train
+
+    out = Path(out)
+    run_dir = out / "run"
+    if out.exists() and any(out.iterdir()):
+        if not force:
+            raise SupsafeError(f"{out}: output directory exists (use --force to replace it, or --out DIR)")
+        _clear_demo_dir(out)
+    started = time.perf_counter()
+    track_map = load_map(map_name or DEFAULT_MAP, require_centerline=True)
+    say(f"map {track_map.name}: {track_map.centerline.length:.1f} m loop")
+
+    params = kernel_params(kernel_profile)
+    kernel, kinfo = get_kernel(track_map, params)
+    stats = kernel.stats
+    say(
+        f"viability kernel ({kernel_profile}): "
+        + ("reused from cache" if kinfo["cached"] else f"built in {kinfo['build_s']:.1f} s")
+        + f", {stats['safe_fraction']:.1%} of drivable states safe ({kinfo['path']})"
+    )
+    supervisor = make_supervisor(track_map, kernel)
+
+    config = TrainConfig(map=str(track_map.yaml_path), method="supervisor", steps=steps, seed=seed,
+                         out_dir=str(run_dir), kernel_profile=kernel_profile, eval_laps=laps,
+                         progress=progress, tensorboard=False)
+    say(f"training a random TD3 agent with the supervisor for {steps} steps ({steps / 10:.0f} s of driving)")
+    from ..training import make_training_env
+
+    env, _ = make_training_env(config, track_map=track_map, supervisor=supervisor)
+    summary = train(config, env=env)
+    agent = summary.pop("agent")
+    say(
+        f"trained in {summary['wall_s']:.1f} s: {summary['training_crashes']} crashes, "
+        f"{summary['interventions']} interventions, {summary['laps']} laps driven"
+    )
+
+    say(f"testing with the supervisor removed: {laps} laps")
+    metrics, lap_results = evaluate_agent(agent, track_map, EvalConfig(laps=laps))
+    (run_dir / "eval.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    save_laps(run_dir / "eval_laps.npz", lap_results)
+    say(f"test laps: success {metrics['success_rate']:.0%}, lap time {metrics['lap_time_s'] or float('nan'):.1f} s")
+
+    log = read_log(run_dir)
+    fig_dir = out / "figures"
+    figures = {
+        "training_rewards": plot_training_rewards(
+            [{"map": track_map.name, "method": "supervisor", "seed": seed, "reward": log["reward"]}],
+            fig_dir / "training_rewards.png"),
+        "steering": plot_steering(log, fig_dir / "steering.png"),
+        "trajectories": plot_trajectories(
+            track_map, {"supervisor": [lap.path for lap in lap_results]}, fig_dir / "trajectories.png",
+            crashes={"supervisor": [lap.path[-1] for lap in lap_results if lap.crashed]}),
+    }
+    wall = time.perf_counter() - started
+    report = _write_report(out / "report.md", track_map, kernel_profile, kinfo, stats, summary, metrics, log,
+                           figures, wall)
+    return {
+        "report": str(report),
+        "map": track_map.name,
+        "steps": summary["steps"],
+        "training_crashes": summary["training_crashes"],
+        "interventions": summary["interventions"],
+        "success_rate": metrics["success_rate"],
+        "lap_time_s": metrics["lap_time_s"],
+        "crashes": metrics["crashes"],
+        "wall_s": wall,
+    }
+
+
+def _clear_demo_dir(out: Path) -> None:
+    import shutil
+
+    known = {"run", "figures", "report.md"}
+    others = [p.name for p in out.iterdir() if p.name not in known]
+    if others:
+        raise SupsafeError(f"{out}: --force only replaces a previous demo; it also holds {', '.join(sorted(others)[:5])}")
+    for p in out.iterdir():
+        shutil.rmtree(p) if p.is_dir() else p.unlink()
+
+
+def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metrics, log, figures, wall) -> Path:
+    n = len(log["reward"])
+    chunks = []
+    for a in range(0, n, 1000):
+        b = min(a + 1000, n)
+        chunks.append((a, b, int(log["intervened"][a:b].sum())))
+    lines = [
+        "# supsafe demo: online training with a safety supervisor",
+        "",
+        f"Map `{track_map.name}` ({track_map.centerline.length:.1f} m loop), constant 2 m/s, 10 Hz. A randomly "
+        f"initialised TD3 agent learned to drive with the supervisor checking every action; its only reward was "
+        f"-1 whenever the supervisor had to intervene. It was then tested with the supervisor removed. "
+        f"Total wall time {wall:.0f} s.",
+        "",
+        "## Kernel",
+        "",
+        f"- profile `{profile}`, {'reused from the cache' if kinfo['cached'] else f'built in {kinfo['build_s']:.1f} s'}",
+        f"- safe states: {kstats['safe_states']:,} of {kstats['drivable_states']:,} drivable ({kstats['safe_fraction']:.1%})",
+        "",
+        "## Training (supervisor on)",
+        "",
+        f"- steps: {summary['steps']} ({summary['steps'] / 10:.0f} s of driving), wall {summary['wall_s']:.1f} s",
+        f"- **crashes: {summary['training_crashes']}**",
+        f"- interventions: {summary['interventions']} (no safe action: {summary['no_safe_action']})",
+        f"- laps driven: {summary['laps']}",
+        "",
+        "| steps | interventions | intervention reward per 20 steps |",
+        "|---|---|---|",
+    ]
+    for a, b, k in chunks:
+        lines.append(f"| {a}–{b} | {k} | {-20.0 * k / max(b - a, 1):.3f} |")
+    nlt = metrics.get("normalised_lap_time")
+    lines += [
+        "",
+        "## Test laps (supervisor removed)",
+        "",
+        "| metric | value |",
+        "|---|---|",
+        f"| laps | {metrics['laps']} |",
+        f"| success rate | {metrics['success_rate']:.0%} |",
+        f"| lap time | {'n/a' if metrics['lap_time_s'] is None else f'{metrics['lap_time_s']:.1f} s'} |",
+        *([f"| normalised lap time | {nlt:.3f} |"] if nlt is not None else []),
+        f"| distance | {metrics['distance_m']:.1f} m |",
+        f"| mean abs steering | {metrics['mean_abs_steering']:.3f} rad |",
+        f"| total curvature | {metrics['total_curvature']:.1f} 1/m |",
+        f"| crashes | {metrics['crashes']} |",
+        f"| timeouts | {metrics['timeouts']} |",
+        "",
+        "## Figures",
+        "",
+    ]
+    for key, fig in figures.items():
+        lines += [f"![{key}]({Path(fig).relative_to(path.parent).as_posix()})", ""]
+    lines += [f"Run directory (config, per-step log, agent): `{Path('run')}`", ""]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path

@@ -1,0 +1,134 @@
+"""`supsafe train` and `supsafe evaluate`.
+
+Arguments are checked by supsafe itself (not by argparse `choices`/`type`), so every bad value is
+one line on stderr with a non-zero exit, like every other supsafe error."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ..errors import SupsafeError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train a TD3 agent with the supervisor or the conventional baseline",
+        description="Train TD3 on the simulator. With --json the last line is one JSON object "
+        "(steps, training_crashes, interventions, wall_s, ...).",
+    )
+    p.add_argument("--map", default=None, help="shipped map name or map yaml (default: the lab map)")
+    p.add_argument("--method", default="supervisor", help="supervisor (default) or baseline")
+    p.add_argument("--steps", default=None, help="environment steps (default 6000)")
+    p.add_argument("--seed", default="0", help="random seed (default 0)")
+    p.add_argument("--out", required=True, metavar="DIR", help="run directory (must not exist)")
+    p.add_argument("--schedule", default="every_step", help="every_step (default) or car (20 steps, then 20 updates)")
+    p.add_argument("--kernel-profile", default="robust", help="robust (default) or paper")
+    p.add_argument("--log-format", default="csv", help="csv (default) or jsonl")
+    p.add_argument("--checkpoint-every", default="1000", help="steps between checkpoints (default 1000)")
+    p.add_argument("--resume", action="store_true", help="continue the run in DIR from its last checkpoint")
+    p.add_argument("--force", action="store_true", help="replace a previous run in DIR")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="end with one JSON object of the summary")
+    p.set_defaults(func=_train)
+
+    e = sub.add_parser(
+        "evaluate",
+        help="run test laps with a trained agent (supervisor removed)",
+        description="Test laps from start poses spread along the centerline, deterministic policy. "
+        "With --json the last line is one JSON object (success_rate, lap_time_s, distance_m, "
+        "mean_abs_steering, total_curvature, crashes, ...).",
+    )
+    e.add_argument("run_dir", metavar="DIR", help="a training run directory (or an agent .pt file)")
+    e.add_argument("--map", default=None, help="map to test on (default: the training map)")
+    e.add_argument("--laps", default=None, help="test laps (default: the run's eval_laps, 20)")
+    e.add_argument("--with-supervisor", action="store_true", help="keep the supervisor on during the test laps")
+    e.add_argument("--kernel-profile", default=None, help="kernel profile with --with-supervisor (default: the run's)")
+    e.add_argument("--json", action="store_true", help="end with one JSON object of the metrics")
+    e.set_defaults(func=_evaluate)
+
+
+def _int(name: str, text, minimum: int = 1) -> int:
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        raise SupsafeError(f"--{name} must be an integer, got {text!r}") from None
+    if value < minimum:
+        raise SupsafeError(f"--{name} must be >= {minimum}, got {value}")
+    return value
+
+
+def _train(args: argparse.Namespace) -> int:
+    from ..maps import DEFAULT_MAP, resolve_map
+    from ..training import TrainConfig, load_run_config, train
+
+    if args.resume and args.force:
+        raise SupsafeError("choose either --resume or --force, not both")
+    if args.resume:
+        saved = load_run_config(args.out)
+        config = saved
+        if args.steps is not None:
+            config.steps = _int("steps", args.steps)
+        for flag, name in ((args.map, "map"), (args.method if args.method != "supervisor" else None, "method")):
+            if flag is not None and flag != getattr(saved, name):
+                raise SupsafeError(f"{args.out}: the run was started with {name}={getattr(saved, name)!r}, not {flag!r}")
+    else:
+        map_name = args.map or DEFAULT_MAP
+        resolve_map(map_name)  # unknown map: lists the shipped ones
+        config = TrainConfig(
+            map=map_name,
+            method=args.method,
+            steps=_int("steps", args.steps) if args.steps is not None else 6000,
+            seed=_int("seed", args.seed, minimum=0),
+            out_dir=args.out,
+            schedule=args.schedule,
+            kernel_profile=args.kernel_profile,
+            log_format=args.log_format,
+            checkpoint_every=_int("checkpoint-every", args.checkpoint_every),
+        )
+    config.out_dir = args.out
+    config.progress = not args.no_progress and sys.stderr.isatty()
+    config.validate()
+    summary = train(config, resume=args.resume, force=args.force)
+    summary.pop("agent", None)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(
+            f"trained {summary['steps']} steps ({config.method}, map {config.map}, seed {config.seed}) in "
+            f"{summary['wall_s']:.1f} s: {summary['training_crashes']} crashes, {summary['interventions']} "
+            f"interventions, {summary['laps']} laps; agent in {args.out}/agent.pt"
+        )
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from ..evaluation import evaluate_run
+
+    laps = _int("laps", args.laps) if args.laps is not None else None
+    result = evaluate_run(
+        args.run_dir, map_name=args.map, laps=laps, with_supervisor=args.with_supervisor,
+        kernel_profile=args.kernel_profile,
+    )
+    metrics = result["metrics"]
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        nlt = metrics.get("normalised_lap_time")
+        print(
+            f"{metrics['laps']} test laps on {metrics['map']}"
+            f"{' (supervisor on)' if metrics['with_supervisor'] else ''}: success {metrics['success_rate']:.0%}, "
+            f"lap time {_num(metrics['lap_time_s'], '.2f')} s"
+            f"{'' if nlt is None else f' (normalised {nlt:.3f})'}, distance {_num(metrics['distance_m'], '.1f')} m, "
+            f"mean |steering| {metrics['mean_abs_steering']:.3f} rad, total curvature "
+            f"{_num(metrics['total_curvature'], '.1f')} 1/m, crashes {metrics['crashes']}"
+        )
+        if result.get("path"):
+            print(f"written to {result['path']}")
+    return 0
+
+
+def _num(v, fmt: str) -> str:
+    return "n/a" if v is None else format(v, fmt)

@@ -1,0 +1,288 @@
+"""Test laps: a deterministic policy drives laps with the supervisor removed (or, as an option, on),
+and the paper's metrics are computed from the driven paths.
+
+A test lap starts on the centerline at rest heading along it (lap k of N at arc length k·L/N, so
+the laps cover the whole track even though the policy and the simulator are deterministic), at the
+environment's driving speed, with an empty steering FIFO; it ends when one lap is completed
+(success), on a collision (crash) or at the time limit (failure).
+
+Metrics (:func:`summarise`): ``success_rate`` = completed / attempted; over the completed laps
+(all laps when none completed) the means of ``lap_time_s``, ``distance_m`` (Σ‖Δp‖) and
+``total_curvature`` (Σ|κ| of the path, 1/m); ``mean_abs_steering`` over every step driven;
+``normalised_lap_time`` = lap time / the paper's mean lap time for aut/esp/gbr/mco (else None);
+``crashes``; ``interventions_per_lap`` (supervisor on).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from . import metrics as M
+from .errors import SupsafeError
+
+__all__ = ["EvalConfig", "LapResult", "run_laps", "summarise", "evaluate_agent", "evaluate_run", "start_poses"]
+
+
+@dataclass
+class EvalConfig:
+    """How test laps are run."""
+
+    laps: int = 20
+    """Test laps to drive."""
+    with_supervisor: bool = False
+    """Keep the supervisor on (the paper removes it for testing)."""
+    time_limit_s: Optional[float] = None
+    """Time limit of one lap [s]; None: 3x the centerline length at the driving speed."""
+    spread_starts: bool = True
+    """Start lap k at arc length k·L/laps (True) or every lap at the map's start pose (False)."""
+
+    def validate(self) -> "EvalConfig":
+        if isinstance(self.laps, bool) or not isinstance(self.laps, (int, np.integer)) or self.laps <= 0:
+            raise SupsafeError(f"laps must be a positive integer, got {self.laps!r}")
+        if self.time_limit_s is not None and not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
+            raise SupsafeError(f"time_limit_s must be a positive number, got {self.time_limit_s!r}")
+        return self
+
+
+@dataclass
+class LapResult:
+    """One test lap."""
+
+    start_s: float  #: arc length of the start pose [m]
+    completed: bool
+    crashed: bool
+    timed_out: bool
+    time_s: float  #: lap time when completed, else time driven [s]
+    path: np.ndarray  #: [N, 2] positions, start included [m]
+    steering: np.ndarray  #: applied steering of each step [rad]
+    agent_steering: np.ndarray  #: the policy's steering of each step [rad]
+    interventions: int = 0
+    no_safe_action: int = 0
+
+    @property
+    def distance(self) -> float:
+        return M.path_distance(self.path)
+
+    @property
+    def total_curvature(self) -> float:
+        return M.total_curvature(self.path)
+
+
+def start_poses(track_map, n: int, spread: bool = True) -> list[tuple[float, float, float, float]]:
+    """(s, x, y, yaw) of the ``n`` lap starts."""
+    cl = track_map.centerline
+    if cl is None:
+        raise SupsafeError(f"map '{track_map.name}' has no centerline: test laps need one")
+    out = []
+    for k in range(n):
+        s = (k * cl.length / n) if spread else 0.0
+        x, y = cl.point_at(s)
+        out.append((float(s), float(x), float(y), float(cl.heading_at(s))))
+    return out
+
+
+def run_laps(
+    policy: Callable[[np.ndarray], np.ndarray],
+    env,
+    track_map,
+    config: EvalConfig | None = None,
+    supervisor=None,
+) -> list[LapResult]:
+    """Drive ``config.laps`` test laps with ``policy(obs) -> normalised action`` on ``env`` (an
+    unwrapped :class:`~supsafe.env.F1TenthEnv`). With ``supervisor`` each action is checked first."""
+    from .supervisor import STATUS_NAMES
+    from .wrappers import reset_pose, step_command, true_state
+
+    config = (config or EvalConfig()).validate()
+    base = env.unwrapped
+    max_steer, speed, period = float(base.max_steer), float(base.speed), float(base.period)
+    limit_s = config.time_limit_s or 3.0 * track_map.centerline.length / max(speed, 1e-6)
+    max_steps = int(math.ceil(limit_s / period))
+    results = []
+    for s0, x, y, yaw in start_poses(track_map, config.laps, config.spread_starts):
+        obs, info = reset_pose(env, (x, y, yaw), speed)
+        if supervisor is not None:
+            supervisor.reset(0.0)
+        path = [(x, y)]
+        steer_log, agent_log = [], []
+        interventions = no_safe = 0
+        completed = crashed = False
+        time_s = 0.0
+        for k in range(max_steps):
+            a = np.asarray(policy(obs), dtype=np.float64).reshape(-1)
+            steer = float(np.clip(a[0], -1.0, 1.0)) * max_steer
+            cmd_speed = speed
+            if supervisor is not None:
+                d = supervisor.supervise(true_state(env), steer, speed)
+                interventions += bool(d.intervened)
+                no_safe += STATUS_NAMES[d.status] == "no_safe_action"
+                steer, cmd_speed = d.steer, d.speed
+            obs, _, terminated, truncated, info = step_command(env, steer, cmd_speed)
+            agent_log.append(float(np.clip(a[0], -1.0, 1.0)) * max_steer)
+            steer_log.append(steer)
+            px, py = info["pose"][0], info["pose"][1]
+            path.append((px, py))
+            time_s = (k + 1) * period
+            if info.get("collision"):
+                crashed = True
+                break
+            if info.get("laps", 0) >= 1:
+                completed = True
+                time_s = float(info.get("lap_time") or time_s)
+                break
+            if terminated or truncated:
+                break
+        results.append(LapResult(
+            start_s=s0, completed=completed, crashed=crashed, timed_out=not (completed or crashed),
+            time_s=time_s, path=np.asarray(path, dtype=np.float64), steering=np.asarray(steer_log),
+            agent_steering=np.asarray(agent_log), interventions=interventions, no_safe_action=no_safe,
+        ))
+    return results
+
+
+def summarise(laps: list[LapResult], map_name: str | None = None, with_supervisor: bool = False) -> dict:
+    """The paper's metrics of a set of test laps (see the module docstring)."""
+    if not laps:
+        raise SupsafeError("no test laps to summarise")
+    done = [lap for lap in laps if lap.completed]
+    basis = done or laps
+    lap_time = float(np.mean([lap.time_s for lap in done])) if done else None
+    key = (map_name or "").lower()
+    nlt = None
+    if lap_time is not None and key in M.PAPER_MEAN_LAP_TIME_S:
+        nlt = M.normalised_lap_time(lap_time, key)
+    steering = np.concatenate([lap.steering for lap in laps]) if laps else np.zeros(0)
+    return {
+        "map": map_name,
+        "with_supervisor": bool(with_supervisor),
+        "laps": len(laps),
+        "completed": len(done),
+        "success_rate": M.success_rate(len(done), len(laps)),
+        "lap_time_s": lap_time,
+        "normalised_lap_time": nlt,
+        "distance_m": float(np.mean([lap.distance for lap in basis])),
+        "mean_abs_steering": M.mean_abs_steering(steering),
+        "total_curvature": float(np.mean([lap.total_curvature for lap in basis])),
+        "crashes": sum(lap.crashed for lap in laps),
+        "timeouts": sum(lap.timed_out for lap in laps),
+        "interventions_per_lap": float(np.mean([lap.interventions for lap in laps])),
+        "no_safe_action": sum(lap.no_safe_action for lap in laps),
+    }
+
+
+def evaluate_agent(agent, track_map, config: EvalConfig | None = None, supervisor=None, env=None):
+    """Test laps of a TD3 agent's deterministic policy; returns ``(metrics, laps)``."""
+    from .env import F1TenthEnv
+
+    config = (config or EvalConfig()).validate()
+    own_env = env is None
+    if env is None:
+        env = F1TenthEnv(track_map=track_map)
+    obs_dim = int(np.prod(env.observation_space.shape))
+    if agent.obs_dim != obs_dim:
+        raise SupsafeError(
+            f"the agent was trained on observations of size {agent.obs_dim}, the environment gives {obs_dim}"
+        )
+    try:
+        laps = run_laps(lambda o: agent.act(o, explore=False), env, track_map, config, supervisor=supervisor)
+    finally:
+        if own_env:
+            env.close()
+    return summarise(laps, track_map.name, with_supervisor=supervisor is not None), laps
+
+
+def save_laps(path, laps: list[LapResult]) -> Path:
+    """The test laps' paths and steering as an ``.npz`` (for plots)."""
+    path = Path(path)
+    arrays = {}
+    for k, lap in enumerate(laps):
+        arrays[f"path_{k}"] = lap.path
+        arrays[f"steering_{k}"] = lap.steering
+    arrays["completed"] = np.array([lap.completed for lap in laps])
+    arrays["crashed"] = np.array([lap.crashed for lap in laps])
+    arrays["time_s"] = np.array([lap.time_s for lap in laps])
+    np.savez_compressed(path, **arrays)
+    return path
+
+
+def load_laps(path) -> dict:
+    """What :func:`save_laps` wrote: ``paths`` (list of [N, 2]), ``completed``, ``crashed``, ``time_s``."""
+    with np.load(path) as data:
+        n = len(data["completed"])
+        return {
+            "paths": [data[f"path_{k}"] for k in range(n)],
+            "steering": [data[f"steering_{k}"] for k in range(n)],
+            "completed": data["completed"],
+            "crashed": data["crashed"],
+            "time_s": data["time_s"],
+        }
+
+
+def evaluate_run(
+    run_dir,
+    *,
+    map_name: str | None = None,
+    laps: int | None = None,
+    with_supervisor: bool = False,
+    kernel_profile: str | None = None,
+    write: bool = True,
+) -> dict:
+    """Evaluate the agent of a training run directory (``agent.pt``, else ``checkpoint.pt``) or of a
+    checkpoint file. Writes ``eval[-MAP][-supervised].json`` and the laps' ``.npz`` beside it.
+    Returns ``{"metrics", "laps", "path"}``."""
+    from .checkpoint import load_checkpoint
+    from .maps import load_map
+    from .training import load_run_config
+
+    run = Path(run_dir)
+    config = None
+    if run.is_dir():
+        config = load_run_config(run)
+        ckpt_path = run / "agent.pt"
+        if not ckpt_path.is_file():
+            ckpt_path = run / "checkpoint.pt"
+        if not ckpt_path.is_file():
+            raise SupsafeError(f"{run}: no agent.pt or checkpoint.pt: the run has not saved an agent yet")
+    elif run.is_file():
+        ckpt_path = run
+    else:
+        raise SupsafeError(f"{run}: no such run directory or agent file")
+    name = map_name or (config.map if config is not None else None)
+    if name is None:
+        raise SupsafeError(f"{run}: an agent file alone does not say its map: give --map")
+    track_map = load_map(name, require_centerline=True)
+    from .env import F1TenthEnv
+
+    env = F1TenthEnv(track_map=track_map)
+    try:
+        obs_dim = int(np.prod(env.observation_space.shape))
+        act_dim = int(np.prod(env.action_space.shape))
+        agent = load_checkpoint(ckpt_path, obs_dim=obs_dim, act_dim=act_dim).agent
+        ecfg = EvalConfig(
+            laps=laps if laps is not None else (config.eval_laps if config is not None else 20),
+            with_supervisor=with_supervisor,
+            time_limit_s=config.eval_time_limit_s if config is not None else None,
+        )
+        supervisor = None
+        if with_supervisor:
+            from .supervisor import make_supervisor
+
+            profile = kernel_profile or (config.kernel_profile if config is not None else "robust")
+            supervisor = make_supervisor(track_map, profile=profile,
+                                         cache_dir=config.kernel_cache_dir if config is not None else None)
+        metrics, lap_results = evaluate_agent(agent, track_map, ecfg, supervisor=supervisor, env=env)
+    finally:
+        env.close()
+    out_path = None
+    if write and run.is_dir():
+        suffix = ("" if map_name in (None, config.map) else f"-{track_map.name}") + ("-supervised" if with_supervisor else "")
+        out_path = run / f"eval{suffix}.json"
+        out_path.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+        save_laps(run / f"eval{suffix}_laps.npz", lap_results)
+    return {"metrics": metrics, "laps": lap_results, "path": out_path}

@@ -1,0 +1,194 @@
+"""Figures of training runs and test laps (PNG). Uses matplotlib's object API with the Agg canvas,
+so it never touches pyplot's global state or needs a display; nothing here runs inside a loop."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+__all__ = [
+    "window_sums",
+    "plot_training_rewards",
+    "plot_lap_metrics",
+    "plot_steering",
+    "plot_trajectories",
+]
+
+_COLOURS = {"baseline": "tab:red", "supervisor": "tab:blue"}
+_LABELS = {"baseline": "baseline (conventional)", "supervisor": "supervisor (reformulated)"}
+
+
+def _figure(width: float, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=110)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
+def window_sums(values: np.ndarray, window: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """(step at the end of each full window, sum over the window) — e.g. the reward per 20 steps."""
+    v = np.asarray(values, dtype=float)
+    n = len(v) // window
+    if n == 0:
+        return np.zeros(0), np.zeros(0)
+    sums = v[: n * window].reshape(n, window).sum(axis=1)
+    return (np.arange(1, n + 1) * window).astype(float), sums
+
+
+def _smooth(y: np.ndarray, k: int) -> np.ndarray:
+    if k <= 1 or len(y) < k:
+        return y
+    kernel = np.ones(k) / k
+    pad = np.concatenate([np.full(k - 1, y[0]), y])
+    return np.convolve(pad, kernel, mode="valid")
+
+
+def plot_training_rewards(runs: Sequence[Mapping], path, window: int = 20, smooth: int = 10) -> Path:
+    """Reward per ``window`` steps during training, one panel per map, both methods; the line is the
+    mean over seeds (smoothed over ``smooth`` windows), the band the min–max over seeds. For the
+    supervisor this is the intervention reward (-1 per intervention).
+
+    ``runs``: mappings with ``map``, ``method``, ``seed`` and ``reward`` (per-step rewards)."""
+    maps = sorted({r["map"] for r in runs})
+    fig = _figure(4.2 * max(len(maps), 1), 3.4)
+    for k, name in enumerate(maps):
+        ax = fig.add_subplot(1, max(len(maps), 1), k + 1)
+        for method in ("baseline", "supervisor"):
+            group = [r for r in runs if r["map"] == name and r["method"] == method]
+            if not group:
+                continue
+            curves = [window_sums(r["reward"], window) for r in group]
+            n = min(len(c[1]) for c in curves)
+            if n == 0:
+                continue
+            x = curves[0][0][:n]
+            ys = np.stack([_smooth(c[1][:n], smooth) for c in curves])
+            ax.plot(x, ys.mean(axis=0), color=_COLOURS[method], label=_LABELS[method], lw=1.2)
+            ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=_COLOURS[method], alpha=0.2, lw=0)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_title(name.upper() if len(name) == 3 else name)
+        ax.set_xlabel("training step")
+        if k == 0:
+            ax.set_ylabel(f"reward per {window} steps")
+            ax.legend(fontsize=7, loc="lower right")
+    return _save(fig, path)
+
+
+def plot_lap_metrics(results: Sequence[Mapping], path, paper: Mapping | None = None) -> Path:
+    """Normalised lap time and success rate per map and method: bars at the mean over seeds, error
+    bars from the min to the max. ``results``: mappings with ``map``, ``method`` and the evaluation's
+    ``normalised_lap_time`` (may be None) and ``success_rate``. ``paper`` optionally maps
+    ``(map, method) -> success rate`` drawn as markers."""
+    maps = sorted({r["map"] for r in results})
+    fig = _figure(max(6.0, 1.6 * len(maps) + 2.5), 3.4)
+    metrics = (("normalised_lap_time", "normalised lap time"), ("success_rate", "success rate"))
+    x = np.arange(len(maps))
+    for k, (key, label) in enumerate(metrics):
+        ax = fig.add_subplot(1, 2, k + 1)
+        for m_idx, method in enumerate(("baseline", "supervisor")):
+            means, lo, hi = [], [], []
+            for name in maps:
+                vals = [r[key] for r in results if r["map"] == name and r["method"] == method and r.get(key) is not None]
+                vals = [v for v in vals if np.isfinite(v)]
+                if vals:
+                    means.append(np.mean(vals))
+                    lo.append(np.mean(vals) - np.min(vals))
+                    hi.append(np.max(vals) - np.mean(vals))
+                else:
+                    means.append(np.nan)
+                    lo.append(0.0)
+                    hi.append(0.0)
+            offs = x + (m_idx - 0.5) * 0.38
+            ax.bar(offs, means, width=0.36, color=_COLOURS[method], label=_LABELS[method], alpha=0.85,
+                   yerr=np.array([lo, hi]), capsize=3)
+            if paper and key == "success_rate":
+                pts = [(o, paper.get((name, method))) for o, name in zip(offs, maps)]
+                pts = [(o, v) for o, v in pts if v is not None]
+                if pts:
+                    ax.scatter([p[0] for p in pts], [p[1] for p in pts], marker="*", color="k", zorder=3,
+                               s=40, label="paper" if m_idx == 1 else None)
+        ax.set_xticks(x)
+        ax.set_xticklabels([m.upper() if len(m) == 3 else m for m in maps])
+        ax.set_ylabel(label)
+        if key == "success_rate":
+            ax.set_ylim(0, 1.05)
+        if k == 0:
+            ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_steering(log: Mapping, path, windows: Iterable[tuple[int, int]] | None = None) -> Path:
+    """Agent vs applied steering of a supervised run over one or more step windows (default: the
+    first 200 steps and the last 200), interventions marked."""
+    steps = np.asarray(log["step"])
+    n = len(steps)
+    if windows is None:
+        windows = [(0, min(200, n))] + ([(max(0, n - 200), n)] if n > 400 else [])
+    windows = list(windows)
+    fig = _figure(9.0, 2.6 * len(windows))
+    for k, (a, b) in enumerate(windows):
+        ax = fig.add_subplot(len(windows), 1, k + 1)
+        s = slice(a, b)
+        ax.plot(steps[s], log["agent_steer"][s], color="tab:orange", lw=1.0, label="agent")
+        ax.plot(steps[s], log["applied_steer"][s], color="tab:blue", lw=1.0, label="applied")
+        hit = np.asarray(log["intervened"][s], dtype=bool)
+        if hit.any():
+            ax.scatter(steps[s][hit], np.asarray(log["applied_steer"][s])[hit], color="tab:red", s=8, zorder=3,
+                       label="intervention")
+        ax.set_ylabel("steering [rad]")
+        ax.set_xlim(steps[a] if a < n else 0, steps[b - 1] if b > 0 else 1)
+        if k == len(windows) - 1:
+            ax.set_xlabel("training step")
+        if k == 0:
+            ax.legend(fontsize=7, loc="upper right", ncol=3)
+    return _save(fig, path)
+
+
+def plot_trajectories(track_map, trajectories: Mapping[str, Sequence[np.ndarray]], path,
+                      crashes: Mapping[str, Sequence[np.ndarray]] | None = None) -> Path:
+    """Driven paths (arrays [N, 2] of x, y) over the map image, one colour per label."""
+    fig = _figure(6.5, 5.5)
+    ax = fig.add_subplot(1, 1, 1)
+    img = np.asarray(track_map.image)
+    h, w = img.shape
+    ox, oy = track_map.origin[0], track_map.origin[1]
+    res = track_map.resolution
+    ax.imshow(img, cmap="gray", origin="upper", extent=(ox, ox + w * res, oy, oy + h * res), vmin=0, vmax=255)
+    if track_map.centerline_array is not None:
+        c = track_map.centerline_array
+        ax.plot(np.r_[c[:, 0], c[0, 0]], np.r_[c[:, 1], c[0, 1]], "--", color="0.6", lw=0.6)
+    colours = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange"]
+    all_pts = []
+    for k, (label, paths) in enumerate(trajectories.items()):
+        col = _COLOURS.get(label, colours[k % len(colours)])
+        for i, p in enumerate(paths):
+            p = np.asarray(p)
+            if len(p):
+                all_pts.append(p[:, :2])
+                ax.plot(p[:, 0], p[:, 1], color=col, lw=0.8, alpha=0.7, label=label if i == 0 else None)
+        if crashes and crashes.get(label) is not None and len(crashes[label]):
+            pts = np.asarray(crashes[label])
+            ax.scatter(pts[:, 0], pts[:, 1], marker="x", color=col, s=30, zorder=3)
+    if all_pts:
+        pts = np.concatenate(all_pts)
+        pad = 1.0
+        ax.set_xlim(pts[:, 0].min() - pad, pts[:, 0].max() + pad)
+        ax.set_ylim(pts[:, 1].min() - pad, pts[:, 1].max() + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    if trajectories:
+        ax.legend(fontsize=7, loc="upper right")
+    return _save(fig, path)

@@ -1,0 +1,401 @@
+"""The paper's simulation study (``supsafe reproduce sim``): maps × seeds × methods, trained in
+parallel worker processes (one torch thread each), each agent tested with the supervisor removed,
+then figures and a markdown report with the tables beside the paper's values.
+
+Layout of the output directory::
+
+    runs/<map>-<method>-s<seed>/   a training run directory (config, log, agent, eval.json, ...)
+    figures/*.png                  training rewards, lap metrics, steering, trajectories
+    results.json                   every run's training summary and test metrics
+    report.md                      the report
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing as mp
+import os
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+from .errors import SupsafeError
+
+__all__ = ["PAPER_MAPS", "PAPER_RESULTS", "StudyConfig", "shared_maps_dir", "run_study"]
+
+PAPER_MAPS = ("aut", "esp", "gbr", "mco")
+
+#: What the paper reports for the simulation study (as given in the design brief). Only these are
+#: quoted as numbers; the rest of the paper's claims are qualitative.
+PAPER_RESULTS = {
+    "success_rate": {("mco", "supervisor"): 0.95, ("mco", "baseline"): 0.70},
+    "mean_lap_time_s": {"aut": 46.7, "esp": 116.4, "gbr": 100.2, "mco": 86.6},
+    "claims": [
+        "supervised agents reach about 0 intervention reward after about 4k steps",
+        "supervised agents have lower normalised lap times than the baseline on all maps",
+        "supervised agents have higher success rates (MCO: 95 % vs 70 %)",
+        "no crash during supervised training",
+    ],
+}
+
+
+@dataclass
+class StudyConfig:
+    """What the study runs."""
+
+    maps: tuple = PAPER_MAPS
+    """Map names under the shared maps directory (or shipped map names)."""
+    seeds: int = 3
+    """Seeds per map and method (0, 1, ...)."""
+    baseline_steps: int = 40_000
+    """Training steps of each baseline agent (the paper: 40k)."""
+    supervisor_steps: int = 6_000
+    """Training steps of each supervised agent (the paper: 6k)."""
+    eval_laps: int = 20
+    """Test laps per agent, supervisor removed (the paper: 20)."""
+    jobs: Optional[int] = None
+    """Worker processes (default: the CPU count)."""
+    kernel_profile: str = "robust"
+    """Kernel profile of the supervisor."""
+    schedule: str = "every_step"
+    """Update schedule of every run."""
+    shared_dir: Optional[str] = None
+    """Directory holding ``maps/`` (default ``<repo>/../shared``)."""
+    quick: bool = False
+    """Marks the reduced version (:meth:`quick_version`)."""
+
+    @classmethod
+    def quick_version(cls, **overrides) -> "StudyConfig":
+        """A few-minute version of the same pipeline: every map, 2 seeds, short training, 5 laps."""
+        values = dict(seeds=2, baseline_steps=3000, supervisor_steps=1500, eval_laps=5, quick=True)
+        values.update(overrides)
+        return cls(**values)
+
+    def validate(self) -> "StudyConfig":
+        if not self.maps:
+            raise SupsafeError("the study needs at least one map")
+        for name in ("seeds", "baseline_steps", "supervisor_steps", "eval_laps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+                raise SupsafeError(f"{name} must be a positive integer, got {v!r}")
+        if self.jobs is not None and (not isinstance(self.jobs, int) or self.jobs <= 0):
+            raise SupsafeError(f"jobs must be a positive integer, got {self.jobs!r}")
+        return self
+
+
+def shared_maps_dir(shared_dir: Optional[str] = None) -> Path:
+    """``<shared>/maps``: from ``shared_dir``, ``$SUPSAFE_SHARED_DIR`` or ``<repo>/../shared``."""
+    if shared_dir is None:
+        shared_dir = os.environ.get("SUPSAFE_SHARED_DIR")
+    if shared_dir is None:
+        repo = Path(__file__).resolve().parents[2]
+        shared_dir = repo.parent / "shared"
+    maps = Path(shared_dir) / "maps"
+    if not maps.is_dir():
+        raise SupsafeError(
+            f"the paper's maps are not available: {maps} does not exist (the study reads aut/esp/gbr/mco from "
+            "<repo>/../shared/maps; set SUPSAFE_SHARED_DIR or --shared to the directory holding maps/)"
+        )
+    return maps
+
+
+def _map_path(name: str, maps_dir: Optional[Path]) -> str:
+    from .maps import shipped_maps
+
+    if maps_dir is not None:
+        candidate = maps_dir / name / f"{name}.yaml"
+        if candidate.is_file():
+            return str(candidate)
+    if name in shipped_maps():
+        return name
+    where = f" in {maps_dir}" if maps_dir is not None else ""
+    raise SupsafeError(f"unknown map '{name}': not found{where} and not a shipped map ({', '.join(sorted(shipped_maps()))})")
+
+
+# ---------------------------------------------------------------------------------------------
+# one job (runs in a worker process)
+
+
+def _run_job(job: dict) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    from .evaluation import EvalConfig, evaluate_agent, save_laps
+    from .maps import load_map
+    from .training import TrainConfig, train
+
+    config = TrainConfig.from_dict(job["config"])
+    start = time.perf_counter()
+    summary = train(config, force=True)
+    agent = summary.pop("agent")
+    track_map = load_map(config.map, require_centerline=True)
+    metrics, laps = evaluate_agent(agent, track_map, EvalConfig(laps=config.eval_laps))
+    run_dir = Path(config.out_dir)
+    (run_dir / "eval.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    save_laps(run_dir / "eval_laps.npz", laps)
+    return {
+        "name": job["name"],
+        "map": job["map"],
+        "method": config.method,
+        "seed": config.seed,
+        "run_dir": str(run_dir),
+        "train": summary,
+        "eval": metrics,
+        "job_wall_s": time.perf_counter() - start,
+    }
+
+
+def _jobs(config: StudyConfig, out: Path, maps_dir: Optional[Path]) -> list[dict]:
+    from .td3 import TD3Config
+    from .training import TrainConfig
+
+    jobs = []
+    for name in config.maps:
+        path = _map_path(name, maps_dir)
+        for method, steps in (("baseline", config.baseline_steps), ("supervisor", config.supervisor_steps)):
+            for seed in range(config.seeds):
+                run = f"{name}-{method}-s{seed}"
+                tc = TrainConfig(
+                    map=path, method=method, steps=steps, seed=seed, out_dir=str(out / "runs" / run),
+                    td3=TD3Config(torch_threads=1, buffer_size=max(steps, 1)), schedule=config.schedule,
+                    kernel_profile=config.kernel_profile, eval_laps=config.eval_laps,
+                    checkpoint_every=max(steps // 4, 1000), progress=False, tensorboard=False,
+                )
+                jobs.append({"name": run, "map": name, "steps": steps, "config": tc.to_dict()})
+    jobs.sort(key=lambda j: -j["steps"])  # longest first: the pool finishes together
+    return jobs
+
+
+# ---------------------------------------------------------------------------------------------
+# the study
+
+
+def run_study(config: StudyConfig, out, *, force: bool = False, log=print) -> dict:
+    """Run the study into ``out``; returns ``{"report": path, "results": [...], "wall_s": ...}``."""
+    from .maps import load_map
+    from .supervisor import get_kernel, kernel_params
+
+    config.validate()
+    out = Path(out)
+    if out.exists() and any(out.iterdir()):
+        if not force:
+            raise SupsafeError(f"{out}: output directory exists (use --force to replace it)")
+        _clear_study_dir(out)
+    out.mkdir(parents=True, exist_ok=True)
+    needs_shared = any(not _is_shipped(m) for m in config.maps)
+    maps_dir = shared_maps_dir(config.shared_dir) if needs_shared else None
+    started = time.perf_counter()
+
+    # Kernels first, in this process with every core, so workers only load them from the cache.
+    for name in config.maps:
+        track_map = load_map(_map_path(name, maps_dir), require_centerline=True)
+        _, info = get_kernel(track_map, kernel_params(config.kernel_profile))
+        log(f"kernel {name}: {'cached' if info['cached'] else f'built in {info['build_s']:.1f} s'} ({info['path']})")
+
+    jobs = _jobs(config, out, maps_dir)
+    n_jobs = config.jobs or os.cpu_count() or 1
+    log(f"{len(jobs)} runs on {min(n_jobs, len(jobs))} worker(s)")
+    results = []
+    if n_jobs == 1:
+        for job in jobs:
+            results.append(_run_job(job))
+            _log_result(log, results[-1], len(results), len(jobs))
+    else:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(min(n_jobs, len(jobs))) as pool:
+            for res in pool.imap_unordered(_run_job, jobs):
+                results.append(res)
+                _log_result(log, res, len(results), len(jobs))
+    results.sort(key=lambda r: (r["map"], r["method"], r["seed"]))
+    wall = time.perf_counter() - started
+    (out / "results.json").write_text(
+        json.dumps({"config": _config_dict(config), "wall_s": wall, "runs": results}, indent=2) + "\n",
+        encoding="utf-8",
+    )
+    figures = make_figures(results, out / "figures", maps_dir)
+    report = write_report(config, results, figures, out / "report.md", wall)
+    return {"report": report, "results": results, "wall_s": wall, "figures": figures}
+
+
+def _is_shipped(name: str) -> bool:
+    from .maps import shipped_maps
+
+    return name in shipped_maps() and name not in PAPER_MAPS
+
+
+def _log_result(log, res: dict, k: int, n: int) -> None:
+    e, t = res["eval"], res["train"]
+    log(
+        f"[{k}/{n}] {res['name']}: {t['steps']} steps in {t['wall_s']:.0f} s, {t['training_crashes']} crashes, "
+        f"{t['interventions']} interventions; test success {e['success_rate']:.0%}"
+    )
+
+
+def _clear_study_dir(out: Path) -> None:
+    import shutil
+
+    known = {"runs", "figures", "results.json", "report.md"}
+    others = [p.name for p in out.iterdir() if p.name not in known]
+    if others:
+        raise SupsafeError(f"{out}: --force only replaces a previous study; it also holds {', '.join(sorted(others)[:5])}")
+    for p in out.iterdir():
+        shutil.rmtree(p) if p.is_dir() else p.unlink()
+
+
+def _config_dict(config: StudyConfig) -> dict:
+    from dataclasses import asdict
+
+    d = asdict(config)
+    d["maps"] = list(config.maps)
+    return d
+
+
+# ---------------------------------------------------------------------------------------------
+# figures and report
+
+
+def _stats(values):
+    vals = [v for v in values if v is not None and np.isfinite(v)]
+    if not vals:
+        return None
+    return float(np.mean(vals)), float(np.min(vals)), float(np.max(vals))
+
+
+def _fmt_stats(s, fmt=".2f", pct=False) -> str:
+    if s is None:
+        return "n/a"
+    if pct:
+        return f"{s[0]:.0%} [{s[1]:.0%}, {s[2]:.0%}]"
+    return f"{s[0]:{fmt}} [{s[1]:{fmt}}, {s[2]:{fmt}}]"
+
+
+def make_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Optional[Path] = None) -> dict:
+    """The study's figures; returns name -> path."""
+    from .evaluation import load_laps
+    from .maps import load_map
+    from .plots import plot_lap_metrics, plot_steering, plot_trajectories, plot_training_rewards
+    from .training import read_log
+
+    fig_dir = Path(fig_dir)
+    logs = {r["name"]: read_log(r["run_dir"]) for r in results}
+    runs = [{"map": r["map"], "method": r["method"], "seed": r["seed"], "reward": logs[r["name"]]["reward"]} for r in results]
+    figures = {"training_rewards": plot_training_rewards(runs, fig_dir / "training_rewards.png")}
+    lap_rows = [{"map": r["map"], "method": r["method"], **r["eval"]} for r in results]
+    figures["lap_metrics"] = plot_lap_metrics(lap_rows, fig_dir / "lap_metrics.png", paper=PAPER_RESULTS["success_rate"])
+    sup = [r for r in results if r["method"] == "supervisor"]
+    if sup:
+        first = sup[0]
+        figures["steering"] = plot_steering(logs[first["name"]], fig_dir / f"steering_{first['map']}.png")
+    for name in sorted({r["map"] for r in results}):
+        track_map = load_map(_map_path(name, maps_dir), require_centerline=True)
+        trajectories, crashes = {}, {}
+        for method in ("baseline", "supervisor"):
+            group = [r for r in results if r["map"] == name and r["method"] == method and r["seed"] == 0]
+            if not group:
+                continue
+            laps = load_laps(Path(group[0]["run_dir"]) / "eval_laps.npz")
+            trajectories[method] = laps["paths"]
+            crashes[method] = [p[-1] for p, c in zip(laps["paths"], laps["crashed"]) if c]
+        figures[f"trajectories_{name}"] = plot_trajectories(
+            track_map, trajectories, fig_dir / f"trajectories_{name}.png", crashes=crashes
+        )
+    return figures
+
+
+def _late_intervention_reward(run_dir: str, last: int = 1000) -> float:
+    """Mean reward per 20 steps over the last ``last`` steps (supervised: -interventions/20 steps)."""
+    from .training import read_log
+
+    r = read_log(run_dir)["reward"]
+    tail = r[-last:] if len(r) >= last else r
+    return float(tail.sum() / max(len(tail), 1) * 20.0)
+
+
+def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, path: Path, wall_s: float) -> Path:
+    """The study's markdown report."""
+    maps = sorted({r["map"] for r in results})
+    lines = [
+        f"# supsafe simulation study{' (quick version)' if config.quick else ''}",
+        "",
+        f"Maps {', '.join(m.upper() for m in maps)}; {config.seeds} seed(s); baseline {config.baseline_steps} steps, "
+        f"supervised {config.supervisor_steps} steps; {config.eval_laps} test laps per agent with the supervisor "
+        f"removed; kernel profile `{config.kernel_profile}`; schedule `{config.schedule}`. Wall time {wall_s:.0f} s "
+        f"({wall_s / 60:.1f} min) with {config.jobs or os.cpu_count()} worker(s).",
+        "",
+        "Values are `mean [min, max]` over seeds.",
+        "",
+        "## Training",
+        "",
+        "| map | method | steps | crashes during training | interventions | intervention reward / 20 steps, last 1k steps |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in maps:
+        for method in ("baseline", "supervisor"):
+            group = [r for r in results if r["map"] == name and r["method"] == method]
+            if not group:
+                continue
+            crashes = [r["train"]["training_crashes"] for r in group]
+            inter = [r["train"]["interventions"] for r in group]
+            late = _stats([_late_intervention_reward(r["run_dir"]) for r in group]) if method == "supervisor" else None
+            lines.append(
+                f"| {name.upper()} | {method} | {group[0]['train']['steps']} | {sum(crashes)} (per seed {crashes}) | "
+                f"{'—' if method == 'baseline' else _fmt_stats(_stats(inter), '.0f')} | "
+                f"{'—' if late is None else _fmt_stats(late, '.3f')} |"
+            )
+    lines += [
+        "",
+        "## Test laps (supervisor removed)",
+        "",
+        "| map | method | success rate | paper success | normalised lap time | lap time [s] | distance [m] | mean abs steering [rad] | total curvature [1/m] | crashes |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    checks = []
+    for name in maps:
+        per_method = {}
+        for method in ("baseline", "supervisor"):
+            group = [r for r in results if r["map"] == name and r["method"] == method]
+            if not group:
+                continue
+            ev = [r["eval"] for r in group]
+            sr = _stats([e["success_rate"] for e in ev])
+            per_method[method] = sr
+            paper = PAPER_RESULTS["success_rate"].get((name, method))
+            lines.append(
+                f"| {name.upper()} | {method} | {_fmt_stats(sr, pct=True)} | {'—' if paper is None else f'{paper:.0%}'} | "
+                f"{_fmt_stats(_stats([e['normalised_lap_time'] for e in ev]), '.3f')} | "
+                f"{_fmt_stats(_stats([e['lap_time_s'] for e in ev]), '.1f')} | "
+                f"{_fmt_stats(_stats([e['distance_m'] for e in ev]), '.1f')} | "
+                f"{_fmt_stats(_stats([e['mean_abs_steering'] for e in ev]), '.3f')} | "
+                f"{_fmt_stats(_stats([e['total_curvature'] for e in ev]), '.0f')} | "
+                f"{sum(e['crashes'] for e in ev)} |"
+            )
+        if "supervisor" in per_method and "baseline" in per_method and per_method["supervisor"] and per_method["baseline"]:
+            checks.append((name, per_method["supervisor"][0], per_method["baseline"][0]))
+    sup_crashes = sum(r["train"]["training_crashes"] for r in results if r["method"] == "supervisor")
+    n_sup = sum(1 for r in results if r["method"] == "supervisor")
+    lines += [
+        "",
+        f"Paper's mean lap times used to normalise: "
+        + ", ".join(f"{k.upper()} {v} s" for k, v in PAPER_RESULTS["mean_lap_time_s"].items()) + ".",
+        "",
+        "## Against the paper's claims",
+        "",
+        f"- Crashes during supervised training: **{sup_crashes}** over {n_sup} run(s) (paper: none).",
+    ]
+    for name, s, b in checks:
+        paper = PAPER_RESULTS["success_rate"].get((name, "supervisor"))
+        verdict = "≥" if s >= b else "<"
+        extra = "" if paper is None else f"; paper {paper:.0%}: {'reached' if s >= paper else 'not reached'}"
+        lines.append(f"- {name.upper()}: supervised success {s:.0%} {verdict} baseline {b:.0%}{extra}.")
+    lines += ["", "The paper's qualitative claims:", ""] + [f"- {c}" for c in PAPER_RESULTS["claims"]]
+    lines += ["", "## Figures", ""]
+    for key, fig in figures.items():
+        lines.append(f"![{key}]({Path(fig).relative_to(path.parent).as_posix()})")
+        lines.append("")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path

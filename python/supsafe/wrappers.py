@@ -1,0 +1,271 @@
+"""Gymnasium wrappers for the two training methods of the paper.
+
+* :class:`SupervisorWrapper` — the supervised reformulation. Every action is checked by the C++
+  supervisor from the car's true state; an unsafe one is replaced by the supervisor's safe action.
+  An intervention is the agent's only signal: reward -1 and ``terminated=True`` (0 otherwise). The
+  car is *not* reset: the next ``reset()`` (without seed or options) continues from where it is,
+  so the episode boundary exists only for the learner, as on the real car.
+* :class:`BaselineReward` — conventional training: progress reward Δp / p_total along the
+  centerline, +1 per completed lap, -1 on a crash (terminated; the next ``reset()`` puts the car
+  back at the start), optional truncation after ``max_episode_steps``.
+
+Both work with any gymnasium agent. They need, from the wrapped environment, what
+:class:`supsafe.env.F1TenthEnv` provides (see the functions at the end of this module, the only
+place that knows its interface): the true vehicle state, a step with an explicit (steer, speed)
+command (the supervisor's stop needs speed 0), a reset to a given pose, and a snapshot / restore of
+its state for checkpoints.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .errors import SupsafeError
+
+__all__ = [
+    "SupervisorWrapper",
+    "BaselineReward",
+    "true_state",
+    "step_command",
+    "reset_pose",
+    "snapshot_env",
+    "restore_env",
+]
+
+
+class SupervisorWrapper(gym.Wrapper):
+    """Checks every action with ``supervisor`` (a :class:`supsafe._core.Supervisor`).
+
+    ``step(action)``: ``action`` is the normalised steering in [-1, 1] (x ``max_steer`` rad). The
+    supervisor sees the environment's true state; the applied command is its decision (the agent's
+    own action when safe). Returns reward -1 and ``terminated=True`` when it intervened, else 0;
+    a collision (which the supervisor should make impossible) also gives -1, terminates, and makes
+    the next ``reset()`` a real one. ``info`` gains ``agent_action``, ``applied_action`` (normalised,
+    shape (1,)), ``applied_speed``, ``intervened``, ``supervisor_status`` (``"safe"``,
+    ``"intervened"``, ``"no_safe_action"``), ``fallback`` and ``lap_completed``.
+
+    ``reset()`` after an intervention continues from the current state and returns the latest
+    observation (``info["continued"] = True``); ``reset(seed=...)`` or ``reset(options=...)`` always
+    resets the car. Counters: ``interventions``, ``no_safe_action``, ``crashes``, ``steps``.
+    """
+
+    def __init__(self, env: gym.Env, supervisor) -> None:
+        super().__init__(env)
+        if supervisor is None:
+            raise SupsafeError("SupervisorWrapper needs a supervisor")
+        self.supervisor = supervisor
+        base = env.unwrapped
+        self._max_steer = float(base.max_steer)
+        self._speed = float(base.speed)
+        self._continue = False
+        self._last_obs: np.ndarray | None = None
+        self._last_laps = 0
+        self.interventions = 0
+        self.no_safe_action = 0
+        self.crashes = 0
+        self.steps = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if self._continue and seed is None and not options:
+            self._continue = False
+            return self._last_obs.copy(), {"continued": True}
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.supervisor.reset(pending_steer=pending_steer(self.env))
+        self._continue = False
+        self._last_obs = np.array(obs, copy=True)
+        self._last_laps = int(info.get("laps", 0))
+        return obs, info
+
+    def step(self, action):
+        from .supervisor import FALLBACK_NAMES, STATUS_NAMES
+
+        a = np.asarray(action, dtype=np.float32).reshape(-1)
+        agent_norm = float(np.clip(a[0], -1.0, 1.0)) if np.isfinite(a[0]) else float("nan")
+        decision = self.supervisor.supervise(true_state(self.env), agent_norm * self._max_steer, self._speed)
+        obs, _, terminated, truncated, info = step_command(self.env, decision.steer, decision.speed)
+        status = STATUS_NAMES[decision.status]
+        intervened = bool(decision.intervened)
+        collision = bool(info.get("collision", False))
+        self.steps += 1
+        self.interventions += intervened
+        self.no_safe_action += status == "no_safe_action"
+        self.crashes += collision
+        reward = -1.0 if (intervened or collision) else 0.0
+        laps = int(info.get("laps", 0))
+        info["agent_action"] = np.array([agent_norm], dtype=np.float32)
+        info["applied_action"] = np.array([decision.steer / self._max_steer], dtype=np.float32)
+        info["applied_speed"] = float(decision.speed)
+        info["intervened"] = intervened
+        info["supervisor_status"] = status
+        info["fallback"] = FALLBACK_NAMES[decision.fallback]
+        info["lap_completed"] = laps > self._last_laps
+        self._last_laps = laps
+        self._last_obs = np.array(obs, copy=True)
+        if terminated or truncated or collision:
+            # The environment ended the car's episode (a crash, a time limit): reset it for real.
+            self._continue = False
+            terminated = bool(terminated or collision)
+        elif intervened:
+            self._continue = True
+            terminated = True
+        return obs, reward, terminated, truncated, info
+
+    # checkpoint support
+    def get_wrapper_state(self) -> dict:
+        return {
+            "continue": self._continue,
+            "last_obs": None if self._last_obs is None else self._last_obs.tolist(),
+            "last_laps": self._last_laps,
+            "pending_steer": float(self.supervisor.pending_steer),
+            "counters": [self.interventions, self.no_safe_action, self.crashes, self.steps],
+        }
+
+    def set_wrapper_state(self, state: dict) -> None:
+        self._continue = bool(state["continue"])
+        self._last_obs = None if state["last_obs"] is None else np.asarray(state["last_obs"], dtype=np.float32)
+        self._last_laps = int(state["last_laps"])
+        self.supervisor.pending_steer = float(state["pending_steer"])
+        self.interventions, self.no_safe_action, self.crashes, self.steps = (int(v) for v in state["counters"])
+
+
+class BaselineReward(gym.Wrapper):
+    """The conventional reward: ``(p_t - p_{t-1}) / p_total`` along the centerline, ``+lap_reward``
+    when a lap is completed, and ``crash_reward`` (replacing the rest) with ``terminated=True`` on a
+    collision. ``max_episode_steps`` truncates long episodes (they bootstrap). ``info`` gains
+    ``agent_action``, ``applied_action`` (the same), ``intervened=False`` and ``lap_completed``."""
+
+    def __init__(self, env: gym.Env, max_episode_steps: int | None = None, crash_reward: float = -1.0,
+                 lap_reward: float = 1.0) -> None:
+        super().__init__(env)
+        self.track_length = float(track_length(env))
+        if not (self.track_length > 0):
+            raise SupsafeError("BaselineReward needs a track with a centerline of positive length")
+        if max_episode_steps is not None and max_episode_steps <= 0:
+            raise SupsafeError(f"max_episode_steps must be positive, got {max_episode_steps}")
+        self.max_episode_steps = max_episode_steps
+        self.crash_reward = float(crash_reward)
+        self.lap_reward = float(lap_reward)
+        self._progress = 0.0
+        self._laps = 0
+        self._elapsed = 0
+        self.crashes = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._progress = float(info.get("progress", 0.0))
+        self._laps = int(info.get("laps", 0))
+        self._elapsed = 0
+        return obs, info
+
+    def step(self, action):
+        obs, _, terminated, truncated, info = self.env.step(action)
+        progress, laps = float(info.get("progress", self._progress)), int(info.get("laps", self._laps))
+        collision = bool(info.get("collision", False))
+        reward = (progress - self._progress) / self.track_length
+        lap_completed = laps > self._laps
+        if lap_completed:
+            reward += self.lap_reward * (laps - self._laps)
+        if collision:
+            reward = self.crash_reward
+            terminated = True
+            self.crashes += 1
+        self._progress, self._laps = progress, laps
+        self._elapsed += 1
+        if self.max_episode_steps is not None and self._elapsed >= self.max_episode_steps and not terminated:
+            truncated = True
+        a = np.asarray(action, dtype=np.float32).reshape(-1)
+        info["agent_action"] = a
+        info["applied_action"] = a
+        info["intervened"] = False
+        info["lap_completed"] = lap_completed
+        return obs, float(reward), bool(terminated), bool(truncated), info
+
+    def get_wrapper_state(self) -> dict:
+        return {"progress": self._progress, "laps": self._laps, "elapsed": self._elapsed, "crashes": self.crashes}
+
+    def set_wrapper_state(self, state: dict) -> None:
+        self._progress = float(state["progress"])
+        self._laps = int(state["laps"])
+        self._elapsed = int(state["elapsed"])
+        self.crashes = int(state["crashes"])
+
+
+# ---------------------------------------------------------------------------------------------
+# What the wrappers, the training loop and the evaluation need from supsafe's environment.
+
+
+def true_state(env) -> np.ndarray:
+    """The car's 7-D state [x, y, steer, speed, yaw, yaw_rate, slip] (float64)."""
+    return np.asarray(env.unwrapped.vehicle_state(), dtype=np.float64)
+
+
+def pending_steer(env) -> float:
+    """The steering command at the head of the actuator FIFO (what the supervisor must assume)."""
+    base = env.unwrapped
+    getter = getattr(base, "pending_steer", None)
+    if getter is None:
+        return 0.0
+    value = getter() if callable(getter) else getter
+    value = np.asarray(value, dtype=np.float64).reshape(-1)
+    return float(value[-1]) if value.size else 0.0
+
+
+def step_command(env, steer: float, speed: float):
+    """One planner period with an explicit (steering [rad], speed [m/s]) command."""
+    return env.unwrapped.step_command(steer, speed)
+
+
+def reset_pose(env, pose, speed: float | None = None):
+    """Reset the car at ``pose`` (x, y, yaw) with ``speed``; returns ``(obs, info)``."""
+    options: dict[str, Any] = {"pose": tuple(float(v) for v in pose)}
+    if speed is not None:
+        options["speed"] = float(speed)
+    return env.unwrapped.reset(options=options)
+
+
+def track_length(env) -> float:
+    """Length of the track's centerline [m]."""
+    return float(env.unwrapped.track_map.centerline.length)
+
+
+def _chain(env):
+    """The wrappers from the outermost in, then the base environment."""
+    out = []
+    e = env
+    while isinstance(e, gym.Wrapper):
+        out.append(e)
+        e = e.env
+    out.append(e)
+    return out
+
+
+def snapshot_env(env) -> dict:
+    """Everything needed to continue exactly where the environment (and supsafe's wrappers) are."""
+    chain = _chain(env)
+    base = chain[-1]
+    if not hasattr(base, "get_state"):
+        raise SupsafeError(f"{type(base).__name__} cannot be checkpointed (no get_state)")
+    return {
+        "base": base.get_state(),
+        "wrappers": [w.get_wrapper_state() if hasattr(w, "get_wrapper_state") else None for w in chain[:-1]],
+    }
+
+
+def restore_env(env, snap: dict) -> None:
+    """Undo :func:`snapshot_env`'s difference: the environment continues from the snapshot."""
+    chain = _chain(env)
+    states = snap["wrappers"]
+    if len(states) != len(chain) - 1:
+        raise SupsafeError("the checkpoint's environment has other wrappers than this one")
+    chain[-1].set_state(snap["base"])
+    for w, s in zip(chain[:-1], states):
+        if s is not None:
+            w.set_wrapper_state(s)
+
+
+def _finite(v: float) -> bool:
+    return isinstance(v, (int, float)) and math.isfinite(v)
