@@ -195,7 +195,8 @@ def run_study(config: StudyConfig, out, *, force: bool = False, log=print) -> di
     for name in config.maps:
         track_map = load_map(_map_path(name, maps_dir), require_centerline=True)
         _, info = get_kernel(track_map, kernel_params(config.kernel_profile))
-        log(f"kernel {name}: {'cached' if info['cached'] else f'built in {info['build_s']:.1f} s'} ({info['path']})")
+        how = "cached" if info["cached"] else "built in {:.1f} s".format(info["build_s"])
+        log(f"kernel {name}: {how} ({info['path']})")
 
     jobs = _jobs(config, out, maps_dir)
     n_jobs = config.jobs or os.cpu_count() or 1

@@ -625,6 +625,11 @@ def train(
                 callback(t, info)
             if out is not None and (t + 1) % config.checkpoint_every == 0 and t + 1 < config.steps:
                 checkpoint()
+    except BaseException:
+        # Keep what was logged (a resume cuts the log back to the last checkpoint anyway).
+        if log is not None:
+            log.close()
+        raise
     finally:
         bar.close()
         if writer is not None:

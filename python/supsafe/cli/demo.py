@@ -91,7 +91,7 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     stats = kernel.stats
     say(
         f"viability kernel ({kernel_profile}): "
-        + ("reused from cache" if kinfo["cached"] else f"built in {kinfo['build_s']:.1f} s")
+        + ("reused from cache" if kinfo["cached"] else "built in {:.1f} s".format(kinfo["build_s"]))
         + f", {stats['safe_fraction']:.1%} of drivable states safe ({kinfo['path']})"
     )
     supervisor = make_supervisor(track_map, kernel)
@@ -170,7 +170,7 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
         "",
         "## Kernel",
         "",
-        f"- profile `{profile}`, {'reused from the cache' if kinfo['cached'] else f'built in {kinfo['build_s']:.1f} s'}",
+        f"- profile `{profile}`, " + ("reused from the cache" if kinfo["cached"] else "built in {:.1f} s".format(kinfo["build_s"])),
         f"- safe states: {kstats['safe_states']:,} of {kstats['drivable_states']:,} drivable ({kstats['safe_fraction']:.1%})",
         "",
         "## Training (supervisor on)",
@@ -194,7 +194,7 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
         "|---|---|",
         f"| laps | {metrics['laps']} |",
         f"| success rate | {metrics['success_rate']:.0%} |",
-        f"| lap time | {'n/a' if metrics['lap_time_s'] is None else f'{metrics['lap_time_s']:.1f} s'} |",
+        "| lap time | " + ("n/a" if metrics["lap_time_s"] is None else "{:.1f} s".format(metrics["lap_time_s"])) + " |",
         *([f"| normalised lap time | {nlt:.3f} |"] if nlt is not None else []),
         f"| distance | {metrics['distance_m']:.1f} m |",
         f"| mean abs steering | {metrics['mean_abs_steering']:.3f} rad |",

@@ -1,0 +1,122 @@
+"""Test-lap evaluation: scripted policies on the fake corridor (exact expected metrics), the
+supervisor option, summaries, bad input; and pure pursuit as the 'agent' on a shipped map."""
+
+import json
+
+import numpy as np
+import pytest
+from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
+
+from supsafe.errors import SupsafeError
+from supsafe.evaluation import EvalConfig, LapResult, evaluate_run, run_laps, start_poses, summarise
+from supsafe.td3 import TD3, TD3Config
+
+
+def _straight(obs):
+    return np.array([0.0], np.float32)
+
+
+def _into_the_wall(obs):
+    return np.array([1.0], np.float32)
+
+
+def test_straight_policy_completes_every_lap_with_exact_metrics():
+    env = FakeCorridorEnv()
+    laps = run_laps(_straight, env, env.track_map, EvalConfig(laps=4))
+    assert [lap.completed for lap in laps] == [True] * 4
+    assert [lap.start_s for lap in laps] == pytest.approx([0.0, 5.0, 10.0, 15.0])
+    m = summarise(laps, "fake")
+    assert m["success_rate"] == 1.0 and m["crashes"] == 0 and m["timeouts"] == 0
+    # 0.2 m per 0.1 s step: a 20 m lap takes 100 (or, with float rounding, 101) steps
+    assert m["lap_time_s"] == pytest.approx(LAP_LENGTH / env.speed, abs=0.11)
+    assert m["distance_m"] == pytest.approx(LAP_LENGTH, abs=0.21)
+    assert m["total_curvature"] == pytest.approx(0.0, abs=1e-9)
+    assert m["mean_abs_steering"] == 0.0
+    assert m["normalised_lap_time"] is None  # not one of the paper's maps
+    assert m["interventions_per_lap"] == 0.0
+
+
+def test_a_policy_that_steers_into_the_wall_crashes_every_lap():
+    env = FakeCorridorEnv()
+    laps = run_laps(_into_the_wall, env, env.track_map, EvalConfig(laps=3))
+    m = summarise(laps, "fake")
+    assert m["success_rate"] == 0.0 and m["crashes"] == 3 and m["lap_time_s"] is None
+    assert m["mean_abs_steering"] == pytest.approx(0.4)
+    assert all(lap.crashed and not lap.timed_out for lap in laps)
+
+
+def test_with_the_supervisor_the_same_policy_is_kept_safe_and_interventions_are_counted():
+    env = FakeCorridorEnv()
+    laps = run_laps(_into_the_wall, env, env.track_map, EvalConfig(laps=2, with_supervisor=True),
+                    supervisor=FakeSupervisor())
+    m = summarise(laps, "fake", with_supervisor=True)
+    assert m["crashes"] == 0 and m["success_rate"] == 1.0
+    assert m["interventions_per_lap"] > 0
+    assert m["with_supervisor"] is True
+
+
+def test_time_limit_ends_a_lap_as_a_failure():
+    env = FakeCorridorEnv(speed=0.5)
+    laps = run_laps(_straight, env, env.track_map, EvalConfig(laps=1, time_limit_s=5.0))
+    assert laps[0].timed_out and not laps[0].completed
+    assert len(laps[0].steering) == 50
+
+
+def test_normalised_lap_time_uses_the_papers_mean_lap_time():
+    lap = LapResult(start_s=0.0, completed=True, crashed=False, timed_out=False, time_s=86.6 / 2,
+                    path=np.array([[0.0, 0.0], [1.0, 0.0]]), steering=np.zeros(3), agent_steering=np.zeros(3))
+    m = summarise([lap], "mco")
+    assert m["normalised_lap_time"] == pytest.approx(0.5)
+
+
+def test_start_poses_are_spread_along_the_centerline():
+    env = FakeCorridorEnv()
+    assert [p[0] for p in start_poses(env.track_map, 2)] == [0.0, 10.0]
+    assert [p[0] for p in start_poses(env.track_map, 3, spread=False)] == [0.0, 0.0, 0.0]
+
+
+def test_bad_input():
+    with pytest.raises(SupsafeError, match="laps must be a positive integer"):
+        EvalConfig(laps=0).validate()
+    with pytest.raises(SupsafeError, match="no test laps"):
+        summarise([])
+
+
+def test_evaluate_run_errors(tmp_path):
+    with pytest.raises(SupsafeError, match="no such run directory"):
+        evaluate_run(tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SupsafeError, match="not a training run directory"):
+        evaluate_run(tmp_path / "empty")
+
+
+def test_a_checkpoint_of_another_observation_size_is_a_clear_error(tmp_path):
+    pytest.importorskip("supsafe.env")
+    agent = TD3(7, 1, TD3Config(hidden_sizes=(8, 8)))
+    path = agent.save(tmp_path / "agent.pt")
+    with pytest.raises(SupsafeError, match="observations of size 7"):
+        evaluate_run(path, map_name="lab17", laps=1)
+
+
+def test_pure_pursuit_as_the_agent_completes_laps_on_a_shipped_map():
+    pytest.importorskip("supsafe.env")
+    from supsafe import _core
+    from supsafe.env import F1TenthEnv
+    from supsafe.maps import load_map
+    from supsafe.wrappers import true_state
+
+    track = load_map("lab17", require_centerline=True)
+    env = F1TenthEnv(track_map=track)
+    pp = _core.PurePursuit(track.centerline)
+
+    def policy(obs):
+        s = true_state(env)
+        return np.array([pp.steer(s[0], s[1], s[4]) / env.max_steer], np.float32)
+
+    laps = run_laps(policy, env, track, EvalConfig(laps=2))
+    m = summarise(laps, track.name)
+    assert m["success_rate"] == 1.0 and m["crashes"] == 0
+    assert m["lap_time_s"] == pytest.approx(track.centerline.length / env.speed, rel=0.15)
+    assert m["distance_m"] == pytest.approx(track.centerline.length, rel=0.1)
+    assert 0.0 < m["mean_abs_steering"] < 0.4
+    json.dumps(m)  # plain values only

@@ -1,0 +1,155 @@
+"""SupervisorWrapper and BaselineReward semantics (on a fake corridor env and fake supervisor), and
+a smoke run with stable-baselines3's TD3 through the wrapper."""
+
+import math
+
+import numpy as np
+import pytest
+from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
+
+from supsafe.errors import SupsafeError
+from supsafe.wrappers import BaselineReward, SupervisorWrapper, restore_env, snapshot_env
+
+
+def _drift_to_wall(env, steer=1.0, limit=200):
+    """Step with a constant action until the supervisor intervenes; returns that step's result."""
+    for _ in range(limit):
+        out = env.step(np.array([steer], np.float32))
+        if out[4]["intervened"]:
+            return out
+        assert out[1] == 0.0 and not out[2]
+    raise AssertionError("the supervisor never intervened")
+
+
+def test_safe_step_passes_the_agent_action_with_zero_reward():
+    env = SupervisorWrapper(FakeCorridorEnv(), FakeSupervisor())
+    env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(np.array([0.1], np.float32))
+    assert reward == 0.0 and not terminated and not truncated
+    assert info["intervened"] is False and info["supervisor_status"] == "safe" and info["fallback"] == "none"
+    np.testing.assert_allclose(info["agent_action"], [0.1], rtol=1e-6)
+    np.testing.assert_allclose(info["applied_action"], info["agent_action"], rtol=1e-6)
+    assert env.unwrapped.steer == pytest.approx(0.04, rel=1e-6)
+
+
+def test_intervention_is_terminal_with_reward_minus_one_and_applies_the_safe_action():
+    base = FakeCorridorEnv()
+    env = SupervisorWrapper(base, FakeSupervisor())
+    env.reset(seed=0)
+    obs, reward, terminated, truncated, info = _drift_to_wall(env)
+    assert reward == -1.0 and terminated and not truncated
+    assert info["intervened"] is True and info["supervisor_status"] == "intervened"
+    assert info["fallback"] == "pure_pursuit"
+    assert info["agent_action"][0] == pytest.approx(1.0)
+    assert info["applied_action"][0] < 1.0  # the safe action, not the agent's
+    assert base.steer == pytest.approx(info["applied_action"][0] * base.max_steer, rel=1e-6)
+    assert env.interventions == 1
+
+
+def test_reset_after_an_intervention_continues_from_the_current_state():
+    base = FakeCorridorEnv()
+    env = SupervisorWrapper(base, FakeSupervisor())
+    env.reset(seed=0)
+    obs, *_ = _drift_to_wall(env)
+    state_before, resets_before = base.vehicle_state(), base.resets
+    obs2, info = env.reset()
+    assert info.get("continued") is True
+    assert base.resets == resets_before  # the car was not reset
+    np.testing.assert_array_equal(base.vehicle_state(), state_before)
+    np.testing.assert_array_equal(obs2, obs)
+    # an explicit seed (or options) always resets the car
+    env.reset(seed=1)
+    assert base.resets == resets_before + 1 and base.x == 0.0
+
+
+def test_no_safe_action_stops_the_car_and_is_counted():
+    base = FakeCorridorEnv()
+    env = SupervisorWrapper(base, FakeSupervisor())
+    env.reset(seed=0)
+    _, reward, terminated, _, info = env.step(np.array([np.nan], np.float32))
+    assert info["supervisor_status"] == "no_safe_action" and info["fallback"] == "stop"
+    assert info["applied_speed"] == 0.0 and base.v == 0.0
+    assert reward == -1.0 and terminated
+    assert env.no_safe_action == 1
+
+
+def test_a_collision_under_the_wrapper_ends_the_car_episode():
+    class Blind(FakeSupervisor):
+        def supervise(self, state, steer, speed):  # approves everything
+            from types import SimpleNamespace
+
+            from supsafe import _core
+
+            return SimpleNamespace(steer=steer, speed=speed, status=_core.SupervisorStatus.SAFE,
+                                   fallback=_core.Fallback.NONE, mode=-1, intervened=False)
+
+    base = FakeCorridorEnv()
+    env = SupervisorWrapper(base, Blind())
+    env.reset(seed=0)
+    for _ in range(100):
+        _, reward, terminated, _, info = env.step(np.array([1.0], np.float32))
+        if terminated:
+            break
+    assert info["collision"] and reward == -1.0 and env.crashes == 1
+    resets = base.resets
+    env.reset()
+    assert base.resets == resets + 1  # a crash is a real reset, not a continuation
+
+
+def test_wrapper_snapshot_restores_the_continuation_state():
+    base = FakeCorridorEnv()
+    env = SupervisorWrapper(base, FakeSupervisor())
+    env.reset(seed=0)
+    _drift_to_wall(env)
+    snap = snapshot_env(env)
+    env.reset(seed=3)
+    env.step(np.array([0.2], np.float32))
+    restore_env(env, snap)
+    obs, info = env.reset()
+    assert info.get("continued") is True
+    assert env.interventions == 1
+
+
+def test_baseline_reward_values_on_a_scripted_path():
+    base = FakeCorridorEnv()
+    env = BaselineReward(base, max_episode_steps=1000)
+    env.reset(seed=0)
+    step_len = base.speed * base.period  # straight ahead: 0.2 m per step
+    rewards = []
+    for _ in range(int(LAP_LENGTH / step_len) + 5):
+        _, r, terminated, truncated, info = env.step(np.array([0.0], np.float32))
+        rewards.append(r)
+        assert not terminated and not truncated
+    rewards = np.array(rewards)
+    lap_step = int(np.argmax(rewards > 0.5))
+    assert rewards[lap_step] == pytest.approx(1.0 + step_len / LAP_LENGTH, rel=1e-6)
+    others = np.delete(rewards, lap_step)
+    np.testing.assert_allclose(others, step_len / LAP_LENGTH, rtol=1e-6)
+    assert (lap_step + 1) * step_len == pytest.approx(LAP_LENGTH, abs=1.5 * step_len)  # float sums
+    # a crash: -1 and terminated
+    while True:
+        _, r, terminated, truncated, info = env.step(np.array([1.0], np.float32))
+        if terminated:
+            break
+    assert r == -1.0 and info["collision"] and env.crashes == 1
+
+
+def test_baseline_truncates_after_max_episode_steps():
+    env = BaselineReward(FakeCorridorEnv(), max_episode_steps=5)
+    env.reset(seed=0)
+    flags = [env.step(np.array([0.0], np.float32))[3] for _ in range(5)]
+    assert flags == [False] * 4 + [True]
+    with pytest.raises(SupsafeError):
+        BaselineReward(FakeCorridorEnv(), max_episode_steps=0)
+
+
+def test_stable_baselines3_td3_trains_through_the_wrapper():
+    sb3 = pytest.importorskip("stable_baselines3")
+    env = SupervisorWrapper(FakeCorridorEnv(), FakeSupervisor())
+    model = sb3.TD3("MlpPolicy", env, learning_starts=50, policy_kwargs={"net_arch": [32, 32]}, seed=0,
+                    device="cpu", verbose=0)
+    model.learn(total_timesteps=300)
+    assert env.steps == 300
+    assert env.crashes == 0
+    assert env.interventions > 0
+    assert math.isfinite(float(model.predict(np.zeros(3, np.float32), deterministic=True)[0][0]))
