@@ -18,6 +18,7 @@ __all__ = [
 
 _COLOURS = {"baseline": "tab:red", "supervisor": "tab:blue"}
 _LABELS = {"baseline": "baseline (conventional)", "supervisor": "supervisor (reformulated)"}
+_AGENT_LABELS = {"baseline": "baseline agent", "supervisor": "agent trained with the supervisor"}
 
 
 def _figure(width: float, height: float):
@@ -93,7 +94,10 @@ def plot_lap_metrics(results: Sequence[Mapping], path, paper: Mapping | None = N
     ``(map, method) -> success rate`` drawn as markers."""
     maps = sorted({r["map"] for r in results})
     fig = _figure(max(6.0, 1.6 * len(maps) + 2.5), 3.4)
-    metrics = (("normalised_lap_time", "normalised lap time"), ("success_rate", "success rate"))
+    # Normalised lap times exist only for the paper's maps; elsewhere show the lap time itself.
+    has_nlt = any(r.get("normalised_lap_time") is not None for r in results)
+    first = ("normalised_lap_time", "normalised lap time") if has_nlt else ("lap_time_s", "lap time [s]")
+    metrics = (first, ("success_rate", "success rate"))
     x = np.arange(len(maps))
     for k, (key, label) in enumerate(metrics):
         ax = fig.add_subplot(1, 2, k + 1)
@@ -177,7 +181,8 @@ def plot_trajectories(track_map, trajectories: Mapping[str, Sequence[np.ndarray]
             p = np.asarray(p)
             if len(p):
                 all_pts.append(p[:, :2])
-                ax.plot(p[:, 0], p[:, 1], color=col, lw=0.8, alpha=0.7, label=label if i == 0 else None)
+                ax.plot(p[:, 0], p[:, 1], color=col, lw=0.8, alpha=0.7,
+                        label=_AGENT_LABELS.get(label, label) if i == 0 else None)
         if crashes and crashes.get(label) is not None and len(crashes[label]):
             pts = np.asarray(crashes[label])
             ax.scatter(pts[:, 0], pts[:, 1], marker="x", color=col, s=30, zorder=3)
@@ -187,6 +192,7 @@ def plot_trajectories(track_map, trajectories: Mapping[str, Sequence[np.ndarray]
         ax.set_xlim(pts[:, 0].min() - pad, pts[:, 0].max() + pad)
         ax.set_ylim(pts[:, 1].min() - pad, pts[:, 1].max() + pad)
     ax.set_aspect("equal")
+    ax.set_title("test laps (supervisor removed)", fontsize=9)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     if trajectories:

@@ -147,6 +147,7 @@ def make_supervisor(
         raise SupsafeError(
             f"the viability kernel of map '{track_map.name}' is empty ({kernel.params.to_dict()['profile']} "
             "profile): no state can be kept safe, so there is nothing to supervise"
+            + (" (try kernel profile 'paper')" if kernel.params.to_dict()["profile"] == "robust" else "")
         )
     if supervisor_params is None:
         supervisor_params = _core.SupervisorParams.for_kernel(kernel.params)

@@ -442,7 +442,9 @@ def make_training_env(config: TrainConfig, track_map=None, supervisor=None):
 
     if track_map is None:
         track_map = load_map(config.map, require_centerline=True)
-    env = F1TenthEnv(track_map=track_map)
+    # No time limit: a supervised car drives on for the whole run, and the baseline's episodes are
+    # truncated by its wrapper.
+    env = F1TenthEnv(track_map=track_map, time_limit=None)
     if config.method == "supervisor":
         if supervisor is None:
             from .supervisor import make_supervisor

@@ -73,7 +73,7 @@ class SupervisorWrapper(gym.Wrapper):
         if self._continue and seed is None and not options:
             self._continue = False
             return self._last_obs.copy(), {"continued": True}
-        obs, info = self.env.reset(seed=seed, options=options)
+        obs, info = self.env.reset(seed=seed, options=_at_speed(options, float(self.supervisor.speed)))
         self.supervisor.reset(pending_steer=pending_steer(self.env))
         self._continue = False
         self._last_obs = np.array(obs, copy=True)
@@ -147,6 +147,7 @@ class BaselineReward(gym.Wrapper):
         if max_episode_steps is not None and max_episode_steps <= 0:
             raise SupsafeError(f"max_episode_steps must be positive, got {max_episode_steps}")
         self.max_episode_steps = max_episode_steps
+        self._speed = float(env.unwrapped.speed)
         self.crash_reward = float(crash_reward)
         self.lap_reward = float(lap_reward)
         self._progress = 0.0
@@ -155,7 +156,7 @@ class BaselineReward(gym.Wrapper):
         self.crashes = 0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        obs, info = self.env.reset(seed=seed, options=options)
+        obs, info = self.env.reset(seed=seed, options=_at_speed(options, self._speed))
         self._progress = float(info.get("progress", 0.0))
         self._laps = int(info.get("laps", 0))
         self._elapsed = 0
@@ -180,6 +181,7 @@ class BaselineReward(gym.Wrapper):
         a = np.asarray(action, dtype=np.float32).reshape(-1)
         info["agent_action"] = a
         info["applied_action"] = a
+        info["applied_speed"] = self._speed
         info["intervened"] = False
         info["lap_completed"] = lap_completed
         return obs, float(reward), bool(terminated), bool(truncated), info
@@ -225,6 +227,15 @@ def reset_pose(env, pose, speed: float | None = None):
     if speed is not None:
         options["speed"] = float(speed)
     return env.unwrapped.reset(options=options)
+
+
+def _at_speed(options: dict | None, speed: float) -> dict:
+    """Reset options that start the car at the driving speed (the paper's constant-speed setup;
+    the kernel certifies exactly that speed), unless they give a speed or a full state."""
+    options = dict(options or {})
+    if "speed" not in options and "state" not in options:
+        options["speed"] = speed
+    return options
 
 
 def track_length(env) -> float:

@@ -102,6 +102,8 @@ class FakeCorridorEnv(gym.Env):
 
 
 class FakeSupervisor:
+    speed = 2.0  # the speed it certifies
+
     def __init__(self) -> None:
         self.pending_steer = 0.0
         self.calls = 0

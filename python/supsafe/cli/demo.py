@@ -83,10 +83,10 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
             raise SupsafeError(f"{out}: output directory exists (use --force to replace it, or --out DIR)")
         _clear_demo_dir(out)
     started = time.perf_counter()
+    params = kernel_params(kernel_profile)  # bad input fails before anything is printed or written
     track_map = load_map(map_name or DEFAULT_MAP, require_centerline=True)
     say(f"map {track_map.name}: {track_map.centerline.length:.1f} m loop")
 
-    params = kernel_params(kernel_profile)
     kernel, kinfo = get_kernel(track_map, params)
     stats = kernel.stats
     say(
