@@ -224,8 +224,11 @@ def _views(flat: torch.Tensor, shapes) -> list[torch.Tensor]:
 
 
 class _FlatAdam:
-    """Adam on one flat tensor, the same arithmetic as ``torch.optim.Adam`` (no weight decay, no
-    amsgrad) in seven vector ops and no allocation."""
+    """Adam on one flat tensor: the arithmetic of ``torch.optim.Adam`` (no weight decay, no
+    amsgrad), in one call of the fused kernel torch.optim uses with ``fused=True`` (one pass over
+    memory, no Python optimizer machinery), or in seven vector ops where that kernel is absent."""
+
+    _fused = getattr(torch, "_fused_adam_", None)
 
     def __init__(self, net: _FlatNet, lr: float, betas: tuple[float, float], eps: float) -> None:
         self.net = net
@@ -234,10 +237,20 @@ class _FlatAdam:
         self.exp_avg_sq = torch.zeros_like(net.data)
         self._denom = torch.empty_like(net.data)
         self.step_count = 0
+        self._step_t = torch.zeros((), dtype=torch.float32, device=net.data.device)
+        self.use_fused = self._fused is not None
 
     def step(self) -> None:
         self.step_count += 1
         g, p = self.net.grad, self.net.data
+        if self.use_fused:
+            self._step_t.fill_(self.step_count)  # the kernel reads the step, the caller counts
+            self._fused(
+                [p], [g], [self.exp_avg], [self.exp_avg_sq], [], [self._step_t],
+                lr=self.lr, beta1=self.beta1, beta2=self.beta2, weight_decay=0.0, eps=self.eps,
+                amsgrad=False, maximize=False,
+            )
+            return
         self.exp_avg.lerp_(g, 1.0 - self.beta1)
         self.exp_avg_sq.mul_(self.beta2).addcmul_(g, g, value=1.0 - self.beta2)
         bias1 = 1.0 - self.beta1**self.step_count
@@ -263,103 +276,121 @@ class _FlatAdam:
 # Forward and backward passes into preallocated buffers
 
 
-def _actor_forward(layers, x: torch.Tensor, outs: list[torch.Tensor]) -> torch.Tensor:
-    """outs[l] <- activation of layer l (ReLU hidden, tanh output); returns outs[-1]."""
-    h, last = x, len(layers) - 1
-    for l, ((W, b), out) in enumerate(zip(layers, outs)):
-        torch.addmm(b, h, W, out=out)
-        if l < last:
-            torch.relu_(out)
+_relu_backward = torch.ops.aten.threshold_backward.grad_input  # ReLU' applied, out= variant
+
+
+class _Pass:
+    """One MLP bound to one input buffer, with its activation and gradient buffers.
+
+    Every view (transposes, the twin-expanded input, slices) is made once here; ``forward`` and
+    ``backward`` then run only compute ops writing into existing tensors. The weights are views of
+    flat parameter tensors that are only ever updated in place, so the binding stays valid.
+
+    layers:       [(W, b)] with W [in, out] (single) or [2, in, out] (twin critics)
+    weight_grads: [(gW, gb)] to overwrite with dL/dθ, or None (no parameter gradient needed)
+    input_rows:   rows of the first W whose input gradient backward() returns, or None
+    outs, g_hidden: activation / hidden-gradient buffers to use instead of allocating them
+    """
+
+    def __init__(
+        self, layers, x: torch.Tensor, twin: bool, tanh_out: bool, weight_grads=None, input_rows=None,
+        outs=None, g_hidden=None,
+    ):
+        B = x.shape[0]
+        dev = x.device
+        lead = (_TWIN, B) if twin else (B,)
+        self.twin, self.tanh_out = twin, tanh_out
+        self.affine = torch.baddbmm if twin else torch.addmm
+        self.matmul = torch.bmm if twin else torch.mm
+        self.x = x.unsqueeze(0).expand(_TWIN, -1, -1) if twin else x
+        self.W = [W for W, _ in layers]
+        self.b = [b for _, b in layers]
+        self.W_t = [W.transpose(-1, -2) for W in self.W]
+        # outs / g_hidden may be borrowed from a pass whose buffers are dead while this one runs:
+        # a smaller working set keeps an update's tensors in the L2 cache.
+        self.outs = outs or [torch.zeros(*lead, W.shape[-1], device=dev) for W in self.W]
+        self.out = self.outs[-1]
+        self.weight_grads = weight_grads
+        if weight_grads is not None or input_rows is not None:
+            self.h_prev_t = [self.x.transpose(-1, -2)] + [h.transpose(-1, -2) for h in self.outs[:-1]]
+            self.g_hidden = g_hidden or [torch.zeros_like(h) for h in self.outs[:-1]]
+            self.g_out = torch.zeros_like(self.out)
+        if input_rows is not None:
+            self.W_in_t = self.W[0][..., input_rows, :].transpose(-1, -2)
+            n_in = self.W_in_t.shape[-1]
+            self.g_input = torch.zeros(*lead, n_in, device=dev)
         else:
-            out.tanh_()
-        h = out
-    return h
+            self.W_in_t = None
 
+    def forward(self) -> torch.Tensor:
+        h, last = self.x, len(self.W) - 1
+        for l in range(last + 1):
+            out = self.affine(self.b[l], h, self.W[l], out=self.outs[l])
+            if l < last:
+                torch.relu_(out)
+            h = out
+        if self.tanh_out:
+            h.tanh_()
+        return h
 
-def _critic_forward(layers, x: torch.Tensor, outs: list[torch.Tensor]) -> torch.Tensor:
-    """Both critics at once: x [B, in] -> outs[l] [2, B, n_l]; returns Q [2, B, 1]."""
-    h, last = x.unsqueeze(0).expand(_TWIN, -1, -1), len(layers) - 1
-    for l, ((W, b), out) in enumerate(zip(layers, outs)):
-        torch.baddbmm(b, h, W, out=out)
-        if l < last:
-            torch.relu_(out)
-        h = out
-    return h
-
-
-def _critic_backward(net: _FlatNet, x: torch.Tensor, outs, g: torch.Tensor, ws: "_Workspace") -> None:
-    """net.grad <- dL/dθ of both critics, given g = dL/dQ [2, B, 1] and the forward's outs."""
-    xe = x.unsqueeze(0).expand(_TWIN, -1, -1)
-    for l in range(len(net.layers) - 1, -1, -1):
-        W = net.layers[l][0]
-        gW, gb = net.grads[l]
-        h_prev = outs[l - 1] if l > 0 else xe
-        torch.bmm(h_prev.transpose(1, 2), g, out=gW)
-        torch.sum(g, dim=1, keepdim=True, out=gb)
-        if l > 0:
-            gh = ws.c_grad[l - 1]
-            torch.bmm(g, W.transpose(1, 2), out=gh)
-            torch.sign(h_prev, out=ws.c_mask[l - 1])  # h >= 0, so sign(h) = [h > 0]
-            gh.mul_(ws.c_mask[l - 1])  # ReLU'; a float mask, as a bool one costs a dtype conversion
-            g = gh
-
-
-def _actor_backward(net: _FlatNet, x: torch.Tensor, outs, g_out: torch.Tensor, ws: "_Workspace") -> None:
-    """net.grad <- dL/dθ of the actor, given g_out = dL/d(action) [B, act_dim]."""
-    a = outs[-1]
-    torch.mul(a, a, out=ws.a_gz)
-    g = torch.addcmul(g_out, g_out, ws.a_gz, value=-1.0, out=ws.a_gz)  # tanh': g (1 - a^2)
-    for l in range(len(net.layers) - 1, -1, -1):
-        W = net.layers[l][0]
-        gW, gb = net.grads[l]
-        h_prev = outs[l - 1] if l > 0 else x
-        torch.mm(h_prev.t(), g, out=gW)
-        torch.sum(g, dim=0, out=gb)
-        if l > 0:
-            gh = ws.a_grad[l - 1]
-            torch.mm(g, W.t(), out=gh)
-            torch.sign(h_prev, out=ws.a_mask[l - 1])
-            gh.mul_(ws.a_mask[l - 1])
-            g = gh
+    def backward(self, g_out: torch.Tensor) -> torch.Tensor | None:
+        """From dL/d(output) (after tanh) write the weight gradients; return the input gradient."""
+        g = g_out
+        if self.tanh_out:  # tanh' = 1 - y^2: g - g y^2
+            y = self.out
+            torch.mul(y, y, out=self.g_out)
+            g = torch.addcmul(g_out, g_out, self.g_out, value=-1.0, out=self.g_out)
+        sum_dim = 1 if self.twin else 0
+        for l in range(len(self.W) - 1, -1, -1):
+            if self.weight_grads is not None:
+                gW, gb = self.weight_grads[l]
+                self.matmul(self.h_prev_t[l], g, out=gW)
+                torch.sum(g, dim=sum_dim, keepdim=self.twin, out=gb)
+            if l > 0:
+                gh = self.g_hidden[l - 1]
+                self.matmul(g, self.W_t[l], out=gh)
+                _relu_backward(gh, self.outs[l - 1], 0.0, grad_input=gh)  # in place: gh[h <= 0] = 0
+                g = gh
+            elif self.W_in_t is not None:
+                return self.matmul(g, self.W_in_t, out=self.g_input)
+        return None
 
 
 class _Workspace:
-    """Every tensor one update of batch size B needs, allocated once."""
+    """Every tensor one update of batch size B needs, allocated once, and the bound passes."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int], B: int, device) -> None:
-        layout = RowLayout.of(obs_dim, act_dim)
-        kw = {"device": device}
+    def __init__(self, agent: "TD3", B: int) -> None:
+        o, a, dev = agent.obs_dim, agent.act_dim, agent.device
+        layout = RowLayout.of(o, a)
         self.size = B
         self.rows_cpu = torch.zeros(B, layout.width)
         self.rows_np = self.rows_cpu.numpy()
-        self.rows = self.rows_cpu if device.type == "cpu" else torch.zeros(B, layout.width, **kw)
+        self.rows = self.rows_cpu if dev.type == "cpu" else torch.zeros(B, layout.width, device=dev)
         r = self.rows
         self.obs, self.reward = r[:, layout.obs], r[:, layout.reward]
         self.next_obs, self.terminated = r[:, layout.next_obs], r[:, layout.terminated]
-        self.obs_act = r[:, : obs_dim + act_dim]  # the critic's input is a slice of each row
-        widths = list(hidden)
-        # target computation
-        self.noise = torch.zeros(B, act_dim, **kw)
-        self.t_actor = [torch.zeros(B, n, **kw) for n in widths + [act_dim]]
-        self.t_obs_act = torch.zeros(B, obs_dim + act_dim, **kw)
-        self.t_critic = [torch.zeros(_TWIN, B, n, **kw) for n in widths + [1]]
-        self.min_q = torch.zeros(B, 1, **kw)
-        # critic step
-        self.c_out = [torch.zeros(_TWIN, B, n, **kw) for n in widths + [1]]
-        self.c_gq = torch.zeros(_TWIN, B, 1, **kw)
-        self.c_grad = [torch.zeros(_TWIN, B, n, **kw) for n in widths]
-        self.c_mask = [torch.zeros(_TWIN, B, n, **kw) for n in widths]
-        # actor step: pi(s), Q1(s, pi(s)) and the gradient back to the action
-        self.a_out = [torch.zeros(B, n, **kw) for n in widths + [act_dim]]
-        self.a_obs_act = torch.zeros(B, obs_dim + act_dim, **kw)
-        self.q1_out = [torch.zeros(B, n, **kw) for n in widths + [1]]
-        self.q1_grad = [torch.zeros(B, n, **kw) for n in widths]
-        self.q1_mask = [torch.zeros(B, n, **kw) for n in widths]
-        self.q1_gq = torch.full((B, 1), -1.0 / B, **kw)  # d(-mean Q1)/dQ1
-        self.g_action = torch.zeros(B, act_dim, **kw)
-        self.a_gz = torch.zeros(B, act_dim, **kw)
-        self.a_grad = [torch.zeros(B, n, **kw) for n in widths]
-        self.a_mask = [torch.zeros(B, n, **kw) for n in widths]
+        self.obs_act = r[:, : o + a]  # the critic's input is a slice of each row: no concatenation
+        # Passes that never run at the same time share buffers (the targets' activations are dead
+        # once y is computed; the critic's once its gradient is).
+        self.critic = _Pass(agent.critic.layers, self.obs_act, twin=True, tanh_out=False,
+                            weight_grads=agent.critic.grads)
+        c_outs, c_ghid = self.critic.outs, self.critic.g_hidden
+        self.actor = _Pass(agent.actor.layers, self.obs, twin=False, tanh_out=True,
+                           weight_grads=agent.actor.grads, g_hidden=[g[0] for g in c_ghid])
+        self.a_obs_act = torch.zeros(B, o + a, device=dev)
+        q1_layers = [(W[0], b[0]) for W, b in agent.critic.layers]
+        self.q1 = _Pass(q1_layers, self.a_obs_act, twin=False, tanh_out=False, input_rows=slice(o, o + a),
+                        outs=[h[0] for h in c_outs], g_hidden=[g[1] for g in c_ghid])
+        self.noise = torch.zeros(B, a, device=dev)
+        self.target_actor = _Pass(agent._actor_target_layers, self.next_obs, twin=False, tanh_out=True,
+                                  outs=self.actor.outs)
+        self.t_obs_act = torch.zeros(B, o + a, device=dev)
+        self.target_critic = _Pass(agent._critic_target_layers, self.t_obs_act, twin=True, tanh_out=False,
+                                   outs=c_outs)
+        self.min_q = torch.zeros(B, 1, device=dev)
+        self.diff = torch.zeros(_TWIN, B, 1, device=dev)
+        self.diff_flat = self.diff.view(-1)
+        self.q1_grad = torch.full((B, 1), -1.0 / B, device=dev)  # d(-mean Q1)/dQ1
 
 
 # ---------------------------------------------------------------------------------------------
@@ -514,42 +545,24 @@ class TD3:
         # --- target: r + gamma (1 - d) min_i Q'_i(s', clip(pi'(s') + clip(noise)))
         noise = torch.randn(ws.noise.shape, generator=self._torch_gen, out=ws.noise)
         noise.mul_(cfg.policy_noise).clamp_(-cfg.noise_clip, cfg.noise_clip)
-        next_action = _actor_forward(self._actor_target_layers, ws.next_obs, ws.t_actor)
+        next_action = ws.target_actor.forward()
         next_action.add_(noise).clamp_(-1.0, 1.0)
         torch.cat((ws.next_obs, next_action), dim=1, out=ws.t_obs_act)
-        next_q = _critic_forward(self._critic_target_layers, ws.t_obs_act, ws.t_critic)
-        torch.amin(next_q, dim=0, out=ws.min_q)
+        torch.amin(ws.target_critic.forward(), dim=0, out=ws.min_q)
         y = td_target(ws.reward, ws.terminated, ws.min_q, cfg.gamma)
         # --- critics: L = sum_i mean_b (Q_i - y)^2
-        q = _critic_forward(self.critic.layers, ws.obs_act, ws.c_out)
-        diff = torch.sub(q, y, out=ws.c_gq)
-        self._closs.add_(torch.vdot(diff.view(-1), diff.view(-1)), alpha=1.0 / B)
+        diff = torch.sub(ws.critic.forward(), y, out=ws.diff)
+        self._closs.add_(torch.dot(ws.diff_flat, ws.diff_flat), alpha=1.0 / B)
         diff.mul_(2.0 / B)  # dL/dQ
-        _critic_backward(self.critic, ws.obs_act, ws.c_out, diff, ws)
+        ws.critic.backward(diff)
         self.critic_opt.step()
         self.updates += 1
         if self.updates % cfg.policy_delay:
             return 0
         # --- actor: maximise Q1(s, pi(s)); the critic's weights are constants here
-        pi = _actor_forward(self.actor.layers, ws.obs, ws.a_out)
-        torch.cat((ws.obs, pi), dim=1, out=ws.a_obs_act)
-        c1 = [(W[0], b[0]) for W, b in self.critic.layers]
-        h, last = ws.a_obs_act, len(c1) - 1
-        for l, ((W, b), out) in enumerate(zip(c1, ws.q1_out)):
-            torch.addmm(b, h, W, out=out)
-            if l < last:
-                torch.relu_(out)
-            h = out
-        self._aloss.sub_(h.sum(), alpha=1.0 / B)
-        g = ws.q1_gq
-        for l in range(last, 0, -1):
-            gh = ws.q1_grad[l - 1]
-            torch.mm(g, c1[l][0].t(), out=gh)
-            torch.sign(ws.q1_out[l - 1], out=ws.q1_mask[l - 1])
-            gh.mul_(ws.q1_mask[l - 1])
-            g = gh
-        torch.mm(g, c1[0][0][self.obs_dim :].t(), out=ws.g_action)  # only the action inputs
-        _actor_backward(self.actor, ws.obs, ws.a_out, ws.g_action, ws)
+        torch.cat((ws.obs, ws.actor.forward()), dim=1, out=ws.a_obs_act)
+        self._aloss.sub_(ws.q1.forward().sum(), alpha=1.0 / B)
+        ws.actor.backward(ws.q1.backward(ws.q1_grad))
         self.actor_opt.step()
         # --- targets and the inference copy
         self.actor_target.lerp_(self.actor.data, cfg.tau)
@@ -561,7 +574,7 @@ class TD3:
     def _workspace(self, batch_size: int) -> _Workspace:
         ws = self._workspaces.get(batch_size)
         if ws is None:
-            ws = _Workspace(self.obs_dim, self.act_dim, self.config.hidden_sizes, batch_size, self.device)
+            ws = _Workspace(self, batch_size)
             self._workspaces[batch_size] = ws
         return ws
 
@@ -593,9 +606,8 @@ class TD3:
         """Both critics' Q(s, a) for a batch of normalised actions: [2, n] (diagnostics, tests)."""
         x = np.concatenate([np.asarray(obs, np.float32), np.asarray(action, np.float32)], axis=1)
         x = torch.as_tensor(x, device=self.device)
-        outs = [torch.zeros(_TWIN, x.shape[0], n, device=self.device) for n in self.critic.sizes[1:]]
         with torch.no_grad():
-            q = _critic_forward(self.critic.layers, x, outs)
+            q = _Pass(self.critic.layers, x, twin=True, tanh_out=False).forward()
         return q[..., 0].cpu().numpy().copy()
 
     def actor_module(self) -> torch.nn.Sequential:

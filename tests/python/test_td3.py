@@ -160,8 +160,12 @@ def test_fused_critics_equal_two_separate_networks():
     assert not np.allclose(q[0], q[1])  # two independently initialised critics
 
 
-def test_update_matches_autograd_td3_step_by_step():
+@pytest.mark.parametrize("fused_adam", [True, False])
+def test_update_matches_autograd_td3_step_by_step(fused_adam):
     agent = TD3(OBS, ACT, TD3Config(seed=1, batch_size=32))
+    if fused_adam and not agent.critic_opt.use_fused:
+        pytest.skip("this torch has no fused Adam kernel")
+    agent.actor_opt.use_fused = agent.critic_opt.use_fused = fused_adam
     ref = ReferenceTD3(agent)
     for step in range(6):
         batch = _random_batch(32, 100 + step)

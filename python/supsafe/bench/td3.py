@@ -5,7 +5,9 @@ the same number of steps and the same schedule, in the same process, runs interl
 Both agents take ``learning_starts`` uniformly random steps, then act with N(0, 0.1) exploration
 and do one gradient step per environment step (critic every step, actor every second one). The
 environment is ``supsafe/F1Tenth-v0`` when ``import supsafe`` registers it, else gymnasium's
-``Pendulum-v1`` (said in ``env_note``). Also reported: the environment alone with random actions
+``Pendulum-v1`` (said in ``env_note``). Both run with the same number of torch threads unless
+``--sb3-threads`` says otherwise (one by default: with more, OpenMP's spinning threads make SB3
+erratic on a loaded two-core machine). Also reported: the environment alone with random actions
 (the ceiling for any agent), and the latency of one action by the numpy fast path beside a torch
 ``inference_mode`` forward of the same actor (why act() uses numpy).
 """
@@ -31,8 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default="auto", help=f"gymnasium id; 'auto' = {F1TENTH_ID} if registered, else {FALLBACK_ID}")
     parser.add_argument("--threads", type=_positive, default=1, help="torch threads for supsafe's TD3 (default 1)")
     parser.add_argument(
-        "--sb3-threads", type=_positive, default=_DEFAULT_THREADS,
-        help=f"torch threads for stable-baselines3 (default: torch's default here, {_DEFAULT_THREADS})",
+        "--sb3-threads", type=_positive, default=None,
+        help=f"torch threads for stable-baselines3 (default: the same as --threads; torch's own default "
+        f"here is {_DEFAULT_THREADS})",
     )
     parser.add_argument("--no-sb3", action="store_true", help="skip the stable-baselines3 runs")
     parser.add_argument("--seed", type=int, default=0)
@@ -56,12 +59,15 @@ def _make_env(env_id: str):
         env_id = F1TENTH_ID
         if F1TENTH_ID not in gym.registry:
             env_id, note = FALLBACK_ID, f"{F1TENTH_ID} is not registered in this build; fell back to {FALLBACK_ID}"
-    try:
-        gym.make(env_id).close()
+    try:  # make, reset and step it once: a registered env that cannot run is reported, not fatal
+        probe = gym.make(env_id)
+        probe.reset(seed=0)
+        probe.step(probe.action_space.sample())
+        probe.close()
     except Exception as exc:  # noqa: BLE001 - fall back, and say why
         if env_id == FALLBACK_ID:
             raise
-        note = f"{env_id} could not be made ({exc}); fell back to {FALLBACK_ID}"
+        note = f"{env_id} could not be run ({type(exc).__name__}: {exc}); fell back to {FALLBACK_ID}"
         env_id = FALLBACK_ID
     return (lambda: gym.make(env_id)), env_id, note
 
@@ -107,7 +113,7 @@ def _run_sb3(make_env, args) -> float:
     from stable_baselines3 import TD3 as SB3TD3
     from stable_baselines3.common.noise import NormalActionNoise
 
-    torch.set_num_threads(args.sb3_threads)
+    torch.set_num_threads(args.sb3_threads or args.threads)
     env = make_env()
     _, act_dim, _, _ = _spaces(env)
     model = SB3TD3(
@@ -204,7 +210,7 @@ def run(args: argparse.Namespace) -> dict:
         "act_us": act_us,
         "torch_inference_act_us": torch_act_us,
         "threads": args.threads,
-        "sb3_threads": None if sb3 is None else args.sb3_threads,
+        "sb3_threads": None if sb3 is None else (args.sb3_threads or args.threads),
     }
     if note:
         figures["env_note"] = note
