@@ -399,6 +399,9 @@ class _Workspace:
 class TD3:
     """Twin Delayed DDPG agent on flat observations and normalised actions.
 
+    ``act`` may be called from one thread (the control loop) while ``update`` runs in another (the
+    trainer); ``update``, ``save`` and ``load_state_dict`` themselves must not run concurrently.
+
     >>> agent = TD3(obs_dim=20, act_dim=1)
     >>> buffer = agent.make_buffer()
     >>> a = agent.act(obs, explore=True)          # np.float32 [1] in [-1, 1]
@@ -490,9 +493,8 @@ class TD3:
 
     def make_buffer(self, capacity: int | None = None) -> ReplayBuffer:
         """A replay buffer of this agent's sizes, seeded from ``config.seed``."""
-        return ReplayBuffer(
-            self.obs_dim, self.act_dim, capacity or self.config.buffer_size, seed=self._buffer_seed
-        )
+        capacity = self.config.buffer_size if capacity is None else capacity
+        return ReplayBuffer(self.obs_dim, self.act_dim, capacity, seed=self._buffer_seed)
 
     # ----------------------------------------------------------------------------- training
     def update(self, source: ReplayBuffer | Batch, n: int = 1) -> dict:

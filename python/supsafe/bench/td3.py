@@ -8,8 +8,9 @@ environment is ``supsafe/F1Tenth-v0`` when ``import supsafe`` registers it, else
 ``Pendulum-v1`` (said in ``env_note``). Both run with the same number of torch threads unless
 ``--sb3-threads`` says otherwise (one by default: with more, OpenMP's spinning threads make SB3
 erratic on a loaded two-core machine). Also reported: the environment alone with random actions
-(the ceiling for any agent), and the latency of one action by the numpy fast path beside a torch
-``inference_mode`` forward of the same actor (why act() uses numpy).
+(the ceiling for any agent), one update alone at batch 100 and at the car's batch 40, and the
+latency of one action by the numpy fast path beside a torch ``inference_mode`` forward of the same
+actor (why act() uses numpy).
 """
 
 from __future__ import annotations
@@ -171,6 +172,25 @@ def _act_latency(obs_dim: int, act_dim: int, threads: int, calls: int) -> tuple[
     return results[0], results[1]
 
 
+def _update_latency(obs_dim: int, act_dim: int, threads: int, batch_size: int, updates: int) -> float:
+    """Median µs per TD3 update (critic every call, actor every second) on random transitions."""
+    from supsafe.td3 import TD3, TD3Config
+
+    agent = TD3(obs_dim, act_dim, TD3Config(batch_size=batch_size, torch_threads=threads))
+    buf = agent.make_buffer(4096)
+    rng = np.random.default_rng(0)
+    n = 4096
+    buf.add(rng.normal(size=(n, obs_dim)), rng.uniform(-1, 1, (n, act_dim)), rng.normal(size=n),
+            rng.normal(size=(n, obs_dim)), rng.random(n) < 0.05)
+    agent.update(buf, 20)
+    samples = []
+    for _ in range(5):
+        start = time.perf_counter()
+        agent.update(buf, updates)
+        samples.append((time.perf_counter() - start) / updates * 1e6)
+    return round(statistics.median(samples), 1)
+
+
 def run(args: argparse.Namespace) -> dict:
     make_env, env_id, note = _make_env(args.env)
     probe = make_env()
@@ -207,6 +227,8 @@ def run(args: argparse.Namespace) -> dict:
         "steps_per_s_runs": [round(v, 1) for v in ours],
         "sb3_steps_per_s_runs": [round(v, 1) for v in theirs],
         "env_only_steps_per_s": round(_env_only(make_env, args), 1),
+        "update_us": _update_latency(obs_dim, act_dim, args.threads, 100, min(args.steps, 400)),
+        "update_us_batch40": _update_latency(obs_dim, act_dim, args.threads, 40, min(args.steps, 400)),
         "act_us": act_us,
         "torch_inference_act_us": torch_act_us,
         "threads": args.threads,
