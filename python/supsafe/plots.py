@@ -115,8 +115,12 @@ def plot_lap_metrics(results: Sequence[Mapping], path, paper: Mapping | None = N
                     lo.append(0.0)
                     hi.append(0.0)
             offs = x + (m_idx - 0.5) * 0.38
-            ax.bar(offs, means, width=0.36, color=_COLOURS[method], label=_LABELS[method], alpha=0.85,
-                   yerr=np.array([lo, hi]), capsize=3)
+            if key == "success_rate":
+                ax.bar(offs, means, width=0.36, color=_COLOURS[method], label=_LABELS[method], alpha=0.85,
+                       yerr=np.array([lo, hi]), capsize=3)
+            else:  # lap times sit near 1: markers, so that no axis offset exaggerates the bars
+                ax.errorbar(offs, means, yerr=np.array([lo, hi]), fmt="o", color=_COLOURS[method],
+                            label=_LABELS[method], capsize=3)
             if paper and key == "success_rate":
                 pts = [(o, paper.get((name, method))) for o, name in zip(offs, maps)]
                 pts = [(o, v) for o, v in pts if v is not None]
@@ -128,8 +132,7 @@ def plot_lap_metrics(results: Sequence[Mapping], path, paper: Mapping | None = N
         ax.set_ylabel(label)
         if key == "success_rate":
             ax.set_ylim(0, 1.05)
-        if k == 0:
-            ax.legend(fontsize=7)
+        ax.legend(fontsize=7)
     return _save(fig, path)
 
 

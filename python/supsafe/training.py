@@ -417,7 +417,7 @@ def _prepare_out_dir(config: TrainConfig, resume: bool, force: bool) -> Optional
 def _clear_run_dir(out: Path) -> None:
     """Remove what a run writes (and nothing else), so --force cannot delete unrelated files."""
     known = set(run_files(out, "csv").values()) | set(run_files(out, "jsonl").values())
-    known |= {out / "eval.json", out / "eval_laps.npz"}
+    known |= set(out.glob("eval*.json")) | set(out.glob("eval*_laps.npz"))  # written by evaluate_run
     for p in known:
         if p.is_dir():
             shutil.rmtree(p)
