@@ -42,7 +42,9 @@ def test_demo_refuses_a_directory_it_did_not_write(tmp_path, capsys):
 def test_demo_end_to_end_short(tmp_path, capsys, monkeypatch):
     pytest.importorskip("supsafe.env")
     monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
-    rc, out, err = _cli(capsys, "demo", "--out", str(tmp_path / "d"), "--steps", "400", "--laps", "1", "--json")
+    # the paper profile builds in a tenth of a second: the robust default is exercised in test_training
+    fast = ("--kernel-profile", "paper")
+    rc, out, err = _cli(capsys, "demo", "--out", str(tmp_path / "d"), "--steps", "400", "--laps", "1", "--json", *fast)
     assert rc == 0, err
     result = json.loads(out.strip().splitlines()[-1])
     assert result["training_crashes"] == 0 and result["steps"] == 400
@@ -53,7 +55,7 @@ def test_demo_end_to_end_short(tmp_path, capsys, monkeypatch):
     for name in ("training_rewards", "steering", "trajectories"):
         assert (tmp_path / "d" / "figures" / f"{name}.png").is_file()
     # a second run reuses the cached kernel and needs --force for the same directory
-    rc, _, err = _cli(capsys, "demo", "--out", str(tmp_path / "d"), "--steps", "50", "--laps", "1")
+    rc, _, err = _cli(capsys, "demo", "--out", str(tmp_path / "d"), "--steps", "50", "--laps", "1", *fast)
     assert rc != 0 and "exists" in err
-    rc, _, err = _cli(capsys, "demo", "--out", str(tmp_path / "d"), "--steps", "50", "--laps", "1", "--force")
+    rc, _, err = _cli(capsys, "demo", "--out", str(tmp_path / "d"), "--steps", "50", "--laps", "1", "--force", *fast)
     assert rc == 0 and "reused from cache" in err

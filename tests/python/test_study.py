@@ -101,11 +101,13 @@ def test_existing_study_directory_is_refused(tmp_path):
 
 
 @pytest.mark.slow
-def test_tiny_study_end_to_end_on_a_shipped_map(tmp_path):
+def test_tiny_study_end_to_end_on_a_shipped_map(tmp_path, monkeypatch):
     pytest.importorskip("supsafe.env")
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
     from supsafe.study import run_study
 
-    cfg = StudyConfig(maps=("lab17",), seeds=1, baseline_steps=300, supervisor_steps=300, eval_laps=1, jobs=1)
+    cfg = StudyConfig(maps=("lab17",), seeds=1, baseline_steps=300, supervisor_steps=300, eval_laps=1, jobs=1,
+                      kernel_profile="paper")  # builds in a tenth of a second
     result = run_study(cfg, tmp_path / "study", log=lambda m: None)
     assert result["report"].is_file()
     sup = [r for r in result["results"] if r["method"] == "supervisor"]

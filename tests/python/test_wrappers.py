@@ -145,10 +145,17 @@ def test_baseline_truncates_after_max_episode_steps():
 
 def test_stable_baselines3_td3_trains_through_the_wrapper():
     sb3 = pytest.importorskip("stable_baselines3")
+    import torch
+
     env = SupervisorWrapper(FakeCorridorEnv(), FakeSupervisor())
-    model = sb3.TD3("MlpPolicy", env, learning_starts=50, policy_kwargs={"net_arch": [32, 32]}, seed=0,
-                    device="cpu", verbose=0)
-    model.learn(total_timesteps=300)
+    model = sb3.TD3("MlpPolicy", env, learning_starts=50, buffer_size=1000, policy_kwargs={"net_arch": [32, 32]},
+                    seed=0, device="cpu", verbose=0)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # tiny networks: more threads only add contention on a shared machine
+    try:
+        model.learn(total_timesteps=300)
+    finally:
+        torch.set_num_threads(threads)
     assert env.steps == 300
     assert env.crashes == 0
     assert env.interventions > 0
