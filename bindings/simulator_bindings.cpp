@@ -146,6 +146,18 @@ void write_info(const Simulator& sim, py::array_t<double, py::array::c_style> ou
   }
 }
 
+using MaskArray = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>;
+
+/// None -> nullptr (all cars); else num_cars flags (bool or uint8), kept alive in `keep`.
+const std::uint8_t* active_ptr(const py::handle& obj, const Simulator& sim, MaskArray& keep) {
+  if (obj.is_none()) return nullptr;
+  keep = MaskArray::ensure(obj);
+  if (!keep || keep.ndim() != 1 || keep.shape(0) != sim.num_cars()) {
+    throw std::invalid_argument("supsafe: active must be " + std::to_string(sim.num_cars()) + " flags");
+  }
+  return keep.data();
+}
+
 FloatArray& obs_out(FloatArray& out, const Simulator& sim, py::ssize_t n) {
   if (out.ndim() != 2 || out.shape(0) != sim.num_cars() || out.shape(1) != n || !out.writeable()) {
     throw std::invalid_argument("supsafe: observation buffer must be a writable float32 array of shape (" +
@@ -260,18 +272,19 @@ void bind_simulator(py::module_& m) {
       .def_readwrite("num_threads", &SimulatorConfig::num_threads)
       .def("validate", &SimulatorConfig::validate);
 
-  py::class_<CarStatus>(m, "CarStatus", "Per-car bookkeeping (copy).")
-      .def_readonly("collision", &CarStatus::collision)
-      .def_readonly("collided", &CarStatus::collided)
-      .def_readonly("steps", &CarStatus::steps)
-      .def_readonly("time", &CarStatus::time)
-      .def_readonly("s", &CarStatus::s)
-      .def_readonly("lateral", &CarStatus::lateral)
-      .def_readonly("segment", &CarStatus::segment)
-      .def_readonly("progress", &CarStatus::progress)
-      .def_readonly("laps", &CarStatus::laps)
-      .def_readonly("lap_start_time", &CarStatus::lap_start_time)
-      .def_readonly("last_lap_time", &CarStatus::last_lap_time);
+  py::class_<CarStatus>(m, "CarStatus", "Per-car bookkeeping (a copy; see Simulator.set_status).")
+      .def(py::init<>())
+      .def_readwrite("collision", &CarStatus::collision)
+      .def_readwrite("collided", &CarStatus::collided)
+      .def_readwrite("steps", &CarStatus::steps)
+      .def_readwrite("time", &CarStatus::time, "[s]")
+      .def_readwrite("s", &CarStatus::s, "[m]")
+      .def_readwrite("lateral", &CarStatus::lateral, "[m]")
+      .def_readwrite("segment", &CarStatus::segment)
+      .def_readwrite("progress", &CarStatus::progress, "[m]")
+      .def_readwrite("laps", &CarStatus::laps)
+      .def_readwrite("lap_start_time", &CarStatus::lap_start_time, "[s]")
+      .def_readwrite("last_lap_time", &CarStatus::last_lap_time, "[s]");
 
   py::class_<Simulator> sim(m, "Simulator", R"doc(
 N cars on one map, stepped together (vehicle + actuators, collision, LiDAR on request, progress).
@@ -301,28 +314,40 @@ N cars on one map, stepped together (vehicle + actuators, collision, LiDAR on re
          "overwrite state and FIFO, continuing the episode (time, laps, progress)")
       .def("seed", [](Simulator& s, int car, std::uint64_t seed) { check(s.seed(car, seed), "seed"); },
            py::arg("car"), py::arg("seed"))
-      .def("step", [](Simulator& s, const py::handle& actions, int substeps, bool full_scan) {
+      .def("set_status", [](Simulator& s, int car, const CarStatus& st) {
+        check_car(s, car);
+        check(s.set_status(car, st), "set_status");
+      }, py::arg("car"), py::arg("status"))
+      .def("rng_state", &Simulator::rng_state, py::arg("car"), "the car's noise-generator state (text)")
+      .def("set_rng_state", &Simulator::set_rng_state, py::arg("car"), py::arg("state"))
+      .def("step", [](Simulator& s, const py::handle& actions, int substeps, bool full_scan, const py::handle& active) {
         DoubleArray a = as_doubles(actions, "actions");
         const double* p = actions_ptr(a, s);
+        MaskArray mask;
+        const std::uint8_t* m = active_ptr(active, s, mask);
         StepStatus st;
         {
           py::gil_scoped_release nogil;
-          st = s.step(p, substeps, full_scan);
+          st = s.step(p, substeps, full_scan, m);
         }
         check(st, "step");
-      }, py::arg("actions"), py::arg("substeps") = 1, py::arg("full_scan") = false,
-         "advance every car `substeps` physics steps; full_scan keeps each step's full scan (last_scan)")
+      }, py::arg("actions"), py::arg("substeps") = 1, py::arg("full_scan") = false, py::arg("active") = py::none(),
+         "advance every car (or those with a true `active` flag) `substeps` physics steps; full_scan keeps "
+         "each step's full scan (last_scan)")
       .def("step_observe", [](Simulator& s, const py::handle& actions, int substeps, const IntArray& beams,
-                              double range_scale, bool clip, FloatArray obs, py::array_t<double, py::array::c_style> info) {
+                              double range_scale, bool clip, FloatArray obs, py::array_t<double, py::array::c_style> info,
+                              const py::handle& active) {
         // The env's whole step in one call: physics, observation, info row.
         DoubleArray a = as_doubles(actions, "actions");
         const double* p = actions_ptr(a, s);
+        MaskArray mask;
+        const std::uint8_t* m = active_ptr(active, s, mask);
         obs_out(obs, s, beams.shape(0));
         float* o = obs.mutable_data();
         StepStatus st, so;
         {
           py::gil_scoped_release nogil;
-          st = s.step(p, substeps, false);
+          st = s.step(p, substeps, false, m);
           so = st == StepStatus::Ok ? s.observe(beams.data(), static_cast<int>(beams.shape(0)), range_scale, clip, o)
                                     : st;
         }
@@ -330,7 +355,7 @@ N cars on one map, stepped together (vehicle + actuators, collision, LiDAR on re
         check(so, "observe");
         write_info(s, info);
       }, py::arg("actions"), py::arg("substeps"), py::arg("beams"), py::arg("range_scale"), py::arg("clip"),
-         py::arg("obs_out"), py::arg("info_out"))
+         py::arg("obs_out"), py::arg("info_out"), py::arg("active") = py::none())
       .def("observe", [](Simulator& s, const IntArray& beams, double range_scale, bool clip, FloatArray obs) {
         obs_out(obs, s, beams.shape(0));
         float* o = obs.mutable_data();

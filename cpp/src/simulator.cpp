@@ -4,6 +4,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <mutex>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -183,6 +184,32 @@ StepStatus Simulator::seed(int car, std::uint64_t seed) noexcept {
   return StepStatus::Ok;
 }
 
+StepStatus Simulator::set_status(int car, const CarStatus& status) noexcept {
+  if (car < 0 || car >= num_cars()) return StepStatus::InvalidCar;
+  CarStatus& st = cars_[car].status;
+  st = status;
+  if (centerline_ && (st.segment < 0 || st.segment >= centerline_->size())) st.segment = 0;
+  return StepStatus::Ok;
+}
+
+std::string Simulator::rng_state(int car) const {
+  if (car < 0 || car >= num_cars()) throw std::out_of_range("supsafe: Simulator: car index out of range");
+  std::ostringstream out;
+  out << cars_[car].rng << ' ' << cars_[car].noise;
+  return out.str();
+}
+
+void Simulator::set_rng_state(int car, const std::string& state) {
+  if (car < 0 || car >= num_cars()) throw std::out_of_range("supsafe: Simulator: car index out of range");
+  std::istringstream in(state);
+  std::mt19937_64 rng;
+  std::normal_distribution<double> noise;
+  in >> rng >> noise;
+  if (in.fail()) throw std::invalid_argument("supsafe: Simulator: not a noise-generator state");
+  cars_[car].rng = rng;
+  cars_[car].noise = noise;
+}
+
 void Simulator::project(int car, bool global) noexcept {
   if (!centerline_) return;
   CarStatus& st = cars_[car].status;
@@ -254,20 +281,24 @@ void Simulator::physics_step(int car, double steer, double speed, bool scan) noe
   project(car, false);
 }
 
-void Simulator::step_cars(int begin, int end, const double* actions, int substeps, bool scan) noexcept {
+void Simulator::step_cars(int begin, int end, const double* actions, int substeps, bool scan,
+                          const std::uint8_t* active) noexcept {
   for (int car = begin; car < end; ++car) {
+    if (active && !active[car]) continue;
     const double steer = actions[2 * car], speed = actions[2 * car + 1];
     for (int k = 0; k < substeps; ++k) physics_step(car, steer, speed, scan);
   }
 }
 
-StepStatus Simulator::step(const double* actions, int substeps, bool full_scan_each_step) noexcept {
+StepStatus Simulator::step(const double* actions, int substeps, bool full_scan_each_step,
+                            const std::uint8_t* active) noexcept {
   const int n = num_cars();
   if (substeps < 0) return StepStatus::InvalidAction;
-  for (int k = 0; k < 2 * n; ++k) {
-    if (!std::isfinite(actions[k])) return StepStatus::InvalidAction;
+  for (int k = 0; k < n; ++k) {
+    if (active && !active[k]) continue;
+    if (!std::isfinite(actions[2 * k]) || !std::isfinite(actions[2 * k + 1])) return StepStatus::InvalidAction;
   }
-  workers_->run(n, [&](int b, int e) { step_cars(b, e, actions, substeps, full_scan_each_step); });
+  workers_->run(n, [&](int b, int e) { step_cars(b, e, actions, substeps, full_scan_each_step, active); });
   return StepStatus::Ok;
 }
 
@@ -315,7 +346,7 @@ StepStatus Simulator::observe(const int* beams, int n, double range_scale, bool 
   for (int k = 0; k < n; ++k) {
     if (beams[k] < 0 || beams[k] >= lidar_.num_beams()) return StepStatus::InvalidArgument;
   }
-  if (!(range_scale > 0.0) || !std::isfinite(range_scale)) return StepStatus::InvalidAction;
+  if (!(range_scale > 0.0) || !std::isfinite(range_scale)) return StepStatus::InvalidArgument;
   workers_->run(num_cars(), [&](int b, int e) { observe_cars(b, e, beams, n, range_scale, clip, out); });
   return StepStatus::Ok;
 }

@@ -9,6 +9,7 @@
 #include <memory>
 #include <optional>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "supsafe/centerline.hpp"
@@ -99,12 +100,23 @@ class Simulator {
   /// Re-seeds car k's noise generator.
   StepStatus seed(int car, std::uint64_t seed) noexcept;
 
+  /// Overwrites car k's bookkeeping (restoring a snapshot; the segment is re-found by a global
+  /// projection when it is out of range).
+  StepStatus set_status(int car, const CarStatus& status) noexcept;
+
+  /// Car k's noise-generator state as text (std::mt19937_64 stream format), and back; restoring
+  /// throws std::invalid_argument for text that is not such a state. Not for the hot path.
+  std::string rng_state(int car) const;
+  void set_rng_state(int car, const std::string& state);
+
   /// Advances every car by `substeps` physics steps holding its action: `actions` is num_cars×2
   /// row-major (steering [rad], speed [m/s]). After each physics step the collision rule runs and
   /// progress updates. With `full_scan_each_step` (or the TTC rule) the full scan is computed after
   /// every physics step and kept (see last_scan). Frozen cars (collided, freeze_on_collision) do
-  /// not move. Cars are split over the worker threads.
-  StepStatus step(const double* actions, int substeps = 1, bool full_scan_each_step = false) noexcept;
+  /// not move. Cars are split over the worker threads. With `active` (num_cars flags), only cars
+  /// whose flag is non-zero step (the others' actions are not read).
+  StepStatus step(const double* actions, int substeps = 1, bool full_scan_each_step = false,
+                  const std::uint8_t* active = nullptr) noexcept;
 
   /// Full scan of car k now, with its noise, into out[lidar().num_beams()].
   StepStatus scan(int car, double* out) noexcept;
@@ -130,7 +142,7 @@ class Simulator {
   };
   class Workers;
 
-  void step_cars(int begin, int end, const double* actions, int substeps, bool scan) noexcept;
+  void step_cars(int begin, int end, const double* actions, int substeps, bool scan, const std::uint8_t* active) noexcept;
   void observe_cars(int begin, int end, const int* beams, int n, double range_scale, bool clip, float* out) noexcept;
   void physics_step(int car, double steer, double speed, bool scan) noexcept;
   bool check_collision(int car) noexcept;

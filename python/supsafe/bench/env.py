@@ -1,0 +1,126 @@
+"""Simulator and environment throughput (median of several runs, wall clock):
+
+- ``planner_steps_per_s``: ``gymnasium.make("supsafe/F1Tenth-v0")`` (its default wrappers included),
+  20-beam observation, 10 physics steps per env step, uniformly random steering (an untrained
+  agent), resetting after every crash or time-out — the loop an RL trainer runs.
+- ``vector_planner_steps_per_s``: the same through :class:`~supsafe.vector_env.F1TenthVectorEnv`
+  with ``--num-envs`` cars (one C++ call per step, autoreset), counting every car's step.
+- ``physics_steps_per_s_1080``: car physics steps per second with the full 1080-beam scan after
+  every step (what f1tenth_gym always computes), ``--num-envs`` cars at 2 m/s on ``--threads``
+  threads, footprint collision checked; every 50 steps (1 m) the cars are put back at random poses
+  on the centerline so the scans stay on the track. ``..._1_thread`` is the same on one thread.
+
+f1tenth_gym on this kind of machine: about 350 planner steps/s (3,100–3,850 physics steps/s with
+its 1080-beam scan every step).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+from ..maps import DEFAULT_MAP, load_map
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--map", default=DEFAULT_MAP, help="shipped map name or map yaml (default: %(default)s)")
+    parser.add_argument("--steps", type=int, default=20000, help="env steps per single-env run (default: %(default)s)")
+    parser.add_argument("--num-envs", type=int, default=32, help="cars in the vectorised runs (default: %(default)s)")
+    parser.add_argument("--threads", type=int, default=0,
+                        help="threads for the vectorised runs, 0 = all hardware threads (default: %(default)s)")
+    parser.add_argument("--physics-steps", type=int, default=200,
+                        help="physics steps (each with every car's full scan) per run (default: %(default)s)")
+    parser.add_argument("--repeats", type=int, default=5, help="runs per figure; the median is reported")
+    parser.add_argument("--seed", type=int, default=0)
+
+
+def _median(fn, repeats: int) -> float:
+    return float(np.median([fn() for _ in range(repeats)]))
+
+
+def planner_steps_per_s(track, steps: int, seed: int) -> float:
+    import gymnasium as gym
+
+    env = gym.make("supsafe/F1Tenth-v0", track_map=track, random_start=True)
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1.0, 1.0, (steps, 1)).astype(np.float32)
+    env.reset(seed=seed)
+    step, reset = env.step, env.reset
+    t0 = time.perf_counter()
+    for k in range(steps):
+        _, _, terminated, truncated, _ = step(actions[k])
+        if terminated or truncated:
+            reset()
+    dt = time.perf_counter() - t0
+    env.close()
+    return steps / dt
+
+
+def vector_planner_steps_per_s(track, num_envs: int, threads: int, steps: int, seed: int) -> float:
+    from ..vector_env import F1TenthVectorEnv
+
+    env = F1TenthVectorEnv(num_envs, track_map=track, random_start=True, num_threads=threads)
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1.0, 1.0, (steps, num_envs, 1)).astype(np.float32)
+    env.reset(seed=seed)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        env.step(actions[k])
+    dt = time.perf_counter() - t0
+    env.close()
+    return steps * num_envs / dt
+
+
+def physics_steps_per_s_1080(track, num_envs: int, threads: int, steps: int, seed: int) -> float:
+    from ..sim import SimSettings, make_simulator, start_pose
+
+    sim = make_simulator(track, SimSettings(num_threads=threads, freeze_on_collision=False), num_envs, seed)
+    rng = np.random.default_rng(seed)
+    actions = np.column_stack([rng.uniform(-0.2, 0.2, num_envs), np.full(num_envs, 2.0)])
+
+    def place():
+        for i in range(num_envs):
+            x, y, yaw = start_pose(track, rng, random=True)
+            sim.reset(i, np.array([x, y, 0.0, 2.0, yaw, 0.0, 0.0]))
+
+    total = 0.0
+    done = 0
+    while done < steps:
+        place()  # not timed
+        chunk = min(50, steps - done)
+        t0 = time.perf_counter()
+        for _ in range(chunk):
+            sim.step(actions, 1, True)
+        total += time.perf_counter() - t0
+        done += chunk
+    return steps * num_envs / total
+
+
+def run(args: argparse.Namespace) -> dict:
+    for name in ("steps", "num_envs", "physics_steps", "repeats"):
+        if getattr(args, name) <= 0:
+            raise ValueError(f"--{name.replace('_', '-')} must be > 0")
+    if args.threads < 0:
+        raise ValueError("--threads must be >= 0")
+    import supsafe  # noqa: F401  (registers the environment)
+
+    track = load_map(args.map, require_centerline=True)
+    threads = args.threads or os.cpu_count() or 1
+    vec_steps = max(1, args.steps // args.num_envs)
+    r = args.repeats
+    return {
+        "map": str(args.map),
+        "planner_steps_per_s": round(_median(lambda: planner_steps_per_s(track, args.steps, args.seed), r)),
+        "vector_planner_steps_per_s": round(_median(
+            lambda: vector_planner_steps_per_s(track, args.num_envs, args.threads, vec_steps, args.seed), r)),
+        "physics_steps_per_s_1080": round(_median(
+            lambda: physics_steps_per_s_1080(track, args.num_envs, args.threads, args.physics_steps, args.seed), r)),
+        "physics_steps_per_s_1080_1_thread": round(_median(
+            lambda: physics_steps_per_s_1080(track, args.num_envs, 1, args.physics_steps, args.seed), r)),
+        "num_envs": args.num_envs,
+        "threads": threads,
+        "repeats": r,
+    }

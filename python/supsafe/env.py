@@ -1,0 +1,446 @@
+"""``supsafe/F1Tenth-v0``: the paper's F1Tenth setup as a gymnasium environment over the C++ simulator.
+
+Defaults are the paper's: the observation is 20 beams evenly spaced over the 4.7 rad field of view
+of the 1080-beam LiDAR, range / 10 m clipped to [0, 1] (float32); the action is the steering in
+[-1, 1] scaled to ±0.4 rad at a constant 2 m/s; one env step holds the action for 10 physics steps
+of 0.01 s (planner at 10 Hz). ``terminated`` on a collision (the car's footprint against the map
+by default), ``truncated`` when the time limit is reached. Only the observed beams are ray-marched
+at the planner rate.
+
+Actions outside the action space are clipped into it (gymnasium's ``Box`` bounds); a NaN or
+infinite action raises :class:`~supsafe.errors.SupsafeError`, as do an unknown map (the message
+lists the shipped maps), a map without a centerline and a start pose whose footprint touches a wall.
+
+The reward is the progress along the centerline this step as a fraction of a lap (−1 on a
+collision); supsafe's training wraps the env for its own rewards (:mod:`supsafe.wrappers`).
+
+``info``: ``pose`` (x, y, yaw), ``speed``, ``steer`` (the actual steering angle), ``progress``
+(metres driven along the centerline since the reset, unwrapped), ``s`` (arc length of the car's
+projection), ``laps`` (completed laps), ``lap_times`` (their durations), ``lap_time`` (latest or
+None), ``collision``, ``time`` (simulated seconds since the reset).
+
+Beyond the gymnasium API, for the supervisor, the hardware loop and checkpoints: :meth:`vehicle_state`,
+:meth:`pending_steer`, :meth:`step_command` (an explicit steering/speed command),
+:meth:`set_vehicle_state` (continue from a measured state without a reset), :meth:`get_state` /
+:meth:`set_state` (snapshot / restore), and :meth:`attach_kernel` (draw a viability kernel slice).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .errors import SupsafeError
+from .maps import DEFAULT_MAP, TrackMap, load_map
+from .render import display_available
+from .sim import SimSettings, make_simulator, observation_beams, start_pose
+
+__all__ = ["F1TenthEnv", "load_track"]
+
+_INFO_COLUMNS = ("x", "y", "steer", "speed", "yaw", "yaw_rate", "slip", "collision", "collided", "time",
+                 "s", "lateral", "progress", "laps", "last_lap_time", "steps")
+_I = {name: k for k, name in enumerate(_INFO_COLUMNS)}
+_START_TRIES = 100  # random starts drawn before giving up on a track too narrow for the car
+
+
+def load_track(map: Any = None, track_map: Optional[TrackMap] = None) -> TrackMap:
+    """The :class:`TrackMap` an environment drives on: ``track_map`` as given, else ``map`` (a
+    shipped map's name or a map_server yaml path; default :data:`supsafe.maps.DEFAULT_MAP`),
+    which must have a centerline."""
+    if track_map is not None:
+        if map is not None:
+            raise SupsafeError("give either map or track_map, not both")
+        if not isinstance(track_map, TrackMap):
+            raise SupsafeError(f"track_map must be a supsafe.maps.TrackMap, got {type(track_map).__name__}")
+        tm = track_map
+    else:
+        if map is None:
+            map = DEFAULT_MAP
+        if not isinstance(map, (str, os.PathLike)):
+            raise SupsafeError(f"map must be a shipped map's name or a yaml path, got {type(map).__name__}")
+        tm = load_map(map)
+    if tm.centerline is None:
+        raise SupsafeError(
+            f"{tm.yaml_path}: map '{tm.name}' has no centerline ({tm.yaml_path.stem}_centerline.csv with "
+            "x, y, w_right, w_left per line): progress, laps and start poses need one"
+        )
+    return tm
+
+
+def _check_pose(pose: Any, what: str = "pose") -> tuple:
+    p = np.asarray(pose, dtype=np.float64).reshape(-1)
+    if p.shape != (3,) or not np.isfinite(p).all():
+        raise SupsafeError(f"{what} must be 3 finite numbers (x, y, yaw), got {pose!r}")
+    return float(p[0]), float(p[1]), float(p[2])
+
+
+class F1TenthEnv(gym.Env):
+    """F1Tenth car on a track map. See the module docstring; keyword options:
+
+    map / track_map: shipped map name or yaml path (default ``supsafe.maps.DEFAULT_MAP``), or a loaded
+        :class:`~supsafe.maps.TrackMap`.
+    beams (20), range_scale (10 m), max_steer (0.4 rad), speed (2 m/s) — the paper's observation and action.
+    speed_action (False): the action gains a second entry in [-1, 1] mapped linearly onto
+        ``speed_range`` (0.5, 4.0) m/s.
+    substeps (10): physics steps per env step. time_limit (100 s, None: never truncate).
+    start_pose (None: the centerline's start facing along it) or random_start (False: draw the start
+        along the centerline from ``np_random`` at each reset).
+    integrator ("RK4"|"Euler"), vehicle (VehicleParams or a dict of overrides), lidar_noise (σ, m),
+        collision ("footprint"|"ttc"|"off"), footprint_margin (m), gym_compat (f1tenth_gym's TTC
+        rule, collision response and beam-angle table), settings (a full :class:`SimSettings`,
+        instead of the individual simulator options).
+    render_mode: "rgb_array" or "human".
+    """
+
+    # "human" only where a display exists, so gymnasium's checker (which tries every mode) and
+    # users on a headless machine get a clear answer instead of a failing window.
+    metadata = {"render_modes": ["rgb_array", "human"] if display_available() else ["rgb_array"],
+                "render_fps": 10}
+
+    def __init__(
+        self,
+        map: Any = None,
+        *,
+        track_map: Optional[TrackMap] = None,
+        render_mode: Optional[str] = None,
+        beams: int = 20,
+        range_scale: float = 10.0,
+        max_steer: float = 0.4,
+        speed: float = 2.0,
+        speed_action: bool = False,
+        speed_range: tuple = (0.5, 4.0),
+        substeps: int = 10,
+        time_limit: Optional[float] = 100.0,
+        start_pose: Any = None,
+        random_start: bool = False,
+        integrator: str = "RK4",
+        vehicle: Any = None,
+        lidar_noise: float = 0.0,
+        collision: str = "footprint",
+        footprint_margin: float = 0.0,
+        gym_compat: bool = False,
+        settings: Optional[SimSettings] = None,
+    ) -> None:
+        super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            why = " (no display here for 'human')" if render_mode == "human" else ""
+            raise SupsafeError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}{why}"
+            )
+        self.render_mode = render_mode
+        self.track_map = load_track(map, track_map)
+        if settings is None:
+            settings = SimSettings(integrator=integrator, vehicle=vehicle, lidar_noise=lidar_noise,
+                                   collision=collision, footprint_margin=footprint_margin, gym_compat=gym_compat)
+        elif not isinstance(settings, SimSettings):
+            raise SupsafeError(f"settings must be a supsafe.sim.SimSettings, got {type(settings).__name__}")
+        self.settings = settings
+        self._options = _EnvOptions(beams, range_scale, max_steer, speed, speed_action, speed_range, substeps,
+                                    time_limit, settings)
+        o = self._options
+        self.max_steer, self.speed, self.substeps = o.max_steer, o.speed, o.substeps
+        self.period = o.substeps * settings.dt  #: seconds per env step
+        self.range_scale = o.range_scale
+        self.speed_action, self.speed_range = o.speed_action, o.speed_range
+        self.time_limit = o.time_limit
+        self.beam_indices = observation_beams(o.beams, settings.num_beams)
+        self.random_start = bool(random_start)
+        self.start_pose = None if start_pose is None else _check_pose(start_pose, "start_pose")
+
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(o.beams,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2 if o.speed_action else 1,), dtype=np.float32)
+
+        self._sim = make_simulator(self.track_map, settings, 1, 0)
+        self._act = np.zeros((1, 2))
+        self._obs = np.zeros((1, o.beams), dtype=np.float32)
+        self._info = np.zeros((1, len(_INFO_COLUMNS)))
+        self._lap_times: list = []
+        self._laps = 0
+        self._noise_seeded = False
+        self._needs_reset = True
+        self._kernel = None
+        self._renderer = None
+        self._trajectory: list = []
+
+    # ---- gymnasium API ------------------------------------------------------------------------
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        """New episode. ``options``: ``pose`` (x, y, yaw), ``speed`` (initial m/s), ``random``
+        (bool, overrides random_start), or ``state`` (a full 7-D state) with optional ``pending``
+        (the steering FIFO, next applied first)."""
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"pose", "speed", "random", "state", "pending"})
+        if unknown:
+            raise SupsafeError(f"unknown reset option(s) {unknown}; known: pose, speed, random, state, pending")
+        if seed is not None or not self._noise_seeded:
+            self._sim.seed(0, int(self.np_random.integers(0, 2**63)))
+            self._noise_seeded = True
+        state = _initial_state(self.track_map, self._sim, self.np_random, options, self.start_pose,
+                               self.random_start)
+        self._sim.reset(0, state, options.get("pending"))
+        self._lap_times = []
+        self._laps = 0
+        self._needs_reset = False
+        self._sim.observe(self.beam_indices, self.range_scale, True, self._obs)
+        self._sim.info_into(self._info)
+        self._trajectory = [(state[0], state[1])]
+        if self.render_mode == "human":
+            self.render()
+        return self._obs[0].copy(), self._make_info(self._info[0])
+
+    def step(self, action):
+        """Hold ``action`` for ``substeps`` physics steps. Out-of-space actions are clipped."""
+        steer, speed = self._command(action)
+        return self._advance(steer, speed)
+
+    def step_command(self, steer: float, speed: float):
+        """One env step with an explicit command: steering [rad] (clipped to ±max_steer) and speed
+        [m/s] (as given: the supervisor's stop is speed 0)."""
+        steer, speed = float(steer), float(speed)
+        if not (math.isfinite(steer) and math.isfinite(speed)):
+            raise SupsafeError(f"command must be finite, got steer={steer!r}, speed={speed!r}")
+        return self._advance(min(max(steer, -self.max_steer), self.max_steer), speed)
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; set render_mode='rgb_array' or 'human'")
+            return None
+        from .render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.track_map, human=self.render_mode == "human")
+        state = self.vehicle_state()
+        scan = self._sim.scan_beams(0, self.beam_indices)
+        angles = self._sim_beam_angles()[self.beam_indices]
+        frame = self._renderer.draw(state, self.settings.vehicle_params(), scan, angles, self._trajectory,
+                                    kernel=self._kernel)
+        if self.render_mode == "human":
+            self._renderer.show(frame, 1.0 / self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ---- beyond gymnasium -------------------------------------------------------------------
+
+    @property
+    def simulator(self):
+        """The underlying :class:`supsafe._core.Simulator` (one car)."""
+        return self._sim
+
+    def vehicle_state(self) -> np.ndarray:
+        """The true 7-D state [x, y, steer, speed, yaw, yaw_rate, slip]."""
+        return self._sim.state(0)
+
+    def pending_steer(self) -> np.ndarray:
+        """Steering commands still in the actuator FIFO, the next one to be applied first [rad]."""
+        return self._sim.pending_steer(0)
+
+    def set_vehicle_state(self, state: Any, pending: Any = None) -> None:
+        """Overwrite the state (and FIFO) without a reset: time, laps and progress continue, the move
+        counts as driving (for a hardware loop feeding back the measured state)."""
+        s = np.asarray(state, dtype=np.float64).reshape(-1)
+        if s.shape != (7,) or not np.isfinite(s).all():
+            raise SupsafeError(f"state must be 7 finite numbers [x, y, steer, speed, yaw, yaw_rate, slip], got {state!r}")
+        self._sim.set_state(0, s, self.pending_steer() if pending is None else pending)
+
+    def observation(self) -> np.ndarray:
+        """The observation at the current state (no step)."""
+        self._sim.observe(self.beam_indices, self.range_scale, True, self._obs)
+        return self._obs[0].copy()
+
+    def full_scan(self) -> np.ndarray:
+        """All beams of the scan pattern at the current state [m] (noise included)."""
+        return self._sim.scan(0)
+
+    def get_state(self) -> dict:
+        """Snapshot of everything that makes the next step what it will be (picklable)."""
+        st = self._sim.status(0)
+        return {
+            "state": self.vehicle_state().tolist(),
+            "pending": self.pending_steer().tolist(),
+            "status": {k: getattr(st, k) for k in _STATUS_FIELDS},
+            "lap_times": list(self._lap_times),
+            "laps": self._laps,
+            "np_random": self.np_random.bit_generator.state,
+            "noise": self._sim.rng_state(0),
+            "needs_reset": self._needs_reset,
+            "trajectory": list(self._trajectory[-_TRAJECTORY_KEEP:]),
+        }
+
+    def set_state(self, snapshot: dict) -> None:
+        """Continue exactly from a :meth:`get_state` snapshot."""
+        try:
+            from ._core import CarStatus
+
+            self._sim.set_state(0, np.asarray(snapshot["state"], dtype=np.float64), snapshot["pending"])
+            st = CarStatus()
+            for k in _STATUS_FIELDS:
+                setattr(st, k, snapshot["status"][k])
+            self._sim.set_status(0, st)
+            self._lap_times = list(snapshot["lap_times"])
+            self._laps = int(snapshot["laps"])
+            self.np_random.bit_generator.state = snapshot["np_random"]
+            self._sim.set_rng_state(0, snapshot["noise"])
+            self._needs_reset = bool(snapshot["needs_reset"])
+            self._trajectory = [tuple(p) for p in snapshot.get("trajectory", [])]
+            self._noise_seeded = True
+        except (KeyError, TypeError, ValueError) as exc:
+            raise SupsafeError(f"not an F1TenthEnv snapshot: {exc}") from None
+
+    def attach_kernel(self, kernel: Any) -> None:
+        """Draw ``kernel``'s slice at the car's heading under the car when rendering: an object with
+        ``is_safe_many(poses)`` or ``is_safe(x, y, yaw)`` (a ViabilityKernel, or a Supervisor with a
+        ``kernel``), or a boolean ``safe`` array [nx, ny, n_headings] with ``origin`` and
+        ``cell_size``. None detaches."""
+        if kernel is not None and not hasattr(kernel, "is_safe_many") and not hasattr(kernel, "is_safe") \
+                and not hasattr(kernel, "safe"):
+            inner = getattr(kernel, "kernel", None)
+            if inner is None:
+                raise SupsafeError("attach_kernel needs an object with is_safe_many/is_safe or a safe array")
+            kernel = inner
+        self._kernel = kernel
+
+    # ---- internals --------------------------------------------------------------------------
+
+    def _sim_beam_angles(self) -> np.ndarray:
+        n, fov = self.settings.num_beams, self.settings.fov
+        return np.linspace(-fov / 2, fov / 2, n) if n > 1 else np.zeros(1)
+
+    def _command(self, action) -> tuple:
+        # Fast path for the common shapes; np.asarray only when needed.
+        try:
+            a = action if isinstance(action, np.ndarray) else np.asarray(action, dtype=np.float64)
+            flat = a.reshape(-1)
+        except (TypeError, ValueError):
+            raise SupsafeError(f"action must be an array of shape {self.action_space.shape}, got {action!r}") from None
+        if flat.shape[0] != self.action_space.shape[0]:
+            raise SupsafeError(f"action must have shape {self.action_space.shape}, got {np.shape(action)}")
+        a0 = float(flat[0])
+        if not math.isfinite(a0):
+            raise SupsafeError(f"action must be finite, got {action!r}")
+        steer = (1.0 if a0 > 1.0 else -1.0 if a0 < -1.0 else a0) * self.max_steer
+        if not self.speed_action:
+            return steer, self.speed
+        a1 = float(flat[1])
+        if not math.isfinite(a1):
+            raise SupsafeError(f"action must be finite, got {action!r}")
+        a1 = 1.0 if a1 > 1.0 else -1.0 if a1 < -1.0 else a1
+        lo, hi = self.speed_range
+        return steer, lo + 0.5 * (a1 + 1.0) * (hi - lo)
+
+    def _advance(self, steer: float, speed: float):
+        if self._needs_reset:
+            raise SupsafeError("call reset() before step()")
+        prev_progress = self._info[0, _I["progress"]]
+        self._act[0, 0] = steer
+        self._act[0, 1] = speed
+        self._sim.step_observe(self._act, self.substeps, self.beam_indices, self.range_scale, True, self._obs,
+                               self._info)
+        row = self._info[0]
+        collided = bool(row[_I["collided"]])
+        terminated = collided
+        truncated = bool(not terminated and self.time_limit is not None
+                         and row[_I["time"]] >= self.time_limit - 1e-9)
+        reward = -1.0 if collided else float(row[_I["progress"]] - prev_progress) / self._sim.centerline_length
+        if self.render_mode is not None:
+            self._trajectory.append((row[0], row[1]))
+            if len(self._trajectory) > _TRAJECTORY_KEEP:
+                del self._trajectory[: len(self._trajectory) - _TRAJECTORY_KEEP]
+            if self.render_mode == "human":
+                self.render()
+        return self._obs[0].copy(), reward, terminated, truncated, self._make_info(row)
+
+    def _make_info(self, row) -> dict:
+        laps = int(row[13])
+        if laps > self._laps:
+            self._lap_times.append(float(row[14]))
+            self._laps = laps
+        return {
+            "pose": np.array((row[0], row[1], row[4])),
+            "speed": float(row[3]),
+            "steer": float(row[2]),
+            "progress": float(row[12]),
+            "s": float(row[10]),
+            "laps": laps,
+            "lap_times": list(self._lap_times),
+            "lap_time": self._lap_times[-1] if self._lap_times else None,
+            "collision": bool(row[8]),
+            "time": float(row[9]),
+        }
+
+
+_STATUS_FIELDS = ("collision", "collided", "steps", "time", "s", "lateral", "segment", "progress", "laps",
+                  "lap_start_time", "last_lap_time")
+_TRAJECTORY_KEEP = 5000
+
+
+class _EnvOptions:
+    """The env-level options, validated (shared with the vector env)."""
+
+    def __init__(self, beams, range_scale, max_steer, speed, speed_action, speed_range, substeps, time_limit,
+                 settings: SimSettings):
+        from .sim import _int, _real
+
+        self.beams = _int("beams", beams, 1, settings.num_beams)
+        self.range_scale = _real("range_scale", range_scale, lo=0.0, lo_open=True)
+        self.max_steer = _real("max_steer", max_steer, lo=0.0, lo_open=True)
+        self.speed = _real("speed", speed)
+        self.speed_action = bool(speed_action)
+        try:
+            lo, hi = (float(v) for v in speed_range)
+        except (TypeError, ValueError):
+            raise SupsafeError(f"speed_range must be two numbers (low, high) m/s, got {speed_range!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise SupsafeError(f"speed_range must be finite with low < high, got {speed_range!r}")
+        self.speed_range = (lo, hi)
+        self.substeps = _int("substeps", substeps, 1)
+        self.time_limit = None if time_limit is None else _real("time_limit", time_limit, lo=0.0, lo_open=True)
+
+
+def _initial_state(track_map, sim, rng, options: dict, fixed_pose, random_start) -> np.ndarray:
+    """The reset state from the options (shared with the vector env so both draw alike)."""
+    if "state" in options:
+        if "pose" in options or "speed" in options:
+            raise SupsafeError("reset option 'state' excludes 'pose' and 'speed'")
+        s = np.asarray(options["state"], dtype=np.float64).reshape(-1)
+        if s.shape != (7,) or not np.isfinite(s).all():
+            raise SupsafeError(f"reset state must be 7 finite numbers, got {options['state']!r}")
+        _check_free(sim, (s[0], s[1], s[4]))
+        return s
+    speed = options.get("speed", 0.0)
+    if isinstance(speed, bool) or not isinstance(speed, (int, float, np.floating, np.integer)) or not math.isfinite(speed):
+        raise SupsafeError(f"reset speed must be a finite number, got {speed!r}")
+    random = bool(options.get("random", random_start))
+    if "pose" in options:
+        pose = _check_pose(options["pose"])
+        _check_free(sim, pose)
+    elif random:
+        for _ in range(_START_TRIES):
+            pose = start_pose(track_map, rng, random=True)
+            if not sim.collides_at(*pose):
+                break
+        else:
+            raise SupsafeError(f"map '{track_map.name}': no random start along the centerline where the car fits "
+                               f"(tried {_START_TRIES})")
+    else:
+        pose = fixed_pose if fixed_pose is not None else start_pose(track_map)
+        _check_free(sim, pose)
+    return np.array([pose[0], pose[1], 0.0, float(speed), pose[2], 0.0, 0.0])
+
+
+def _check_free(sim, pose) -> None:
+    if sim.collides_at(float(pose[0]), float(pose[1]), float(pose[2])):
+        raise SupsafeError(
+            f"start pose ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:.3f}) is inside a wall or off the map: "
+            "the car's footprint overlaps an occupied cell"
+        )
