@@ -120,3 +120,31 @@ def test_pure_pursuit_as_the_agent_completes_laps_on_a_shipped_map():
     assert m["distance_m"] == pytest.approx(track.centerline.length, rel=0.1)
     assert 0.0 < m["mean_abs_steering"] < 0.4
     json.dumps(m)  # plain values only
+
+
+@pytest.mark.slow
+def test_cli_evaluate_a_trained_run(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("supsafe.env")
+    from supsafe.cli.main import main
+
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
+    run = tmp_path / "run"
+    rc = main(["train", "--map", "lab17", "--steps", "150", "--out", str(run), "--kernel-profile", "paper",
+               "--no-progress", "--json"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert set(summary) >= {"steps", "training_crashes", "interventions", "wall_s"}
+    assert summary["steps"] == 150 and summary["training_crashes"] == 0
+    rc = main(["evaluate", str(run), "--laps", "2", "--json"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    metrics = json.loads(out.strip().splitlines()[-1])
+    for key in ("success_rate", "lap_time_s", "distance_m", "mean_abs_steering", "total_curvature", "crashes"):
+        assert key in metrics
+    assert metrics["laps"] == 2 and (run / "eval.json").is_file() and (run / "eval_laps.npz").is_file()
+    # on another map (the unseen lab17 -> lab65), with the supervisor on: no crash
+    rc = main(["evaluate", str(run), "--map", "lab65", "--laps", "1", "--with-supervisor", "--json"])
+    metrics = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert rc == 0 and metrics["crashes"] == 0 and metrics["with_supervisor"] is True
+    assert (run / "eval-lab65-supervised.json").is_file()
