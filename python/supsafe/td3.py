@@ -443,8 +443,9 @@ class TD3:
         self.critic_opt = _FlatAdam(self.critic, cfg.critic_lr, cfg.adam_betas, cfg.adam_eps)
         self.updates = 0  # critic updates so far; the actor is updated when updates % delay == 0
         self._workspaces: dict[int, _Workspace] = {}
-        self._closs = torch.zeros((), device=self.device)
-        self._aloss = torch.zeros((), device=self.device)
+        # Loss sums over one update() call, read back once per call (no per-step sync).
+        self._losses = torch.zeros(2, device=self.device)
+        self._closs, self._aloss = self._losses[0], self._losses[1]
 
         # Inference copy of the actor (CPU, numpy views), refreshed under a lock after actor updates.
         self._infer_lock = threading.Lock()
@@ -522,18 +523,19 @@ class TD3:
             fill = None
         else:
             raise SupsafeError(f"TD3.update: expected a ReplayBuffer or Batch, got {type(source).__name__}")
-        self._closs.zero_()
-        self._aloss.zero_()
+        self._losses.zero_()
         actor_steps = 0
-        with torch.no_grad():
-            for _ in range(int(n)):
-                if fill is not None:
-                    fill()
-                    if ws.rows is not ws.rows_cpu:
-                        ws.rows.copy_(ws.rows_cpu, non_blocking=True)
-                actor_steps += self._update_once(ws)
-        closs = self._closs.item() / n
-        aloss = self._aloss.item() / actor_steps if actor_steps else float("nan")
+        copy_rows = ws.rows is not ws.rows_cpu
+        # No tensor here requires grad (gradients are computed by hand), so no torch.no_grad().
+        for _ in range(int(n)):
+            if fill is not None:
+                fill()
+                if copy_rows:
+                    ws.rows.copy_(ws.rows_cpu, non_blocking=True)
+            actor_steps += self._update_once(ws)
+        closs, aloss = self._losses.tolist()
+        closs /= n
+        aloss = aloss / actor_steps if actor_steps else float("nan")
         return {
             "critic_loss": closs,
             "actor_loss": aloss,
