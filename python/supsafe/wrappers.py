@@ -18,7 +18,6 @@ its state for checkpoints.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import gymnasium as gym
@@ -260,10 +259,24 @@ def snapshot_env(env) -> dict:
     base = chain[-1]
     if not hasattr(base, "get_state"):
         raise SupsafeError(f"{type(base).__name__} cannot be checkpointed (no get_state)")
-    return {
+    return _plain({
         "base": base.get_state(),
         "wrappers": [w.get_wrapper_state() if hasattr(w, "get_wrapper_state") else None for w in chain[:-1]],
-    }
+    })
+
+
+def _plain(value):
+    """Numpy scalars and arrays as Python numbers and lists, so that a checkpoint stores plain values
+    (it is read back with torch's weights-only loader, which executes nothing)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_plain(v) for v in value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def restore_env(env, snap: dict) -> None:
@@ -277,6 +290,3 @@ def restore_env(env, snap: dict) -> None:
         if s is not None:
             w.set_wrapper_state(s)
 
-
-def _finite(v: float) -> bool:
-    return isinstance(v, (int, float)) and math.isfinite(v)

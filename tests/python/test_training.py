@@ -227,3 +227,22 @@ def test_cli_train_refuses_an_existing_directory(tmp_path, capsys):
 def test_cli_resume_of_a_directory_that_is_not_a_run(tmp_path, capsys):
     rc, _, err = _cli(capsys, "train", "--out", str(tmp_path / "r"), "--resume")
     assert rc != 0 and "not a training run directory" in err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["supervisor", "baseline"])
+def test_resume_on_the_real_simulator_continues_exactly(tmp_path, monkeypatch, method):
+    pytest.importorskip("supsafe.env")
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "kernels"))
+    kw = dict(map="lab17", method=method, kernel_profile="paper", steps=300, checkpoint_every=100)
+    full = train(_config(tmp_path, "full", **kw))
+    with pytest.raises(_Interrupt):
+        train(_config(tmp_path, "cut", **kw), callback=_interrupt_at(230))
+    resumed = train(_config(tmp_path, "cut", **kw), resume=True)
+    log, ref = read_log(tmp_path / "cut"), read_log(tmp_path / "full")
+    np.testing.assert_array_equal(log["step"], np.arange(300))
+    for col in ("agent_steer", "applied_steer", "x", "y", "yaw", "reward", "progress"):
+        np.testing.assert_array_equal(log[col], ref[col], err_msg=col)
+    assert resumed["training_crashes"] == full["training_crashes"]
+    if method == "supervisor":
+        assert full["training_crashes"] == 0

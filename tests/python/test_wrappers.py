@@ -160,3 +160,47 @@ def test_stable_baselines3_td3_trains_through_the_wrapper():
     assert env.crashes == 0
     assert env.interventions > 0
     assert math.isfinite(float(model.predict(np.zeros(3, np.float32), deterministic=True)[0][0]))
+
+
+def _real(profile="paper"):
+    pytest.importorskip("supsafe.env")
+    from supsafe.env import F1TenthEnv
+    from supsafe.maps import load_map
+    from supsafe.supervisor import make_supervisor
+
+    track = load_map("lab17", require_centerline=True)
+    return track, F1TenthEnv(track_map=track, time_limit=None), make_supervisor(track, profile=profile)
+
+
+@pytest.mark.filterwarnings("ignore:.*different from the unwrapped")
+def test_gymnasium_env_checker_accepts_both_wrappers(tmp_path, monkeypatch):
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path))
+    from gymnasium.utils.env_checker import check_env
+
+    track, env, sup = _real()
+    check_env(SupervisorWrapper(env, sup), skip_render_check=True)
+    from supsafe.env import F1TenthEnv
+
+    check_env(BaselineReward(F1TenthEnv(track_map=track), max_episode_steps=50), skip_render_check=True)
+
+
+def test_random_actions_on_a_shipped_map_are_kept_safe_and_the_car_is_not_reset(tmp_path, monkeypatch):
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path))
+    track, env, sup = _real()
+    w = SupervisorWrapper(env, sup)
+    obs, info = w.reset(seed=0)
+    assert info["speed"] == pytest.approx(sup.speed)  # starts at the certified speed
+    rng = np.random.default_rng(0)
+    continued = 0
+    for _ in range(400):
+        obs, reward, terminated, truncated, info = w.step(rng.uniform(-1, 1, 1).astype(np.float32))
+        assert not info["collision"]
+        if terminated:
+            assert info["intervened"] and reward == -1.0
+            state = env.vehicle_state()
+            obs2, info2 = w.reset()
+            assert info2.get("continued") is True
+            np.testing.assert_array_equal(env.vehicle_state(), state)
+            np.testing.assert_array_equal(obs2, obs)
+            continued += 1
+    assert continued > 0 and w.crashes == 0
