@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -129,14 +129,14 @@ def run_laps(
             px, py = info["pose"][0], info["pose"][1]
             path.append((px, py))
             time_s = (k + 1) * period
-            if info.get("collision"):
+            if info.get("collision") or terminated:  # the environment terminates on collisions
                 crashed = True
                 break
             if info.get("laps", 0) >= 1:
                 completed = True
                 time_s = float(info.get("lap_time") or time_s)
                 break
-            if terminated or truncated:
+            if truncated:
                 break
         results.append(LapResult(
             start_s=s0, completed=completed, crashed=crashed, timed_out=not (completed or crashed),
@@ -183,7 +183,7 @@ def evaluate_agent(agent, track_map, config: EvalConfig | None = None, superviso
     config = (config or EvalConfig()).validate()
     own_env = env is None
     if env is None:
-        env = F1TenthEnv(track_map=track_map)
+        env = F1TenthEnv(track_map=track_map, time_limit=None)  # run_laps applies its own limit
     obs_dim = int(np.prod(env.observation_space.shape))
     if agent.obs_dim != obs_dim:
         raise SupsafeError(
@@ -259,7 +259,7 @@ def evaluate_run(
     track_map = load_map(name, require_centerline=True)
     from .env import F1TenthEnv
 
-    env = F1TenthEnv(track_map=track_map)
+    env = F1TenthEnv(track_map=track_map, time_limit=None)  # run_laps applies its own limit
     try:
         obs_dim = int(np.prod(env.observation_space.shape))
         act_dim = int(np.prod(env.action_space.shape))

@@ -13,12 +13,10 @@ Layout of the output directory::
 from __future__ import annotations
 
 import json
-import math
 import multiprocessing as mp
 import os
-import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -72,7 +70,7 @@ class StudyConfig:
     @classmethod
     def quick_version(cls, **overrides) -> "StudyConfig":
         """A few-minute version of the same pipeline: every map, 2 seeds, short training, 5 laps."""
-        values = dict(seeds=2, baseline_steps=3000, supervisor_steps=1500, eval_laps=5, quick=True)
+        values = dict(seeds=2, baseline_steps=4000, supervisor_steps=2000, eval_laps=5, quick=True)
         values.update(overrides)
         return cls(**values)
 

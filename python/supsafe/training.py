@@ -25,7 +25,6 @@ an uninterrupted run's.
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import math
 import os
@@ -492,10 +491,9 @@ def train(
 
     Summary keys: ``steps``, ``training_crashes``, ``interventions``, ``no_safe_action``, ``laps``,
     ``episodes``, ``updates``, ``reward_sum``, ``wall_s`` (all segments of a resumed run) and the
-    run's ``map``, ``method``, ``seed``, ``out_dir``.
+    run's ``map``, ``method``, ``seed``, ``out_dir``; ``agent`` is the trained :class:`~supsafe.td3.TD3`
+    (not in ``summary.json``).
     """
-    import torch
-
     from .checkpoint import load_checkpoint, save_checkpoint
     from .td3 import TD3
 

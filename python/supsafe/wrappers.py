@@ -88,7 +88,10 @@ class SupervisorWrapper(gym.Wrapper):
         obs, _, terminated, truncated, info = step_command(self.env, decision.steer, decision.speed)
         status = STATUS_NAMES[decision.status]
         intervened = bool(decision.intervened)
-        collision = bool(info.get("collision", False))
+        # The environment terminates only on a collision (sticky within a step: a crash in any
+        # physics step of the period counts even if the last one is clear).
+        collision = bool(info.get("collision", False) or terminated)
+        info["collision"] = collision
         self.steps += 1
         self.interventions += intervened
         self.no_safe_action += status == "no_safe_action"
@@ -164,7 +167,8 @@ class BaselineReward(gym.Wrapper):
     def step(self, action):
         obs, _, terminated, truncated, info = self.env.step(action)
         progress, laps = float(info.get("progress", self._progress)), int(info.get("laps", self._laps))
-        collision = bool(info.get("collision", False))
+        collision = bool(info.get("collision", False) or terminated)  # the env terminates on collisions
+        info["collision"] = collision
         reward = (progress - self._progress) / self.track_length
         lap_completed = laps > self._laps
         if lap_completed:
