@@ -246,3 +246,9 @@ def test_resume_on_the_real_simulator_continues_exactly(tmp_path, monkeypatch, m
     assert resumed["training_crashes"] == full["training_crashes"]
     if method == "supervisor":
         assert full["training_crashes"] == 0
+
+
+def test_cli_resume_refuses_another_method(tmp_path, capsys):
+    train(_config(tmp_path, steps=60), env=_env())
+    rc, _, err = _cli(capsys, "train", "--out", str(tmp_path / "run"), "--resume", "--method", "baseline")
+    assert rc != 0 and "method='supervisor'" in err

@@ -20,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(steps, training_crashes, interventions, wall_s, ...).",
     )
     p.add_argument("--map", default=None, help="shipped map name or map yaml (default: the lab map)")
-    p.add_argument("--method", default="supervisor", help="supervisor (default) or baseline")
+    p.add_argument("--method", default=None, help="supervisor (default) or baseline")
     p.add_argument("--steps", default=None, help="environment steps (default 6000)")
     p.add_argument("--seed", default="0", help="random seed (default 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="run directory (must not exist)")
@@ -71,7 +71,7 @@ def _train(args: argparse.Namespace) -> int:
         config = saved
         if args.steps is not None:
             config.steps = _int("steps", args.steps)
-        for flag, name in ((args.map, "map"), (args.method if args.method != "supervisor" else None, "method")):
+        for flag, name in ((args.map, "map"), (args.method, "method")):
             if flag is not None and flag != getattr(saved, name):
                 raise SupsafeError(f"{args.out}: the run was started with {name}={getattr(saved, name)!r}, not {flag!r}")
     else:
@@ -79,7 +79,7 @@ def _train(args: argparse.Namespace) -> int:
         resolve_map(map_name)  # unknown map: lists the shipped ones
         config = TrainConfig(
             map=map_name,
-            method=args.method,
+            method=args.method or "supervisor",
             steps=_int("steps", args.steps) if args.steps is not None else 6000,
             seed=_int("seed", args.seed, minimum=0),
             out_dir=args.out,
