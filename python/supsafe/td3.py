@@ -7,21 +7,22 @@ per-operation overhead rather than arithmetic. This implementation therefore:
   Polyak averaging and the inference copy are each a handful of vector operations;
 * **fuses the twin critics**: their weights are stacked ([2, in, out]) and both critics run in one
   batched matmul per layer (``torch.baddbmm``);
-* computes gradients **by hand** (the backward pass of an MLP is three matmuls per layer) into
+* computes gradients **by hand** (the backward pass of an MLP is two matmuls and a reduction per layer) into
   preallocated buffers, skipping autograd's graph building and the gradient of the critic's
   weights during the actor step; tests check every gradient against autograd and against two
   plain ``nn.Linear`` critics;
 * samples a batch with one ``np.take`` into a tensor that shares memory with numpy;
+* runs the twin critics' Adam, and the actor's, as one fused kernel call on the flat tensor;
 * acts with a **numpy forward pass** of a copy of the actor refreshed after each actor update
-  (about 3x faster than a torch forward for one observation, and safe to call from another thread
-  while training runs).
+  (several times faster than a torch ``inference_mode`` forward for one observation, see
+  ``supsafe bench td3``; and safe to call from another thread while training runs).
 
 Actions are normalised to [-1, 1] inside the algorithm (tanh output); use :func:`scale_action` /
 :func:`unscale_action` for environments with other bounds. Transitions that *terminate* do not
 bootstrap; *truncated* ones do (the replay buffer stores ``terminated`` only).
 
-Reproducibility: every random draw comes from generators seeded by ``TD3Config.seed`` (a
-``torch.Generator`` for initialisation and target-policy noise, a numpy ``Generator`` for
+Reproducibility: every random draw comes from generators seeded by ``TD3Config.seed``
+(torch generators for initialisation and target-policy noise, a numpy ``Generator`` for
 exploration; the replay buffer has its own). On the CPU the operations used here are deterministic
 for a fixed number of torch threads, so the same seed gives bitwise-identical parameters after N
 updates; ``torch.use_deterministic_algorithms`` is not needed. Results may differ between thread

@@ -261,6 +261,9 @@ def test_checkpoint_of_another_observation_size_is_refused(tmp_path):
     with pytest.raises(SupsafeError, match=f"observations of size {OBS}"):
         other.load_state_dict(torch.load(path, weights_only=True)["agent"])
     assert torch.equal(other.actor.data, before)  # nothing lost
+    assert TD3.load(path, obs_dim=OBS, torch_threads=1).obs_dim == OBS
+    with pytest.raises(SupsafeError, match="can be overridden"):
+        load_checkpoint(path, gamma=0.5)
     wide = TD3(OBS, ACT, TD3Config(hidden_sizes=(64, 64)))
     with pytest.raises(SupsafeError, match="hidden layers"):
         wide.load_state_dict(TD3(OBS, ACT).state_dict())
