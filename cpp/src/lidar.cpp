@@ -6,6 +6,10 @@
 #include <stdexcept>
 #include <string>
 
+#if SUPSAFE_LIDAR_AVX2
+#include <immintrin.h>
+#endif
+
 namespace supsafe {
 namespace {
 
@@ -40,6 +44,9 @@ Lidar::Lidar(const OccupancyGrid& grid, const LidarParams& params)
       height_m_(grid.ny() * grid.resolution()),
       rotated_(grid.origin().yaw != 0.0) {
   params_.validate();
+#if SUPSAFE_LIDAR_AVX2
+  simd_ = __builtin_cpu_supports("avx2");
+#endif
   // The field as f1tenth_gym holds it: resolution * sqrt(integer squared cell distance), in double.
   // Rebuilt from the exact squared transform rather than the grid's float field so every step
   // length, and so every cell a ray lands in, is bit-for-bit the recording's.
@@ -74,6 +81,14 @@ Lidar::Lidar(const OccupancyGrid& grid, const LidarParams& params)
       table_sin_[k] = std::sin(a);
     }
   }
+}
+
+void Lidar::use_simd(bool on) noexcept {
+#if SUPSAFE_LIDAR_AVX2
+  simd_ = on && __builtin_cpu_supports("avx2");
+#else
+  (void)on;
+#endif
 }
 
 double Lidar::beam_angle(int b) const noexcept {
@@ -158,10 +173,11 @@ void Lidar::march(double x0, double y0, double yaw, const int* beams, int n, dou
   const bool accumulate = params_.angle_table > 0 && beams == nullptr;
   const double t = params_.angle_table;
   const double d0 = field_at(x0, y0);
-  for (int b0 = 0; b0 < n; b0 += kLanes) {
-    const int m = std::min(kLanes, n - b0);
+  const int lanes = simd_ ? kLanes : kScalarLanes;
+  for (int b0 = 0; b0 < n; b0 += lanes) {
+    const int m = std::min(lanes, n - b0);
     double c[kLanes], s[kLanes], tot[kLanes];
-    for (int l = 0; l < kLanes; ++l) {
+    for (int l = 0; l < lanes; ++l) {
       const int k = b0 + (l < m ? l : 0);  // spare lanes repeat a real beam; their result is dropped
       if (accumulate) {
         if (l < m && k > 0) {
@@ -173,7 +189,15 @@ void Lidar::march(double x0, double y0, double yaw, const int* beams, int n, dou
         direction(h, beams ? beams[k] : k, c[l], s[l]);
       }
     }
+#if SUPSAFE_LIDAR_AVX2
+    if (simd_) {
+      march_lanes_avx2(x0, y0, d0, c, s, tot);
+    } else {
+      march_lanes(x0, y0, d0, c, s, tot);
+    }
+#else
     march_lanes(x0, y0, d0, c, s, tot);
+#endif
     for (int l = 0; l < m; ++l) out[b0 + l] = std::fmin(tot[l], params_.max_range);
   }
 }
@@ -189,9 +213,10 @@ void Lidar::march_lanes(double x0, double y0, double d0, const double* c_in, con
   const bool rotated = rotated_;
   const int nx = nx_, nx1 = nx_ - 1, ny1 = ny_ - 1;
   const double* f = field_.data();
-  double x[kLanes], y[kLanes], d[kLanes], c[kLanes], s[kLanes], tot[kLanes];
+  constexpr int L = kScalarLanes;
+  double x[L], y[L], d[L], c[L], s[L], tot[L];
   const bool alive0 = d0 > eps && d0 <= max_range;
-  for (int l = 0; l < kLanes; ++l) {
+  for (int l = 0; l < L; ++l) {
     x[l] = x0;
     y[l] = y0;
     c[l] = c_in[l];
@@ -202,7 +227,7 @@ void Lidar::march_lanes(double x0, double y0, double d0, const double* c_in, con
   bool any = alive0;
   while (any) {
     any = false;
-    for (int l = 0; l < kLanes; ++l) {
+    for (int l = 0; l < L; ++l) {
       x[l] += d[l] * c[l];
       y[l] += d[l] * s[l];
       double xr = x[l] - ox, yr = y[l] - oy;
@@ -223,7 +248,63 @@ void Lidar::march_lanes(double x0, double y0, double d0, const double* c_in, con
       any |= go;
     }
   }
-  for (int l = 0; l < kLanes; ++l) tot_out[l] = tot[l];
+  for (int l = 0; l < L; ++l) tot_out[l] = tot[l];
 }
+
+#if SUPSAFE_LIDAR_AVX2
+// march_lanes() four lanes per AVX2 register, kLanes at once. The same IEEE operations in the same
+// order (mul then add, never fused; correctly rounded division; truncating conversion), so the
+// results are bit-identical to the portable kernel's; the gathers and the wider batch are the gain.
+__attribute__((target("avx2"))) void Lidar::march_lanes_avx2(double x0, double y0, double d0, const double* c_in,
+                                                             const double* s_in, double* tot_out) const noexcept {
+  constexpr int V = kLanes / 4;
+  const __m256d eps = _mm256_set1_pd(params_.eps), max_range = _mm256_set1_pd(params_.max_range);
+  const __m256d ox = _mm256_set1_pd(ox_), oy = _mm256_set1_pd(oy_), co = _mm256_set1_pd(cos_o_),
+                so = _mm256_set1_pd(sin_o_), res = _mm256_set1_pd(res_), wm = _mm256_set1_pd(width_m_),
+                hm = _mm256_set1_pd(height_m_), zero = _mm256_setzero_pd();
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  const __m128i nx = _mm_set1_epi32(nx_), nx1 = _mm_set1_epi32(nx_ - 1), ny1 = _mm_set1_epi32(ny_ - 1);
+  const bool rotated = rotated_;
+  const double* f = field_.data();
+  __m256d x[V], y[V], d[V], c[V], s[V], tot[V];
+  const bool alive0 = d0 > params_.eps && d0 <= params_.max_range;
+  for (int v = 0; v < V; ++v) {
+    x[v] = _mm256_set1_pd(x0);
+    y[v] = _mm256_set1_pd(y0);
+    c[v] = _mm256_loadu_pd(c_in + 4 * v);
+    s[v] = _mm256_loadu_pd(s_in + 4 * v);
+    d[v] = _mm256_set1_pd(alive0 ? d0 : 0.0);
+    tot[v] = _mm256_set1_pd(d0);
+  }
+  bool any = alive0;
+  while (any) {
+    __m256d go_any = zero;
+    for (int v = 0; v < V; ++v) {
+      x[v] = _mm256_add_pd(x[v], _mm256_mul_pd(d[v], c[v]));
+      y[v] = _mm256_add_pd(y[v], _mm256_mul_pd(d[v], s[v]));
+      __m256d xr = _mm256_sub_pd(x[v], ox), yr = _mm256_sub_pd(y[v], oy);
+      if (rotated) {
+        const __m256d xt = xr, yt = yr;
+        xr = _mm256_add_pd(_mm256_mul_pd(xt, co), _mm256_mul_pd(yt, so));
+        yr = _mm256_add_pd(_mm256_mul_pd(_mm256_xor_pd(xt, sign), so), _mm256_mul_pd(yt, co));
+      }
+      const __m256d in = _mm256_and_pd(
+          _mm256_and_pd(_mm256_cmp_pd(xr, zero, _CMP_GE_OQ), _mm256_cmp_pd(xr, wm, _CMP_LT_OQ)),
+          _mm256_and_pd(_mm256_cmp_pd(yr, zero, _CMP_GE_OQ), _mm256_cmp_pd(yr, hm, _CMP_LT_OQ)));
+      const __m128i i = _mm_min_epi32(_mm256_cvttpd_epi32(_mm256_and_pd(_mm256_div_pd(xr, res), in)), nx1);
+      const __m128i j = _mm_min_epi32(_mm256_cvttpd_epi32(_mm256_and_pd(_mm256_div_pd(yr, res), in)), ny1);
+      const __m256d fd = _mm256_i32gather_pd(f, _mm_add_epi32(_mm_mullo_epi32(j, nx), i), 8);
+      const __m256d live = _mm256_and_pd(in, _mm256_cmp_pd(d[v], zero, _CMP_GT_OQ));
+      const __m256d nd = _mm256_and_pd(fd, live);
+      tot[v] = _mm256_add_pd(tot[v], nd);
+      const __m256d go = _mm256_and_pd(_mm256_cmp_pd(nd, eps, _CMP_GT_OQ), _mm256_cmp_pd(tot[v], max_range, _CMP_LE_OQ));
+      d[v] = _mm256_and_pd(nd, go);
+      go_any = _mm256_or_pd(go_any, go);
+    }
+    any = _mm256_movemask_pd(go_any) != 0;
+  }
+  for (int v = 0; v < V; ++v) _mm256_storeu_pd(tot_out + 4 * v, tot[v]);
+}
+#endif
 
 }  // namespace supsafe

@@ -115,6 +115,32 @@ TEST(Lidar, RotatedOriginGivesTheSameRangesInTheWorld) {
   for (int k = 0; k < 64; ++k) EXPECT_NEAR(ra[k], rb[k], 0.1 + 1e-9) << k;  // within a cell
 }
 
+TEST(Lidar, SimdAndPortableKernelsAgreeBitForBit) {
+  // A cluttered map with a rotated origin, so every branch of the arithmetic is exercised.
+  const int n = 200;
+  std::vector<std::uint8_t> free(n * n, 1);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i)
+      if ((i * 7 + j * 13) % 97 == 0 || i == 0 || j == n - 1) free[j * n + i] = 0;
+  for (double origin_yaw : {0.0, 0.3}) {
+    const OccupancyGrid g(n, n, 0.05, GridOrigin{-4.0, -3.0, origin_yaw}, free);
+    for (int table : {0, 2000}) {
+      LidarParams p;
+      p.angle_table = table;
+      Lidar fast(g, p), slow(g, p);
+      slow.use_simd(false);
+      EXPECT_FALSE(slow.simd());
+      std::vector<double> a(1080), b(1080);
+      for (int k = 0; k < 20; ++k) {
+        const double x = -3.5 + 0.37 * k, y = -2.0 + 0.29 * k, yaw = 0.7 * k;
+        fast.scan(x, y, yaw, a.data());
+        slow.scan(x, y, yaw, b.data());
+        EXPECT_EQ(a, b) << "pose " << k << " table " << table << " origin yaw " << origin_yaw;
+      }
+    }
+  }
+}
+
 TEST(Lidar, ScanningAllocatesNothing) {
   const OccupancyGrid g = room(100, 0.05);
   const Lidar lidar(g, LidarParams{});

@@ -7,6 +7,16 @@
 
 #include "supsafe/grid.hpp"
 
+// An AVX2 ray-marching kernel, chosen at run time, where GCC/Clang target x86-64. Define
+// SUPSAFE_LIDAR_AVX2=0 to build the portable kernel only.
+#if !defined(SUPSAFE_LIDAR_AVX2)
+#if (defined(__GNUC__) || defined(__clang__)) && defined(__x86_64__)
+#define SUPSAFE_LIDAR_AVX2 1
+#else
+#define SUPSAFE_LIDAR_AVX2 0
+#endif
+#endif
+
 namespace supsafe {
 
 /// Scan pattern and ray-marching settings. Defaults are f1tenth_gym's (noise off).
@@ -38,6 +48,12 @@ class Lidar {
   /// Nominal angle of beam `b` relative to the heading [rad] (-fov/2 for beam 0).
   double beam_angle(int b) const noexcept;
 
+  /// Whether scans run the AVX2 kernel (chosen at construction when the CPU has AVX2). Both
+  /// kernels give bit-identical ranges; use_simd(false) forces the portable one (for tests and
+  /// comparisons; not while another thread scans).
+  bool simd() const noexcept { return simd_; }
+  void use_simd(bool on) noexcept;
+
   /// Range [m] from world point (x, y) along the world-frame direction `angle` (exact angle).
   double range(double x, double y, double angle) const noexcept;
 
@@ -49,7 +65,8 @@ class Lidar {
   void scan_beams(double x, double y, double yaw, const int* beams, int n, double* out) const noexcept;
 
  private:
-  static constexpr int kLanes = 8;  // rays marched together
+  static constexpr int kLanes = 16;       // rays marched together by the AVX2 kernel
+  static constexpr int kScalarLanes = 8;  // ... and by the portable one
   struct Heading {
     double c = 1.0, s = 0.0;       // exact mode: heading direction (world frame)
     double t0 = 0.0, tstep = 0.0;  // table mode: index of beam 0 and index step per beam
@@ -60,12 +77,16 @@ class Lidar {
   void direction(const Heading& h, int beam, double& c, double& s) const noexcept;
   void march(double x0, double y0, double yaw, const int* beams, int n, double* out) const noexcept;
   void march_lanes(double x0, double y0, double d0, const double* c, const double* s, double* tot) const noexcept;
+#if SUPSAFE_LIDAR_AVX2
+  void march_lanes_avx2(double x0, double y0, double d0, const double* c, const double* s, double* tot) const noexcept;
+#endif
 
   LidarParams params_;
   int nx_, ny_;
   double res_, ox_, oy_, cos_o_, sin_o_;
   double width_m_, height_m_;  // grid extent [m], compared against as f1tenth_gym does
   bool rotated_;               // origin yaw != 0
+  bool simd_ = false;          // the CPU runs the AVX2 kernel
   std::vector<double> field_;  // distance to the nearest occupied cell centre [m], j-major
   std::vector<double> beam_cos_, beam_sin_;    // exact mode: per-beam offsets from the heading
   std::vector<double> table_cos_, table_sin_;  // table mode: world-frame directions of the table
