@@ -57,33 +57,36 @@ def _smooth(y: np.ndarray, k: int) -> np.ndarray:
 
 
 def plot_training_rewards(runs: Sequence[Mapping], path, window: int = 20, smooth: int = 10) -> Path:
-    """Reward per ``window`` steps during training, one panel per map, both methods; the line is the
-    mean over seeds (smoothed over ``smooth`` windows), the band the min–max over seeds. For the
-    supervisor this is the intervention reward (-1 per intervention).
+    """Reward per ``window`` steps during training: one column per map, one row per method present
+    (the supervisor's intervention reward, -1 per intervention, on top; the baseline's shaped reward
+    below, on its own step axis since it trains for longer). The line is the mean over seeds
+    (smoothed over ``smooth`` windows), the band the min–max over seeds.
 
     ``runs``: mappings with ``map``, ``method``, ``seed`` and ``reward`` (per-step rewards)."""
     maps = sorted({r["map"] for r in runs})
-    fig = _figure(4.2 * max(len(maps), 1), 3.4)
-    for k, name in enumerate(maps):
-        ax = fig.add_subplot(1, max(len(maps), 1), k + 1)
-        for method in ("baseline", "supervisor"):
+    methods = [m for m in ("supervisor", "baseline") if any(r["method"] == m for r in runs)]
+    ncols, nrows = max(len(maps), 1), max(len(methods), 1)
+    fig = _figure(4.0 * ncols, 2.9 * nrows)
+    for row, method in enumerate(methods):
+        for col, name in enumerate(maps):
+            ax = fig.add_subplot(nrows, ncols, row * ncols + col + 1)
             group = [r for r in runs if r["map"] == name and r["method"] == method]
-            if not group:
-                continue
             curves = [window_sums(r["reward"], window) for r in group]
-            n = min(len(c[1]) for c in curves)
-            if n == 0:
-                continue
-            x = curves[0][0][:n]
-            ys = np.stack([_smooth(c[1][:n], smooth) for c in curves])
-            ax.plot(x, ys.mean(axis=0), color=_COLOURS[method], label=_LABELS[method], lw=1.2)
-            ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=_COLOURS[method], alpha=0.2, lw=0)
-        ax.axhline(0.0, color="k", lw=0.5)
-        ax.set_title(name.upper() if len(name) == 3 else name)
-        ax.set_xlabel("training step")
-        if k == 0:
-            ax.set_ylabel(f"reward per {window} steps")
-            ax.legend(fontsize=7, loc="lower right")
+            n = min((len(c[1]) for c in curves), default=0)
+            if n:
+                x = curves[0][0][:n]
+                ys = np.stack([_smooth(c[1][:n], smooth) for c in curves])
+                ax.plot(x, ys.mean(axis=0), color=_COLOURS[method], lw=1.2, label=_LABELS[method])
+                ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=_COLOURS[method], alpha=0.2, lw=0)
+            ax.axhline(0.0, color="k", lw=0.5)
+            if row == 0:
+                ax.set_title(name.upper() if len(name) == 3 else name)
+            if row == nrows - 1:
+                ax.set_xlabel("training step")
+            if col == 0:
+                what = "intervention reward" if method == "supervisor" else "reward"
+                ax.set_ylabel(f"{what} / {window} steps")
+                ax.legend(fontsize=7, loc="lower right")
     return _save(fig, path)
 
 
