@@ -91,7 +91,8 @@ class F1TenthEnv(gym.Env):
     start_pose (None: the centerline's start facing along it) or random_start (False: draw the start
         along the centerline from ``np_random`` at each reset).
     integrator ("RK4"|"Euler"), vehicle (VehicleParams or a dict of overrides), lidar_noise (σ, m),
-        collision ("footprint"|"ttc"|"off"), footprint_margin (m), gym_compat (f1tenth_gym's TTC
+        collision ("footprint"|"ttc"|"off"; "ttc" needs the full 1080-beam scan at every physics
+        step, f1tenth_gym's cost), footprint_margin (m), gym_compat (f1tenth_gym's TTC
         rule, collision response and beam-angle table), settings (a full :class:`SimSettings`,
         instead of the individual simulator options).
     render_mode: "rgb_array" or "human".

@@ -35,7 +35,9 @@ struct LidarParams {
   void validate() const;
 };
 
-/// Casts rays from a pose over a copy of the grid's distance field. Off-grid points count as
+/// Casts rays from a pose over a copy of the grid's distance field. The scan origin is the pose
+/// given — the car's (x, y, yaw), with no LiDAR offset, as in f1tenth_gym 0.2.1 (its recordings
+/// match to float precision). Off-grid points count as
 /// distance 0 (a ray ends where it leaves the map; f1tenth_gym reads one corner cell there, which is
 /// occupied in every shipped map). Immutable after construction, so one Lidar serves many threads.
 class Lidar {
