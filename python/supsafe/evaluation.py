@@ -281,7 +281,8 @@ def evaluate_run(
         env.close()
     out_path = None
     if write and run.is_dir():
-        suffix = ("" if map_name in (None, config.map) else f"-{track_map.name}") + ("-supervised" if with_supervisor else "")
+        same_map = map_name is None or map_name == config.map
+        suffix = ("" if same_map else f"-{track_map.name}") + ("-supervised" if with_supervisor else "")
         out_path = run / f"eval{suffix}.json"
         out_path.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         save_laps(run / f"eval{suffix}_laps.npz", lap_results)

@@ -148,3 +148,8 @@ def test_cli_evaluate_a_trained_run(tmp_path, capsys, monkeypatch):
     metrics = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert rc == 0 and metrics["crashes"] == 0 and metrics["with_supervisor"] is True
     assert (run / "eval-lab65-supervised.json").is_file()
+    # an agent file alone needs --map
+    rc = main(["evaluate", str(run / "agent.pt"), "--laps", "1"])
+    assert rc != 0 and "give --map" in capsys.readouterr().err
+    rc = main(["evaluate", str(run / "agent.pt"), "--map", "lab17", "--laps", "1", "--json"])
+    assert rc == 0 and json.loads(capsys.readouterr().out.strip().splitlines()[-1])["laps"] == 1
