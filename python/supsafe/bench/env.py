@@ -12,6 +12,10 @@
 
 f1tenth_gym on this kind of machine: about 350 planner steps/s (3,100–3,850 physics steps/s with
 its 1080-beam scan every step).
+
+The ``*_per_cpu_s`` figures divide by the process's CPU time instead (all threads together): on a
+shared machine they show what the code costs, while the wall-clock figures also show how much of
+the machine the run got.
 """
 
 from __future__ import annotations
@@ -37,8 +41,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
 
 
-def _median(fn, repeats: int) -> float:
-    return float(np.median([fn() for _ in range(repeats)]))
+def _median(fn, repeats: int) -> tuple:
+    """Medians of (per wall second, per CPU second) over `repeats` runs of fn() -> (count, wall, cpu)."""
+    runs = [fn() for _ in range(repeats)]
+    return (float(np.median([n / w for n, w, _ in runs])), float(np.median([n / max(c, 1e-9) for n, _, c in runs])))
+
+
+class _Clock:
+    """Wall and process CPU time of a timed section (accumulates over several sections)."""
+
+    def __init__(self) -> None:
+        self.wall = self.cpu = 0.0
+
+    def __enter__(self):
+        self._w, self._c = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.wall += time.perf_counter() - self._w
+        self.cpu += time.process_time() - self._c
 
 
 def planner_steps_per_s(track, steps: int, seed: int) -> float:
@@ -49,14 +70,13 @@ def planner_steps_per_s(track, steps: int, seed: int) -> float:
     actions = rng.uniform(-1.0, 1.0, (steps, 1)).astype(np.float32)
     env.reset(seed=seed)
     step, reset = env.step, env.reset
-    t0 = time.perf_counter()
-    for k in range(steps):
-        _, _, terminated, truncated, _ = step(actions[k])
-        if terminated or truncated:
-            reset()
-    dt = time.perf_counter() - t0
+    with _Clock() as clock:
+        for k in range(steps):
+            _, _, terminated, truncated, _ = step(actions[k])
+            if terminated or truncated:
+                reset()
     env.close()
-    return steps / dt
+    return steps, clock.wall, clock.cpu
 
 
 def vector_planner_steps_per_s(track, num_envs: int, threads: int, steps: int, seed: int) -> float:
@@ -66,12 +86,11 @@ def vector_planner_steps_per_s(track, num_envs: int, threads: int, steps: int, s
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1.0, 1.0, (steps, num_envs, 1)).astype(np.float32)
     env.reset(seed=seed)
-    t0 = time.perf_counter()
-    for k in range(steps):
-        env.step(actions[k])
-    dt = time.perf_counter() - t0
+    with _Clock() as clock:
+        for k in range(steps):
+            env.step(actions[k])
     env.close()
-    return steps * num_envs / dt
+    return steps * num_envs, clock.wall, clock.cpu
 
 
 def physics_steps_per_s_1080(track, num_envs: int, threads: int, steps: int, seed: int) -> float:
@@ -86,17 +105,16 @@ def physics_steps_per_s_1080(track, num_envs: int, threads: int, steps: int, see
             x, y, yaw = start_pose(track, rng, random=True)
             sim.reset(i, np.array([x, y, 0.0, 2.0, yaw, 0.0, 0.0]))
 
-    total = 0.0
+    clock = _Clock()
     done = 0
     while done < steps:
         place()  # not timed
         chunk = min(50, steps - done)
-        t0 = time.perf_counter()
-        for _ in range(chunk):
-            sim.step(actions, 1, True)
-        total += time.perf_counter() - t0
+        with clock:
+            for _ in range(chunk):
+                sim.step(actions, 1, True)
         done += chunk
-    return steps * num_envs / total
+    return steps * num_envs, clock.wall, clock.cpu
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -111,16 +129,23 @@ def run(args: argparse.Namespace) -> dict:
     threads = args.threads or os.cpu_count() or 1
     vec_steps = max(1, args.steps // args.num_envs)
     r = args.repeats
+    planner = _median(lambda: planner_steps_per_s(track, args.steps, args.seed), r)
+    vector = _median(lambda: vector_planner_steps_per_s(track, args.num_envs, args.threads, vec_steps, args.seed), r)
+    physics = _median(lambda: physics_steps_per_s_1080(track, args.num_envs, args.threads, args.physics_steps,
+                                                       args.seed), r)
+    physics1 = _median(lambda: physics_steps_per_s_1080(track, args.num_envs, 1, args.physics_steps, args.seed), r)
     return {
         "map": str(args.map),
-        "planner_steps_per_s": round(_median(lambda: planner_steps_per_s(track, args.steps, args.seed), r)),
-        "vector_planner_steps_per_s": round(_median(
-            lambda: vector_planner_steps_per_s(track, args.num_envs, args.threads, vec_steps, args.seed), r)),
-        "physics_steps_per_s_1080": round(_median(
-            lambda: physics_steps_per_s_1080(track, args.num_envs, args.threads, args.physics_steps, args.seed), r)),
-        "physics_steps_per_s_1080_1_thread": round(_median(
-            lambda: physics_steps_per_s_1080(track, args.num_envs, 1, args.physics_steps, args.seed), r)),
+        "planner_steps_per_s": round(planner[0]),
+        "vector_planner_steps_per_s": round(vector[0]),
+        "physics_steps_per_s_1080": round(physics[0]),
+        "physics_steps_per_s_1080_1_thread": round(physics1[0]),
+        "planner_steps_per_cpu_s": round(planner[1]),
+        "vector_planner_steps_per_cpu_s": round(vector[1]),
+        "physics_steps_per_cpu_s_1080": round(physics[1]),
         "num_envs": args.num_envs,
         "threads": threads,
+        "cpus": os.cpu_count(),
+        "load_average_1min": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
         "repeats": r,
     }
