@@ -1,5 +1,426 @@
+// Python binding of the viability kernel: conversions, numpy exports and GIL release only.
+#include <pybind11/functional.h>
+#include <pybind11/native_enum.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <chrono>
+#include <cstring>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+
 #include "bindings.hpp"
+#include "supsafe/kernel.hpp"
+#include "supsafe/kernel_audit.hpp"
+
+namespace py = pybind11;
 
 namespace supsafe::bindings {
-void bind_kernel(pybind11::module_& /*m*/) {}
+namespace {
+
+using Kernel = ViabilityKernel;
+using KernelPtr = std::shared_ptr<Kernel>;
+
+// ---- KernelParams fields by name ---------------------------------------------------------------
+
+template <typename T>
+struct FieldOf {
+  const char* name;
+  T KernelParams::*member;
+  const char* doc;
+};
+
+const FieldOf<double> kDoubleFields[] = {
+    {"cells_per_metre", &KernelParams::cells_per_metre, "x/y cells per metre [1/m]"},
+    {"max_steer", &KernelParams::max_steer, "steering of the outermost modes [rad]"},
+    {"speed", &KernelParams::speed, "constant speed of every transition [m/s]"},
+    {"transition_time", &KernelParams::transition_time, "how long a mode is held per transition [s]"},
+    {"dt", &KernelParams::dt, "physics step of the transition model [s]"},
+    {"margin", &KernelParams::margin,
+     "robust: clearance around the car's rectangle [m]; paper: track shrink distance [m]"},
+};
+const FieldOf<int> kIntFields[] = {
+    {"headings", &KernelParams::headings, "heading bins over 2*pi"},
+    {"modes", &KernelParams::modes, "steering modes over [-max_steer, max_steer]"},
+    {"intermediate_points", &KernelParams::intermediate_points, "footprint-checked instants inside a transition"},
+    {"steer_delay_steps", &KernelParams::steer_delay_steps, "actuator FIFO length (robust)"},
+    {"footprint_disks", &KernelParams::footprint_disks, "disks covering the rectangle (robust)"},
+    {"check_heading_factor", &KernelParams::check_heading_factor,
+     "footprint checks use heading bins this many times finer (robust, odd)"},
+    {"heading_splits", &KernelParams::heading_splits, "sub-cells per heading bin (robust)"},
+    {"steer_splits", &KernelParams::steer_splits, "sub-cells per steering bin (robust)"},
+    {"heading_samples", &KernelParams::heading_samples, "samples across a heading split (robust successors)"},
+    {"steer_samples", &KernelParams::steer_samples, "samples across a steering split (robust successors)"},
+};
+
+KernelProfile profile_from(const py::handle& v) {
+  if (py::isinstance<py::str>(v)) {
+    const std::string s = py::cast<std::string>(v);
+    if (s == "robust") return KernelProfile::Robust;
+    if (s == "paper") return KernelProfile::Paper;
+    throw py::value_error("supsafe: profile must be 'robust' or 'paper', got '" + s + "'");
+  }
+  return py::cast<KernelProfile>(v);
+}
+
+Integrator integrator_from(const py::handle& v) {
+  if (py::isinstance<py::str>(v)) {
+    const std::string s = py::cast<std::string>(v);
+    if (s == "RK4" || s == "rk4") return Integrator::RK4;
+    if (s == "Euler" || s == "euler") return Integrator::Euler;
+    throw py::value_error("supsafe: integrator must be 'RK4' or 'Euler', got '" + s + "'");
+  }
+  return py::cast<Integrator>(v);
+}
+
+void set_field(KernelParams& p, const std::string& key, const py::handle& v) {
+  for (const auto& f : kDoubleFields)
+    if (key == f.name) {
+      p.*(f.member) = py::cast<double>(v);
+      return;
+    }
+  for (const auto& f : kIntFields)
+    if (key == f.name) {
+      if (py::isinstance<py::float_>(v)) throw py::type_error("supsafe: KernelParams." + key + " must be an int");
+      p.*(f.member) = py::cast<int>(v);
+      return;
+    }
+  if (key == "integrator") {
+    p.integrator = integrator_from(v);
+    return;
+  }
+  if (key == "vehicle") {
+    p.vehicle = py::cast<VehicleParams>(v);
+    return;
+  }
+  if (key == "profile") {
+    p.profile = profile_from(v);
+    return;
+  }
+  throw py::type_error("supsafe: KernelParams got an unexpected keyword argument '" + key + "'");
+}
+
+py::dict params_to_dict(const KernelParams& p) {
+  py::dict d;
+  d["profile"] = to_string(p.profile);
+  for (const auto& f : kDoubleFields) d[f.name] = p.*(f.member);
+  for (const auto& f : kIntFields) d[f.name] = p.*(f.member);
+  d["integrator"] = p.integrator == Integrator::RK4 ? "RK4" : "Euler";
+  d["vehicle"] = py::cast(p.vehicle).attr("to_dict")();
+  return d;
+}
+
+py::dict stats_to_dict(const KernelStats& s) {
+  py::dict d;
+  d["iterations"] = s.iterations;
+  d["states"] = s.states;
+  d["drivable_states"] = s.drivable_states;
+  d["free_states"] = s.free_states;
+  d["safe_states"] = s.safe_states;
+  d["safe_fraction"] = s.safe_fraction();
+  d["safe_fraction_of_free"] =
+      s.free_states ? static_cast<double>(s.safe_states) / static_cast<double>(s.free_states) : 0.0;
+  d["table_seconds"] = s.table_seconds;
+  d["drivable_seconds"] = s.drivable_seconds;
+  d["fixed_point_seconds"] = s.fixed_point_seconds;
+  d["build_seconds"] = s.build_seconds;
+  return d;
+}
+
+/// [nx, ny, headings] bool array of `bits` (layout L): class c = h * per + s, reduced over s by AND
+/// (steer_bin < 0) or one steering bin; `crop` keeps only the bounding box.
+py::array_t<bool> export_bits(const Kernel& k, const std::vector<std::uint64_t>& bits, int per, int steer_bin,
+                              bool crop, int nh) {
+  const KernelLayout& L = k.layout();
+  const int nx = crop ? L.bw : L.nx, ny = crop ? L.bh : L.ny;
+  const int ox = crop ? 0 : L.i0, oy = crop ? 0 : L.j0;
+  py::array_t<bool> a({nx, ny, nh});
+  bool* d = a.mutable_data();
+  {
+    py::gil_scoped_release release;
+    std::memset(d, 0, static_cast<std::size_t>(nx) * ny * nh);
+    const int s0 = steer_bin < 0 ? 0 : steer_bin, s1 = steer_bin < 0 ? per : steer_bin + 1;
+    for (int h = 0; h < nh; ++h)
+      for (int j = 0; j < L.bh; ++j)
+        for (int i = 0; i < L.bw; ++i) {
+          bool v = true;
+          for (int s = s0; s < s1 && v; ++s)
+            v = (bits[L.word_index(h * per + s, j, i >> 6)] >> (i & 63)) & 1u;
+          if (v) d[(static_cast<std::size_t>(i + ox) * ny + (j + oy)) * nh + h] = true;
+        }
+  }
+  return a;
+}
+
+py::dict audit_to_dict(const KernelAuditResult& r) {
+  py::dict d;
+  d["samples"] = r.samples;
+  d["violations"] = r.violations;
+  d["violation_rate"] = r.violation_rate;
+  d["all_collide"] = r.all_collide;
+  d["seconds"] = r.seconds;
+  py::array_t<double> ex({static_cast<py::ssize_t>(r.examples.size()), static_cast<py::ssize_t>(9)});
+  for (std::size_t i = 0; i < r.examples.size(); ++i)
+    std::memcpy(ex.mutable_data(static_cast<py::ssize_t>(i), 0), r.examples[i].data(), 9 * sizeof(double));
+  d["examples"] = ex;
+  return d;
+}
+
+}  // namespace
+
+void bind_kernel(py::module_& m) {
+  py::native_enum<KernelProfile>(m, "KernelProfile", "enum.Enum", "Which transition model a kernel uses.")
+      .value("Robust", KernelProfile::Robust, "sound under discretisation (the default)")
+      .value("Paper", KernelProfile::Paper, "the authors' choices, for comparison")
+      .finalize();
+
+  py::class_<KernelParams> params(m, "KernelParams", R"doc(
+Viability kernel parameters (SI units). KernelParams(**fields) starts from the robust profile, or
+from the paper profile when profile='paper' is given; other keywords override single fields.
+Not validated here: call validate() (build does).)doc");
+  params
+      .def(py::init([](py::kwargs kw) {
+        KernelParams p = KernelParams::robust();
+        if (kw.contains("profile") && profile_from(kw["profile"]) == KernelProfile::Paper) p = KernelParams::paper();
+        for (auto item : kw) set_field(p, py::cast<std::string>(item.first), item.second);
+        return p;
+      }))
+      .def_static("paper", &KernelParams::paper, "The authors' kernel (cell centre, kinematic, 0.4 s, 0.2 m shrink).")
+      .def_static("robust", &KernelParams::robust, "The sound kernel (the default).")
+      .def_readwrite("vehicle", &KernelParams::vehicle)
+      .def_property(
+          "profile", [](const KernelParams& p) { return p.profile; },
+          [](KernelParams& p, const py::object& v) { p.profile = profile_from(v); })
+      .def_property(
+          "integrator", [](const KernelParams& p) { return p.integrator; },
+          [](KernelParams& p, const py::object& v) { p.integrator = integrator_from(v); });
+  for (const auto& f : kDoubleFields) params.def_readwrite(f.name, f.member, f.doc);
+  for (const auto& f : kIntFields) params.def_readwrite(f.name, f.member, f.doc);
+  params.def("validate", &KernelParams::validate, "Raise ValueError naming the first bad field.")
+      .def("to_dict", &params_to_dict, "All fields as a dict (vehicle as a nested dict).")
+      .def_property_readonly("steer_bins", &KernelParams::steer_bins)
+      .def_property_readonly("steps_per_transition", &KernelParams::steps_per_transition)
+      .def_property_readonly("cell_size", &KernelParams::cell_size)
+      .def("mode_steer", &KernelParams::mode_steer, py::arg("m"))
+      .def("steer_bin", &KernelParams::steer_bin, py::arg("steer"))
+      .def("heading_bin", &KernelParams::heading_bin, py::arg("heading"))
+      .def("first_difference", &KernelParams::first_difference, py::arg("other"))
+      .def("__eq__", [](const KernelParams& a, const KernelParams& b) { return a.first_difference(b).empty(); })
+      .def("__repr__",
+           [](const KernelParams& p) {
+             std::ostringstream s;
+             s << "KernelParams(profile='" << to_string(p.profile) << "', cells_per_metre=" << p.cells_per_metre
+               << ", headings=" << p.headings << ", modes=" << p.modes << ", speed=" << p.speed
+               << ", transition_time=" << p.transition_time << ", margin=" << p.margin << ")";
+             return s.str();
+           })
+      .def(py::pickle([](const KernelParams& p) { return params_to_dict(p); },
+                      [](const py::dict& d) {
+                        KernelParams p = KernelParams::robust();
+                        for (auto item : d) {
+                          const std::string key = py::cast<std::string>(item.first);
+                          if (key == "vehicle") {
+                            p.vehicle = py::module_::import("supsafe._core")
+                                            .attr("VehicleParams")(**py::cast<py::dict>(item.second))
+                                            .cast<VehicleParams>();
+                          } else {
+                            set_field(p, key, item.second);
+                          }
+                        }
+                        return p;
+                      }));
+  params.attr("__hash__") = py::none();
+
+  py::class_<Kernel, KernelPtr>(m, "ViabilityKernel", R"doc(
+Viability kernel of a track: build(grid, params), load(path, grid), lookups of world poses, numpy
+exports, save, audit. See kernel.hpp for the state space and the robust guarantee.)doc")
+      .def_static(
+          "build",
+          [](const OccupancyGrid& grid, const std::optional<KernelParams>& params, int threads,
+             const py::object& progress) {
+            KernelProgress cb;
+            if (!progress.is_none()) {
+              // Called between sweeps on the building thread: take the GIL, and call at most every
+              // 0.1 s (always for the final sweep, which removes nothing).
+              auto last = std::make_shared<std::chrono::steady_clock::time_point>();
+              cb = [progress, last](int iteration, std::int64_t removed) {
+                const auto now = std::chrono::steady_clock::now();
+                if (removed != 0 && now - *last < std::chrono::milliseconds(100)) return;
+                *last = now;
+                py::gil_scoped_acquire gil;
+                progress(iteration, removed);
+              };
+            }
+            const KernelParams p = params.value_or(KernelParams::robust());
+            KernelPtr k;
+            {
+              py::gil_scoped_release release;
+              k = std::make_shared<Kernel>(Kernel::build(grid, p, threads, cb));
+            }
+            return k;
+          },
+          py::arg("grid"), py::arg("params") = py::none(), py::arg("threads") = 0, py::arg("progress") = py::none(),
+          "Build to the fixed point (GIL released). progress(iteration, removed) is called between sweeps.")
+      .def_static(
+          "load",
+          [](const std::string& path, const OccupancyGrid& grid, const std::optional<KernelParams>& params) {
+            py::gil_scoped_release release;
+            return std::make_shared<Kernel>(params ? Kernel::load(path, grid, *params) : Kernel::load(path, grid));
+          },
+          py::arg("path"), py::arg("grid"), py::arg("params") = py::none(),
+          "Load a kernel file; RuntimeError names a truncated/corrupt/other-version/other-map/other-params file.")
+      .def(
+          "save",
+          [](const Kernel& k, const std::string& path) {
+            py::gil_scoped_release release;
+            k.save(path);
+          },
+          py::arg("path"))
+      .def(
+          "is_safe",
+          [](const Kernel& k, double x, double y, double yaw, std::optional<double> steer) {
+            return steer ? k.is_safe(x, y, yaw, *steer) : k.is_safe(x, y, yaw);
+          },
+          py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("steer") = py::none(),
+          "World pose (+ steering angle). Without steer: safe for every steering bin.")
+      .def(
+          "safe_modes",
+          [](const Kernel& k, double x, double y, double yaw, std::optional<double> steer) {
+            return steer ? k.safe_modes(x, y, yaw, *steer) : k.safe_modes(x, y, yaw);
+          },
+          py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("steer") = py::none(),
+          "Bit m set when mode m keeps the state in the kernel.")
+      .def("drivable", &Kernel::drivable, py::arg("x"), py::arg("y"), py::arg("yaw"), "K0 membership of a pose")
+      .def(
+          "locate",
+          [](const Kernel& k, double x, double y, double yaw, double steer) -> std::optional<py::tuple> {
+            KernelCell c;
+            if (!k.locate(x, y, yaw, steer, c)) return std::nullopt;
+            return py::make_tuple(c.i, c.j, c.h, c.s);
+          },
+          py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("steer") = 0.0, "(i, j, h, s) or None")
+      .def(
+          "is_safe_cell",
+          [](const Kernel& k, int i, int j, int h, std::optional<int> s) {
+            return s ? k.is_safe_cell(i, j, h, *s) : k.is_safe_cell(i, j, h);
+          },
+          py::arg("i"), py::arg("j"), py::arg("h"), py::arg("s") = py::none())
+      .def("drivable_cell", &Kernel::drivable_cell, py::arg("i"), py::arg("j"), py::arg("h"))
+      .def(
+          "safe_modes_cell",
+          [](const Kernel& k, int i, int j, int h, int s) { return k.safe_modes_cell(KernelCell{i, j, h, s}); },
+          py::arg("i"), py::arg("j"), py::arg("h"), py::arg("s") = 0)
+      .def(
+          "is_safe_many",
+          [](const Kernel& k, const py::array_t<double, py::array::c_style | py::array::forcecast>& poses) {
+            if (poses.ndim() != 2 || (poses.shape(1) != 3 && poses.shape(1) != 4))
+              throw py::value_error("supsafe: poses must have shape (N, 3) [x, y, yaw] or (N, 4) [x, y, yaw, steer]");
+            const py::ssize_t n = poses.shape(0), w = poses.shape(1);
+            py::array_t<bool> out(n);
+            const double* p = poses.data();
+            bool* o = out.mutable_data();
+            py::gil_scoped_release release;
+            for (py::ssize_t q = 0; q < n; ++q, p += w)
+              o[q] = w == 4 ? k.is_safe(p[0], p[1], p[2], p[3]) : k.is_safe(p[0], p[1], p[2]);
+            return out;
+          },
+          py::arg("poses"), "Vectorised is_safe over an (N, 3) or (N, 4) array.")
+      .def("mode_steer", &Kernel::mode_steer, py::arg("m"))
+      .def("steer_bin", &Kernel::steer_bin, py::arg("steer"))
+      .def("heading_center", &Kernel::heading_center, py::arg("h"), "world-frame centre of heading bin h [rad]")
+      .def_property_readonly("params", &Kernel::params)
+      .def_property_readonly("nx", &Kernel::nx)
+      .def_property_readonly("ny", &Kernel::ny)
+      .def_property_readonly("headings", &Kernel::headings)
+      .def_property_readonly("steer_bins", &Kernel::steer_bins)
+      .def_property_readonly("modes", &Kernel::modes)
+      .def_property_readonly("cell_size", &Kernel::cell_size)
+      .def_property_readonly("origin",
+                             [](const Kernel& k) { return py::make_tuple(k.origin().x, k.origin().y, k.origin().yaw); })
+      .def_property_readonly("map_hash", &Kernel::map_hash)
+      .def_property_readonly("empty", &Kernel::empty)
+      .def_property_readonly("stats", [](const Kernel& k) { return stats_to_dict(k.stats()); })
+      .def_property_readonly("bbox",
+                             [](const Kernel& k) {
+                               const KernelLayout& L = k.layout();
+                               return py::make_tuple(L.i0, L.j0, L.bw, L.bh);
+                             },
+                             "(i0, j0, width, height) of the drivable bounding box [cells]")
+      .def(
+          "safe_array",
+          [](const Kernel& k, std::optional<int> steer_bin, bool crop) {
+            if (steer_bin && (*steer_bin < 0 || *steer_bin >= k.steer_bins()))
+              throw py::index_error("supsafe: steer_bin out of range");
+            return export_bits(k, k.safe_bits(), k.steer_bins(), steer_bin.value_or(-1), crop, k.headings());
+          },
+          py::arg("steer_bin") = py::none(), py::arg("crop") = false,
+          "bool [nx, ny, headings] copy: one steering bin, or (None) safe for every bin; crop to the bbox.")
+      .def_property_readonly(
+          "safe", [](const Kernel& k) { return export_bits(k, k.safe_bits(), k.steer_bins(), -1, false, k.headings()); },
+          "bool [nx, ny, headings] copy, [0, 0, :] at the map origin: safe for every steering bin")
+      .def(
+          "drivable_array",
+          [](const Kernel& k, bool crop) { return export_bits(k, k.drivable_bits(), 1, -1, crop, k.headings()); },
+          py::arg("crop") = false, "K0 as a bool [nx, ny, headings] copy")
+      .def(
+          "footprint_array",
+          [](const Kernel& k, bool crop) {
+            return export_bits(k, k.footprint_bits(), 1, -1, crop, k.successors().check_headings());
+          },
+          py::arg("crop") = false,
+          "The footprint-check set as a bool [nx, ny, check_headings] copy (robust: finer heading bins)")
+      .def(
+          "successor_table",
+          [](const Kernel& k) {
+            const SuccessorTable& t = k.successors();
+            py::dict d;
+            py::array_t<std::uint32_t> es(static_cast<py::ssize_t>(t.endpoint_start().size()));
+            std::memcpy(es.mutable_data(), t.endpoint_start().data(), t.endpoint_start().size() * 4);
+            py::array_t<std::uint32_t> cs(static_cast<py::ssize_t>(t.check_start().size()));
+            std::memcpy(cs.mutable_data(), t.check_start().data(), t.check_start().size() * 4);
+            py::array_t<std::int16_t> e({static_cast<py::ssize_t>(t.endpoints().size()), static_cast<py::ssize_t>(4)});
+            if (!t.endpoints().empty()) std::memcpy(e.mutable_data(), t.endpoints().data(), t.endpoints().size() * 8);
+            py::array_t<std::int16_t> c({static_cast<py::ssize_t>(t.checks().size()), static_cast<py::ssize_t>(3)});
+            if (!t.checks().empty()) std::memcpy(c.mutable_data(), t.checks().data(), t.checks().size() * 6);
+            d["headings"] = t.headings();
+            d["steer_bins"] = t.steer_bins();
+            d["sub_cells"] = t.sub_cells();
+            d["check_headings"] = t.check_headings();
+            d["modes"] = t.modes();
+            d["endpoint_start"] = es;
+            d["endpoints"] = e;
+            d["check_start"] = cs;
+            d["checks"] = c;
+            return d;
+          },
+          "Entry e = ((h * steer_bins + s) * sub_cells + u) * modes + m: endpoints[endpoint_start[e]:endpoint_start[e+1]] as "
+          "(di, dj, h', s') must be in the kernel, checks[...] as (di, dj, f) in the footprint set at fine "
+          "heading bin f (check_headings bins).")
+      .def(
+          "audit",
+          [](const Kernel& k, const OccupancyGrid& grid, std::int64_t samples, std::uint64_t seed, int threads,
+             int max_examples) {
+            KernelAuditResult r;
+            {
+              py::gil_scoped_release release;
+              r = audit_kernel(k, grid, KernelAuditOptions{samples, seed, threads, max_examples});
+            }
+            return audit_to_dict(r);
+          },
+          py::arg("grid"), py::arg("samples") = 100000, py::arg("seed") = 0, py::arg("threads") = 0,
+          py::arg("max_examples") = 10,
+          "Sample continuous states in the kernel and simulate every mode; dict with samples, violations, "
+          "violation_rate, all_collide, seconds, examples.")
+      .def("__repr__", [](const Kernel& k) {
+        std::ostringstream s;
+        s << "ViabilityKernel(profile='" << to_string(k.params().profile) << "', grid=" << k.nx() << "x" << k.ny()
+          << "x" << k.headings() << "x" << k.steer_bins() << ", safe=" << k.stats().safe_states << "/"
+          << k.stats().drivable_states << ")";
+        return s.str();
+      });
+}
+
 }  // namespace supsafe::bindings

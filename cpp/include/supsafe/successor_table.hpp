@@ -1,0 +1,87 @@
+#pragma once
+/// Successor table of a viability kernel. The dynamics are translation-invariant, so what a mode
+/// does from a cell depends only on the heading bin and the steering bin: the table lists, for each
+/// (heading bin h, steering bin s, sub-cell u, mode m), the cell offsets and bins that must be safe.
+/// Sub-cells split the heading and steering bins (KernelParams::sub_cell); the paper profile has one.
+
+#include <cstdint>
+#include <vector>
+
+#include "supsafe/kernel_params.hpp"
+
+namespace supsafe {
+
+/// An endpoint successor: cell (i + di, j + dj), heading bin h, steering bin s must be in the kernel.
+struct KernelSuccessor {
+  std::int16_t di, dj, h, s;
+  bool operator==(const KernelSuccessor& o) const noexcept {
+    return di == o.di && dj == o.dj && h == o.h && s == o.s;
+  }
+};
+
+/// An intermediate footprint check: cell (i + di, j + dj) at *check* heading bin h must be in the
+/// footprint set K⁰_f (robust: heading bins check_heading_factor times finer than the kernel's).
+struct KernelFootprintCheck {
+  std::int16_t di, dj, h;
+  bool operator==(const KernelFootprintCheck& o) const noexcept { return di == o.di && dj == o.dj && h == o.h; }
+};
+
+class SuccessorTable {
+ public:
+  SuccessorTable() = default;
+
+  /// Rolls the transition model forward for every (h, s, m). Robust: over-approximates the set the
+  /// whole cell extent can reach (see kernel.hpp for the assumptions); paper: the cell centre only.
+  /// `threads` <= 0 uses the hardware concurrency. Throws std::invalid_argument for bad params.
+  static SuccessorTable generate(const KernelParams& params, int threads = 0);
+
+  /// Rebuilds a table from its arrays (a loaded file), checking sizes and ranges; throws
+  /// std::runtime_error naming what is inconsistent.
+  static SuccessorTable from_arrays(int headings, int steer_bins, int sub_cells, int modes, int check_headings,
+                                    std::vector<std::uint32_t> endpoint_start,
+                                    std::vector<KernelSuccessor> endpoints,
+                                    std::vector<std::uint32_t> check_start,
+                                    std::vector<KernelFootprintCheck> checks);
+
+  int headings() const noexcept { return headings_; }
+  int steer_bins() const noexcept { return steer_bins_; }
+  int sub_cells() const noexcept { return sub_cells_; }
+  int modes() const noexcept { return modes_; }
+  int check_headings() const noexcept { return check_headings_; }
+  int entries() const noexcept { return headings_ * steer_bins_ * sub_cells_ * modes_; }
+  /// Index of entry (h, s, u, m): the modes of one (state, sub-cell) are contiguous.
+  int entry(int h, int s, int u, int m) const noexcept {
+    return ((h * steer_bins_ + s) * sub_cells_ + u) * modes_ + m;
+  }
+
+  const KernelSuccessor* endpoints_begin(int e) const noexcept { return endpoints_.data() + endpoint_start_[e]; }
+  const KernelSuccessor* endpoints_end(int e) const noexcept { return endpoints_.data() + endpoint_start_[e + 1]; }
+  const KernelFootprintCheck* checks_begin(int e) const noexcept { return checks_.data() + check_start_[e]; }
+  const KernelFootprintCheck* checks_end(int e) const noexcept { return checks_.data() + check_start_[e + 1]; }
+
+  /// Flat storage: entry e's items are [start[e], start[e + 1]).
+  const std::vector<KernelSuccessor>& endpoints() const noexcept { return endpoints_; }
+  const std::vector<std::uint32_t>& endpoint_start() const noexcept { return endpoint_start_; }
+  const std::vector<KernelFootprintCheck>& checks() const noexcept { return checks_; }
+  const std::vector<std::uint32_t>& check_start() const noexcept { return check_start_; }
+
+  /// Largest |di| and |dj| over all items (sizes the zero padding of the bit rows).
+  int max_abs_di() const noexcept { return max_di_; }
+  int max_abs_dj() const noexcept { return max_dj_; }
+  int min_di() const noexcept { return min_di_; }
+  int max_di() const noexcept { return max_di_pos_; }
+
+  bool operator==(const SuccessorTable& o) const noexcept;
+
+ private:
+  void finish();  // computes the extents
+
+  int headings_ = 0, steer_bins_ = 0, sub_cells_ = 0, modes_ = 0, check_headings_ = 0;
+  std::vector<std::uint32_t> endpoint_start_{0};
+  std::vector<KernelSuccessor> endpoints_;
+  std::vector<std::uint32_t> check_start_{0};
+  std::vector<KernelFootprintCheck> checks_;
+  int max_di_ = 0, max_dj_ = 0, min_di_ = 0, max_di_pos_ = 0;
+};
+
+}  // namespace supsafe

@@ -1,0 +1,668 @@
+// Viability kernel construction: K⁰ from the map, then the greatest fixed point over bit-packed
+// rows (shift-and-AND over 64-bit words), multi-threaded, re-evaluating only rows whose successors
+// changed in the previous sweep.
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+#include <stdexcept>
+#include <thread>
+#include <utility>
+
+#include "supsafe/kernel.hpp"
+
+namespace supsafe {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+int resolve_threads(int threads) {
+  if (threads > 0) return threads;
+  const unsigned hc = std::thread::hardware_concurrency();
+  return hc == 0 ? 1 : static_cast<int>(hc);
+}
+
+/// Runs work(t) for t in [0, n) on n threads (the caller is thread 0).
+template <typename F>
+void parallel(int n, F&& work) {
+  if (n <= 1) {
+    work(0);
+    return;
+  }
+  std::vector<std::thread> pool;
+  pool.reserve(n - 1);
+  for (int t = 1; t < n; ++t) pool.emplace_back([&work, t] { work(t); });
+  work(0);
+  for (auto& th : pool) th.join();
+}
+
+int floor_div64(int v) { return v >= 0 ? v / 64 : -((-v + 63) / 64); }
+
+/// Kernel grid size covering `extent` metres at `cpm` cells per metre.
+int cells_covering(double extent, double cpm) {
+  const double n = std::ceil(extent * cpm - 1e-9);
+  if (!(n >= 1.0) || n > 1e6) throw std::invalid_argument("supsafe: kernel grid would have " +
+                                                          std::to_string(n) + " cells along an axis");
+  return static_cast<int>(n);
+}
+
+}  // namespace
+
+/// Everything build() does, with access to the kernel's internals.
+struct KernelBuilder {
+  KernelBuilder(const OccupancyGrid& m, const KernelParams& params, int nthreads, ViabilityKernel& kernel)
+      : map(m), p(params), threads(nthreads), k(kernel) {}
+
+  const OccupancyGrid& map;
+  const KernelParams& p;
+  int threads;
+  ViabilityKernel& k;
+  // SUPSAFE_KERNEL_DEBUG=1 prints per-sweep counts to stderr (for tuning; off by default).
+  bool debug_ = std::getenv("SUPSAFE_KERNEL_DEBUG") != nullptr;
+
+  // ---- grid geometry ----------------------------------------------------------------------------
+  double cs() const { return p.cell_size(); }
+
+  /// Map pixel range [lo, hi] overlapped by kernel cells [i·cs, (i+1)·cs) along one axis; lo may be
+  /// < 0 or hi >= n when the kernel cell sticks out of the map.
+  void pixel_range(int i, int& lo, int& hi) const {
+    const double a = i * cs() / map.resolution(), b = (i + 1) * cs() / map.resolution();
+    // The tolerance keeps exactly aligned grids (40/m over 0.05 m pixels) from touching an extra pixel.
+    lo = static_cast<int>(std::floor(a + 1e-9));
+    hi = static_cast<int>(std::ceil(b - 1e-9)) - 1;
+    if (hi < lo) hi = lo;
+  }
+
+  /// Per kernel cell, conservative occupancy: 1 when it overlaps an occupied map cell or leaves
+  /// the map. Returned with a one-cell occupied frame: (nx + 2) × (ny + 2), j-major.
+  std::vector<std::uint8_t> occupancy_with_frame() const {
+    const int nx = k.layout_.nx, ny = k.layout_.ny, mnx = map.nx(), mny = map.ny();
+    // 2-D prefix sums of occupied map cells make each kernel cell's test O(1) at any resolution.
+    std::vector<std::uint32_t> sum(static_cast<std::size_t>(mnx + 1) * (mny + 1), 0);
+    for (int j = 0; j < mny; ++j)
+      for (int i = 0; i < mnx; ++i)
+        sum[static_cast<std::size_t>(j + 1) * (mnx + 1) + i + 1] =
+            (map.is_free(i, j) ? 0u : 1u) + sum[static_cast<std::size_t>(j) * (mnx + 1) + i + 1] +
+            sum[static_cast<std::size_t>(j + 1) * (mnx + 1) + i] - sum[static_cast<std::size_t>(j) * (mnx + 1) + i];
+    std::vector<int> xlo(nx), xhi(nx), ylo(ny), yhi(ny);
+    for (int i = 0; i < nx; ++i) pixel_range(i, xlo[i], xhi[i]);
+    for (int j = 0; j < ny; ++j) pixel_range(j, ylo[j], yhi[j]);
+    const int fx = nx + 2;
+    std::vector<std::uint8_t> occ(static_cast<std::size_t>(fx) * (ny + 2), 1);
+    for (int j = 0; j < ny; ++j) {
+      for (int i = 0; i < nx; ++i) {
+        std::uint8_t o = 1;
+        if (xlo[i] >= 0 && ylo[j] >= 0 && xhi[i] < mnx && yhi[j] < mny) {
+          const auto at = [&](int ii, int jj) { return sum[static_cast<std::size_t>(jj) * (mnx + 1) + ii]; };
+          const std::uint32_t n = at(xhi[i] + 1, yhi[j] + 1) - at(xlo[i], yhi[j] + 1) - at(xhi[i] + 1, ylo[j]) +
+                                  at(xlo[i], ylo[j]);
+          o = n ? 1 : 0;
+        }
+        occ[static_cast<std::size_t>(j + 1) * fx + i + 1] = o;
+      }
+    }
+    return occ;
+  }
+
+  // ---- K⁰ -----------------------------------------------------------------------------------------
+
+  /// Paper: the map's distance field at the cell centre >= margin (cell centre on the map).
+  std::vector<std::uint8_t> paper_cells() const {
+    const int nx = k.layout_.nx, ny = k.layout_.ny;
+    std::vector<std::uint8_t> ok(static_cast<std::size_t>(nx) * ny, 0);
+    const auto& edt = map.distance_field();
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const int pi = static_cast<int>(std::floor((i + 0.5) * cs() / map.resolution()));
+        const int pj = static_cast<int>(std::floor((j + 0.5) * cs() / map.resolution()));
+        if (!map.is_free(pi, pj)) continue;
+        if (edt[static_cast<std::size_t>(pj) * map.nx() + pi] >= p.margin) ok[static_cast<std::size_t>(j) * nx + i] = 1;
+      }
+    return ok;
+  }
+
+  struct Disk {
+    double a;       // centre offset along the car's axis [m]
+    double slack;   // |q - nominal q| bound over the cell and heading bin [m]
+  };
+
+  /// Robust footprint test set-up: disks covering the rectangle and the clearance field.
+  std::vector<Disk> disks;
+  double radius = 0.0;          // disk radius + margin
+  std::vector<float> clearance; // distance from each kernel cell centre to the nearest occupied kernel cell centre [m], framed
+  int fx = 0;
+
+  void prepare_footprint() {
+    const int n = p.footprint_disks;
+    const double L = p.vehicle.length, W = p.vehicle.width;
+    const double half_seg = 0.5 * L / n;
+    radius = std::sqrt(half_seg * half_seg + 0.25 * W * W) + p.margin;
+    disks.clear();
+    for (int d = 0; d < n; ++d) disks.push_back(Disk{-0.5 * L + (d + 0.5) * L / n, 0.0});
+    // Innermost disk first: the one most likely to decide.
+    std::sort(disks.begin(), disks.end(), [](const Disk& x, const Disk& y) { return std::abs(x.a) < std::abs(y.a); });
+    const auto occ = occupancy_with_frame();
+    fx = k.layout_.nx + 2;
+    clearance = squared_distance_transform(fx, k.layout_.ny + 2, occ);
+    for (auto& c : clearance) c = static_cast<float>(std::sqrt(static_cast<double>(c)) * cs());
+  }
+
+  double clear_at(int i, int j) const { return clearance[static_cast<std::size_t>(j + 1) * fx + i + 1]; }
+
+  /// Necessary condition for any heading, at any bin width, to pass (the distance field is
+  /// 1-Lipschitz: the innermost disk's cell is within |a| + hk of this one): used for the bbox.
+  bool robust_maybe(int i, int j) const {
+    const double hk = 0.5 * std::sqrt(2.0) * cs();
+    return clear_at(i, j) + std::abs(disks.front().a) + hk > radius + 2.0 * hk;
+  }
+
+  /// Per (heading, disk): where the disk's nominal centre lands relative to the start cell and the
+  /// clearance it needs there. Cell centres form a lattice, so this is the same for every cell.
+  struct DiskTest {
+    int di, dj;
+    double need;
+  };
+
+  /// The rectangle + margin is free for every pose in cell (i, j) with heading in the bin of width
+  /// `bw` centred on psi: each disk's nominal centre q lies in kernel cell Q; any point of the disk
+  /// is within |q - c_Q| + slack + radius of Q's centre (slack: the cell's half-diagonal plus the
+  /// arc the disk centre sweeps over the bin), and obstacles are at least clear(Q) - hk away from it.
+  std::vector<DiskTest> disk_tests(int bins, double bw) const {
+    const double hk = 0.5 * std::sqrt(2.0) * cs();
+    std::vector<DiskTest> out;
+    for (int h = 0; h < bins; ++h) {
+      const double psi = h * bw;
+      for (const Disk& d : disks) {
+        const double ox = std::cos(psi) * d.a / cs(), oy = std::sin(psi) * d.a / cs();  // in cells
+        const int di = static_cast<int>(std::floor(0.5 + ox)), dj = static_cast<int>(std::floor(0.5 + oy));
+        const double off = std::hypot(ox - di, oy - dj) * cs();
+        const double slack = hk + 2.0 * std::abs(d.a) * std::sin(0.25 * bw);
+        out.push_back(DiskTest{di, dj, off + slack + radius + hk});
+      }
+    }
+    return out;
+  }
+
+  bool footprint_free(int i, int j, const DiskTest* tests) const {
+    for (std::size_t d = 0; d < disks.size(); ++d) {
+      const DiskTest& t = tests[d];
+      const int qi = i + t.di, qj = j + t.dj;
+      if (qi < 0 || qj < 0 || qi >= k.layout_.nx || qj >= k.layout_.ny) return false;
+      if (!(clear_at(qi, qj) > t.need)) return false;
+    }
+    return true;
+  }
+
+  void compute_drivable() {
+    KernelLayout& L = k.layout_;
+    const int nx = L.nx, ny = L.ny, nh = p.headings;
+    const bool robust = p.profile == KernelProfile::Robust;
+    std::vector<std::uint8_t> cells;  // paper: exact; robust: necessary condition (bbox only)
+    if (robust) {
+      prepare_footprint();
+      cells.assign(static_cast<std::size_t>(nx) * ny, 0);
+      const int nt = threads;
+      parallel(nt, [&](int t) {
+        for (int j = t; j < ny; j += nt)
+          for (int i = 0; i < nx; ++i) cells[static_cast<std::size_t>(j) * nx + i] = robust_maybe(i, j) ? 1 : 0;
+      });
+    } else {
+      cells = paper_cells();
+    }
+    // Bounding box of candidate cells.
+    int i0 = nx, i1 = -1, j0 = ny, j1 = -1;
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i)
+        if (cells[static_cast<std::size_t>(j) * nx + i]) {
+          i0 = std::min(i0, i);
+          i1 = std::max(i1, i);
+          j0 = std::min(j0, j);
+          j1 = std::max(j1, j);
+        }
+    const SuccessorTable& t = k.table_;
+    L.i0 = i1 < 0 ? 0 : i0;
+    L.j0 = j1 < 0 ? 0 : j0;
+    L.bw = i1 < 0 ? 0 : i1 - i0 + 1;
+    L.bh = j1 < 0 ? 0 : j1 - j0 + 1;
+    L.pad_for(t);
+    const int f = robust ? p.check_heading_factor : 1, nf = nh * f;
+    k.drivable_.assign(static_cast<std::size_t>(nh) * L.class_words(), 0);
+    k.footprint_.assign(static_cast<std::size_t>(nf) * L.class_words(), 0);
+    if (L.bw == 0) return;
+    const std::vector<DiskTest> coarse = robust ? disk_tests(nh, p.heading_bin_width()) : std::vector<DiskTest>{};
+    const std::vector<DiskTest> fine = robust ? disk_tests(nf, p.heading_bin_width() / f) : std::vector<DiskTest>{};
+    const std::size_t nd = disks.size();
+    std::uint64_t* d = k.drivable_.data();
+    std::uint64_t* fp = k.footprint_.data();
+    parallel(threads, [&](int th) {
+      for (int lj = th; lj < L.bh; lj += threads) {
+        for (int li = 0; li < L.bw; ++li) {
+          const int i = li + L.i0, j = lj + L.j0;
+          if (!cells[static_cast<std::size_t>(j) * nx + i]) continue;
+          const std::uint64_t bit = std::uint64_t{1} << (li & 63);
+          for (int h = 0; h < nh; ++h) {
+            const bool ok = !robust || footprint_free(i, j, &coarse[h * nd]);
+            if (ok) d[L.word_index(h, lj, li >> 6)] |= bit;
+            // The fine bins of kernel bin h: their own test, or implied by the coarse one (so an
+            // endpoint in the kernel implies every footprint check inside its bin).
+            for (int q = -(f - 1) / 2; q <= (f - 1) / 2; ++q) {
+              const int fb = (h * f + q + nf) % nf;
+              if (ok || footprint_free(i, j, &fine[fb * nd])) fp[L.word_index(fb, lj, li >> 6)] |= bit;
+            }
+          }
+        }
+      }
+    });
+  }
+
+  // ---- the fixed point ----------------------------------------------------------------------------
+
+  struct Tap {
+    std::ptrdiff_t off;  // word offset from the evaluated word
+    unsigned sh;         // bit shift within the word pair
+  };
+
+  static std::uint64_t fetch(const std::uint64_t* at, const Tap& t) noexcept {
+    // Bits i + di for i in this word: the low word shifted down, the next word's low bits on top.
+    // (x << 1) << (63 - sh) is x << (64 - sh) without the undefined shift by 64 when sh == 0.
+    return (at[t.off] >> t.sh) | ((at[t.off + 1] << 1) << (63 - t.sh));
+  }
+
+  /// 3×3 erosion of one word: bit i of row j survives when bits i-1..i+1 of rows j-1..j+1 are set.
+  static std::uint64_t erode3_word(const std::uint64_t* at, std::ptrdiff_t stride) noexcept {
+    std::uint64_t r = ~std::uint64_t{0};
+    for (std::ptrdiff_t d : {-stride, std::ptrdiff_t{0}, stride}) {
+      const std::uint64_t* p = at + d;
+      const std::uint64_t x = p[0];
+      r &= x & ((x >> 1) | (p[1] << 63)) & ((x << 1) | (p[-1] >> 63));
+    }
+    return r;
+  }
+
+  /// dst = 3×3 erosion of src over the content rows and words of `classes` classes (padding stays 0).
+  void erode3(const std::vector<std::uint64_t>& src, std::vector<std::uint64_t>& dst, int classes) const {
+    const KernelLayout& L = k.layout_;
+    dst.assign(src.size(), 0);
+    parallel(threads, [&](int th) {
+      for (int row = th; row < classes * L.bh; row += threads) {
+        const int c = row / L.bh, j = row % L.bh;
+        for (int w = 0; w < L.words; ++w) {
+          const std::size_t idx = L.word_index(c, j, w);
+          dst[idx] = erode3_word(src.data() + idx, L.stride);
+        }
+      }
+    });
+  }
+
+  /// Greedy cover of a cell set by (2r+1)² blocks lying inside it, largest radius first, then
+  /// single cells: the AND over the blocks equals the AND over the set, with far fewer reads.
+  /// Output (radius, di, dj) per block.
+  static std::vector<std::array<int, 3>> cover(const std::vector<std::pair<int, int>>& cells,
+                                               const std::vector<int>& radii) {
+    // Dense local grid over the set's bounding box: 1 = in the set, 2 = in the set and covered.
+    int a0 = 1 << 30, a1 = -(1 << 30), b0 = 1 << 30, b1 = -(1 << 30);
+    for (const auto& [a, b] : cells) {
+      a0 = std::min(a0, a);
+      a1 = std::max(a1, a);
+      b0 = std::min(b0, b);
+      b1 = std::max(b1, b);
+    }
+    const int w = a1 - a0 + 1, hgt = b1 - b0 + 1;
+    std::vector<std::uint8_t> g(static_cast<std::size_t>(w) * hgt, 0);
+    const auto at = [&](int a, int b) -> std::uint8_t& { return g[static_cast<std::size_t>(b - b0) * w + (a - a0)]; };
+    const auto in = [&](int a, int b) { return a >= a0 && a <= a1 && b >= b0 && b <= b1 && at(a, b) != 0; };
+    for (const auto& [a, b] : cells) at(a, b) = 1;
+    std::vector<std::array<int, 3>> out;
+    for (int r : radii) {
+      std::vector<std::pair<int, int>> cand;
+      for (int b = b0 + r; b <= b1 - r; ++b)
+        for (int a = a0 + r; a <= a1 - r; ++a) {
+          bool ok = true;
+          for (int x = -r; x <= r && ok; ++x)
+            for (int y = -r; y <= r && ok; ++y) ok = in(a + x, b + y);
+          if (ok) cand.emplace_back(a, b);
+        }
+      const int min_gain = (2 * r + 1) * (2 * r + 1) / 2 + 1;  // a block must replace several reads
+      for (;;) {
+        int best = -1, best_gain = 0;
+        for (std::size_t q = 0; q < cand.size(); ++q) {
+          int gain = 0;
+          for (int x = -r; x <= r; ++x)
+            for (int y = -r; y <= r; ++y) gain += at(cand[q].first + x, cand[q].second + y) == 1;
+          if (gain > best_gain) {
+            best_gain = gain;
+            best = static_cast<int>(q);
+          }
+        }
+        if (best < 0 || best_gain < min_gain) break;
+        const auto [a, b] = cand[best];
+        for (int x = -r; x <= r; ++x)
+          for (int y = -r; y <= r; ++y) at(a + x, b + y) = 2;
+        out.push_back({r, a, b});
+      }
+    }
+    for (const auto& [a, b] : cells)
+      if (at(a, b) == 1) {
+        out.push_back({0, a, b});
+        at(a, b) = 2;  // a repeated cell is read once
+      }
+    return out;
+  }
+
+  void fixed_point(const KernelProgress& progress) {
+    const KernelLayout& L = k.layout_;
+    const int nh = p.headings, ns = k.steer_bins_, nm = p.modes, nc = nh * ns;
+    const std::size_t cw = L.class_words();
+    std::vector<std::uint64_t>& K = k.safe_;
+    const std::vector<std::uint64_t>& K0 = k.drivable_;
+    const std::vector<std::uint64_t>& F0 = k.footprint_;  // footprint checks (finer heading bins)
+    const int nf = static_cast<int>(F0.size() / cw);
+    K.assign(static_cast<std::size_t>(nc) * cw, 0);
+    for (int c = 0; c < nc; ++c)
+      std::copy(K0.begin() + static_cast<std::ptrdiff_t>((c / ns) * cw),
+                K0.begin() + static_cast<std::ptrdiff_t>((c / ns + 1) * cw),
+                K.begin() + static_cast<std::ptrdiff_t>(c * cw));
+    k.stats_.iterations = 0;
+    if (L.bw == 0) return;
+
+    // Eroded copies: E = 3×3 erosion of K (kept up to date), K0 eroded by 3×3 and 5×5 (static).
+    std::vector<std::uint64_t> E, E03, E05;
+    erode3(K, E, nc);
+    erode3(F0, E03, nf);
+    erode3(E03, E05, nf);
+
+    // Taps per entry e = (c * nu + u) * modes + m (c = h * ns + s), the table's entry order, by the
+    // array they read: 0 = K, 1 = E (endpoints); 2 = F0, 3 = E03, 4 = E05 (footprint checks; their
+    // offsets are relative to class 0, since check bins are not kernel bins).
+    const SuccessorTable& t = k.table_;
+    const int nu = t.sub_cells();
+    const int entries = nc * nu * nm;
+    constexpr int kKinds = 5;
+    std::array<std::vector<Tap>, kKinds> taps;
+    std::array<std::vector<std::uint32_t>, kKinds> start;
+    for (auto& st : start) st.assign(1, 0);
+    int qmin = 0, qmax = 0;
+    auto tap = [&](int kind, std::ptrdiff_t class_delta, int di, int dj) {
+      const int q = floor_div64(di);
+      qmin = std::min(qmin, q);
+      qmax = std::max(qmax, q);
+      taps[kind].push_back(Tap{class_delta * static_cast<std::ptrdiff_t>(cw) + static_cast<std::ptrdiff_t>(dj) * L.stride + q,
+                               static_cast<unsigned>(di - 64 * q)});
+    };
+    const auto t_taps = Clock::now();
+    for (int e = 0; e < entries; ++e) {
+      const int c = e / (nu * nm);
+      // Endpoints grouped by successor class, checks by heading: each group is a cell set to cover.
+      std::vector<std::pair<int, std::pair<int, int>>> ends, chks;
+      for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it)
+        ends.push_back({it->h * ns + it->s, {it->di, it->dj}});
+      for (auto it = t.checks_begin(e); it != t.checks_end(e); ++it) chks.push_back({it->h, {it->di, it->dj}});
+      std::sort(ends.begin(), ends.end());
+      std::sort(chks.begin(), chks.end());
+      for (std::size_t q = 0; q < ends.size();) {
+        std::size_t r = q;
+        std::vector<std::pair<int, int>> cells;
+        while (r < ends.size() && ends[r].first == ends[q].first) cells.push_back(ends[r++].second);
+        for (const auto& b : cover(cells, {1})) tap(b[0] == 0 ? 0 : 1, ends[q].first - c, b[1], b[2]);
+        q = r;
+      }
+      for (std::size_t q = 0; q < chks.size();) {
+        std::size_t r = q;
+        std::vector<std::pair<int, int>> cells;
+        while (r < chks.size() && chks[r].first == chks[q].first) cells.push_back(chks[r++].second);
+        for (const auto& b : cover(cells, {2, 1})) tap(2 + b[0], chks[q].first, b[1], b[2]);
+        q = r;
+      }
+      for (int kind = 0; kind < kKinds; ++kind) {
+        // Memory order: neighbouring taps read neighbouring words.
+        std::sort(taps[kind].begin() + start[kind].back(), taps[kind].end(),
+                  [](const Tap& x, const Tap& y) { return x.off != y.off ? x.off < y.off : x.sh < y.sh; });
+        start[kind].push_back(static_cast<std::uint32_t>(taps[kind].size()));
+      }
+    }
+    if (debug_) {
+      std::size_t n[kKinds];
+      for (int kind = 0; kind < kKinds; ++kind) n[kind] = taps[kind].size();
+      std::fprintf(stderr, "supsafe kernel taps in %.2fs per entry: K %.1f E %.1f K0 %.1f E03 %.1f E05 %.1f\n",
+                   seconds_since(t_taps), double(n[0]) / entries, double(n[1]) / entries, double(n[2]) / entries,
+                   double(n[3]) / entries, double(n[4]) / entries);
+    }
+    // Mode order per class: the mode nearest the current steering (robust) or straight ahead
+    // (paper) first — the one most likely to keep a whole word.
+    std::vector<int> order(static_cast<std::size_t>(nc) * nm);
+    for (int c = 0; c < nc; ++c) {
+      const int s = c % ns;
+      const double ref = ns > 1 ? p.mode_steer(s) : 0.0;
+      int* o = &order[static_cast<std::size_t>(c) * nm];
+      for (int m = 0; m < nm; ++m) o[m] = m;
+      std::stable_sort(o, o + nm, [&](int x, int y) {
+        return std::abs(p.mode_steer(x) - ref) < std::abs(p.mode_steer(y) - ref);
+      });
+    }
+    // Predecessors: which (class, dj) rows read class c2 — those must be re-evaluated when it changes.
+    std::vector<std::vector<std::pair<int, int>>> rev(nc);
+    for (int e = 0; e < entries; ++e) {
+      const int c = e / (nu * nm);
+      for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it) rev[it->h * ns + it->s].emplace_back(c, it->dj);
+    }
+    for (auto& r : rev) {
+      std::sort(r.begin(), r.end());
+      r.erase(std::unique(r.begin(), r.end()), r.end());
+    }
+
+    // Dirty rows: one bit per group of `group` words; the row (c, j) is row id c * bh + j.
+    const int bh = L.bh, words = L.words;
+    const int group = (words + 63) / 64;
+    const int ngroups = (words + group - 1) / group;
+    const std::uint64_t all_groups = ngroups >= 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << ngroups) - 1;
+    // Predecessor word w reads successor words w + q and w + q + 1, and an E word depends on its K
+    // neighbours ±1: a change in K word w' affects predecessor words w' - q - 2 ... w' - q + 1.
+    const int wspan = std::max(qmax + 1, -qmin) + 1;
+    const int gspan = (wspan + group - 1) / group;
+    const std::size_t nrows = static_cast<std::size_t>(nc) * bh;
+    std::vector<std::uint64_t> dirty(nrows, all_groups);
+
+    struct Change {
+      std::size_t idx;
+      std::uint64_t value;
+    };
+    struct RowChange {
+      std::size_t row;
+      std::uint64_t groups;
+    };
+    struct ThreadOut {
+      std::vector<Change> changes;
+      std::vector<RowChange> rows;
+      std::int64_t removed = 0;
+      std::int64_t evals = 0;
+    };
+    std::vector<ThreadOut> out(threads);
+    std::vector<std::size_t> todo;
+    todo.reserve(nrows);
+
+    const std::uint64_t* base[kKinds] = {K.data(), E.data(), F0.data(), E03.data(), E05.data()};
+    const Tap* tp[kKinds];
+    const std::uint32_t* st[kKinds];
+    for (int kind = 0; kind < kKinds; ++kind) {
+      tp[kind] = taps[kind].data();
+      st[kind] = start[kind].data();
+    }
+    // A bit survives when every sub-cell has some mode whose successors are all still safe.
+    auto eval = [&](int c, int j, int w) -> std::uint64_t {
+      const std::size_t idx = L.word_index(c, j, w);
+      const std::size_t idx0 = L.word_index(0, j, w);
+      std::uint64_t alive = base[0][idx];
+      const std::uint64_t* at[kKinds] = {base[0] + idx, base[1] + idx, base[2] + idx0, base[3] + idx0, base[4] + idx0};
+      const int* o = &order[static_cast<std::size_t>(c) * nm];
+      for (int u = 0; u < nu && alive; ++u) {
+        std::uint64_t acc = 0;
+        const int eb = (c * nu + u) * nm;
+        for (int mi = 0; mi < nm; ++mi) {
+          const int e = eb + o[mi];
+          std::uint64_t x = alive & ~acc;
+          // Eroded (cheap, broad) reads first: they decide most words.
+          for (int kind : {1, 0, 4, 3, 2})
+            for (std::uint32_t q = st[kind][e]; x && q < st[kind][e + 1]; ++q) x &= fetch(at[kind], tp[kind][q]);
+          acc |= x;
+          if (acc == alive) break;
+        }
+        alive = acc;
+      }
+      return alive;
+    };
+
+    for (int iter = 1;; ++iter) {
+      todo.clear();
+      for (std::size_t r = 0; r < nrows; ++r)
+        if (dirty[r]) todo.push_back(r);
+      std::atomic<std::size_t> next{0};
+      constexpr std::size_t kChunk = 64;
+      parallel(threads, [&](int th) {
+        ThreadOut& o = out[th];
+        o.changes.clear();
+        o.rows.clear();
+        o.removed = 0;
+        o.evals = 0;
+        for (;;) {
+          const std::size_t b = next.fetch_add(kChunk);
+          if (b >= todo.size()) break;
+          const std::size_t e = std::min(todo.size(), b + kChunk);
+          for (std::size_t q = b; q < e; ++q) {
+            const std::size_t row = todo[q];
+            const int c = static_cast<int>(row / bh), j = static_cast<int>(row % bh);
+            std::uint64_t groups = dirty[row], changed = 0;
+            while (groups) {
+              const int g = __builtin_ctzll(groups);
+              groups &= groups - 1;
+              const int w1 = std::min(words, (g + 1) * group);
+              for (int w = g * group; w < w1; ++w) {
+                const std::size_t idx = L.word_index(c, j, w);
+                const std::uint64_t cur = base[0][idx];
+                if (!cur) continue;
+                const std::uint64_t nv = eval(c, j, w);
+                ++o.evals;
+                if (nv != cur) {
+                  o.changes.push_back(Change{idx, nv});
+                  o.removed += __builtin_popcountll(cur & ~nv);
+                  changed |= std::uint64_t{1} << g;
+                }
+              }
+            }
+            if (changed) o.rows.push_back(RowChange{row, changed});
+          }
+        }
+      });
+      k.stats_.iterations = iter;
+      std::int64_t removed = 0, evals = 0;
+      for (const auto& o : out) {
+        removed += o.removed;
+        evals += o.evals;
+      }
+      if (debug_)
+        std::fprintf(stderr, "supsafe kernel sweep %d: %zu dirty rows, %lld word evaluations, %lld removed\n", iter,
+                     todo.size(), static_cast<long long>(evals), static_cast<long long>(removed));
+      if (removed == 0) {
+        if (progress) progress(iter, 0);
+        break;
+      }
+      // Jacobi update: every evaluation of this sweep read the previous sweep's K (and E).
+      for (const auto& o : out)
+        for (const auto& ch : o.changes) K[ch.idx] = ch.value;
+      // E follows K: each changed word affects the E words around it (content positions only).
+      for (const auto& o : out)
+        for (const auto& ch : o.changes) {
+          const std::size_t wpos = ch.idx % L.stride, rpos = (ch.idx / L.stride) % L.rows;
+          for (int dj = -1; dj <= 1; ++dj) {
+            const long jr = static_cast<long>(rpos) - L.pad_rows + dj;
+            if (jr < 0 || jr >= bh) continue;
+            for (int dw = -1; dw <= 1; ++dw) {
+              const long wr = static_cast<long>(wpos) - L.pad_left + dw;
+              if (wr < 0 || wr >= words) continue;
+              const std::size_t idx = ch.idx + static_cast<std::ptrdiff_t>(dj) * L.stride + dw;
+              E[idx] = erode3_word(K.data() + idx, L.stride);
+            }
+          }
+        }
+      std::fill(dirty.begin(), dirty.end(), 0);
+      for (const auto& o : out)
+        for (const auto& rc : o.rows) {
+          std::uint64_t dil = 0;
+          for (int sft = -gspan; sft <= gspan; ++sft) dil |= sft >= 0 ? rc.groups << sft : rc.groups >> -sft;
+          dil &= all_groups;
+          const int c2 = static_cast<int>(rc.row / bh), j2 = static_cast<int>(rc.row % bh);
+          // E rows j2 ± 1 changed too: their readers are the readers of rows j2 ± 1.
+          for (const auto& [c, dj] : rev[c2])
+            for (int dd = -1; dd <= 1; ++dd) {
+              const int j = j2 + dd - dj;
+              if (j >= 0 && j < bh) dirty[static_cast<std::size_t>(c) * bh + j] |= dil;
+            }
+        }
+      if (progress) progress(iter, removed);
+    }
+  }
+
+  void run(const KernelProgress& progress) {
+    const auto t0 = Clock::now();
+    p.validate();
+    k.params_ = p;
+    k.steer_bins_ = p.steer_bins();
+    k.origin_ = map.origin();
+    k.cos_o_ = std::cos(k.origin_.yaw);
+    k.sin_o_ = std::sin(k.origin_.yaw);
+    k.map_hash_ = map.hash();
+    k.map_nx_ = map.nx();
+    k.map_ny_ = map.ny();
+    k.map_resolution_ = map.resolution();
+    k.layout_.nx = cells_covering(map.nx() * map.resolution(), p.cells_per_metre);
+    k.layout_.ny = cells_covering(map.ny() * map.resolution(), p.cells_per_metre);
+
+    k.table_ = SuccessorTable::generate(p, threads);
+    k.stats_.table_seconds = seconds_since(t0);
+    const auto t1 = Clock::now();
+    compute_drivable();
+    k.stats_.drivable_seconds = seconds_since(t1);
+    const auto t2 = Clock::now();
+    fixed_point(progress);
+    k.stats_.fixed_point_seconds = seconds_since(t2);
+    k.stats_.build_seconds = seconds_since(t0);
+    count();
+  }
+
+  void count() {
+    const KernelLayout& L = k.layout_;
+    KernelStats& s = k.stats_;
+    s.states = static_cast<std::uint64_t>(L.nx) * L.ny * p.headings * k.steer_bins_;
+    std::uint64_t d = 0, safe = 0;
+    for (auto w : k.drivable_) d += static_cast<std::uint64_t>(__builtin_popcountll(w));
+    for (auto w : k.safe_) safe += static_cast<std::uint64_t>(__builtin_popcountll(w));
+    s.drivable_states = d * k.steer_bins_;
+    s.safe_states = safe;
+    std::uint64_t free_cells = 0;
+    for (int j = 0; j < L.ny; ++j)
+      for (int i = 0; i < L.nx; ++i) {
+        const int pi = static_cast<int>(std::floor((i + 0.5) * p.cell_size() / map.resolution()));
+        const int pj = static_cast<int>(std::floor((j + 0.5) * p.cell_size() / map.resolution()));
+        if (map.is_free(pi, pj)) ++free_cells;
+      }
+    s.free_states = free_cells * p.headings * k.steer_bins_;
+  }
+};
+
+ViabilityKernel ViabilityKernel::build(const OccupancyGrid& map, const KernelParams& params, int threads,
+                                       const KernelProgress& progress) {
+  params.validate();
+  ViabilityKernel k;
+  KernelBuilder b(map, params, std::max(1, resolve_threads(threads)), k);
+  b.run(progress);
+  return k;
+}
+
+}  // namespace supsafe

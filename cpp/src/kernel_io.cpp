@@ -1,0 +1,466 @@
+// Kernel files. Little-endian, fixed layout, version 1:
+//
+//   "SUPSAFEK"                     8 bytes magic
+//   u32 version                    = 1
+//   u32 header_bytes               size of the header that follows
+//   header                         every KernelParams field, the map (hash, size, resolution,
+//                                  origin), the kernel grid and bounding box, the build stats, and
+//                                  the byte sizes of the three payload sections
+//   payload                        successor table; K⁰ bits; kernel bits — bit sections are
+//                                  run-length coded per row (alternating 0/1 runs, LEB128 varints)
+//   u64 checksum                   FNV-1a 64 of every byte before it
+//
+// Runs make a file small: the kernel is a thick band along the track, a few runs per row.
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <stdexcept>
+
+#include "supsafe/kernel.hpp"
+
+namespace supsafe {
+namespace {
+
+constexpr char kMagic[8] = {'S', 'U', 'P', 'S', 'A', 'F', 'E', 'K'};
+constexpr std::uint32_t kVersion = 1;
+
+std::uint64_t fnv1a(const std::uint8_t* data, std::size_t n) {
+  std::uint64_t h = 1469598103934665603ULL;
+  for (std::size_t i = 0; i < n; ++i) {
+    h ^= data[i];
+    h *= 1099511628211ULL;
+  }
+  return h;
+}
+
+std::string hex(std::uint64_t v) {
+  std::ostringstream s;
+  s << "0x" << std::hex << v;
+  return s.str();
+}
+
+std::string num(double x) {
+  std::ostringstream s;
+  s.precision(17);
+  s << x;
+  return s.str();
+}
+
+class Writer {
+ public:
+  std::vector<std::uint8_t> buf;
+  void u8(std::uint8_t v) { buf.push_back(v); }
+  void u32(std::uint32_t v) {
+    for (int b = 0; b < 4; ++b) buf.push_back(static_cast<std::uint8_t>(v >> (8 * b)));
+  }
+  void u64(std::uint64_t v) {
+    for (int b = 0; b < 8; ++b) buf.push_back(static_cast<std::uint8_t>(v >> (8 * b)));
+  }
+  void i32(int v) { u32(static_cast<std::uint32_t>(v)); }
+  void i16(std::int16_t v) {
+    const auto u = static_cast<std::uint16_t>(v);
+    buf.push_back(static_cast<std::uint8_t>(u));
+    buf.push_back(static_cast<std::uint8_t>(u >> 8));
+  }
+  void f64(double v) {
+    std::uint64_t bits;
+    std::memcpy(&bits, &v, 8);
+    u64(bits);
+  }
+  void varint(std::uint64_t v) {
+    while (v >= 0x80) {
+      buf.push_back(static_cast<std::uint8_t>(v | 0x80));
+      v >>= 7;
+    }
+    buf.push_back(static_cast<std::uint8_t>(v));
+  }
+  void bytes(const std::vector<std::uint8_t>& b) { buf.insert(buf.end(), b.begin(), b.end()); }
+};
+
+/// Bounds-checked reader; `what` names the section in errors.
+class Reader {
+ public:
+  Reader(const std::uint8_t* data, std::size_t n, std::string path) : d_(data), n_(n), path_(std::move(path)) {}
+  std::size_t pos() const { return pos_; }
+  std::size_t left() const { return n_ - pos_; }
+  std::uint8_t u8() {
+    need(1);
+    return d_[pos_++];
+  }
+  std::uint32_t u32() {
+    need(4);
+    std::uint32_t v = 0;
+    for (int b = 0; b < 4; ++b) v |= static_cast<std::uint32_t>(d_[pos_++]) << (8 * b);
+    return v;
+  }
+  std::uint64_t u64() {
+    need(8);
+    std::uint64_t v = 0;
+    for (int b = 0; b < 8; ++b) v |= static_cast<std::uint64_t>(d_[pos_++]) << (8 * b);
+    return v;
+  }
+  int i32() { return static_cast<int>(u32()); }
+  std::int16_t i16() {
+    need(2);
+    const std::uint16_t v = static_cast<std::uint16_t>(d_[pos_] | (d_[pos_ + 1] << 8));
+    pos_ += 2;
+    return static_cast<std::int16_t>(v);
+  }
+  double f64() {
+    const std::uint64_t bits = u64();
+    double v;
+    std::memcpy(&v, &bits, 8);
+    return v;
+  }
+  std::uint64_t varint() {
+    std::uint64_t v = 0;
+    for (int shift = 0; shift < 64; shift += 7) {
+      const std::uint8_t b = u8();
+      v |= static_cast<std::uint64_t>(b & 0x7f) << shift;
+      if (!(b & 0x80)) return v;
+    }
+    corrupt("a run length is not a valid varint");
+  }
+  [[noreturn]] void corrupt(const std::string& why) const {
+    throw std::runtime_error("supsafe: kernel file " + path_ + " is corrupt: " + why);
+  }
+
+ private:
+  void need(std::size_t k) const {
+    if (k > n_ - pos_) corrupt("a section ends early");
+  }
+  const std::uint8_t* d_;
+  std::size_t n_, pos_ = 0;
+  std::string path_;
+};
+
+void write_params(Writer& w, const KernelParams& p) {
+  w.i32(static_cast<int>(p.profile));
+  w.f64(p.cells_per_metre);
+  w.i32(p.headings);
+  w.i32(p.modes);
+  w.f64(p.max_steer);
+  w.f64(p.speed);
+  w.f64(p.transition_time);
+  w.i32(p.intermediate_points);
+  w.f64(p.dt);
+  w.i32(static_cast<int>(p.integrator));
+  w.i32(p.steer_delay_steps);
+  w.f64(p.margin);
+  w.i32(p.footprint_disks);
+  w.i32(p.check_heading_factor);
+  w.i32(p.heading_splits);
+  w.i32(p.steer_splits);
+  w.i32(p.heading_samples);
+  w.i32(p.steer_samples);
+  const VehicleParams& v = p.vehicle;
+  for (double x : {v.mu, v.C_Sf, v.C_Sr, v.lf, v.lr, v.h, v.m, v.I, v.s_min, v.s_max, v.sv_min, v.sv_max,
+                   v.v_switch, v.a_max, v.v_min, v.v_max, v.width, v.length})
+    w.f64(x);
+}
+
+KernelParams read_params(Reader& r) {
+  KernelParams p;
+  p.profile = static_cast<KernelProfile>(r.i32());
+  p.cells_per_metre = r.f64();
+  p.headings = r.i32();
+  p.modes = r.i32();
+  p.max_steer = r.f64();
+  p.speed = r.f64();
+  p.transition_time = r.f64();
+  p.intermediate_points = r.i32();
+  p.dt = r.f64();
+  p.integrator = static_cast<Integrator>(r.i32());
+  p.steer_delay_steps = r.i32();
+  p.margin = r.f64();
+  p.footprint_disks = r.i32();
+  p.check_heading_factor = r.i32();
+  p.heading_splits = r.i32();
+  p.steer_splits = r.i32();
+  p.heading_samples = r.i32();
+  p.steer_samples = r.i32();
+  VehicleParams& v = p.vehicle;
+  for (double* x : {&v.mu, &v.C_Sf, &v.C_Sr, &v.lf, &v.lr, &v.h, &v.m, &v.I, &v.s_min, &v.s_max, &v.sv_min,
+                    &v.sv_max, &v.v_switch, &v.a_max, &v.v_min, &v.v_max, &v.width, &v.length})
+    *x = r.f64();
+  return p;
+}
+
+/// Run-length codes every content row of `bits` (layout L, `classes` classes).
+std::vector<std::uint8_t> encode_bits(const std::vector<std::uint64_t>& bits, const KernelLayout& L, int classes) {
+  Writer w;
+  for (int c = 0; c < classes; ++c)
+    for (int j = 0; j < L.bh; ++j) {
+      const std::uint64_t* row = bits.data() + L.word_index(c, j, 0);
+      int pos = 0;
+      bool value = false;
+      while (pos < L.bw) {
+        // Next position whose bit differs from `value`.
+        int q = pos;
+        while (q < L.bw) {
+          std::uint64_t word = row[q >> 6];
+          if (value) word = ~word;  // the differing bits are now the set ones
+          word >>= (q & 63);
+          if (word) {
+            q += __builtin_ctzll(word);
+            break;
+          }
+          q = (q | 63) + 1;
+        }
+        if (q > L.bw) q = L.bw;
+        w.varint(static_cast<std::uint64_t>(q - pos));
+        pos = q;
+        value = !value;
+      }
+    }
+  return std::move(w.buf);
+}
+
+void decode_bits(Reader& r, std::vector<std::uint64_t>& bits, const KernelLayout& L, int classes) {
+  bits.assign(static_cast<std::size_t>(classes) * L.class_words(), 0);
+  for (int c = 0; c < classes; ++c)
+    for (int j = 0; j < L.bh; ++j) {
+      std::uint64_t* row = bits.data() + L.word_index(c, j, 0);
+      std::uint64_t pos = 0;
+      bool value = false;
+      while (pos < static_cast<std::uint64_t>(L.bw)) {
+        const std::uint64_t run = r.varint();
+        if (run > static_cast<std::uint64_t>(L.bw) - pos) r.corrupt("a bit run overflows its row");
+        if (run == 0 && pos != 0) r.corrupt("an empty bit run inside a row");
+        if (value)
+          for (std::uint64_t b = pos; b < pos + run; ++b) row[b >> 6] |= std::uint64_t{1} << (b & 63);
+        pos += run;
+        value = !value;
+      }
+    }
+}
+
+std::vector<std::uint8_t> encode_table(const SuccessorTable& t) {
+  Writer w;
+  w.u64(t.endpoints().size());
+  w.u64(t.checks().size());
+  for (auto v : t.endpoint_start()) w.u32(v);
+  for (auto v : t.check_start()) w.u32(v);
+  for (const auto& s : t.endpoints()) {
+    w.i16(s.di);
+    w.i16(s.dj);
+    w.i16(s.h);
+    w.i16(s.s);
+  }
+  for (const auto& c : t.checks()) {
+    w.i16(c.di);
+    w.i16(c.dj);
+    w.i16(c.h);
+  }
+  return std::move(w.buf);
+}
+
+SuccessorTable decode_table(Reader& r, const KernelParams& p) {
+  const std::uint64_t ne = r.u64(), nc = r.u64();
+  const std::size_t entries = static_cast<std::size_t>(p.headings) * p.steer_bins() * p.sub_cells() * p.modes;
+  if (ne > r.left() / 8 || nc > r.left() / 6) r.corrupt("successor table sizes exceed the file");
+  std::vector<std::uint32_t> es(entries + 1), cs(entries + 1);
+  for (auto& v : es) v = r.u32();
+  for (auto& v : cs) v = r.u32();
+  std::vector<KernelSuccessor> end(ne);
+  for (auto& s : end) {
+    s.di = r.i16();
+    s.dj = r.i16();
+    s.h = r.i16();
+    s.s = r.i16();
+  }
+  std::vector<KernelFootprintCheck> chk(nc);
+  for (auto& c : chk) {
+    c.di = r.i16();
+    c.dj = r.i16();
+    c.h = r.i16();
+  }
+  try {
+    return SuccessorTable::from_arrays(p.headings, p.steer_bins(), p.sub_cells(), p.modes, p.check_headings(),
+                                       std::move(es), std::move(end),
+                                       std::move(cs), std::move(chk));
+  } catch (const std::runtime_error& e) {
+    r.corrupt(e.what());
+  }
+}
+
+}  // namespace
+
+struct KernelFile {
+  static void save(const ViabilityKernel& k, const std::string& path) {
+    const KernelLayout& L = k.layout_;
+    const auto table = encode_table(k.table_);
+    const auto drivable = encode_bits(k.drivable_, L, k.params_.headings);
+    const auto footprint = encode_bits(k.footprint_, L, k.params_.check_headings());
+    const auto safe = encode_bits(k.safe_, L, k.params_.headings * k.steer_bins_);
+
+    Writer h;
+    write_params(h, k.params_);
+    h.u64(k.map_hash_);
+    h.i32(k.map_nx_);
+    h.i32(k.map_ny_);
+    h.f64(k.map_resolution_);
+    h.f64(k.origin_.x);
+    h.f64(k.origin_.y);
+    h.f64(k.origin_.yaw);
+    for (int v : {L.nx, L.ny, L.i0, L.j0, L.bw, L.bh, k.steer_bins_}) h.i32(v);
+    const KernelStats& s = k.stats_;
+    h.i32(s.iterations);
+    for (std::uint64_t v : {s.states, s.drivable_states, s.free_states, s.safe_states}) h.u64(v);
+    for (double v : {s.table_seconds, s.drivable_seconds, s.fixed_point_seconds, s.build_seconds}) h.f64(v);
+    h.u64(table.size());
+    h.u64(drivable.size());
+    h.u64(footprint.size());
+    h.u64(safe.size());
+
+    Writer f;
+    for (char c : kMagic) f.u8(static_cast<std::uint8_t>(c));
+    f.u32(kVersion);
+    f.u32(static_cast<std::uint32_t>(h.buf.size()));
+    f.bytes(h.buf);
+    f.bytes(table);
+    f.bytes(drivable);
+    f.bytes(footprint);
+    f.bytes(safe);
+    f.u64(fnv1a(f.buf.data(), f.buf.size()));
+
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error("supsafe: cannot write kernel file " + path);
+    out.write(reinterpret_cast<const char*>(f.buf.data()), static_cast<std::streamsize>(f.buf.size()));
+    out.close();
+    if (!out) throw std::runtime_error("supsafe: failed writing kernel file " + path);
+  }
+
+  static ViabilityKernel load(const std::string& path, const OccupancyGrid& map, const KernelParams* expected) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw std::runtime_error("supsafe: cannot open kernel file " + path);
+    std::vector<std::uint8_t> data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (in.bad()) throw std::runtime_error("supsafe: failed reading kernel file " + path);
+    const auto truncated = [&](std::size_t want) {
+      return std::runtime_error("supsafe: kernel file " + path + " is truncated: " + std::to_string(data.size()) +
+                                " bytes, expected " + std::to_string(want));
+    };
+    if (data.size() < 8 || std::memcmp(data.data(), kMagic, 8) != 0) {
+      if (data.size() < 8 && std::memcmp(data.data(), kMagic, data.size()) == 0) throw truncated(16);
+      throw std::runtime_error("supsafe: " + path + " is not a supsafe kernel file (bad magic)");
+    }
+    if (data.size() < 16) throw truncated(16);
+    Reader pre(data.data(), data.size(), path);
+    for (int i = 0; i < 8; ++i) pre.u8();
+    const std::uint32_t version = pre.u32();
+    if (version != kVersion)
+      throw std::runtime_error("supsafe: kernel file " + path + " has format version " + std::to_string(version) +
+                               ", this build reads version " + std::to_string(kVersion));
+    const std::uint32_t header_bytes = pre.u32();
+    const std::size_t header_end = 16 + static_cast<std::size_t>(header_bytes);
+    if (data.size() < header_end + 8) throw truncated(header_end + 8);
+    // Payload sizes are the header's last four fields.
+    if (header_bytes < 32) throw std::runtime_error("supsafe: kernel file " + path + " is corrupt: header too short");
+    Reader sizes(data.data() + header_end - 32, 32, path);
+    const std::uint64_t tb = sizes.u64(), db = sizes.u64(), fb = sizes.u64(), sb = sizes.u64();
+    if (tb > data.size() || db > data.size() || fb > data.size() || sb > data.size())
+      throw std::runtime_error("supsafe: kernel file " + path + " is corrupt: payload sizes exceed the file");
+    const std::size_t total = header_end + tb + db + fb + sb + 8;
+    if (data.size() < total) throw truncated(total);
+    if (data.size() > total)
+      throw std::runtime_error("supsafe: kernel file " + path + " is corrupt: " + std::to_string(data.size() - total) +
+                               " unexpected trailing bytes");
+    Reader tail(data.data() + total - 8, 8, path);
+    const std::uint64_t stored = tail.u64();
+    const std::uint64_t actual = fnv1a(data.data(), total - 8);
+    if (stored != actual)
+      throw std::runtime_error("supsafe: kernel file " + path + " is corrupt: checksum " + hex(actual) +
+                               " does not match the stored " + hex(stored));
+
+    Reader r(data.data() + 16, header_bytes, path);
+    ViabilityKernel k;
+    k.params_ = read_params(r);
+    try {
+      k.params_.validate();
+    } catch (const std::invalid_argument& e) {
+      r.corrupt(std::string("invalid parameters: ") + e.what());
+    }
+    k.steer_bins_ = k.params_.steer_bins();
+    k.map_hash_ = r.u64();
+    k.map_nx_ = r.i32();
+    k.map_ny_ = r.i32();
+    k.map_resolution_ = r.f64();
+    k.origin_.x = r.f64();
+    k.origin_.y = r.f64();
+    k.origin_.yaw = r.f64();
+    k.cos_o_ = std::cos(k.origin_.yaw);
+    k.sin_o_ = std::sin(k.origin_.yaw);
+    if (k.map_hash_ != map.hash() || k.map_nx_ != map.nx() || k.map_ny_ != map.ny() ||
+        k.map_resolution_ != map.resolution())
+      throw std::runtime_error("supsafe: kernel file " + path + " was built for another map: hash " +
+                               hex(k.map_hash_) + " (" + std::to_string(k.map_nx_) + " x " +
+                               std::to_string(k.map_ny_) + " cells at " + num(k.map_resolution_) +
+                               " m), this map is " + hex(map.hash()) + " (" + std::to_string(map.nx()) + " x " +
+                               std::to_string(map.ny()) + " cells at " + num(map.resolution()) + " m)");
+    if (expected) {
+      const std::string diff = k.params_.first_difference(*expected);
+      if (!diff.empty())
+        throw std::runtime_error("supsafe: kernel file " + path +
+                                 " was built with other parameters: " + diff + " (file vs expected)");
+    }
+    KernelLayout& L = k.layout_;
+    L.nx = r.i32();
+    L.ny = r.i32();
+    L.i0 = r.i32();
+    L.j0 = r.i32();
+    L.bw = r.i32();
+    L.bh = r.i32();
+    if (r.i32() != k.steer_bins_) r.corrupt("steering bin count disagrees with the parameters");
+    const double cpm = k.params_.cells_per_metre;
+    if (L.nx != static_cast<int>(std::ceil(map.nx() * map.resolution() * cpm - 1e-9)) ||
+        L.ny != static_cast<int>(std::ceil(map.ny() * map.resolution() * cpm - 1e-9)))
+      r.corrupt("kernel grid size disagrees with the map");
+    if (L.bw < 0 || L.bh < 0 || L.i0 < 0 || L.j0 < 0 || L.i0 + L.bw > L.nx || L.j0 + L.bh > L.ny)
+      r.corrupt("bounding box outside the grid");
+    KernelStats& s = k.stats_;
+    s.iterations = r.i32();
+    s.states = r.u64();
+    s.drivable_states = r.u64();
+    s.free_states = r.u64();
+    s.safe_states = r.u64();
+    s.table_seconds = r.f64();
+    s.drivable_seconds = r.f64();
+    s.fixed_point_seconds = r.f64();
+    s.build_seconds = r.f64();
+    if (r.left() != 32) r.corrupt("header size disagrees with its fields");
+
+    Reader pt(data.data() + header_end, tb, path);
+    k.table_ = decode_table(pt, k.params_);
+    if (pt.left()) pt.corrupt("successor table has trailing bytes");
+    const SuccessorTable& t = k.table_;
+    L.pad_for(t);
+    Reader pd(data.data() + header_end + tb, db, path);
+    decode_bits(pd, k.drivable_, L, k.params_.headings);
+    if (pd.left()) pd.corrupt("K0 section has trailing bytes");
+    Reader pf(data.data() + header_end + tb + db, fb, path);
+    decode_bits(pf, k.footprint_, L, k.params_.check_headings());
+    if (pf.left()) pf.corrupt("footprint section has trailing bytes");
+    Reader ps(data.data() + header_end + tb + db + fb, sb, path);
+    decode_bits(ps, k.safe_, L, k.params_.headings * k.steer_bins_);
+    if (ps.left()) ps.corrupt("kernel section has trailing bytes");
+    std::uint64_t safe = 0;
+    for (auto w : k.safe_) safe += static_cast<std::uint64_t>(__builtin_popcountll(w));
+    if (safe != s.safe_states) r.corrupt("safe-state count disagrees with the bits");
+    return k;
+  }
+};
+
+void ViabilityKernel::save(const std::string& path) const { KernelFile::save(*this, path); }
+
+ViabilityKernel ViabilityKernel::load(const std::string& path, const OccupancyGrid& expected_map) {
+  return KernelFile::load(path, expected_map, nullptr);
+}
+
+ViabilityKernel ViabilityKernel::load(const std::string& path, const OccupancyGrid& expected_map,
+                                      const KernelParams& expected_params) {
+  return KernelFile::load(path, expected_map, &expected_params);
+}
+
+}  // namespace supsafe

@@ -1,0 +1,547 @@
+// Successor table generation: the transition model rolled forward once per (heading, steering, mode).
+#include "supsafe/successor_table.hpp"
+
+#include "kernel_internal.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <thread>
+
+namespace supsafe {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846264338327950288;
+
+/// What one simulated transition looks like at a recorded instant, in the frame of its start pose:
+/// displacement (dx, dy), heading change dpsi (unwrapped), and the steering angle.
+struct Snapshot {
+  double dx, dy, dpsi, steer;
+};
+
+/// Wraps an angle difference into (-π, π].
+double wrap_pi(double a) {
+  while (a > kPi) a -= 2.0 * kPi;
+  while (a <= -kPi) a += 2.0 * kPi;
+  return a;
+}
+
+int floor_div(double x, double cell) { return static_cast<int>(std::floor(x / cell)); }
+
+/// Physics steps (1-based) at which a transition is recorded: the intermediate checks, then the end.
+std::vector<int> recorded_steps(const KernelParams& p) {
+  const int n = p.steps_per_transition();
+  std::vector<int> steps;
+  for (int k = 1; k <= p.intermediate_points; ++k) {
+    const int s = static_cast<int>(std::lround(static_cast<double>(k) * n / (p.intermediate_points + 1)));
+    if (s >= 1 && s < n && (steps.empty() || steps.back() != s)) steps.push_back(s);
+  }
+  steps.push_back(n);
+  return steps;
+}
+
+// ---- robust: yaw rate and slip at the start of a transition -------------------------------------
+
+/// (yaw rate, slip) after a steering history that ends at `delta0`: held at a start value for long
+/// enough to settle, then ramped into delta0 at `rate` (0: held at delta0 all along). The ramps at
+/// the actuator's full rate bound how far r and β can lag the steering.
+std::array<double, 2> lateral_after_history(double delta0, double rate, const KernelParams& p) {
+  const VehicleParams& vp = p.vehicle;
+  const double ramp_time = 0.2;  // several time constants of the lateral dynamics at 2 m/s
+  double start = std::clamp(delta0 - rate * ramp_time, vp.s_min, vp.s_max);
+  State x = State::Zero();
+  x[kSpeed] = p.speed;
+  x[kSteer] = start;
+  const auto settled = detail::steady_lateral(start, p);
+  x[kYawRate] = settled[0];
+  x[kSlip] = settled[1];
+  for (int k = 0; k < 100000 && x[kSteer] != delta0; ++k) {
+    const double diff = delta0 - x[kSteer];
+    const double sv = std::copysign(std::min(std::abs(rate), std::abs(diff) / p.dt), diff);
+    x = integrate(x, ActuatorInput{sv, 0.0}, p.dt, p.integrator, vp);
+    if (std::abs(delta0 - x[kSteer]) < 1e-12) x[kSteer] = delta0;
+  }
+  return {x[kYawRate], x[kSlip]};
+}
+
+/// Simulates mode `m` from steering delta0 with (r, β) and the FIFO commands replaced by their only
+/// effect on a bang-bang actuator: a steering rate of sign[k] * sv (k < delay). Records snapshots.
+void simulate_robust(const KernelParams& p, double delta0, const std::array<double, 2>& lateral,
+                     const int* signs, double mode, const std::vector<int>& record_at, Snapshot* out) {
+  const VehicleParams& vp = p.vehicle;
+  const int n = p.steps_per_transition();
+  State x;
+  // Start facing π so the yaw stays far from f1tenth_gym's [0, 2π) wrap during the transition.
+  x << 0.0, 0.0, delta0, p.speed, kPi, lateral[0], lateral[1];
+  double yaw_prev = kPi, yaw = kPi;
+  std::size_t r = 0;
+  for (int k = 0; k < n; ++k) {
+    ActuatorInput u = actuator_input(mode, p.speed, x, vp);
+    if (k < p.steer_delay_steps) u.steer_rate = signs[k] > 0 ? vp.sv_max : (signs[k] < 0 ? vp.sv_min : 0.0);
+    x = integrate(x, u, p.dt, p.integrator, vp);
+    yaw += wrap_pi(x[kYaw] - yaw_prev);
+    yaw_prev = x[kYaw];
+    if (r < record_at.size() && record_at[r] == k + 1) {
+      out[r] = Snapshot{-x[kX], -x[kY], yaw - kPi, x[kSteer]};  // rotate the displacement by -π
+      ++r;
+    }
+  }
+}
+
+/// All snapshots of one (steering bin, mode): samples over delta0 (a), history (b), FIFO signs (c).
+/// The steering bin is split into `splits` parts sharing their boundary samples; per split and
+/// recorded instant, how far apart neighbouring samples land (the sampling gap).
+struct ModeSamples {
+  int na = 0, nb = 0, nc = 0, nr = 0, per_split = 0, splits = 0;
+  std::vector<Snapshot> snap;  // [(a * nb + b) * nc + c][r]
+  std::vector<double> eps_pos, eps_psi, eps_steer;  // [split * nr + r]
+  const Snapshot& at(int a, int b, int c, int r) const { return snap[((a * nb + b) * nc + c) * nr + r]; }
+  int first(int split) const { return split * (per_split - 1); }
+  int last(int split) const { return (split + 1) * (per_split - 1); }
+};
+
+ModeSamples sample_mode(const KernelParams& p, int s, int m, const std::vector<int>& record_at) {
+  ModeSamples ms;
+  double lo, hi;
+  p.steer_bin_bounds(s, lo, hi);
+  ms.splits = p.steer_splits;
+  ms.per_split = p.steer_samples;
+  ms.na = ms.splits * (ms.per_split - 1) + 1;
+  const double sv = p.vehicle.sv_max;
+  const std::array<double, 5> rates{-sv, -0.5 * sv, 0.0, 0.5 * sv, sv};  // ordered: neighbours are close
+  ms.nb = static_cast<int>(rates.size());
+  const int d = p.steer_delay_steps;
+  ms.nc = 1;
+  for (int k = 0; k < d; ++k) ms.nc *= 3;
+  ms.nr = static_cast<int>(record_at.size());
+  ms.snap.resize(static_cast<std::size_t>(ms.na) * ms.nb * ms.nc * ms.nr);
+  const double mode = p.mode_steer(m);
+  for (int a = 0; a < ms.na; ++a) {
+    const double delta0 = lo + (hi - lo) * a / (ms.na - 1);
+    for (int b = 0; b < ms.nb; ++b) {
+      const auto lateral = lateral_after_history(delta0, rates[b], p);
+      for (int c = 0; c < ms.nc; ++c) {
+        int signs[4] = {0, 0, 0, 0};
+        for (int k = 0, code = c; k < d; ++k, code /= 3) signs[k] = code % 3 - 1;
+        simulate_robust(p, delta0, lateral, signs, mode, record_at,
+                        &ms.snap[static_cast<std::size_t>((a * ms.nb + b) * ms.nc + c) * ms.nr]);
+      }
+    }
+  }
+  // Any continuous (delta0, history) lies within half a grid step of a sample in each sampled
+  // dimension; neighbouring samples' distance bounds how far its outcome can be from theirs.
+  ms.eps_pos.assign(static_cast<std::size_t>(ms.splits) * ms.nr, 0.0);
+  ms.eps_psi.assign(ms.eps_pos.size(), 0.0);
+  ms.eps_steer.assign(ms.eps_pos.size(), 0.0);
+  for (int k = 0; k < ms.splits; ++k)
+    for (int r = 0; r < ms.nr; ++r) {
+      double ga[3] = {0, 0, 0}, gb[3] = {0, 0, 0};
+      for (int a = ms.first(k); a <= ms.last(k); ++a)
+        for (int b = 0; b < ms.nb; ++b)
+          for (int c = 0; c < ms.nc; ++c) {
+            const Snapshot& q = ms.at(a, b, c, r);
+            auto gap = [&q](const Snapshot& o, double* g) {
+              g[0] = std::max(g[0], std::hypot(o.dx - q.dx, o.dy - q.dy));
+              g[1] = std::max(g[1], std::abs(o.dpsi - q.dpsi));
+              g[2] = std::max(g[2], std::abs(o.steer - q.steer));
+            };
+            if (a < ms.last(k)) gap(ms.at(a + 1, b, c, r), ga);
+            if (b + 1 < ms.nb) gap(ms.at(a, b + 1, c, r), gb);
+          }
+      const std::size_t i = static_cast<std::size_t>(k) * ms.nr + r;
+      ms.eps_pos[i] = 0.5 * (ga[0] + gb[0]) + 1e-9;
+      ms.eps_psi[i] = 0.5 * (ga[1] + gb[1]) + 1e-12;
+      ms.eps_steer[i] = 0.5 * (ga[2] + gb[2]) + 1e-12;
+    }
+  return ms;
+}
+
+/// What the projection per heading needs of one (steering split, instant): the convex hull of the
+/// sampled displacements (the box of rotated points is the box of the rotated hull) and the ranges.
+struct Summary {
+  std::vector<std::pair<double, double>> hull;
+  double reach = 0, psi0 = 0, psi1 = 0, steer0 = 0, steer1 = 0, eps_pos = 0, eps_psi = 0, eps_steer = 0;
+};
+
+double cross(const std::pair<double, double>& o, const std::pair<double, double>& a, const std::pair<double, double>& b) {
+  return (a.first - o.first) * (b.second - o.second) - (a.second - o.second) * (b.first - o.first);
+}
+
+std::vector<std::pair<double, double>> convex_hull(std::vector<std::pair<double, double>> pts) {
+  std::sort(pts.begin(), pts.end());
+  pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
+  if (pts.size() < 3) return pts;
+  std::vector<std::pair<double, double>> h(2 * pts.size());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < pts.size(); ++i) {  // monotone chain, lower then upper
+    while (k >= 2 && cross(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
+    h[k++] = pts[i];
+  }
+  for (std::size_t i = pts.size() - 1, t = k + 1; i > 0; --i) {
+    while (k >= t && cross(h[k - 2], h[k - 1], pts[i - 1]) <= 0) --k;
+    h[k++] = pts[i - 1];
+  }
+  h.resize(k - 1);
+  return h;
+}
+
+std::vector<Summary> summarize(const ModeSamples& ms) {
+  std::vector<Summary> out(static_cast<std::size_t>(ms.splits) * ms.nr);
+  for (int ks = 0; ks < ms.splits; ++ks)
+    for (int r = 0; r < ms.nr; ++r) {
+      Summary& su = out[static_cast<std::size_t>(ks) * ms.nr + r];
+      std::vector<std::pair<double, double>> pts;
+      su.psi0 = su.steer0 = 1e300;
+      su.psi1 = su.steer1 = -1e300;
+      for (int a = ms.first(ks); a <= ms.last(ks); ++a)
+        for (int b = 0; b < ms.nb; ++b)
+          for (int c = 0; c < ms.nc; ++c) {
+            const Snapshot& z = ms.at(a, b, c, r);
+            pts.emplace_back(z.dx, z.dy);
+            su.reach = std::max(su.reach, std::hypot(z.dx, z.dy));
+            su.psi0 = std::min(su.psi0, z.dpsi);
+            su.psi1 = std::max(su.psi1, z.dpsi);
+            su.steer0 = std::min(su.steer0, z.steer);
+            su.steer1 = std::max(su.steer1, z.steer);
+          }
+      su.hull = convex_hull(std::move(pts));
+      const std::size_t ei = static_cast<std::size_t>(ks) * ms.nr + r;
+      su.eps_pos = ms.eps_pos[ei];
+      su.eps_psi = ms.eps_psi[ei];
+      su.eps_steer = ms.eps_steer[ei];
+    }
+  return out;
+}
+
+/// Set of (di, dj, h, s) keys without sorting: a stamp per key of a local box, reset by bumping
+/// the generation. One per thread.
+class KeySet {
+ public:
+  KeySet(int radius, int headings, int steer_bins)
+      : r_(radius), side_(2 * radius + 1), nh_(headings), ns_(steer_bins),
+        stamp_(static_cast<std::size_t>(side_) * side_ * headings * steer_bins, 0) {}
+  void clear() {
+    if (++gen_ == 0) {  // wrapped: really clear once every 2^32 uses
+      std::fill(stamp_.begin(), stamp_.end(), 0);
+      gen_ = 1;
+    }
+    keys_.clear();
+  }
+  void add(int di, int dj, int h, int s) {
+    if (di < -r_ || di > r_ || dj < -r_ || dj > r_)
+      throw std::logic_error("supsafe: successor outside the table's local box");
+    const std::size_t i = ((static_cast<std::size_t>(di + r_) * side_ + (dj + r_)) * nh_ + h) * ns_ + s;
+    if (stamp_[i] == gen_) return;
+    stamp_[i] = gen_;
+    keys_.push_back(key(di, dj, h, s));
+  }
+  std::vector<std::uint64_t>& keys() { return keys_; }
+
+ private:
+  static std::uint64_t key(int di, int dj, int h, int s) {
+    return (static_cast<std::uint64_t>(di + 32768) << 48) | (static_cast<std::uint64_t>(dj + 32768) << 32) |
+           (static_cast<std::uint64_t>(h) << 16) | static_cast<std::uint64_t>(s);
+  }
+  int r_, side_, nh_, ns_;
+  std::uint32_t gen_ = 0;
+  std::vector<std::uint32_t> stamp_;
+  std::vector<std::uint64_t> keys_;
+};
+
+// ---- item collection ------------------------------------------------------------------------------
+
+std::uint64_t key(int di, int dj, int h, int s) {
+  // Order-preserving packing of the four small integers (di, dj biased into 16 bits).
+  return (static_cast<std::uint64_t>(di + 32768) << 48) | (static_cast<std::uint64_t>(dj + 32768) << 32) |
+         (static_cast<std::uint64_t>(h) << 16) | static_cast<std::uint64_t>(s);
+}
+int key_di(std::uint64_t k) { return static_cast<int>((k >> 48) & 0xffff) - 32768; }
+int key_dj(std::uint64_t k) { return static_cast<int>((k >> 32) & 0xffff) - 32768; }
+int key_h(std::uint64_t k) { return static_cast<int>((k >> 16) & 0xffff); }
+int key_s(std::uint64_t k) { return static_cast<int>(k & 0xffff); }
+
+struct EntryItems {
+  std::vector<KernelSuccessor> end;
+  std::vector<KernelFootprintCheck> checks;
+};
+
+void sort_unique(std::vector<std::uint64_t>& v) {
+  std::sort(v.begin(), v.end());
+  v.erase(std::unique(v.begin(), v.end()), v.end());
+}
+
+int wrap_bin(int h, int n) { return ((h % n) + n) % n; }
+
+/// Robust items of entry (h, s, u, m) from the mode's samples: every cell / heading bin / steering
+/// bin that the continuous start set (cell × heading split × steering split × histories × FIFO)
+/// can reach. Sub-cell u = heading split kh × steer_splits + steering split ks.
+EntryItems robust_items(const KernelParams& p, int h, int kh, int ks, const ModeSamples& ms,
+                        const std::vector<Summary>& sums, KeySet& end_set, KeySet& check_set) {
+  const double cs = p.cell_size();
+  const double bw = p.heading_bin_width();
+  const int nh = p.headings;
+  const double split = bw / p.heading_splits;
+  const int nps = p.heading_samples;
+  const double sub = split / nps;  // heading interval around each heading sample
+  end_set.clear();
+  check_set.clear();
+  for (int r = 0; r < ms.nr; ++r) {
+    const bool endpoint = r == ms.nr - 1;
+    const Summary& su = sums[static_cast<std::size_t>(ks) * ms.nr + r];
+    int s_lo = 0, s_hi = 0;
+    if (endpoint) {
+      const double lo = std::clamp(su.steer0 - su.eps_steer, p.vehicle.s_min, p.vehicle.s_max);
+      const double hi = std::clamp(su.steer1 + su.eps_steer, p.vehicle.s_min, p.vehicle.s_max);
+      s_lo = p.steer_bin(lo);
+      s_hi = p.steer_bin(hi);
+    }
+    for (int k = 0; k < nps; ++k) {
+      const double psi0 = h * bw - 0.5 * bw + kh * split + (k + 0.5) * sub;
+      const double c = std::cos(psi0), sn = std::sin(psi0);
+      double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+      for (const auto& [dx, dy] : su.hull) {
+        const double X = c * dx - sn * dy, Y = sn * dx + c * dy;
+        x0 = std::min(x0, X);
+        x1 = std::max(x1, X);
+        y0 = std::min(y0, Y);
+        y1 = std::max(y1, Y);
+      }
+      // The start heading varies ±sub/2 around psi0: that rotates the displacement by at most
+      // reach * sub / 2 and shifts the end heading by sub / 2. The start position spans the cell.
+      const double e = su.eps_pos + su.reach * 0.5 * sub;
+      const int i_lo = floor_div(x0 - e, cs), i_hi = floor_div(x1 + e + cs, cs);
+      const int j_lo = floor_div(y0 - e, cs), j_hi = floor_div(y1 + e + cs, cs);
+      const double ep = su.eps_psi + 0.5 * sub;
+      // Endpoints: kernel heading bins; checks: the finer footprint-check bins.
+      const double hw = endpoint ? bw : bw / p.check_heading_factor;
+      const int nbins = endpoint ? nh : p.check_headings();
+      const int h_lo = static_cast<int>(std::floor((psi0 + su.psi0 - ep) / hw + 0.5));
+      const int h_hi = static_cast<int>(std::floor((psi0 + su.psi1 + ep) / hw + 0.5));
+      for (int di = i_lo; di <= i_hi; ++di)
+        for (int dj = j_lo; dj <= j_hi; ++dj)
+          for (int hh = h_lo; hh <= h_hi; ++hh) {
+            const int hb = wrap_bin(hh, nbins);
+            if (endpoint) {
+              for (int ss = s_lo; ss <= s_hi; ++ss) end_set.add(di, dj, hb, ss);
+            } else {
+              check_set.add(di, dj, hb, 0);
+            }
+          }
+    }
+  }
+  std::vector<std::uint64_t>& end_keys = end_set.keys();
+  std::vector<std::uint64_t>& check_keys = check_set.keys();
+  sort_unique(end_keys);
+  sort_unique(check_keys);
+  // A footprint check on a cell and fine heading bin inside an endpoint successor's bin is implied:
+  // the kernel lies inside K⁰, and K⁰_f contains K⁰ on the fine bins of each kernel bin.
+  std::vector<std::uint64_t> end_cells;
+  const int f = p.check_heading_factor, nf = p.check_headings();
+  for (auto k : end_keys)
+    for (int q = -(f - 1) / 2; q <= (f - 1) / 2; ++q)
+      end_cells.push_back(key(key_di(k), key_dj(k), wrap_bin(key_h(k) * f + q, nf), 0));
+  sort_unique(end_cells);
+  check_keys.erase(std::remove_if(check_keys.begin(), check_keys.end(),
+                                  [&](std::uint64_t k) {
+                                    return std::binary_search(end_cells.begin(), end_cells.end(), k);
+                                  }),
+                   check_keys.end());
+  EntryItems out;
+  for (auto k : end_keys)
+    out.end.push_back(KernelSuccessor{static_cast<std::int16_t>(key_di(k)), static_cast<std::int16_t>(key_dj(k)),
+                                      static_cast<std::int16_t>(key_h(k)), static_cast<std::int16_t>(key_s(k))});
+  for (auto k : check_keys)
+    out.checks.push_back(KernelFootprintCheck{static_cast<std::int16_t>(key_di(k)),
+                                              static_cast<std::int16_t>(key_dj(k)),
+                                              static_cast<std::int16_t>(key_h(k))});
+  return out;
+}
+
+/// Paper items of entry (h, m): the authors' kinematic bicycle from the cell centre, steering = mode,
+/// Euler substeps; the cell and the nearest heading bin at each recorded instant.
+EntryItems paper_items(const KernelParams& p, int h, int m, const std::vector<int>& record_at) {
+  const double cs = p.cell_size();
+  const double wheelbase = p.vehicle.lf + p.vehicle.lr;
+  const double delta = p.mode_steer(m);
+  double x = 0.5 * cs, y = 0.5 * cs, psi = h * p.heading_bin_width();
+  std::vector<std::uint64_t> end_keys, check_keys;
+  std::size_t r = 0;
+  for (int k = 0; k < p.steps_per_transition(); ++k) {
+    const double nx = x + p.speed * std::cos(psi) * p.dt;
+    const double ny = y + p.speed * std::sin(psi) * p.dt;
+    psi += p.speed / wheelbase * std::tan(delta) * p.dt;
+    x = nx;
+    y = ny;
+    if (r < record_at.size() && record_at[r] == k + 1) {
+      const int di = floor_div(x, cs), dj = floor_div(y, cs), hb = p.heading_bin(psi);
+      if (r + 1 == record_at.size()) end_keys.push_back(key(di, dj, hb, 0));
+      else check_keys.push_back(key(di, dj, hb, 0));
+      ++r;
+    }
+  }
+  sort_unique(check_keys);
+  EntryItems out;
+  for (auto k : end_keys)
+    out.end.push_back(KernelSuccessor{static_cast<std::int16_t>(key_di(k)), static_cast<std::int16_t>(key_dj(k)),
+                                      static_cast<std::int16_t>(key_h(k)), 0});
+  for (auto k : check_keys)
+    out.checks.push_back(KernelFootprintCheck{static_cast<std::int16_t>(key_di(k)),
+                                              static_cast<std::int16_t>(key_dj(k)),
+                                              static_cast<std::int16_t>(key_h(k))});
+  return out;
+}
+
+int resolve_threads(int threads) {
+  if (threads > 0) return threads;
+  const unsigned hc = std::thread::hardware_concurrency();
+  return hc == 0 ? 1 : static_cast<int>(hc);
+}
+
+}  // namespace
+
+namespace detail {
+std::array<double, 2> steady_lateral(double steer, const KernelParams& p) noexcept {
+  const VehicleParams& vp = p.vehicle;
+  if (p.speed < kKinematicSpeed) return {p.speed / (vp.lf + vp.lr) * std::tan(steer), 0.0};
+  State x = State::Zero();
+  x[kSpeed] = p.speed;
+  x[kSteer] = steer;
+  const State f0 = dynamics(x, 0.0, 0.0, vp);
+  x[kYawRate] = 1.0;
+  const State fr = dynamics(x, 0.0, 0.0, vp);
+  x[kYawRate] = 0.0;
+  x[kSlip] = 1.0;
+  const State fb = dynamics(x, 0.0, 0.0, vp);
+  // [r_dot, beta_dot] = A [r, beta] + f0: solve A z = -f0.
+  const double a11 = fr[kYawRate] - f0[kYawRate], a12 = fb[kYawRate] - f0[kYawRate];
+  const double a21 = fr[kSlip] - f0[kSlip], a22 = fb[kSlip] - f0[kSlip];
+  const double det = a11 * a22 - a12 * a21;
+  if (!(std::abs(det) > 0.0)) return {0.0, 0.0};
+  return {(-f0[kYawRate] * a22 + f0[kSlip] * a12) / det, (-a11 * f0[kSlip] + a21 * f0[kYawRate]) / det};
+}
+}  // namespace detail
+
+SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
+  p.validate();
+  const std::vector<int> record_at = recorded_steps(p);
+  const int nh = p.headings, ns = p.steer_bins(), nu = p.sub_cells(), nm = p.modes;
+  std::vector<EntryItems> items(static_cast<std::size_t>(nh) * ns * nu * nm);
+  const int nt = std::max(1, std::min(resolve_threads(threads), nh));
+
+  if (p.profile == KernelProfile::Robust) {
+    // The body-frame samples depend on (s, m) only; each heading bin rotates them.
+    std::vector<ModeSamples> samples(static_cast<std::size_t>(ns) * nm);
+    std::vector<std::vector<Summary>> sums(samples.size());
+    auto sample_work = [&](int t) {
+      for (int e = t; e < ns * nm; e += nt) {
+        samples[e] = sample_mode(p, e / nm, e % nm, record_at);
+        sums[e] = summarize(samples[e]);
+      }
+    };
+    // Local box of the key sets: the farthest displacement plus the cell, the inflation and slack.
+    double reach = 0.0, eps = 0.0;
+    auto project_work = [&](int t) {
+      const int radius = static_cast<int>(std::ceil((reach + eps) / p.cell_size())) + 4;
+      KeySet end_set(radius, nh, ns), check_set(radius, p.check_headings(), 1);
+      for (int h = t; h < nh; h += nt)
+        for (int s = 0; s < ns; ++s)
+          for (int u = 0; u < nu; ++u)
+            for (int m = 0; m < nm; ++m)
+              items[((static_cast<std::size_t>(h) * ns + s) * nu + u) * nm + m] =
+                  robust_items(p, h, u / p.steer_splits, u % p.steer_splits, samples[s * nm + m],
+                               sums[s * nm + m], end_set, check_set);
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < nt; ++t) pool.emplace_back(sample_work, t);
+    sample_work(0);
+    for (auto& th : pool) th.join();
+    for (const auto& su : sums)
+      for (const auto& x : su) {
+        reach = std::max(reach, x.reach);
+        eps = std::max(eps, x.eps_pos);
+      }
+    pool.clear();
+    for (int t = 1; t < nt; ++t) pool.emplace_back(project_work, t);
+    project_work(0);
+    for (auto& th : pool) th.join();
+  } else {
+    for (int h = 0; h < nh; ++h)
+      for (int m = 0; m < nm; ++m) items[static_cast<std::size_t>(h) * nm + m] = paper_items(p, h, m, record_at);
+  }
+
+  SuccessorTable t;
+  t.headings_ = nh;
+  t.steer_bins_ = ns;
+  t.sub_cells_ = nu;
+  t.modes_ = nm;
+  t.check_headings_ = p.check_headings();
+  t.endpoint_start_.assign(1, 0);
+  t.check_start_.assign(1, 0);
+  for (const auto& it : items) {
+    t.endpoints_.insert(t.endpoints_.end(), it.end.begin(), it.end.end());
+    t.checks_.insert(t.checks_.end(), it.checks.begin(), it.checks.end());
+    t.endpoint_start_.push_back(static_cast<std::uint32_t>(t.endpoints_.size()));
+    t.check_start_.push_back(static_cast<std::uint32_t>(t.checks_.size()));
+  }
+  t.finish();
+  return t;
+}
+
+SuccessorTable SuccessorTable::from_arrays(int headings, int steer_bins, int sub_cells, int modes, int check_headings,
+                                           std::vector<std::uint32_t> endpoint_start,
+                                           std::vector<KernelSuccessor> endpoints,
+                                           std::vector<std::uint32_t> check_start,
+                                           std::vector<KernelFootprintCheck> checks) {
+  auto bad = [](const std::string& why) { return std::runtime_error("supsafe: successor table: " + why); };
+  if (headings < 1 || steer_bins < 1 || sub_cells < 1 || modes < 1 || check_headings < 1)
+    throw bad("non-positive sizes");
+  const std::size_t entries = static_cast<std::size_t>(headings) * steer_bins * sub_cells * modes;
+  if (endpoint_start.size() != entries + 1 || check_start.size() != entries + 1)
+    throw bad("index arrays do not match headings x steer bins x sub-cells x modes");
+  for (const auto* st : {&endpoint_start, &check_start}) {
+    if ((*st)[0] != 0) throw bad("index does not start at 0");
+    for (std::size_t e = 0; e < entries; ++e)
+      if ((*st)[e + 1] < (*st)[e]) throw bad("index is not monotone");
+  }
+  if (endpoint_start.back() != endpoints.size() || check_start.back() != checks.size())
+    throw bad("index does not end at the item count");
+  for (const auto& s : endpoints)
+    if (s.h < 0 || s.h >= headings || s.s < 0 || s.s >= steer_bins) throw bad("endpoint bin out of range");
+  for (const auto& c : checks)
+    if (c.h < 0 || c.h >= check_headings) throw bad("check heading bin out of range");
+  SuccessorTable t;
+  t.headings_ = headings;
+  t.steer_bins_ = steer_bins;
+  t.sub_cells_ = sub_cells;
+  t.modes_ = modes;
+  t.check_headings_ = check_headings;
+  t.endpoint_start_ = std::move(endpoint_start);
+  t.endpoints_ = std::move(endpoints);
+  t.check_start_ = std::move(check_start);
+  t.checks_ = std::move(checks);
+  t.finish();
+  return t;
+}
+
+void SuccessorTable::finish() {
+  max_di_ = max_dj_ = min_di_ = max_di_pos_ = 0;
+  auto take = [this](int di, int dj) {
+    max_di_ = std::max(max_di_, std::abs(di));
+    max_dj_ = std::max(max_dj_, std::abs(dj));
+    min_di_ = std::min(min_di_, di);
+    max_di_pos_ = std::max(max_di_pos_, di);
+  };
+  for (const auto& s : endpoints_) take(s.di, s.dj);
+  for (const auto& c : checks_) take(c.di, c.dj);
+}
+
+bool SuccessorTable::operator==(const SuccessorTable& o) const noexcept {
+  return headings_ == o.headings_ && steer_bins_ == o.steer_bins_ && sub_cells_ == o.sub_cells_ &&
+         modes_ == o.modes_ && check_headings_ == o.check_headings_ &&
+         endpoint_start_ == o.endpoint_start_ && endpoints_ == o.endpoints_ && check_start_ == o.check_start_ &&
+         checks_ == o.checks_;
+}
+
+}  // namespace supsafe
