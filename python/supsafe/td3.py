@@ -92,6 +92,13 @@ class TD3Config:
     torch_threads: int | None = 1
     """If set, ``torch.set_num_threads`` at construction (process-wide). One thread is fastest for
     these small networks and leaves the other cores to the simulator and supervisor."""
+    flush_denormal: bool = True
+    """Treat denormal floats as zero during :meth:`TD3.update` (the CPU's FTZ/DAZ modes, set on
+    entry and restored on exit, on the calling thread). Adam's first moment of a weight whose
+    gradient has stopped (a dead ReLU unit) decays through the denormal range, where every float
+    operation takes a slow microcode path: after a few hundred updates about a tenth of the
+    critic's moments are denormal and the optimizer step becomes ~10x slower. Values below 1.2e-38
+    are zero either way for learning; results stay deterministic."""
 
     @classmethod
     def car(cls, **overrides: Any) -> "TD3Config":
@@ -139,6 +146,8 @@ class TD3Config:
             raise bad("seed", "must be a non-negative integer")
         if self.torch_threads is not None:
             pos_int("torch_threads")
+        if not isinstance(self.flush_denormal, bool):
+            raise bad("flush_denormal", "must be True or False")
         try:
             torch.device(self.device)
         except (RuntimeError, TypeError) as exc:
@@ -527,13 +536,20 @@ class TD3:
         self._losses.zero_()
         actor_steps = 0
         copy_rows = ws.rows is not ws.rows_cpu
-        # No tensor here requires grad (gradients are computed by hand), so no torch.no_grad().
-        for _ in range(int(n)):
-            if fill is not None:
-                fill()
-                if copy_rows:
-                    ws.rows.copy_(ws.rows_cpu, non_blocking=True)
-            actor_steps += self._update_once(ws)
+        flush = self.config.flush_denormal and not _flushing_denormals()
+        if flush:
+            torch.set_flush_denormal(True)
+        try:
+            # No tensor here requires grad (gradients are computed by hand), so no torch.no_grad().
+            for _ in range(int(n)):
+                if fill is not None:
+                    fill()
+                    if copy_rows:
+                        ws.rows.copy_(ws.rows_cpu, non_blocking=True)
+                actor_steps += self._update_once(ws)
+        finally:
+            if flush:
+                torch.set_flush_denormal(False)
         closs, aloss = self._losses.tolist()
         closs /= n
         aloss = aloss / actor_steps if actor_steps else float("nan")
@@ -701,6 +717,14 @@ class TD3:
         from .checkpoint import load_checkpoint
 
         return load_checkpoint(path, obs_dim=obs_dim, act_dim=act_dim, **overrides).agent
+
+
+_DENORMAL, _ONE = np.float32(1e-40), np.float32(1.0)
+
+
+def _flushing_denormals() -> bool:
+    """Whether this thread already runs with denormals treated as zero (so update() leaves it)."""
+    return bool(_DENORMAL * _ONE == 0.0)
 
 
 def _pair(views: list[torch.Tensor]) -> list[tuple[torch.Tensor, torch.Tensor]]:

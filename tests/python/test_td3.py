@@ -204,6 +204,29 @@ def test_terminal_batch_regresses_on_the_reward_alone():
     assert agent.update(truncated)["critic_loss"] != pytest.approx(expected, rel=1e-3)
 
 
+def test_update_treats_denormals_as_zero_and_restores_the_mode():
+    from supsafe.td3 import _flushing_denormals
+
+    batch = _random_batch(32, 3)
+    batch.obs[:, 0] = 0.0  # the first-layer weights of input 0 get an exactly zero gradient
+    moments = {}
+    for flush in (True, False):
+        agent = TD3(OBS, ACT, TD3Config(seed=0, flush_denormal=flush))
+        agent.critic_opt.exp_avg.fill_(1e-40)  # a denormal first moment, as a dead unit's decays to
+        agent.update(batch)
+        W1 = agent.critic_opt.exp_avg[: 2 * (OBS + ACT) * 100].view(2, OBS + ACT, 100)
+        moments[flush] = W1[:, 0, :]
+        assert not _flushing_denormals()  # the caller's mode is back
+    assert torch.count_nonzero(moments[True]) == 0  # 0.9 * (denormal -> 0) + 0.1 * 0
+    assert torch.count_nonzero(moments[False]) == moments[False].numel()  # 0.9e-40 survives
+    torch.set_flush_denormal(True)  # a caller that flushes already keeps doing so
+    try:
+        TD3(OBS, ACT).update(batch)
+        assert _flushing_denormals()
+    finally:
+        torch.set_flush_denormal(False)
+
+
 def _params(agent: TD3):
     return [agent.actor.data, agent.critic.data, agent.actor_target, agent.critic_target,
             agent.actor_opt.exp_avg_sq, agent.critic_opt.exp_avg]
@@ -328,7 +351,7 @@ def test_act_and_update_reject_bad_input():
         ("tau", 0.0), ("gamma", 1.5), ("actor_lr", -1e-3), ("critic_lr", float("nan")),
         ("policy_delay", 0), ("batch_size", 2.5), ("hidden_sizes", ()), ("hidden_sizes", (100, 0)),
         ("policy_noise", -0.1), ("learning_starts", -1), ("seed", -3), ("torch_threads", 0),
-        ("device", "no-such-device"), ("adam_betas", (0.9, 1.0)),
+        ("device", "no-such-device"), ("adam_betas", (0.9, 1.0)), ("flush_denormal", 1),
     ],
 )
 def test_config_validation_names_the_field(field, value):
