@@ -20,11 +20,9 @@ import statistics
 import time
 
 import numpy as np
-import torch
 
 F1TENTH_ID = "supsafe/F1Tenth-v0"
 FALLBACK_ID = "Pendulum-v1"
-_DEFAULT_THREADS = torch.get_num_threads()  # torch's own default, before any agent changes it
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,8 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=_positive, default=1, help="torch threads for supsafe's TD3 (default 1)")
     parser.add_argument(
         "--sb3-threads", type=_positive, default=None,
-        help=f"torch threads for stable-baselines3 (default: the same as --threads; torch's own default "
-        f"here is {_DEFAULT_THREADS})",
+        help="torch threads for stable-baselines3 (default: the same as --threads)",
     )
     parser.add_argument("--no-sb3", action="store_true", help="skip the stable-baselines3 runs")
     parser.add_argument("--seed", type=int, default=0)
@@ -111,6 +108,7 @@ def _run_supsafe(make_env, args) -> float:
 
 
 def _run_sb3(make_env, args) -> float:
+    import torch  # here, not at module level: the CLI imports this module to register it
     from stable_baselines3 import TD3 as SB3TD3
     from stable_baselines3.common.noise import NormalActionNoise
 
@@ -148,6 +146,7 @@ def _env_only(make_env, args) -> float:
 
 def _act_latency(obs_dim: int, act_dim: int, threads: int, calls: int) -> tuple[float, float]:
     """Median µs per action: supsafe's numpy path, and a torch inference_mode forward."""
+    import torch  # here, not at module level: the CLI imports this module to register it
     from supsafe.td3 import TD3, TD3Config
 
     agent = TD3(obs_dim, act_dim, TD3Config(torch_threads=threads))
@@ -192,6 +191,7 @@ def _update_latency(obs_dim: int, act_dim: int, threads: int, batch_size: int, u
 
 
 def run(args: argparse.Namespace) -> dict:
+    import torch  # here, not at module level: the CLI imports this module to register it
     make_env, env_id, note = _make_env(args.env)
     probe = make_env()
     obs_dim, act_dim, _, _ = _spaces(probe)

@@ -12,7 +12,10 @@ _GROUPS = ("demo", "kernel", "map", "bench", "sim", "train", "reproduce")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="supsafe", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="supsafe",
+        description="supsafe: a viability-kernel safety supervisor for online RL on F1Tenth cars.",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in _GROUPS:
