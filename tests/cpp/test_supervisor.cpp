@@ -45,7 +45,7 @@ supsafe::Centerline circle(double radius, bool counter_clockwise = true) {
 }
 
 class SupervisorTest : public ::testing::Test {
- protected:
+ public:
   static void SetUpTestSuite() {
     grid_ = std::make_unique<supsafe::OccupancyGrid>(ring_grid());
     kernel_ = std::make_shared<supsafe::ViabilityKernel>(
@@ -105,10 +105,32 @@ TEST_F(SupervisorTest, SafeAgentActionPassesUnchanged) {
   EXPECT_DOUBLE_EQ(sup.pending_steer(), follow);
 }
 
+/// Searches states on the ring (radius, heading error, steering) for one where `want` holds.
+template <typename Pred>
+bool find_state(Pred want, State& found) {
+  for (double r = 2.9; r <= 4.1; r += 0.05)
+    for (double yaw = -0.6; yaw <= 0.6; yaw += 0.05)
+      for (double steer = -0.4; steer <= 0.4; steer += 0.2) {
+        State s = SupervisorTest::on_ring(0.3, r, yaw);
+        s[supsafe::kSteer] = steer;
+        if (want(s)) {
+          found = s;
+          return true;
+        }
+      }
+  return false;
+}
+
 TEST_F(SupervisorTest, UnsafeActionFallsBackToPurePursuit) {
   Supervisor sup(kernel_, circle(3.5));
-  // Close to the outer wall, heading outwards: turning right (away from the centre) is unsafe.
-  const State s = on_ring(0.0, 4.0, -0.35);
+  State s;
+  // The agent steers hard right (toward the outer wall) where that fails and pure pursuit passes.
+  ASSERT_TRUE(find_state(
+      [&](const State& x) {
+        const double pp = sup.pure_pursuit().steer(x[0], x[1], x[4]);
+        return !sup.is_action_safe(x, {-0.4, 2.0}, 0.0) && sup.is_action_safe(x, {pp, 2.0}, 0.0);
+      },
+      s));
   sup.reset(0.0);
   const Decision d = sup.supervise(s, {-0.4, 2.0});
   ASSERT_EQ(d.status, SupervisorStatus::Intervened);
@@ -120,11 +142,19 @@ TEST_F(SupervisorTest, UnsafeActionFallsBackToPurePursuit) {
 TEST_F(SupervisorTest, BadPurePursuitFallsBackToNearestSafeMode) {
   // A centerline running the other way makes pure pursuit steer toward a U-turn into the wall.
   Supervisor sup(kernel_, circle(3.5, /*counter_clockwise=*/false));
-  const State s = on_ring(0.0, 4.0, -0.35);
+  State s;
+  ASSERT_TRUE(find_state(
+      [&](const State& x) {
+        const double pp = sup.pure_pursuit().steer(x[0], x[1], x[4]);
+        if (sup.is_action_safe(x, {-0.4, 2.0}, 0.0) || sup.is_action_safe(x, {pp, 2.0}, 0.0)) return false;
+        for (int m = 0; m < kernel_->modes(); ++m)
+          if (sup.is_action_safe(x, {kernel_->mode_steer(m), 2.0}, 0.0)) return true;
+        return false;
+      },
+      s));
   sup.reset(0.0);
   const Decision d = sup.supervise(s, {-0.4, 2.0});
   ASSERT_EQ(d.status, SupervisorStatus::Intervened);
-  if (d.fallback == Fallback::PurePursuit) GTEST_SKIP() << "pure pursuit happened to be safe here";
   EXPECT_EQ(d.fallback, Fallback::NearestMode);
   ASSERT_GE(d.mode, 0);
   EXPECT_DOUBLE_EQ(d.applied.steer, kernel_->mode_steer(d.mode));
