@@ -272,6 +272,13 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
           },
           py::arg("path"), py::arg("grid"), py::arg("params") = py::none(),
           "Load a kernel file; RuntimeError names a truncated/corrupt/other-version/other-map/other-params file.")
+      .def_static(
+          "read",
+          [](const std::string& path) {
+            py::gil_scoped_release release;
+            return std::make_shared<Kernel>(Kernel::read(path));
+          },
+          py::arg("path"), "Read a kernel file without checking its map (inspection/export only).")
       .def(
           "save",
           [](const Kernel& k, const std::string& path) {

@@ -302,12 +302,33 @@ struct KernelBuilder {
     });
   }
 
-  /// Greedy cover of a cell set by (2r+1)² blocks lying inside it, largest radius first, then
-  /// single cells: the AND over the blocks equals the AND over the set, with far fewer reads.
-  /// Output (radius, di, dj) per block.
+  /// dst = erosion of src by a w × h rectangle anchored at its lower-left cell: bit (i, j) survives
+  /// when bits i..i+w-1 of rows j..j+h-1 are all set (content rows and words; padding stays 0).
+  void erode_rect(const std::vector<std::uint64_t>& src, std::vector<std::uint64_t>& dst, int classes, int w,
+                  int h) const {
+    const KernelLayout& L = k.layout_;
+    dst.assign(src.size(), 0);
+    parallel(threads, [&](int th) {
+      for (int row = th; row < classes * L.bh; row += threads) {
+        const int c = row / L.bh, j = row % L.bh;
+        for (int wd = 0; wd < L.words; ++wd) {
+          const std::size_t idx = L.word_index(c, j, wd);
+          std::uint64_t r = ~std::uint64_t{0};
+          for (int dj = 0; dj < h && r; ++dj)
+            for (int di = 0; di < w && r; ++di)
+              r &= fetch(src.data() + idx, Tap{static_cast<std::ptrdiff_t>(dj) * L.stride, static_cast<unsigned>(di)});
+          dst[idx] = r;
+        }
+      }
+    });
+  }
+
+  /// A cover of a cell set by rectangles lying inside it (so the AND over the rectangles equals the
+  /// AND over the set, with far fewer reads), first fit over the cells in order, largest shape
+  /// first, each placed where it covers the most cells still uncovered; leftovers are single cells.
+  /// Output (shape index or -1 for a single cell, anchor di, anchor dj).
   static std::vector<std::array<int, 3>> cover(const std::vector<std::pair<int, int>>& cells,
-                                               const std::vector<int>& radii) {
-    // Dense local grid over the set's bounding box: 1 = in the set, 2 = in the set and covered.
+                                               const std::vector<std::pair<int, int>>& shapes) {
     int a0 = 1 << 30, a1 = -(1 << 30), b0 = 1 << 30, b1 = -(1 << 30);
     for (const auto& [a, b] : cells) {
       a0 = std::min(a0, a);
@@ -315,44 +336,46 @@ struct KernelBuilder {
       b0 = std::min(b0, b);
       b1 = std::max(b1, b);
     }
-    const int w = a1 - a0 + 1, hgt = b1 - b0 + 1;
-    std::vector<std::uint8_t> g(static_cast<std::size_t>(w) * hgt, 0);
-    const auto at = [&](int a, int b) -> std::uint8_t& { return g[static_cast<std::size_t>(b - b0) * w + (a - a0)]; };
+    const int gw = a1 - a0 + 1, gh = b1 - b0 + 1;
+    // 0 = not in the set, 1 = in the set and uncovered, 2 = covered.
+    std::vector<std::uint8_t> g(static_cast<std::size_t>(gw) * gh, 0);
+    const auto at = [&](int a, int b) -> std::uint8_t& { return g[static_cast<std::size_t>(b - b0) * gw + (a - a0)]; };
     const auto in = [&](int a, int b) { return a >= a0 && a <= a1 && b >= b0 && b <= b1 && at(a, b) != 0; };
     for (const auto& [a, b] : cells) at(a, b) = 1;
     std::vector<std::array<int, 3>> out;
-    for (int r : radii) {
-      std::vector<std::pair<int, int>> cand;
-      for (int b = b0 + r; b <= b1 - r; ++b)
-        for (int a = a0 + r; a <= a1 - r; ++a) {
-          bool ok = true;
-          for (int x = -r; x <= r && ok; ++x)
-            for (int y = -r; y <= r && ok; ++y) ok = in(a + x, b + y);
-          if (ok) cand.emplace_back(a, b);
+    for (int b = b0; b <= b1; ++b)
+      for (int a = a0; a <= a1; ++a) {
+        if (at(a, b) != 1) continue;
+        int best_shape = -1, best_a = a, best_b = b, best_gain = 1;
+        for (int sh = 0; sh < static_cast<int>(shapes.size()); ++sh) {
+          const auto [w, h] = shapes[sh];
+          for (int x = 0; x < w; ++x)
+            for (int y = 0; y < h; ++y) {
+              const int ca = a - x, cb = b - y;
+              int gain = 0;
+              bool fits = true;
+              for (int u = 0; u < w && fits; ++u)
+                for (int v = 0; v < h && fits; ++v) {
+                  fits = in(ca + u, cb + v);
+                  if (fits) gain += at(ca + u, cb + v) == 1;
+                }
+              if (fits && gain > best_gain) {
+                best_gain = gain;
+                best_shape = sh;
+                best_a = ca;
+                best_b = cb;
+              }
+            }
         }
-      const int min_gain = (2 * r + 1) * (2 * r + 1) / 2 + 1;  // a block must replace several reads
-      for (;;) {
-        int best = -1, best_gain = 0;
-        for (std::size_t q = 0; q < cand.size(); ++q) {
-          int gain = 0;
-          for (int x = -r; x <= r; ++x)
-            for (int y = -r; y <= r; ++y) gain += at(cand[q].first + x, cand[q].second + y) == 1;
-          if (gain > best_gain) {
-            best_gain = gain;
-            best = static_cast<int>(q);
-          }
+        if (best_shape < 0) {
+          out.push_back({-1, a, b});
+          at(a, b) = 2;
+          continue;
         }
-        if (best < 0 || best_gain < min_gain) break;
-        const auto [a, b] = cand[best];
-        for (int x = -r; x <= r; ++x)
-          for (int y = -r; y <= r; ++y) at(a + x, b + y) = 2;
-        out.push_back({r, a, b});
-      }
-    }
-    for (const auto& [a, b] : cells)
-      if (at(a, b) == 1) {
-        out.push_back({0, a, b});
-        at(a, b) = 2;  // a repeated cell is read once
+        const auto [w, h] = shapes[best_shape];
+        for (int u = 0; u < w; ++u)
+          for (int v = 0; v < h; ++v) at(best_a + u, best_b + v) = 2;
+        out.push_back({best_shape, best_a, best_b});
       }
     return out;
   }
@@ -373,19 +396,22 @@ struct KernelBuilder {
     k.stats_.iterations = 0;
     if (L.bw == 0) return;
 
-    // Eroded copies: E = 3×3 erosion of K (kept up to date), K0 eroded by 3×3 and 5×5 (static).
-    std::vector<std::uint64_t> E, E03, E05;
+    // Eroded copies: E = 3×3 erosion of K centred on each cell (kept up to date as K shrinks), and
+    // the footprint set eroded by a few rectangles (static: checks never change).
+    std::vector<std::uint64_t> E;
     erode3(K, E, nc);
-    erode3(F0, E03, nf);
-    erode3(E03, E05, nf);
+    const std::vector<std::pair<int, int>> static_shapes{{3, 3}, {2, 2}, {2, 1}, {1, 2}};
+    std::vector<std::vector<std::uint64_t>> FE(static_shapes.size());
+    for (std::size_t q = 0; q < static_shapes.size(); ++q)
+      erode_rect(F0, FE[q], nf, static_shapes[q].first, static_shapes[q].second);
 
     // Taps per entry e = (c * nu + u) * modes + m (c = h * ns + s), the table's entry order, by the
-    // array they read: 0 = K, 1 = E (endpoints); 2 = F0, 3 = E03, 4 = E05 (footprint checks; their
-    // offsets are relative to class 0, since check bins are not kernel bins).
+    // array they read: 0 = K, 1 = E (endpoints); 2 = F0, 3.. = its erosions by static_shapes
+    // (footprint checks; their offsets are relative to class 0, since check bins are not kernel bins).
     const SuccessorTable& t = k.table_;
     const int nu = t.sub_cells();
     const int entries = nc * nu * nm;
-    constexpr int kKinds = 5;
+    constexpr int kKinds = 7;
     std::array<std::vector<Tap>, kKinds> taps;
     std::array<std::vector<std::uint32_t>, kKinds> start;
     for (auto& st : start) st.assign(1, 0);
@@ -411,14 +437,17 @@ struct KernelBuilder {
         std::size_t r = q;
         std::vector<std::pair<int, int>> cells;
         while (r < ends.size() && ends[r].first == ends[q].first) cells.push_back(ends[r++].second);
-        for (const auto& b : cover(cells, {1})) tap(b[0] == 0 ? 0 : 1, ends[q].first - c, b[1], b[2]);
+        // E is centred: a 3×3 block anchored at (a, b) is E's bit at (a + 1, b + 1).
+        for (const auto& b : cover(cells, {{3, 3}}))
+          if (b[0] < 0) tap(0, ends[q].first - c, b[1], b[2]);
+          else tap(1, ends[q].first - c, b[1] + 1, b[2] + 1);
         q = r;
       }
       for (std::size_t q = 0; q < chks.size();) {
         std::size_t r = q;
         std::vector<std::pair<int, int>> cells;
         while (r < chks.size() && chks[r].first == chks[q].first) cells.push_back(chks[r++].second);
-        for (const auto& b : cover(cells, {2, 1})) tap(2 + b[0], chks[q].first, b[1], b[2]);
+        for (const auto& b : cover(cells, static_shapes)) tap(3 + b[0], chks[q].first, b[1], b[2]);
         q = r;
       }
       for (int kind = 0; kind < kKinds; ++kind) {
@@ -431,9 +460,9 @@ struct KernelBuilder {
     if (debug_) {
       std::size_t n[kKinds];
       for (int kind = 0; kind < kKinds; ++kind) n[kind] = taps[kind].size();
-      std::fprintf(stderr, "supsafe kernel taps in %.2fs per entry: K %.1f E %.1f K0 %.1f E03 %.1f E05 %.1f\n",
+      std::fprintf(stderr, "supsafe kernel taps in %.2fs per entry: K %.1f E %.1f F %.1f F33 %.1f F22 %.1f F21 %.1f F12 %.1f\n",
                    seconds_since(t_taps), double(n[0]) / entries, double(n[1]) / entries, double(n[2]) / entries,
-                   double(n[3]) / entries, double(n[4]) / entries);
+                   double(n[3]) / entries, double(n[4]) / entries, double(n[5]) / entries, double(n[6]) / entries);
     }
     // Mode order per class: the mode nearest the current steering (robust) or straight ahead
     // (paper) first — the one most likely to keep a whole word.
@@ -488,7 +517,7 @@ struct KernelBuilder {
     std::vector<std::size_t> todo;
     todo.reserve(nrows);
 
-    const std::uint64_t* base[kKinds] = {K.data(), E.data(), F0.data(), E03.data(), E05.data()};
+    const std::uint64_t* base[kKinds] = {K.data(), E.data(), F0.data(), FE[0].data(), FE[1].data(), FE[2].data(), FE[3].data()};
     const Tap* tp[kKinds];
     const std::uint32_t* st[kKinds];
     for (int kind = 0; kind < kKinds; ++kind) {
@@ -500,7 +529,8 @@ struct KernelBuilder {
       const std::size_t idx = L.word_index(c, j, w);
       const std::size_t idx0 = L.word_index(0, j, w);
       std::uint64_t alive = base[0][idx];
-      const std::uint64_t* at[kKinds] = {base[0] + idx, base[1] + idx, base[2] + idx0, base[3] + idx0, base[4] + idx0};
+      const std::uint64_t* at[kKinds] = {base[0] + idx,  base[1] + idx,  base[2] + idx0, base[3] + idx0,
+                                         base[4] + idx0, base[5] + idx0, base[6] + idx0};
       const int* o = &order[static_cast<std::size_t>(c) * nm];
       for (int u = 0; u < nu && alive; ++u) {
         std::uint64_t acc = 0;
@@ -509,7 +539,7 @@ struct KernelBuilder {
           const int e = eb + o[mi];
           std::uint64_t x = alive & ~acc;
           // Eroded (cheap, broad) reads first: they decide most words.
-          for (int kind : {1, 0, 4, 3, 2})
+          for (int kind : {1, 0, 3, 4, 5, 6, 2})
             for (std::uint32_t q = st[kind][e]; x && q < st[kind][e + 1]; ++q) x &= fetch(at[kind], tp[kind][q]);
           acc |= x;
           if (acc == alive) break;

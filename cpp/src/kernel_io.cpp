@@ -6,11 +6,14 @@
 //   header                         every KernelParams field, the map (hash, size, resolution,
 //                                  origin), the kernel grid and bounding box, the build stats, and
 //                                  the byte sizes of the three payload sections
-//   payload                        successor table; K⁰ bits; kernel bits — bit sections are
-//                                  run-length coded per row (alternating 0/1 runs, LEB128 varints)
+//   payload                        K⁰ bits; footprint-check bits; kernel bits — each run-length
+//                                  coded per row (alternating 0/1 runs, LEB128 varints)
 //   u64 checksum                   FNV-1a 64 of every byte before it
 //
-// Runs make a file small: the kernel is a thick band along the track, a few runs per row.
+// Runs make a file small: the kernel is a thick band along the track, a few runs per row. The
+// successor table (tens of MB for the robust profile) is not stored: it is a pure function of the
+// parameters, regenerated on load and compared with the FNV-1a hash the header records, so a kernel
+// is never used with a table other than the one it was built with.
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -102,12 +105,6 @@ class Reader {
     return v;
   }
   int i32() { return static_cast<int>(u32()); }
-  std::int16_t i16() {
-    need(2);
-    const std::uint16_t v = static_cast<std::uint16_t>(d_[pos_] | (d_[pos_ + 1] << 8));
-    pos_ += 2;
-    return static_cast<std::int16_t>(v);
-  }
   double f64() {
     const std::uint64_t bits = u64();
     double v;
@@ -257,41 +254,13 @@ std::vector<std::uint8_t> encode_table(const SuccessorTable& t) {
   return std::move(w.buf);
 }
 
-SuccessorTable decode_table(Reader& r, const KernelParams& p) {
-  const std::uint64_t ne = r.u64(), nc = r.u64();
-  const std::size_t entries = static_cast<std::size_t>(p.headings) * p.steer_bins() * p.sub_cells() * p.modes;
-  if (ne > r.left() / 8 || nc > r.left() / 6) r.corrupt("successor table sizes exceed the file");
-  std::vector<std::uint32_t> es(entries + 1), cs(entries + 1);
-  for (auto& v : es) v = r.u32();
-  for (auto& v : cs) v = r.u32();
-  std::vector<KernelSuccessor> end(ne);
-  for (auto& s : end) {
-    s.di = r.i16();
-    s.dj = r.i16();
-    s.h = r.i16();
-    s.s = r.i16();
-  }
-  std::vector<KernelFootprintCheck> chk(nc);
-  for (auto& c : chk) {
-    c.di = r.i16();
-    c.dj = r.i16();
-    c.h = r.i16();
-  }
-  try {
-    return SuccessorTable::from_arrays(p.headings, p.steer_bins(), p.sub_cells(), p.modes, p.check_headings(),
-                                       std::move(es), std::move(end),
-                                       std::move(cs), std::move(chk));
-  } catch (const std::runtime_error& e) {
-    r.corrupt(e.what());
-  }
-}
-
 }  // namespace
 
 struct KernelFile {
   static void save(const ViabilityKernel& k, const std::string& path) {
     const KernelLayout& L = k.layout_;
     const auto table = encode_table(k.table_);
+    const std::uint64_t table_hash = fnv1a(table.data(), table.size());
     const auto drivable = encode_bits(k.drivable_, L, k.params_.headings);
     const auto footprint = encode_bits(k.footprint_, L, k.params_.check_headings());
     const auto safe = encode_bits(k.safe_, L, k.params_.headings * k.steer_bins_);
@@ -310,7 +279,7 @@ struct KernelFile {
     h.i32(s.iterations);
     for (std::uint64_t v : {s.states, s.drivable_states, s.free_states, s.safe_states}) h.u64(v);
     for (double v : {s.table_seconds, s.drivable_seconds, s.fixed_point_seconds, s.build_seconds}) h.f64(v);
-    h.u64(table.size());
+    h.u64(table_hash);
     h.u64(drivable.size());
     h.u64(footprint.size());
     h.u64(safe.size());
@@ -320,7 +289,6 @@ struct KernelFile {
     f.u32(kVersion);
     f.u32(static_cast<std::uint32_t>(h.buf.size()));
     f.bytes(h.buf);
-    f.bytes(table);
     f.bytes(drivable);
     f.bytes(footprint);
     f.bytes(safe);
@@ -333,7 +301,7 @@ struct KernelFile {
     if (!out) throw std::runtime_error("supsafe: failed writing kernel file " + path);
   }
 
-  static ViabilityKernel load(const std::string& path, const OccupancyGrid& map, const KernelParams* expected) {
+  static ViabilityKernel load(const std::string& path, const OccupancyGrid* map, const KernelParams* expected) {
     std::ifstream in(path, std::ios::binary);
     if (!in) throw std::runtime_error("supsafe: cannot open kernel file " + path);
     std::vector<std::uint8_t> data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -359,10 +327,12 @@ struct KernelFile {
     // Payload sizes are the header's last four fields.
     if (header_bytes < 32) throw std::runtime_error("supsafe: kernel file " + path + " is corrupt: header too short");
     Reader sizes(data.data() + header_end - 32, 32, path);
-    const std::uint64_t tb = sizes.u64(), db = sizes.u64(), fb = sizes.u64(), sb = sizes.u64();
-    if (tb > data.size() || db > data.size() || fb > data.size() || sb > data.size())
-      throw std::runtime_error("supsafe: kernel file " + path + " is corrupt: payload sizes exceed the file");
-    const std::size_t total = header_end + tb + db + fb + sb + 8;
+    const std::uint64_t table_hash = sizes.u64(), db = sizes.u64(), fb = sizes.u64(), sb = sizes.u64();
+    // A section larger than any real kernel (1 TB) means a corrupt header, not a short file.
+    constexpr std::uint64_t kMaxSection = std::uint64_t{1} << 40;
+    if (db > kMaxSection || fb > kMaxSection || sb > kMaxSection)
+      throw std::runtime_error("supsafe: kernel file " + path + " is corrupt: impossible section sizes");
+    const std::size_t total = header_end + db + fb + sb + 8;
     if (data.size() < total) throw truncated(total);
     if (data.size() > total)
       throw std::runtime_error("supsafe: kernel file " + path + " is corrupt: " + std::to_string(data.size() - total) +
@@ -392,13 +362,13 @@ struct KernelFile {
     k.origin_.yaw = r.f64();
     k.cos_o_ = std::cos(k.origin_.yaw);
     k.sin_o_ = std::sin(k.origin_.yaw);
-    if (k.map_hash_ != map.hash() || k.map_nx_ != map.nx() || k.map_ny_ != map.ny() ||
-        k.map_resolution_ != map.resolution())
+    if (map && (k.map_hash_ != map->hash() || k.map_nx_ != map->nx() || k.map_ny_ != map->ny() ||
+                k.map_resolution_ != map->resolution()))
       throw std::runtime_error("supsafe: kernel file " + path + " was built for another map: hash " +
                                hex(k.map_hash_) + " (" + std::to_string(k.map_nx_) + " x " +
                                std::to_string(k.map_ny_) + " cells at " + num(k.map_resolution_) +
-                               " m), this map is " + hex(map.hash()) + " (" + std::to_string(map.nx()) + " x " +
-                               std::to_string(map.ny()) + " cells at " + num(map.resolution()) + " m)");
+                               " m), this map is " + hex(map->hash()) + " (" + std::to_string(map->nx()) + " x " +
+                               std::to_string(map->ny()) + " cells at " + num(map->resolution()) + " m)");
     if (expected) {
       const std::string diff = k.params_.first_difference(*expected);
       if (!diff.empty())
@@ -414,8 +384,10 @@ struct KernelFile {
     L.bh = r.i32();
     if (r.i32() != k.steer_bins_) r.corrupt("steering bin count disagrees with the parameters");
     const double cpm = k.params_.cells_per_metre;
-    if (L.nx != static_cast<int>(std::ceil(map.nx() * map.resolution() * cpm - 1e-9)) ||
-        L.ny != static_cast<int>(std::ceil(map.ny() * map.resolution() * cpm - 1e-9)))
+    if (!(k.map_nx_ > 0 && k.map_ny_ > 0 && std::isfinite(k.map_resolution_) && k.map_resolution_ > 0.0))
+      r.corrupt("invalid map size or resolution");
+    if (L.nx != static_cast<int>(std::ceil(k.map_nx_ * k.map_resolution_ * cpm - 1e-9)) ||
+        L.ny != static_cast<int>(std::ceil(k.map_ny_ * k.map_resolution_ * cpm - 1e-9)))
       r.corrupt("kernel grid size disagrees with the map");
     if (L.bw < 0 || L.bh < 0 || L.i0 < 0 || L.j0 < 0 || L.i0 + L.bw > L.nx || L.j0 + L.bh > L.ny)
       r.corrupt("bounding box outside the grid");
@@ -431,18 +403,21 @@ struct KernelFile {
     s.build_seconds = r.f64();
     if (r.left() != 32) r.corrupt("header size disagrees with its fields");
 
-    Reader pt(data.data() + header_end, tb, path);
-    k.table_ = decode_table(pt, k.params_);
-    if (pt.left()) pt.corrupt("successor table has trailing bytes");
+    k.table_ = SuccessorTable::generate(k.params_);
+    const auto table = encode_table(k.table_);
+    if (fnv1a(table.data(), table.size()) != table_hash)
+      throw std::runtime_error("supsafe: kernel file " + path +
+                               " was built with a different successor table than this build generates for its "
+                               "parameters (another supsafe version?): rebuild the kernel");
     const SuccessorTable& t = k.table_;
     L.pad_for(t);
-    Reader pd(data.data() + header_end + tb, db, path);
+    Reader pd(data.data() + header_end, db, path);
     decode_bits(pd, k.drivable_, L, k.params_.headings);
     if (pd.left()) pd.corrupt("K0 section has trailing bytes");
-    Reader pf(data.data() + header_end + tb + db, fb, path);
+    Reader pf(data.data() + header_end + db, fb, path);
     decode_bits(pf, k.footprint_, L, k.params_.check_headings());
     if (pf.left()) pf.corrupt("footprint section has trailing bytes");
-    Reader ps(data.data() + header_end + tb + db + fb, sb, path);
+    Reader ps(data.data() + header_end + db + fb, sb, path);
     decode_bits(ps, k.safe_, L, k.params_.headings * k.steer_bins_);
     if (ps.left()) ps.corrupt("kernel section has trailing bytes");
     std::uint64_t safe = 0;
@@ -455,12 +430,14 @@ struct KernelFile {
 void ViabilityKernel::save(const std::string& path) const { KernelFile::save(*this, path); }
 
 ViabilityKernel ViabilityKernel::load(const std::string& path, const OccupancyGrid& expected_map) {
-  return KernelFile::load(path, expected_map, nullptr);
+  return KernelFile::load(path, &expected_map, nullptr);
 }
 
 ViabilityKernel ViabilityKernel::load(const std::string& path, const OccupancyGrid& expected_map,
                                       const KernelParams& expected_params) {
-  return KernelFile::load(path, expected_map, &expected_params);
+  return KernelFile::load(path, &expected_map, &expected_params);
 }
+
+ViabilityKernel ViabilityKernel::read(const std::string& path) { return KernelFile::load(path, nullptr, nullptr); }
 
 }  // namespace supsafe

@@ -489,42 +489,6 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
   return t;
 }
 
-SuccessorTable SuccessorTable::from_arrays(int headings, int steer_bins, int sub_cells, int modes, int check_headings,
-                                           std::vector<std::uint32_t> endpoint_start,
-                                           std::vector<KernelSuccessor> endpoints,
-                                           std::vector<std::uint32_t> check_start,
-                                           std::vector<KernelFootprintCheck> checks) {
-  auto bad = [](const std::string& why) { return std::runtime_error("supsafe: successor table: " + why); };
-  if (headings < 1 || steer_bins < 1 || sub_cells < 1 || modes < 1 || check_headings < 1)
-    throw bad("non-positive sizes");
-  const std::size_t entries = static_cast<std::size_t>(headings) * steer_bins * sub_cells * modes;
-  if (endpoint_start.size() != entries + 1 || check_start.size() != entries + 1)
-    throw bad("index arrays do not match headings x steer bins x sub-cells x modes");
-  for (const auto* st : {&endpoint_start, &check_start}) {
-    if ((*st)[0] != 0) throw bad("index does not start at 0");
-    for (std::size_t e = 0; e < entries; ++e)
-      if ((*st)[e + 1] < (*st)[e]) throw bad("index is not monotone");
-  }
-  if (endpoint_start.back() != endpoints.size() || check_start.back() != checks.size())
-    throw bad("index does not end at the item count");
-  for (const auto& s : endpoints)
-    if (s.h < 0 || s.h >= headings || s.s < 0 || s.s >= steer_bins) throw bad("endpoint bin out of range");
-  for (const auto& c : checks)
-    if (c.h < 0 || c.h >= check_headings) throw bad("check heading bin out of range");
-  SuccessorTable t;
-  t.headings_ = headings;
-  t.steer_bins_ = steer_bins;
-  t.sub_cells_ = sub_cells;
-  t.modes_ = modes;
-  t.check_headings_ = check_headings;
-  t.endpoint_start_ = std::move(endpoint_start);
-  t.endpoints_ = std::move(endpoints);
-  t.check_start_ = std::move(check_start);
-  t.checks_ = std::move(checks);
-  t.finish();
-  return t;
-}
-
 void SuccessorTable::finish() {
   max_di_ = max_dj_ = min_di_ = max_di_pos_ = 0;
   auto take = [this](int di, int dj) {

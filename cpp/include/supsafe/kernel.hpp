@@ -134,6 +134,9 @@ class ViabilityKernel {
   static ViabilityKernel load(const std::string& path, const OccupancyGrid& expected_map);
   static ViabilityKernel load(const std::string& path, const OccupancyGrid& expected_map,
                               const KernelParams& expected_params);
+  /// Reads a kernel file with the same checks but without knowing its map: for inspection and
+  /// export only (the map hash is in the file; a supervisor must use load() with its map).
+  static ViabilityKernel read(const std::string& path);
   /// Writes the kernel (little-endian, fixed layout; see kernel_io.cpp). Throws std::runtime_error.
   void save(const std::string& path) const;
 

@@ -35,14 +35,6 @@ class SuccessorTable {
   /// `threads` <= 0 uses the hardware concurrency. Throws std::invalid_argument for bad params.
   static SuccessorTable generate(const KernelParams& params, int threads = 0);
 
-  /// Rebuilds a table from its arrays (a loaded file), checking sizes and ranges; throws
-  /// std::runtime_error naming what is inconsistent.
-  static SuccessorTable from_arrays(int headings, int steer_bins, int sub_cells, int modes, int check_headings,
-                                    std::vector<std::uint32_t> endpoint_start,
-                                    std::vector<KernelSuccessor> endpoints,
-                                    std::vector<std::uint32_t> check_start,
-                                    std::vector<KernelFootprintCheck> checks);
-
   int headings() const noexcept { return headings_; }
   int steer_bins() const noexcept { return steer_bins_; }
   int sub_cells() const noexcept { return sub_cells_; }
