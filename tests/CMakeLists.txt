@@ -20,6 +20,6 @@ endif()
 # The installed package works for a consumer: install, build examples/cpp against it, run it.
 add_test(NAME install_and_build_example
   COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
-          -DGENERATOR=${CMAKE_GENERATOR} "-DEXTRA_PREFIX=${CMAKE_PREFIX_PATH}"
+          -DGENERATOR=${CMAKE_GENERATOR} -DEIGEN_DIR=${Eigen3_DIR}
           -P ${CMAKE_CURRENT_SOURCE_DIR}/install_example.cmake)
 set_tests_properties(install_and_build_example PROPERTIES TIMEOUT 600)

@@ -1,5 +1,6 @@
 # ctest driver: install the build tree into a scratch prefix, build examples/cpp against it with
-# find_package(supsafe CONFIG), and run the example. Invoked with -DBUILD_DIR -DSOURCE_DIR -DGENERATOR.
+# find_package(supsafe CONFIG), and run the example. Invoked with -DBUILD_DIR -DSOURCE_DIR -DGENERATOR
+# -DEIGEN_DIR (the Eigen the library was built with, so the consumer finds the same one).
 set(prefix "${BUILD_DIR}/_install_test/prefix")
 set(example_build "${BUILD_DIR}/_install_test/example")
 file(REMOVE_RECURSE "${BUILD_DIR}/_install_test")
@@ -14,6 +15,6 @@ endfunction()
 
 run(${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "${prefix}")
 run(${CMAKE_COMMAND} -S "${SOURCE_DIR}/examples/cpp" -B "${example_build}" -G "${GENERATOR}"
-    "-DCMAKE_PREFIX_PATH=${prefix};${EXTRA_PREFIX}" -DCMAKE_BUILD_TYPE=Release)
+    "-DCMAKE_PREFIX_PATH=${prefix}" "-DEigen3_DIR=${EIGEN_DIR}" -DCMAKE_BUILD_TYPE=Release)
 run(${CMAKE_COMMAND} --build "${example_build}")
 run("${example_build}/supervised_loop")
