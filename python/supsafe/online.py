@@ -1,0 +1,766 @@
+"""Online training on a car: the transport-independent loop the ROS 2 node and the real-time
+simulator driver both run.
+
+Every control tick (10 Hz) takes the latest scan observation and the latest pose, and returns the
+drive command: the agent's action checked by the supervisor. The tick also closes the previous
+step's transition (the supervised reformulation: reward -1 and a terminal transition when the
+supervisor intervened, 0 otherwise; the car is never reset) and hands it to the trainer. Training
+never runs inside a tick:
+
+* ``schedule="paper"`` — Evans et al.'s car schedule: after every ``paper_steps`` (20) driving
+  steps the car is commanded to stop, ``paper_updates`` (20) TD3 updates run, and driving resumes
+  once both the updates are done and the car stands still.
+* ``schedule="continuous"`` — the car never stops: each driving tick grants ``updates_per_tick``
+  updates, run *between* ticks, either by a background thread (:meth:`OnlineTrainer.start`;
+  torch releases the GIL inside its kernels, and the thread gives the GIL back every
+  ``worker_switch_interval_s``) or time-sliced by the caller's loop (:meth:`OnlineTrainer.train_until`,
+  which stops before the next tick's deadline).
+
+Safety of the tick itself:
+
+* **watchdog** — when the latest scan or pose is older than ``watchdog_s`` (0.2 s: the F1Tenth
+  ackermann mux drops a silent driver after 0.2 s), or missing, the command is a stop (speed 0) and
+  no transition is stored;
+* **deadline** — a tick measures its own latency; when the agent's forward pass would end past
+  ``deadline_s`` after the tick started (or did), the agent's action is dropped and the supervisor's
+  safe action is sent instead (pure pursuit on the centerline, checked by the supervisor like any
+  action), and the tick counts as a missed deadline;
+* the pose can be late and noisy (a particle filter): :class:`StateEstimator` rebuilds the 7-D
+  state the supervisor needs — steering from the commands sent, speed from the odometry twist or
+  pose differences — and predicts it forward to the tick's time with the vehicle model.
+
+Only the worker (or :meth:`train_until`) touches the replay buffer; ticks append transitions to a
+queue the trainer drains before every update, so no transition is lost whatever the timing.
+Time is injected: ``clock`` (latency and deadlines) and the ``now`` of each tick (the time base of
+the message stamps), so the tests run on simulated clocks.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import sys
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+from .errors import SupsafeError
+
+__all__ = [
+    "SCHEDULES",
+    "COMMAND_SOURCES",
+    "OnlineConfig",
+    "Command",
+    "StateEstimator",
+    "OnlineTrainer",
+]
+
+SCHEDULES = ("paper", "continuous")
+
+#: Where a tick's command came from.
+COMMAND_SOURCES = (
+    "agent",           # the agent's action passed the supervisor's check
+    "intervened",      # the supervisor replaced the agent's action
+    "no_safe_action",  # nothing passed: the supervisor's stop
+    "deadline",        # the agent was too late: the supervisor's safe action
+    "watchdog",        # stale or missing scan/pose: stop
+    "training_stop",   # paper schedule: stopped to train
+)
+
+
+def _pos(name: str, value: Any, integer: bool = False, allow_zero: bool = False) -> None:
+    ok_type = isinstance(value, (int, np.integer)) if integer else isinstance(value, (int, float, np.floating, np.integer))
+    if isinstance(value, bool) or not ok_type or not math.isfinite(float(value)) or (
+        value < 0 if allow_zero else value <= 0
+    ):
+        what = "integer" if integer else "number"
+        raise SupsafeError(f"OnlineConfig.{name} must be a {'non-negative' if allow_zero else 'positive'} {what}, "
+                           f"got {value!r}")
+
+
+@dataclass(frozen=True)
+class OnlineConfig:
+    """How the online loop drives and trains. Times in seconds."""
+
+    schedule: str = "continuous"
+    """``"continuous"`` (train between ticks, never stop) or ``"paper"`` (stop every
+    ``paper_steps`` steps to run ``paper_updates`` updates)."""
+    period_s: float = 0.1
+    """Control period (10 Hz)."""
+    deadline_s: float = 0.02
+    """Latency budget of a tick, from its start to the command: past it the supervisor's safe
+    action is sent instead of the agent's."""
+    watchdog_s: float = 0.2
+    """Scan or pose older than this stops the car."""
+    speed: float = 2.0
+    """Commanded speed [m/s] (the supervisor's kernel speed)."""
+    max_steer: float = 0.4
+    """Normalised action 1 = this steering [rad]."""
+    updates_per_tick: int = 20
+    """Continuous schedule: TD3 updates granted per driving tick."""
+    max_backlog_ticks: int = 2
+    """Continuous schedule: granted updates not run after this many ticks' worth are dropped (the
+    trainer never falls further behind the car than that)."""
+    paper_steps: int = 20
+    """Paper schedule: driving steps between stops."""
+    paper_updates: int = 20
+    """Paper schedule: updates run at each stop."""
+    stop_speed: float = 0.05
+    """Paper schedule: the car counts as stopped below this speed [m/s]."""
+    train: bool = True
+    """False: drive only (no transitions, no updates, no exploration)."""
+    explore: bool = True
+    """Add the agent's exploration noise while training."""
+    learning_starts: Optional[int] = None
+    """Steps with uniformly random actions before the policy acts (None: the agent's
+    ``TD3Config.learning_starts``)."""
+    update_margin_s: float = 0.003
+    """:meth:`OnlineTrainer.train_until` stops this long before its end time."""
+    worker_switch_interval_s: Optional[float] = 0.0005
+    """While the background worker runs, ``sys.setswitchinterval`` is set to this (None: leave
+    it): how long the worker may hold the GIL when a tick wants it."""
+
+    def validate(self) -> "OnlineConfig":
+        if self.schedule not in SCHEDULES:
+            raise SupsafeError(f"unknown schedule {self.schedule!r} (expected one of: {', '.join(SCHEDULES)})")
+        for name in ("period_s", "deadline_s", "watchdog_s", "max_steer", "stop_speed", "update_margin_s"):
+            _pos(name, getattr(self, name))
+        _pos("speed", self.speed, allow_zero=True)
+        for name in ("updates_per_tick", "max_backlog_ticks", "paper_steps", "paper_updates"):
+            _pos(name, getattr(self, name), integer=True, allow_zero=name == "updates_per_tick")
+        if self.learning_starts is not None:
+            _pos("learning_starts", self.learning_starts, integer=True, allow_zero=True)
+        if self.worker_switch_interval_s is not None:
+            _pos("worker_switch_interval_s", self.worker_switch_interval_s)
+        if self.deadline_s >= self.period_s:
+            raise SupsafeError(f"OnlineConfig.deadline_s ({self.deadline_s}) must be shorter than period_s ({self.period_s})")
+        return self
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class Command:
+    """What a tick sends to the car."""
+
+    steer: float            #: [rad]
+    speed: float            #: [m/s]
+    source: str             #: one of :data:`COMMAND_SOURCES`
+    agent_steer: float = math.nan  #: the agent's steering when it acted [rad]
+    latency_s: float = 0.0  #: from the tick's start to this command
+    tick: int = 0           #: tick index
+
+    @property
+    def stop(self) -> bool:
+        return self.speed == 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# state estimation
+
+
+class StateEstimator:
+    """The supervisor's 7-D state [x, y, δ, v, ψ, r, β] at a tick's time from the latest pose.
+
+    A pose measurement brings (x, y, ψ) at its stamp, optionally the speed, yaw rate and slip (an
+    odometry twist); the steering angle is not measured on an F1Tenth car, so it is the actuator
+    model's response to the commands this loop sent (FIFO delay, rate limit ``sv_max``). A missing
+    speed is estimated from consecutive poses. With ``predict`` the state is rolled forward from the
+    stamp to the tick's time through the vehicle model under the commands in effect meanwhile —
+    a particle filter's pose is tens of milliseconds old.
+    """
+
+    def __init__(self, params=None, *, dt: float = 0.01, steer_delay_steps: int = 2, predict: bool = True,
+                 history_s: float = 2.0) -> None:
+        from . import _core
+
+        self.params = params if params is not None else _core.VehicleParams()
+        self.dt = float(dt)
+        self.delay = int(steer_delay_steps) * self.dt
+        self.predict = bool(predict)
+        self.history_s = float(history_s)
+        self._vehicle = _core.Vehicle(self.params, _core.Integrator.RK4, self.dt, int(steer_delay_steps))
+        self._steer_delay_steps = int(steer_delay_steps)
+        # (time, steer command, speed command), oldest first; the first entry's steer is taken as
+        # the steering angle at its time (the integration's initial condition).
+        self._commands: collections.deque = collections.deque()
+        self._meas: Optional[np.ndarray] = None  # state at the stamp
+        self._stamp = -math.inf
+        self._prev_pose: Optional[tuple] = None   # (stamp, x, y) for speed from pose differences
+        self._speed_estimate = 0.0
+
+    # ---- inputs ----------------------------------------------------------------------------
+    def observe(self, x: float, y: float, yaw: float, stamp: float, speed: Optional[float] = None,
+                yaw_rate: Optional[float] = None, slip: Optional[float] = None,
+                steer: Optional[float] = None) -> None:
+        """A pose measurement taken at ``stamp``. Non-finite values raise and change nothing."""
+        vals = [x, y, yaw, stamp] + [v for v in (speed, yaw_rate, slip, steer) if v is not None]
+        if not all(math.isfinite(float(v)) for v in vals):
+            raise SupsafeError(f"pose measurement must be finite, got x={x}, y={y}, yaw={yaw}, stamp={stamp}, "
+                               f"speed={speed}, yaw_rate={yaw_rate}, slip={slip}, steer={steer}")
+        stamp = float(stamp)
+        if speed is None:
+            if self._prev_pose is not None and stamp - self._prev_pose[0] > 1e-3:
+                ps, px, py = self._prev_pose
+                self._speed_estimate = math.hypot(x - px, y - py) / (stamp - ps)
+            speed = self._speed_estimate
+        self._prev_pose = (stamp, float(x), float(y))
+        s = np.array([x, y, 0.0, speed, yaw, yaw_rate or 0.0, slip or 0.0], dtype=np.float64)
+        s[2] = self.steer_at(stamp) if steer is None else float(steer)
+        self._meas = s
+        self._stamp = stamp
+
+    def command(self, t: float, steer: float, speed: float) -> None:
+        """Record the command sent at time ``t`` (it holds until the next one)."""
+        if self._commands and t < self._commands[-1][0]:
+            t = self._commands[-1][0]  # a clock step backward: keep the log ordered
+        self._commands.append((float(t), float(steer), float(speed)))
+        # Keep history_s of commands, and always the one in effect before that.
+        while len(self._commands) > 2 and self._commands[1][0] < t - self.history_s:
+            self._commands.popleft()
+
+    def reset(self) -> None:
+        self._commands.clear()
+        self._meas = None
+        self._stamp = -math.inf
+        self._prev_pose = None
+        self._speed_estimate = 0.0
+
+    # ---- outputs ---------------------------------------------------------------------------
+    @property
+    def stamp(self) -> float:
+        """Stamp of the latest measurement (-inf before the first)."""
+        return self._stamp
+
+    @property
+    def has_measurement(self) -> bool:
+        return self._meas is not None
+
+    def steer_command_at(self, t: float) -> float:
+        """The steering command in effect at time ``t`` (0 before the first)."""
+        cmd = 0.0
+        for tc, steer, _ in self._commands:
+            if tc > t:
+                break
+            cmd = steer
+        return cmd
+
+    def _speed_command_at(self, t: float, default: float) -> float:
+        cmd = default
+        for tc, _, speed in self._commands:
+            if tc > t:
+                break
+            cmd = speed
+        return cmd
+
+    def steer_at(self, t: float) -> float:
+        """The steering angle at time ``t``: each command reaches the actuator ``delay`` after it was
+        sent, and the angle moves toward it at ``sv_max``."""
+        if not self._commands:
+            return 0.0
+        cmds = self._commands
+        delta = cmds[0][1]
+        rate = float(self.params.sv_max)
+        for k in range(1, len(cmds)):
+            t_k = cmds[k][0] + self.delay  # command k starts acting
+            if t_k >= t:
+                break
+            t_next = cmds[k + 1][0] + self.delay if k + 1 < len(cmds) else math.inf
+            span = min(t, t_next) - t_k
+            target = cmds[k][1]
+            step = rate * span
+            delta = target if abs(target - delta) <= step else delta + math.copysign(step, target - delta)
+        lo, hi = float(self.params.s_min), float(self.params.s_max)
+        return min(max(delta, lo), hi)
+
+    def state_at(self, now: float) -> np.ndarray:
+        """The estimated state at ``now`` (a copy). Raises when nothing was measured yet."""
+        if self._meas is None:
+            raise SupsafeError("StateEstimator: no pose measured yet")
+        s = self._meas.copy()
+        n = int(round((now - self._stamp) / self.dt))
+        if not self.predict or n <= 0:
+            return s
+        n = min(n, 100)  # a watchdog stops the car long before 1 s; never roll out further
+        # FIFO: the commands in effect over the delay before the stamp, oldest first.
+        d = self._steer_delay_steps
+        pending = np.array([self.steer_command_at(self._stamp - (d - 1 - i) * self.dt) for i in range(d)]) \
+            if d > 0 else 0.0
+        self._vehicle.reset(s, pending)
+        actions = np.empty((n, 2))
+        for k in range(n):
+            tk = self._stamp + k * self.dt
+            actions[k, 0] = self.steer_command_at(tk)
+            actions[k, 1] = self._speed_command_at(tk, s[3])
+        out = self._vehicle.rollout(actions)[-1]
+        return out if np.isfinite(out).all() else s
+
+
+# ---------------------------------------------------------------------------------------------
+# the trainer
+
+
+_SOURCES_BY_STATUS: dict = {}
+
+
+def _source_of(status) -> str:
+    if not _SOURCES_BY_STATUS:
+        from ._core import SupervisorStatus
+
+        _SOURCES_BY_STATUS.update({SupervisorStatus.SAFE: "agent", SupervisorStatus.INTERVENED: "intervened",
+                                   SupervisorStatus.NO_SAFE_ACTION: "no_safe_action"})
+    return _SOURCES_BY_STATUS[status]
+
+
+class OnlineTrainer:
+    """The online loop. ``agent``: a :class:`~supsafe.td3.TD3` (acts in [-1, 1]); ``supervisor``: a
+    :class:`supsafe._core.Supervisor` (or None in drive mode: the agent's action goes out
+    unchecked); ``centerline``: the track's centerline (the safe action's pure pursuit).
+
+    Feed it with :meth:`observe_scan` (the observation vector and its stamp) and
+    :meth:`observe_pose` (or :meth:`observe_state` for a full state), call :meth:`tick` every
+    period, and train either with :meth:`start` / :meth:`stop` (background thread) or by calling
+    :meth:`train_until` between ticks. :meth:`summary`, :meth:`tick_log` and :meth:`step_log` report.
+    """
+
+    def __init__(self, agent, supervisor, centerline, config: Optional[OnlineConfig] = None, *, buffer=None,
+                 estimator: Optional[StateEstimator] = None, clock: Callable[[], float] = time.perf_counter,
+                 pure_pursuit_params=None) -> None:
+        from . import _core
+
+        self.config = cfg = (config or OnlineConfig()).validate()
+        if agent is None:
+            raise SupsafeError("OnlineTrainer needs an agent")
+        if supervisor is None and cfg.train:
+            raise SupsafeError("training online needs a supervisor (the car must never leave the kernel)")
+        if centerline is None:
+            raise SupsafeError("OnlineTrainer needs the track's centerline (the safe action's pure pursuit)")
+        self.agent = agent
+        self.supervisor = supervisor
+        self.buffer = buffer if buffer is not None else (agent.make_buffer() if cfg.train else None)
+        self.estimator = estimator if estimator is not None else StateEstimator(predict=False)
+        self.clock = clock
+        pp = pure_pursuit_params if pure_pursuit_params is not None else (
+            supervisor.params.pure_pursuit if supervisor is not None else _core.PurePursuitParams())
+        self._pp = _core.PurePursuit(centerline, pp)
+        self._learning_starts = (cfg.learning_starts if cfg.learning_starts is not None
+                                 else int(agent.config.learning_starts))
+        self._obs_dim = int(agent.obs_dim)
+
+        # latest inputs
+        self._obs: Optional[np.ndarray] = None
+        self._scan_stamp = -math.inf
+        # the transition waiting for its next observation: (obs, action, reward, terminated)
+        self._pending: Optional[tuple] = None
+        self._queue: collections.deque = collections.deque()
+        # training state
+        self._lock = threading.Lock()          # credits and counters shared with the worker
+        self._update_lock = threading.Lock()   # one update (or checkpoint) at a time
+        self._credits = 0
+        self._wake = threading.Event()
+        self._thread: Optional[threading.Thread] = None
+        self._stopping = False
+        self._old_switch: Optional[float] = None
+        self._worker_error: Optional[BaseException] = None
+        self._checkpoint_request: Optional[tuple] = None
+        # paper schedule
+        self._since_pause = 0
+        self._pausing = False
+        # counters
+        self.ticks = 0
+        self.steps = 0              # driving steps the agent acted in (training or not)
+        self.transitions = 0        # transitions handed to the trainer
+        self.stored = 0             # transitions added to the buffer
+        self.updates = 0
+        self.dropped_updates = 0    # granted but dropped (backlog cap, or not ready to learn)
+        self.interventions = 0
+        self.no_safe_action = 0
+        self.missed_deadlines = 0
+        self.watchdog_stops = 0
+        self.training_stops = 0     # paper schedule: stops to train
+        self.episodes = 0
+        self.last_losses: dict = {}
+        self._act_est = 2e-4        # typical agent forward pass [s]
+        self._act_times: collections.deque = collections.deque(maxlen=31)
+        self._update_est = 1e-3     # typical update [s]
+        self._update_times: collections.deque = collections.deque(maxlen=63)
+        self._ticks_log: list = []
+        self._steps_log: list = []
+        self._obs_log: list = []
+
+    # ---- inputs ----------------------------------------------------------------------------
+    def observe_scan(self, obs, stamp: float) -> None:
+        """The latest observation (``agent.obs_dim`` values, already scaled) taken at ``stamp``.
+        A wrong shape or non-finite values raise and change nothing."""
+        o = np.asarray(obs, dtype=np.float32).reshape(-1)
+        if o.shape != (self._obs_dim,):
+            raise SupsafeError(f"observation must have {self._obs_dim} values, got shape {np.shape(obs)}")
+        if not np.isfinite(o).all() or not math.isfinite(float(stamp)):
+            raise SupsafeError("observation and its stamp must be finite")
+        self._obs = o.copy()
+        self._scan_stamp = float(stamp)
+
+    def observe_pose(self, x, y, yaw, stamp, speed=None, yaw_rate=None, slip=None) -> None:
+        """The latest pose (and optional twist) taken at ``stamp``; see :class:`StateEstimator`."""
+        self.estimator.observe(x, y, yaw, stamp, speed=speed, yaw_rate=yaw_rate, slip=slip)
+
+    def observe_state(self, state, stamp) -> None:
+        """A full 7-D state measured at ``stamp`` (a simulator's true state, or a state estimator's)."""
+        s = np.asarray(state, dtype=np.float64).reshape(-1)
+        if s.shape != (7,):
+            raise SupsafeError(f"state must have 7 values [x, y, steer, speed, yaw, yaw_rate, slip], got {np.shape(state)}")
+        self.estimator.observe(s[0], s[1], s[4], stamp, speed=s[3], yaw_rate=s[5], slip=s[6], steer=s[2])
+
+    # ---- the tick --------------------------------------------------------------------------
+    def tick(self, now: Optional[float] = None, started: Optional[float] = None) -> Command:
+        """One control period: the command to send now. ``now``: the time base of the stamps
+        (default: ``clock()``); ``started``: when the tick began on ``clock`` (default: now on
+        ``clock``; a scheduler passes the tick's scheduled time so that waking up late counts)."""
+        c0 = self.clock() if started is None else float(started)
+        if now is None:
+            now = self.clock()
+        cfg = self.config
+        k = self.ticks
+        self.ticks += 1
+        self._raise_worker_error()
+
+        # --- watchdog: stale or missing inputs stop the car, and break the transition chain
+        scan_age = now - self._scan_stamp
+        pose_age = now - self.estimator.stamp
+        if (self._obs is None or not self.estimator.has_measurement or abs(scan_age) > cfg.watchdog_s
+                or abs(pose_age) > cfg.watchdog_s):
+            self._pending = None
+            self.watchdog_stops += 1
+            cmd = Command(self.estimator.steer_command_at(now), 0.0, "watchdog", tick=k)
+            return self._finish(cmd, c0, now, None)
+
+        state = self.estimator.state_at(now)
+        obs = self._obs
+
+        # --- close the previous step's transition with this observation
+        if self._pending is not None:
+            o, a, r, term = self._pending
+            self._pending = None
+            if cfg.train:
+                self._queue.append((o, a, r, obs, term))
+                self.transitions += 1
+
+        # --- paper schedule: stop every paper_steps steps until the updates ran and the car stands
+        if cfg.schedule == "paper" and cfg.train:
+            if not self._pausing and self._since_pause >= cfg.paper_steps:
+                self._pausing = True
+                self.training_stops += 1
+                self.episodes += 1  # the car stops: the learner's episode ends (truncated, it bootstraps)
+                self._grant(cfg.paper_updates, cap=False)
+            if self._pausing:
+                with self._lock:
+                    busy = self._credits > 0
+                if busy or abs(state[3]) > cfg.stop_speed:
+                    steer = self._pp.steer(state[0], state[1], state[4])
+                    return self._finish(Command(steer, 0.0, "training_stop", tick=k), c0, now, state)
+                self._pausing = False
+                self._since_pause = 0
+
+        # --- the agent, unless it would be late
+        action = None
+        if self.clock() - c0 + 2.0 * self._act_est <= cfg.deadline_s:
+            a0 = self.clock()
+            if cfg.train and self.steps < self._learning_starts:
+                action = self.agent.random_action()
+            else:
+                action = self.agent.act(obs, explore=cfg.train and cfg.explore)
+            a1 = self.clock()
+            self._act_times.append(a1 - a0)
+            # The median of recent forward passes: one preempted pass must not make every later
+            # tick give up on the agent.
+            self._act_est = float(np.median(self._act_times))
+            if a1 - c0 > cfg.deadline_s:
+                action = None  # too late: the safe action goes out, and the agent learns nothing from it
+        if action is None:
+            self.missed_deadlines += 1
+            steer = self._pp.steer(state[0], state[1], state[4])
+            if self.supervisor is not None:
+                d = self.supervisor.supervise(state, steer, cfg.speed)
+                steer, speed = d.steer, d.speed
+            else:
+                speed = cfg.speed
+            self._since_pause += 1  # the paper schedule's stop rhythm counts driving periods
+            return self._finish(Command(steer, speed, "deadline", tick=k), c0, now, state)
+
+        a_norm = float(min(max(float(action[0]), -1.0), 1.0))
+        agent_steer = a_norm * cfg.max_steer
+        if self.supervisor is None:
+            source, steer, speed = "agent", agent_steer, cfg.speed
+            pending_before = math.nan
+        else:
+            pending_before = self.supervisor.pending_steer
+            d = self.supervisor.supervise(state, agent_steer, cfg.speed)
+            steer, speed = d.steer, d.speed
+            source = _source_of(d.status)
+        intervened = source != "agent"
+        self.interventions += intervened
+        self.no_safe_action += source == "no_safe_action"
+        self.steps += 1
+        self._since_pause += 1
+        reward = -1.0 if intervened else 0.0
+        if cfg.train:
+            self._pending = (obs, np.array([a_norm], dtype=np.float32), reward, intervened)
+            if intervened:
+                self.episodes += 1
+            if cfg.schedule == "continuous":
+                self._grant(cfg.updates_per_tick, cap=True)
+        cmd = Command(steer, speed, source, agent_steer=agent_steer, tick=k)
+        self._steps_log.append((k, now, agent_steer, steer, speed, int(intervened), reward, pending_before,
+                                *state.tolist()))
+        self._obs_log.append(obs)
+        return self._finish(cmd, c0, now, state)
+
+    def _finish(self, cmd: Command, c0: float, now: float, state) -> Command:
+        self.estimator.command(now, cmd.steer, cmd.speed)
+        cmd.latency_s = self.clock() - c0
+        self._ticks_log.append((cmd.tick, now, cmd.latency_s, COMMAND_SOURCES.index(cmd.source), cmd.steer,
+                                cmd.speed, self.updates))
+        return cmd
+
+    def flush_pending(self) -> None:
+        """Drop the transition still waiting for its next observation (the loop is ending)."""
+        self._pending = None
+
+    # ---- training --------------------------------------------------------------------------
+    def _grant(self, n: int, cap: bool) -> None:
+        if n <= 0:
+            return
+        with self._lock:
+            self._credits += n
+            if cap:
+                limit = self.config.max_backlog_ticks * self.config.updates_per_tick
+                if self._credits > limit:
+                    self.dropped_updates += self._credits - limit
+                    self._credits = limit
+        self._wake.set()
+
+    def _drain(self) -> None:
+        q = self._queue
+        while q:
+            o, a, r, o2, term = q.popleft()
+            self.buffer.add(o, a, r, o2, term)
+            self.stored += 1
+
+    def _ready(self) -> bool:
+        return len(self.buffer) > 0 and self.stored >= max(self._learning_starts, 1)
+
+    def _update_once(self) -> bool:
+        """Drain the queue and run one update if one is granted; False when there was none to run."""
+        with self._lock:
+            if self._credits <= 0:
+                return False
+        with self._update_lock:
+            self._drain()
+            if not self._ready():
+                with self._lock:
+                    self.dropped_updates += self._credits
+                    self._credits = 0
+                return False
+            u0 = self.clock()
+            self.last_losses = self.agent.update(self.buffer, 1)
+            self._update_times.append(self.clock() - u0)
+            self._update_est = float(np.median(self._update_times))
+        with self._lock:
+            self._credits -= 1
+            self.updates += 1
+        return True
+
+    def pending_updates(self) -> int:
+        with self._lock:
+            return self._credits
+
+    def train_until(self, t_end: float) -> int:
+        """Time-sliced training in the caller's thread: run granted updates while one more still
+        ends ``update_margin_s`` before ``t_end`` (on ``clock``); returns how many ran."""
+        if not self.config.train:
+            return 0
+        self._raise_worker_error()
+        n = 0
+        margin = self.config.update_margin_s
+        while self.clock() + self._update_est + margin < t_end:
+            if not self._update_once():
+                break
+            n += 1
+        if self._checkpoint_request is not None and self.clock() + 0.05 < t_end:
+            self._do_checkpoint()
+        return n
+
+    def start(self) -> None:
+        """Train in a background thread until :meth:`stop`."""
+        if not self.config.train or self._thread is not None:
+            return
+        self._stopping = False
+        if self.config.worker_switch_interval_s is not None:
+            self._old_switch = sys.getswitchinterval()
+            sys.setswitchinterval(self.config.worker_switch_interval_s)
+        self._thread = threading.Thread(target=self._worker, name="supsafe-online-trainer", daemon=True)
+        self._thread.start()
+
+    def stop(self, drain: bool = True) -> None:
+        """Stop the worker (after the update it is running) and store every queued transition."""
+        if self._thread is not None:
+            self._stopping = True
+            self._wake.set()
+            self._thread.join()
+            self._thread = None
+            if self._old_switch is not None:
+                sys.setswitchinterval(self._old_switch)
+                self._old_switch = None
+        if drain and self.buffer is not None:
+            with self._update_lock:
+                self._drain()
+        self._raise_worker_error()
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None
+
+    def _worker(self) -> None:
+        try:
+            while not self._stopping:
+                self._wake.wait(0.05)
+                self._wake.clear()
+                while not self._stopping and self._update_once():
+                    pass
+                if self._checkpoint_request is not None:
+                    self._do_checkpoint()
+                if not self._stopping:
+                    with self._update_lock:
+                        self._drain()
+        except BaseException as exc:  # noqa: BLE001 - surfaced by the next tick / stop()
+            self._worker_error = exc
+
+    def _raise_worker_error(self) -> None:
+        if self._worker_error is not None:
+            exc, self._worker_error = self._worker_error, None
+            raise SupsafeError(f"the online trainer's worker failed: {type(exc).__name__}: {exc}") from exc
+
+    # ---- checkpoints -----------------------------------------------------------------------
+    def checkpoint(self, path, extra: Optional[dict] = None, wait: bool = True) -> None:
+        """Save the agent and replay buffer (:func:`supsafe.checkpoint.save_checkpoint`). With a
+        worker running the save happens between its updates; ``wait`` blocks until it is written
+        (never call that from a tick). Without a worker it is written now."""
+        if self._thread is None:
+            self._checkpoint_request = (path, extra, None)
+            self._do_checkpoint()
+            return
+        done = threading.Event()
+        self._checkpoint_request = (path, extra, done)
+        self._wake.set()
+        if wait:
+            done.wait()
+            self._raise_worker_error()
+
+    def _do_checkpoint(self) -> None:
+        from .checkpoint import save_checkpoint
+
+        req, self._checkpoint_request = self._checkpoint_request, None
+        if req is None:
+            return
+        path, extra, done = req
+        try:
+            with self._update_lock:
+                self._drain()
+                save_checkpoint(path, self.agent, buffer=self.buffer,
+                                extra={"online": self.summary(), "config": self.config.to_dict(), **(extra or {})})
+        finally:
+            if done is not None:
+                done.set()
+
+    # ---- reports ---------------------------------------------------------------------------
+    def summary(self) -> dict:
+        lat = np.array([t[2] for t in self._ticks_log]) * 1e3 if self._ticks_log else np.zeros(0)
+        driving = sum(1 for t in self._ticks_log if COMMAND_SOURCES[t[3]] in ("agent", "intervened", "no_safe_action"))
+        return {
+            "schedule": self.config.schedule,
+            "ticks": self.ticks,
+            "steps": self.steps,
+            "transitions": self.transitions,
+            "stored": self.stored,
+            "updates": self.updates,
+            "updates_per_driving_tick": self.updates / driving if driving else 0.0,
+            "dropped_updates": self.dropped_updates,
+            "interventions": self.interventions,
+            "no_safe_action": self.no_safe_action,
+            "missed_deadlines": self.missed_deadlines,
+            "watchdog_stops": self.watchdog_stops,
+            "training_stops": self.training_stops,
+            "episodes": self.episodes,
+            "tick_p50_ms": float(np.percentile(lat, 50)) if lat.size else None,
+            "tick_p99_ms": float(np.percentile(lat, 99)) if lat.size else None,
+            "tick_max_ms": float(lat.max()) if lat.size else None,
+        }
+
+    def tick_log(self) -> dict:
+        """Per tick: ``tick``, ``time``, ``latency_s``, ``source`` (names), ``steer``, ``speed``,
+        ``updates`` (the update count when the tick ended)."""
+        rows = self._ticks_log
+        cols = list(zip(*rows)) if rows else [()] * 7
+        return {
+            "tick": np.array(cols[0], dtype=np.int64),
+            "time": np.array(cols[1], dtype=np.float64),
+            "latency_s": np.array(cols[2], dtype=np.float64),
+            "source": np.array([COMMAND_SOURCES[i] for i in cols[3]], dtype=str),
+            "steer": np.array(cols[4], dtype=np.float64),
+            "speed": np.array(cols[5], dtype=np.float64),
+            "updates": np.array(cols[6], dtype=np.int64),
+        }
+
+    STEP_COLUMNS = ("tick", "time", "agent_steer", "applied_steer", "applied_speed", "intervened", "reward",
+                    "pending_steer", "x", "y", "steer", "speed", "yaw", "yaw_rate", "slip")
+
+    def step_log(self) -> dict:
+        """Per driving step (the agent acted): the columns of :attr:`STEP_COLUMNS` — the state is the
+        estimate the supervisor saw, ``pending_steer`` the supervisor's FIFO assumption before its
+        check (NaN without a supervisor) — and ``obs`` ([steps, obs_dim], the agent's input)."""
+        rows = self._steps_log
+        cols = list(zip(*rows)) if rows else [()] * len(self.STEP_COLUMNS)
+        out = {}
+        for name, col in zip(self.STEP_COLUMNS, cols):
+            dtype = np.int64 if name in ("tick", "intervened") else np.float64
+            out[name] = np.array(col, dtype=dtype)
+        out["obs"] = np.array(self._obs_log, dtype=np.float32).reshape(len(self._obs_log), self._obs_dim)
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+# construction helpers (the ROS node, the real-time driver, the benchmark and the study share them)
+
+
+def car_vehicle_params(overrides: Optional[dict] = None):
+    """The vehicle model the supervisor assumes on a real car: f1tenth_gym's parameters with the
+    authors' conservative car values (μ 0.523, m 3.47 kg, a_max 8.5 m/s²), then ``overrides``."""
+    from .reality import CAR_MODEL
+    from .vehicle import params_from_dict
+
+    return params_from_dict({**CAR_MODEL, **(overrides or {})})
+
+
+def car_supervisor(track_map, *, profile: str = "robust", vehicle=None, kernel=None, cache_dir=None):
+    """A supervisor for a real car on ``track_map``: the kernel (built once and cached, or loaded
+    from ``kernel``, a file) over :func:`car_vehicle_params` unless ``vehicle`` says otherwise."""
+    from .supervisor import kernel_params, make_supervisor
+
+    vp = vehicle if vehicle is not None else car_vehicle_params()
+    if kernel is not None:
+        return make_supervisor(track_map, kernel, cache_dir=cache_dir)
+    return make_supervisor(track_map, profile=profile, cache_dir=cache_dir,
+                           params=kernel_params(profile, vehicle=vp))
+
+
+def make_trainer(agent, supervisor, track_map, config: Optional[OnlineConfig] = None, *, vehicle=None,
+                 buffer=None, predict: bool = True, clock: Callable[[], float] = time.perf_counter) -> OnlineTrainer:
+    """An :class:`OnlineTrainer` whose state estimator rolls late poses forward (``predict``) with
+    ``vehicle`` (default :func:`car_vehicle_params`: the model the car supervisor's kernel uses)."""
+    vp = vehicle if vehicle is not None else car_vehicle_params()
+    est = StateEstimator(vp, dt=0.01, steer_delay_steps=2, predict=predict)
+    return OnlineTrainer(agent, supervisor, track_map.centerline, config, buffer=buffer, estimator=est, clock=clock)
