@@ -92,7 +92,7 @@ std::uint32_t ViabilityKernel::safe_modes_cell(const KernelCell& c) const noexce
     for (auto it = table_.endpoints_begin(e); ok && it != table_.endpoints_end(e); ++it)
       ok = bit(safe_, it->h * steer_bins_ + it->s, c.i + it->di, c.j + it->dj);
     for (auto it = table_.checks_begin(e); ok && it != table_.checks_end(e); ++it)
-      ok = bit(footprint_, it->h, c.i + it->di, c.j + it->dj);
+      ok = bit(footprint_bits(), it->h, c.i + it->di, c.j + it->dj);
     if (ok) mask |= 1u << m;
   }
   return mask;

@@ -235,13 +235,14 @@ struct KernelBuilder {
     L.pad_for(t);
     const int f = robust ? p.check_heading_factor : 1, nf = nh * f;
     k.drivable_.assign(static_cast<std::size_t>(nh) * L.class_words(), 0);
-    k.footprint_.assign(static_cast<std::size_t>(nf) * L.class_words(), 0);
+    // With check bins equal to the kernel's, the footprint set is K⁰ itself: not stored twice.
+    k.footprint_.assign(f > 1 ? static_cast<std::size_t>(nf) * L.class_words() : 0, 0);
     if (L.bw == 0) return;
     const std::vector<DiskTest> coarse = robust ? disk_tests(nh, p.heading_bin_width()) : std::vector<DiskTest>{};
     const std::vector<DiskTest> fine = robust ? disk_tests(nf, p.heading_bin_width() / f) : std::vector<DiskTest>{};
     const std::size_t nd = disks.size();
     std::uint64_t* d = k.drivable_.data();
-    std::uint64_t* fp = k.footprint_.data();
+    std::uint64_t* fp = f > 1 ? k.footprint_.data() : nullptr;
     parallel(threads, [&](int th) {
       for (int lj = th; lj < L.bh; lj += threads) {
         for (int li = 0; li < L.bw; ++li) {
@@ -253,7 +254,7 @@ struct KernelBuilder {
             if (ok) d[L.word_index(h, lj, li >> 6)] |= bit;
             // The fine bins of kernel bin h: their own test, or implied by the coarse one (so an
             // endpoint in the kernel implies every footprint check inside its bin).
-            for (int q = -(f - 1) / 2; q <= (f - 1) / 2; ++q) {
+            for (int q = -(f - 1) / 2; fp && q <= (f - 1) / 2; ++q) {
               const int fb = (h * f + q + nf) % nf;
               if (ok || footprint_free(i, j, &fine[fb * nd])) fp[L.word_index(fb, lj, li >> 6)] |= bit;
             }
@@ -386,7 +387,7 @@ struct KernelBuilder {
     const std::size_t cw = L.class_words();
     std::vector<std::uint64_t>& K = k.safe_;
     const std::vector<std::uint64_t>& K0 = k.drivable_;
-    const std::vector<std::uint64_t>& F0 = k.footprint_;  // footprint checks (finer heading bins)
+    const std::vector<std::uint64_t>& F0 = k.footprint_bits();  // footprint checks (maybe finer bins)
     const int nf = static_cast<int>(F0.size() / cw);
     K.assign(static_cast<std::size_t>(nc) * cw, 0);
     for (int c = 0; c < nc; ++c)
@@ -398,12 +399,10 @@ struct KernelBuilder {
 
     // Eroded copies: E = 3×3 erosion of K centred on each cell (kept up to date as K shrinks), and
     // the footprint set eroded by a few rectangles (static: checks never change).
+    // Built after the covers below, and only those some tap reads (the paper profile needs none).
     std::vector<std::uint64_t> E;
-    erode3(K, E, nc);
     const std::vector<std::pair<int, int>> static_shapes{{3, 3}, {2, 2}, {2, 1}, {1, 2}};
     std::vector<std::vector<std::uint64_t>> FE(static_shapes.size());
-    for (std::size_t q = 0; q < static_shapes.size(); ++q)
-      erode_rect(F0, FE[q], nf, static_shapes[q].first, static_shapes[q].second);
 
     // Taps per entry e = (c * nu + u) * modes + m (c = h * ns + s), the table's entry order, by the
     // array they read: 0 = K, 1 = E (endpoints); 2 = F0, 3.. = its erosions by static_shapes
@@ -457,6 +456,10 @@ struct KernelBuilder {
         start[kind].push_back(static_cast<std::uint32_t>(taps[kind].size()));
       }
     }
+    const bool use_e = !taps[1].empty();
+    if (use_e) erode3(K, E, nc);
+    for (std::size_t q = 0; q < static_shapes.size(); ++q)
+      if (!taps[3 + q].empty()) erode_rect(F0, FE[q], nf, static_shapes[q].first, static_shapes[q].second);
     if (debug_) {
       std::size_t n[kKinds];
       for (int kind = 0; kind < kKinds; ++kind) n[kind] = taps[kind].size();
@@ -609,6 +612,7 @@ struct KernelBuilder {
       // E follows K: each changed word affects the E words around it (content positions only).
       for (const auto& o : out)
         for (const auto& ch : o.changes) {
+          if (!use_e) break;
           const std::size_t wpos = ch.idx % L.stride, rpos = (ch.idx / L.stride) % L.rows;
           for (int dj = -1; dj <= 1; ++dj) {
             const long jr = static_cast<long>(rpos) - L.pad_rows + dj;

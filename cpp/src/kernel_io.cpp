@@ -262,7 +262,8 @@ struct KernelFile {
     const auto table = encode_table(k.table_);
     const std::uint64_t table_hash = fnv1a(table.data(), table.size());
     const auto drivable = encode_bits(k.drivable_, L, k.params_.headings);
-    const auto footprint = encode_bits(k.footprint_, L, k.params_.check_headings());
+    // Empty when the check bins are the kernel's (the footprint set is K⁰ then).
+    const auto footprint = k.footprint_.empty() ? std::vector<std::uint8_t>{} : encode_bits(k.footprint_, L, k.params_.check_headings());
     const auto safe = encode_bits(k.safe_, L, k.params_.headings * k.steer_bins_);
 
     Writer h;
@@ -414,9 +415,13 @@ struct KernelFile {
     Reader pd(data.data() + header_end, db, path);
     decode_bits(pd, k.drivable_, L, k.params_.headings);
     if (pd.left()) pd.corrupt("K0 section has trailing bytes");
-    Reader pf(data.data() + header_end + db, fb, path);
-    decode_bits(pf, k.footprint_, L, k.params_.check_headings());
-    if (pf.left()) pf.corrupt("footprint section has trailing bytes");
+    const bool separate = k.params_.profile == KernelProfile::Robust && k.params_.check_heading_factor > 1;
+    if (!separate && fb > 0) r.corrupt("footprint section present for the wrong parameters");
+    if (separate) {
+      Reader pf(data.data() + header_end + db, fb, path);
+      decode_bits(pf, k.footprint_, L, k.params_.check_headings());
+      if (pf.left()) pf.corrupt("footprint section has trailing bytes");
+    }
     Reader ps(data.data() + header_end + db + fb, sb, path);
     decode_bits(ps, k.safe_, L, k.params_.headings * k.steer_bins_);
     if (ps.left()) ps.corrupt("kernel section has trailing bytes");

@@ -40,6 +40,13 @@
 /// a forward for one transition with the real model and FIFO, require drivable() (or an exact
 /// footprint test) after every physics step, and is_safe(x, y, yaw, steer) at the end.
 ///
+/// The robust transition (0.3 s) is longer than a 10 Hz planner period, so a state reached after
+/// one period of a checked action is in general *not* in the kernel. A supervisor deciding every
+/// period must therefore keep the continuation it verified — e.g. check "a for one period, then some
+/// mode m for a full transition" (roll a for 0.1 s, then m for 0.3 s, footprint at every step, the
+/// end in the kernel) and, when the next agent action fails, fall back to that stored m — rather
+/// than re-checking from a mid-transition state, where nothing may pass and only a stop is left.
+///
 /// How it is established: a cell's x/y extent is handled exactly (translation invariance); the
 /// FIFO is enumerated exactly (a bang-bang actuator only sees the sign of command − steering); the
 /// heading bin, the steering bin and the histories are sampled and every reached box is inflated by
@@ -189,7 +196,10 @@ class ViabilityKernel {
   const std::vector<std::uint64_t>& safe_bits() const noexcept { return safe_; }
   const std::vector<std::uint64_t>& drivable_bits() const noexcept { return drivable_; }
   /// The footprint-check set K⁰_f, classes successors().check_headings() (= K⁰ for the paper).
-  const std::vector<std::uint64_t>& footprint_bits() const noexcept { return footprint_; }
+  /// (Stored separately only when the check bins are finer; otherwise it is K⁰ itself.)
+  const std::vector<std::uint64_t>& footprint_bits() const noexcept {
+    return footprint_.empty() ? drivable_ : footprint_;
+  }
 
   /// World frame: centre of heading bin h [rad] (map-frame centre + origin yaw).
   double heading_center(int h) const noexcept;

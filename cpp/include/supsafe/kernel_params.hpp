@@ -58,7 +58,7 @@ struct KernelParams {
   /// sets. A state is safe when *every* sub-cell has *some* mode whose successors are all safe (the
   /// supervisor knows the true state, so it can pick the mode per sub-cell): splitting removes most
   /// of the conservatism of one mode for the whole bin.
-  int heading_splits = 4;
+  int heading_splits = 2;
   int steer_splits = 1;
   /// Robust: samples across each heading split and each steering split when generating successors
   /// (the cell's x/y extent is exact; these are the sampled dimensions).
