@@ -38,6 +38,7 @@ void bind_supervisor(py::module_& m) {
       .value("NONE", Fallback::None)
       .value("PURE_PURSUIT", Fallback::PurePursuit)
       .value("NEAREST_MODE", Fallback::NearestMode)
+      .value("CONTINUE", Fallback::Continue)
       .value("STOP", Fallback::Stop);
 
   py::class_<Decision>(m, "Decision", "What the supervisor applies for the next planner period.")
@@ -59,7 +60,9 @@ the kernel at each of ``kernel_check_times``. ``SupervisorParams.for_kernel(kern
 the check matching the kernel's profile.)doc")
       .def(py::init<>())
       .def_static("for_kernel", &SupervisorParams::for_kernel, py::arg("kernel_params"))
-      .def_readwrite("horizon", &SupervisorParams::horizon, "[s]")
+      .def_readwrite("period", &SupervisorParams::period, "how long one decision is applied [s]")
+      .def_readwrite("horizon", &SupervisorParams::horizon, "agent-check rollout [s]")
+      .def_readwrite("mode_horizon", &SupervisorParams::mode_horizon, "mode-check rollout [s]")
       .def_readwrite("kernel_check_times", &SupervisorParams::kernel_check_times, "[s]")
       .def_readwrite("check_drivable_each_step", &SupervisorParams::check_drivable_each_step)
       .def_readwrite("integrator", &SupervisorParams::integrator)
@@ -92,7 +95,14 @@ Safety supervisor over a viability kernel with pure pursuit on ``centerline`` as
             return s.is_action_safe(state_from(state), {steer, 0.0}, pending_steer);
           },
           py::arg("state"), py::arg("steer"), py::arg("pending_steer"),
-          "The check alone, with `pending_steer` in the actuator FIFO.")
+          "The agent check alone, with `pending_steer` in the actuator FIFO.")
+      .def(
+          "is_mode_safe",
+          [](const Supervisor& s, const DoubleArray& state, double steer, double pending_steer) {
+            return s.is_mode_safe(state_from(state), steer, pending_steer);
+          },
+          py::arg("state"), py::arg("steer"), py::arg("pending_steer"),
+          "The mode check alone: `steer` held for the kernel's transition.")
       .def("reset", &Supervisor::reset, py::arg("pending_steer") = 0.0,
            "Forget history: the actuator FIFO is assumed to hold `pending_steer`.")
       .def_property("pending_steer", &Supervisor::pending_steer, &Supervisor::set_pending_steer)

@@ -8,24 +8,27 @@
 namespace supsafe {
 namespace {
 
-bool finite_state(const State& s) noexcept { return s.allFinite(); }
-
 [[noreturn]] void bad(const std::string& field, const std::string& why) {
   throw std::invalid_argument("supsafe: SupervisorParams." + field + " " + why);
 }
+
+int steps_of(double seconds, double dt) { return static_cast<int>(std::lround(seconds / dt)); }
 
 }  // namespace
 
 SupervisorParams SupervisorParams::for_kernel(const KernelParams& kernel) {
   SupervisorParams p;
   if (kernel.profile == KernelProfile::Paper) {
+    // The authors' run-time check: the action held to 0.25 s and 0.5 s, both poses in the kernel.
     p.horizon = 0.5;
     p.kernel_check_times = {0.25, 0.5};
+    p.mode_horizon = 0.5;
     p.check_drivable_each_step = false;
   } else {
-    // Exactly the transition the robust guarantee is stated for (kernel.hpp).
-    p.horizon = kernel.transition_time;
-    p.kernel_check_times = {kernel.transition_time};
+    // The transition the robust guarantee is stated for (kernel.hpp), with its model.
+    p.horizon = p.period;
+    p.kernel_check_times = {p.period};
+    p.mode_horizon = kernel.transition_time;
     p.check_drivable_each_step = true;
     p.integrator = kernel.integrator;
     p.dt = kernel.dt;
@@ -36,7 +39,11 @@ SupervisorParams SupervisorParams::for_kernel(const KernelParams& kernel) {
 
 void SupervisorParams::validate() const {
   if (!(std::isfinite(dt) && dt > 0.0)) bad("dt", "must be finite and > 0");
+  if (!(std::isfinite(period) && period >= dt)) bad("period", "must be finite and >= dt");
   if (!(std::isfinite(horizon) && horizon >= dt)) bad("horizon", "must be finite and >= dt");
+  if (!(std::isfinite(mode_horizon) && mode_horizon >= dt)) bad("mode_horizon", "must be finite and >= dt");
+  if (steps_of(horizon, dt) > Supervisor::kMaxRolloutSteps || steps_of(mode_horizon, dt) > Supervisor::kMaxRolloutSteps)
+    bad("horizon", "needs more than " + std::to_string(Supervisor::kMaxRolloutSteps) + " physics steps");
   if (kernel_check_times.empty()) bad("kernel_check_times", "must not be empty");
   if (static_cast<int>(kernel_check_times.size()) > Supervisor::kMaxChecks)
     bad("kernel_check_times", "has more than " + std::to_string(Supervisor::kMaxChecks) + " entries");
@@ -61,61 +68,75 @@ Supervisor::Supervisor(std::shared_ptr<const ViabilityKernel> kernel, Centerline
   if (!kernel_) throw std::invalid_argument("supsafe: Supervisor needs a kernel");
   params_.validate();
   speed_ = kernel_->params().speed;
-  rollout_steps_ = static_cast<int>(std::lround(params_.horizon / params_.dt));
-  if (rollout_steps_ > kMaxRolloutSteps)
-    bad("horizon", "needs more than " + std::to_string(kMaxRolloutSteps) + " physics steps");
+  rollout_steps_ = steps_of(params_.horizon, params_.dt);
+  mode_steps_ = steps_of(params_.mode_horizon, params_.dt);
   n_checks_ = static_cast<int>(params_.kernel_check_times.size());
   for (int k = 0; k < n_checks_; ++k)
-    check_steps_[k] = std::max(1, static_cast<int>(std::lround(params_.kernel_check_times[k] / params_.dt)));
+    check_steps_[k] = std::max(1, steps_of(params_.kernel_check_times[k], params_.dt));
   std::sort(check_steps_.begin(), check_steps_.begin() + n_checks_);
 }
 
-bool Supervisor::is_action_safe(const State& state, const Action& action,
-                                double pending_steer) const noexcept {
-  if (!finite_state(state) || !std::isfinite(action.steer) || !std::isfinite(pending_steer)) return false;
+bool Supervisor::rollout_safe(const State& state, double steer, double pending_steer, int steps,
+                              const int* checks, int n_checks) const noexcept {
+  if (!state.allFinite() || !std::isfinite(steer) || !std::isfinite(pending_steer)) return false;
   Vehicle car = model_;  // fixed-size copy: no allocation
   car.reset(state, pending_steer);
   int next_check = 0;
-  for (int step = 1; step <= rollout_steps_; ++step) {
-    car.step(action.steer, speed_);
+  for (int step = 1; step <= steps; ++step) {
+    car.step(steer, speed_);
     const State& s = car.state();
     if (params_.check_drivable_each_step && !kernel_->drivable(s[kX], s[kY], s[kYaw])) return false;
-    while (next_check < n_checks_ && check_steps_[next_check] == step) {
+    while (next_check < n_checks && checks[next_check] == step) {
       if (!kernel_->is_safe(s[kX], s[kY], s[kYaw], s[kSteer])) return false;
       ++next_check;
     }
   }
-  return next_check == n_checks_;
+  return next_check == n_checks;
+}
+
+bool Supervisor::is_action_safe(const State& state, const Action& action, double pending_steer) const noexcept {
+  return rollout_safe(state, action.steer, pending_steer, rollout_steps_, check_steps_.data(), n_checks_);
+}
+
+bool Supervisor::is_mode_safe(const State& state, double steer, double pending_steer) const noexcept {
+  return rollout_safe(state, steer, pending_steer, mode_steps_, &mode_steps_, 1);
 }
 
 Decision Supervisor::supervise(const State& state, const Action& agent) noexcept {
   Decision d;
   const double hold_steer = std::isfinite(pending_steer_) ? pending_steer_ : 0.0;
-  auto apply = [&](double steer, SupervisorStatus status, Fallback fallback, int mode) {
+  auto apply = [&](double steer, SupervisorStatus status, Fallback fallback, int mode, double certified) {
     d.applied = {steer, speed_};
     d.status = status;
     d.fallback = fallback;
     d.mode = mode;
     pending_steer_ = steer;
+    committed_steer_ = steer;
+    committed_remaining_ = certified - params_.period;
     return d;
   };
-  // A non-finite state or action means the estimator or the policy is broken: stop, say so.
-  if (!finite_state(state) || !std::isfinite(agent.steer) || !std::isfinite(agent.speed)) {
+  auto stop = [&]() {
     d.applied = {hold_steer, 0.0};
     d.status = SupervisorStatus::NoSafeAction;
     d.fallback = Fallback::Stop;
+    d.mode = -1;
+    pending_steer_ = hold_steer;
+    committed_remaining_ = 0.0;
     return d;
-  }
+  };
+  // A non-finite state or action means the estimator or the policy is broken: stop, say so.
+  if (!state.allFinite() || !std::isfinite(agent.steer) || !std::isfinite(agent.speed)) return stop();
+
   const double max_steer = params_.pure_pursuit.max_steer;
   const double agent_steer = std::clamp(agent.steer, -max_steer, max_steer);
   if (is_action_safe(state, {agent_steer, speed_}, pending_steer_))
-    return apply(agent_steer, SupervisorStatus::Safe, Fallback::None, -1);
+    return apply(agent_steer, SupervisorStatus::Safe, Fallback::None, -1, params_.horizon);
 
   const double pp = pure_pursuit_.steer(state[kX], state[kY], state[kYaw]);
   if (is_action_safe(state, {pp, speed_}, pending_steer_))
-    return apply(pp, SupervisorStatus::Intervened, Fallback::PurePursuit, -1);
+    return apply(pp, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
 
-  // Modes in order of distance to the agent's steering, each checked the same way.
+  // Modes in order of distance to the agent's steering, each given the kernel's own transition.
   const int n_modes = kernel_->params().modes;
   std::uint64_t tried = 0;
   for (int k = 0; k < n_modes; ++k) {
@@ -124,19 +145,27 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
     for (int m = 0; m < n_modes; ++m) {
       if (tried & (std::uint64_t{1} << m)) continue;
       const double gap = std::abs(kernel_->mode_steer(m) - agent_steer);
-      if (best < 0 || gap < best_gap) { best = m; best_gap = gap; }
+      if (best < 0 || gap < best_gap) {
+        best = m;
+        best_gap = gap;
+      }
     }
     tried |= std::uint64_t{1} << best;
     const double steer = kernel_->mode_steer(best);
-    if (is_action_safe(state, {steer, speed_}, pending_steer_))
-      return apply(steer, SupervisorStatus::Intervened, Fallback::NearestMode, best);
+    if (is_mode_safe(state, steer, pending_steer_))
+      return apply(steer, SupervisorStatus::Intervened, Fallback::NearestMode, best, params_.mode_horizon);
   }
 
-  d.applied = {hold_steer, 0.0};
-  d.status = SupervisorStatus::NoSafeAction;
-  d.fallback = Fallback::Stop;
-  pending_steer_ = hold_steer;
-  return d;
+  // The previous certificate still covers this period: keep to the plan it certified, re-checked
+  // from the actual state over what is left of it (its end was certified to be in the kernel).
+  if (committed_remaining_ >= params_.period - 1e-9) {
+    const int steps = steps_of(committed_remaining_, params_.dt);
+    if (rollout_safe(state, committed_steer_, pending_steer_, steps, &steps, 1))
+      return apply(committed_steer_, SupervisorStatus::Intervened, Fallback::Continue, -1,
+                   committed_remaining_);
+  }
+
+  return stop();
 }
 
 const char* to_string(SupervisorStatus status) noexcept {
@@ -153,6 +182,7 @@ const char* to_string(Fallback fallback) noexcept {
     case Fallback::None: return "none";
     case Fallback::PurePursuit: return "pure_pursuit";
     case Fallback::NearestMode: return "nearest_mode";
+    case Fallback::Continue: return "continue";
     case Fallback::Stop: return "stop";
   }
   return "unknown";

@@ -66,12 +66,13 @@ class SupervisorTest : public ::testing::Test {
     return s;
   }
 
-  /// Independent re-check of an action: the same rollout written out here.
-  static bool rollout_is_safe(const State& s, double steer, double pending) {
+  /// Independent re-checks, written out here: `steer` held for `steps` physics steps, footprint
+  /// drivable after each, kernel at the end. Agent check: one planner period; mode check: the
+  /// kernel's transition.
+  static bool rollout_is_safe(const State& s, double steer, double pending, int steps) {
     supsafe::Vehicle car(kernel_->params().vehicle, kernel_->params().integrator, kernel_->params().dt,
                          kernel_->params().steer_delay_steps);
     car.reset(s, pending);
-    const int steps = kernel_->params().steps_per_transition();
     for (int k = 0; k < steps; ++k) {
       car.step(steer, kernel_->params().speed);
       const State& x = car.state();
@@ -79,6 +80,12 @@ class SupervisorTest : public ::testing::Test {
     }
     const State& x = car.state();
     return kernel_->is_safe(x[0], x[1], x[4], x[2]);
+  }
+  static bool agent_check(const State& s, double steer, double pending) {
+    return rollout_is_safe(s, steer, pending, 10);
+  }
+  static bool mode_check(const State& s, double steer, double pending) {
+    return rollout_is_safe(s, steer, pending, kernel_->params().steps_per_transition());
   }
 
   static std::unique_ptr<supsafe::OccupancyGrid> grid_;
@@ -135,8 +142,8 @@ TEST_F(SupervisorTest, UnsafeActionFallsBackToPurePursuit) {
   const Decision d = sup.supervise(s, {-0.4, 2.0});
   ASSERT_EQ(d.status, SupervisorStatus::Intervened);
   EXPECT_EQ(d.fallback, Fallback::PurePursuit);
-  EXPECT_TRUE(rollout_is_safe(s, d.applied.steer, 0.0));
-  EXPECT_FALSE(rollout_is_safe(s, -0.4, 0.0));
+  EXPECT_TRUE(agent_check(s, d.applied.steer, 0.0));
+  EXPECT_FALSE(agent_check(s, -0.4, 0.0));
 }
 
 TEST_F(SupervisorTest, BadPurePursuitFallsBackToNearestSafeMode) {
@@ -148,7 +155,7 @@ TEST_F(SupervisorTest, BadPurePursuitFallsBackToNearestSafeMode) {
         const double pp = sup.pure_pursuit().steer(x[0], x[1], x[4]);
         if (sup.is_action_safe(x, {-0.4, 2.0}, 0.0) || sup.is_action_safe(x, {pp, 2.0}, 0.0)) return false;
         for (int m = 0; m < kernel_->modes(); ++m)
-          if (sup.is_action_safe(x, {kernel_->mode_steer(m), 2.0}, 0.0)) return true;
+          if (sup.is_mode_safe(x, kernel_->mode_steer(m), 0.0)) return true;
         return false;
       },
       s));
@@ -158,11 +165,11 @@ TEST_F(SupervisorTest, BadPurePursuitFallsBackToNearestSafeMode) {
   EXPECT_EQ(d.fallback, Fallback::NearestMode);
   ASSERT_GE(d.mode, 0);
   EXPECT_DOUBLE_EQ(d.applied.steer, kernel_->mode_steer(d.mode));
-  EXPECT_TRUE(rollout_is_safe(s, d.applied.steer, 0.0));
+  EXPECT_TRUE(mode_check(s, d.applied.steer, 0.0));
   // Every mode closer to the agent's steering than the chosen one failed the check.
   for (int m = 0; m < kernel_->modes(); ++m)
     if (std::abs(kernel_->mode_steer(m) + 0.4) < std::abs(d.applied.steer + 0.4) - 1e-12)
-      EXPECT_FALSE(rollout_is_safe(s, kernel_->mode_steer(m), 0.0)) << "mode " << m;
+      EXPECT_FALSE(mode_check(s, kernel_->mode_steer(m), 0.0)) << "mode " << m;
 }
 
 TEST_F(SupervisorTest, StopsWhenNothingIsSafe) {
@@ -217,17 +224,23 @@ TEST_F(SupervisorTest, NeverPassesAnActionItsRolloutRejects) {
     switch (d.status) {
       case SupervisorStatus::Safe:
         ++safe;
-        EXPECT_TRUE(rollout_is_safe(s, d.applied.steer, pending));
+        EXPECT_TRUE(agent_check(s, d.applied.steer, pending));
         EXPECT_DOUBLE_EQ(d.applied.steer, agent);
         break;
       case SupervisorStatus::Intervened:
         ++intervened;
-        EXPECT_TRUE(rollout_is_safe(s, d.applied.steer, pending));
-        EXPECT_FALSE(rollout_is_safe(s, agent, pending));
+        EXPECT_FALSE(agent_check(s, agent, pending));
+        if (d.fallback == Fallback::PurePursuit) {
+          EXPECT_TRUE(agent_check(s, d.applied.steer, pending));
+        } else {
+          ASSERT_EQ(d.fallback, Fallback::NearestMode);  // no earlier certificate after reset()
+          EXPECT_TRUE(mode_check(s, d.applied.steer, pending));
+        }
         break;
       case SupervisorStatus::NoSafeAction:
         ++stopped;
-        for (int m = 0; m < kernel_->modes(); ++m) EXPECT_FALSE(rollout_is_safe(s, kernel_->mode_steer(m), pending));
+        EXPECT_FALSE(agent_check(s, agent, pending));
+        for (int m = 0; m < kernel_->modes(); ++m) EXPECT_FALSE(mode_check(s, kernel_->mode_steer(m), pending));
         break;
     }
   }
@@ -257,6 +270,58 @@ TEST_F(SupervisorTest, SupervisedDrivingNeverLeavesTheTrack) {
     }
   }
   EXPECT_GT(interventions, 0);
+}
+
+TEST_F(SupervisorTest, AModeCertificateCoversTheNextPeriods) {
+  // Recursive feasibility: once a mode has been certified for the kernel's transition (0.3 s),
+  // the supervisor never has to stop during it, whatever the agent asks, because it can keep to
+  // the certified plan (Fallback::Continue) if nothing fresher passes.
+  Supervisor sup(kernel_, circle(3.5, /*counter_clockwise=*/false));  // pure pursuit no help
+  const int periods = kernel_->params().steps_per_transition() / 10;
+  ASSERT_GE(periods, 2);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> angle(0, 2 * M_PI), radius(2.8, 4.2), yaw(-0.6, 0.6),
+      steer(-0.4, 0.4);
+  int certified = 0, continued = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    State s = on_ring(angle(rng), radius(rng), yaw(rng));
+    s[supsafe::kSteer] = steer(rng);
+    sup.reset(s[supsafe::kSteer]);
+    Decision d = sup.supervise(s, {steer(rng), 2.0});
+    if (d.fallback != Fallback::NearestMode) continue;
+    ++certified;
+    supsafe::Vehicle car(kernel_->params().vehicle, kernel_->params().integrator, kernel_->params().dt,
+                         kernel_->params().steer_delay_steps);
+    car.reset(s, s[supsafe::kSteer]);
+    for (int period = 1; period < periods; ++period) {
+      for (int k = 0; k < 10; ++k) car.step(d.applied.steer, d.applied.speed);
+      d = sup.supervise(car.state(), {steer(rng), 2.0});
+      ASSERT_NE(d.status, SupervisorStatus::NoSafeAction) << "trial " << trial << ", period " << period;
+      continued += d.fallback == Fallback::Continue;
+    }
+  }
+  EXPECT_GT(certified, 50);
+  RecordProperty("continued", continued);
+}
+
+TEST_F(SupervisorTest, ContinueIsRecheckedFromTheActualState) {
+  // A certificate is no licence to drive blind: off the plan (here: off the map) it stops.
+  Supervisor sup(kernel_, circle(3.5, /*counter_clockwise=*/false));
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> angle(0, 2 * M_PI), radius(2.8, 4.2), yaw(-0.6, 0.6),
+      steer(-0.4, 0.4);
+  for (int trial = 0; trial < 4000; ++trial) {
+    const State s = on_ring(angle(rng), radius(rng), yaw(rng));
+    sup.reset(0.0);
+    if (sup.supervise(s, {steer(rng), 2.0}).fallback != Fallback::NearestMode) continue;
+    State off = s;
+    off[supsafe::kX] += 100.0;
+    const Decision d = sup.supervise(off, {0.0, 2.0});
+    EXPECT_EQ(d.status, SupervisorStatus::NoSafeAction);
+    EXPECT_EQ(d.fallback, Fallback::Stop);
+    return;
+  }
+  FAIL() << "no state was certified by a mode";
 }
 
 TEST_F(SupervisorTest, HotPathsDoNotAllocate) {

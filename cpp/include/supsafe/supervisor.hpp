@@ -29,7 +29,8 @@ enum class SupervisorStatus : std::uint8_t {
 enum class Fallback : std::uint8_t {
   None,         ///< the agent's action was applied
   PurePursuit,  ///< pure pursuit on the centerline
-  NearestMode,  ///< the kernel mode closest to the agent's steering that passes the check
+  NearestMode,  ///< the kernel mode closest to the agent's steering that passes the mode check
+  Continue,     ///< the last certified action again, re-checked over what is left of its certificate
   Stop,         ///< speed 0, steering held
 };
 
@@ -40,22 +41,34 @@ struct Decision {
   int mode = -1;  ///< kernel mode index when fallback == NearestMode, else -1
 };
 
-/// How an action is checked. An action is *safe* when, held from the current state through the
-/// vehicle and actuator model for `horizon` seconds (speed command = the kernel's speed), the pose
-/// is drivable (kernel K⁰: footprint on the track) after every physics step and inside the kernel
-/// at each of `kernel_check_times`.
+/// How actions are checked. A decision is applied for one planner `period`.
+///
+/// *Agent check* (the agent's action, then pure pursuit): held from the current state through the
+/// vehicle and actuator model for `horizon` seconds at the kernel's speed, the pose must be drivable
+/// (kernel K⁰: footprint on the track) after every physics step and inside the kernel at each of
+/// `kernel_check_times`.
+/// *Mode check* (the kernel's modes, nearest to the agent's steering first): the same, held for
+/// `mode_horizon` (the kernel's transition time) with the kernel checked at its end — exactly the
+/// transition the kernel's guarantee is stated for, so from a state in the kernel one mode passes.
+///
+/// Every passing action certifies `certified time − period` more seconds of itself; when nothing
+/// passes, the same action re-checked from the actual state over that remainder (end in the
+/// kernel) is used (Fallback::Continue) before stopping. Together this keeps the
+/// supervisor recursively feasible when the kernel's transition is longer than the planner period.
 struct SupervisorParams {
-  double horizon = 0.1;                          ///< rollout length [s]
-  std::vector<double> kernel_check_times{0.1};   ///< times in (0, horizon] checked against the kernel [s]
+  double period = 0.1;                           ///< how long one decision is applied [s]
+  double horizon = 0.1;                          ///< agent-check rollout length [s]
+  std::vector<double> kernel_check_times{0.1};   ///< agent check: times in (0, horizon] checked in the kernel [s]
+  double mode_horizon = 0.3;                     ///< mode-check rollout length, kernel checked at its end [s]
   bool check_drivable_each_step = true;          ///< footprint test at every physics step
   Integrator integrator = Integrator::RK4;       ///< rollout integrator
   double dt = 0.01;                              ///< rollout physics step [s]
   int steer_delay_steps = 2;                     ///< actuator FIFO length assumed by the rollout
   PurePursuitParams pure_pursuit{};
 
-  /// The check that matches a kernel profile: robust — one planner period (the kernel's transition
-  /// time), footprint at every step, kernel at the end; paper — the authors' check (kernel at 0.25 s
-  /// and 0.5 s, no footprint test).
+  /// The check that matches a kernel profile: robust — agent check over one period, mode check over
+  /// the kernel's transition, footprint every step (the kernel's integrator, dt and delay); paper —
+  /// the authors' check (kernel at 0.25 s and 0.5 s, no footprint test), modes checked over 0.5 s.
   static SupervisorParams for_kernel(const KernelParams& kernel);
 
   /// Throws std::invalid_argument naming the first bad field.
@@ -77,12 +90,18 @@ class Supervisor {
   /// see reset / set_pending_steer). Updates that record with the applied steering.
   Decision supervise(const State& state, const Action& agent) noexcept;
 
-  /// The check alone (no fallbacks, no state change): true when `action` is safe from `state`
-  /// with `pending_steer` in the actuator FIFO.
+  /// The agent check alone (no fallbacks, no state change): true when `action` is safe from
+  /// `state` with `pending_steer` in the actuator FIFO.
   bool is_action_safe(const State& state, const Action& action, double pending_steer) const noexcept;
+  /// The mode check alone: `steer` held for mode_horizon, footprint every step, kernel at the end.
+  bool is_mode_safe(const State& state, double steer, double pending_steer) const noexcept;
 
-  /// Forget history: the actuator FIFO is assumed to hold `pending_steer` (f1tenth_gym: 0).
-  void reset(double pending_steer = 0.0) noexcept { pending_steer_ = pending_steer; }
+  /// Forget history: the actuator FIFO is assumed to hold `pending_steer` (f1tenth_gym: 0), and no
+  /// earlier certificate is carried over.
+  void reset(double pending_steer = 0.0) noexcept {
+    pending_steer_ = pending_steer;
+    committed_remaining_ = 0.0;
+  }
   void set_pending_steer(double pending_steer) noexcept { pending_steer_ = pending_steer; }
   double pending_steer() const noexcept { return pending_steer_; }
 
@@ -99,7 +118,13 @@ class Supervisor {
   int rollout_steps_;
   std::array<int, kMaxChecks> check_steps_{};  // physics-step indices (1-based) of kernel checks
   int n_checks_ = 0;
+  int mode_steps_ = 0;
   double pending_steer_ = 0.0;
+  double committed_steer_ = 0.0;      // the last certified action ...
+  double committed_remaining_ = 0.0;  // ... and how much of its certificate is left [s]
+
+  bool rollout_safe(const State& state, double steer, double pending_steer, int steps,
+                    const int* checks, int n_checks) const noexcept;
 };
 
 const char* to_string(SupervisorStatus status) noexcept;
