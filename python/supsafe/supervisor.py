@@ -34,6 +34,7 @@ FALLBACK_NAMES = {
     _core.Fallback.NONE: "none",
     _core.Fallback.PURE_PURSUIT: "pure_pursuit",
     _core.Fallback.NEAREST_MODE: "nearest_mode",
+    _core.Fallback.CONTINUE: "continue",
     _core.Fallback.STOP: "stop",
 }
 
