@@ -115,8 +115,10 @@ Safety supervisor over a viability kernel with pure pursuit on ``centerline`` as
       [](Supervisor& sup, const DoubleArray& states, const DoubleArray& actions, std::size_t calls) {
         if (states.ndim() != 2 || states.shape(1) != 7 || states.shape(0) == 0)
           throw std::invalid_argument("supsafe: states must have shape (N, 7), N > 0");
-        if (actions.ndim() != 2 || actions.shape(1) != 2 || actions.shape(0) != states.shape(0))
-          throw std::invalid_argument("supsafe: actions must have shape (N, 2) matching states");
+        if (actions.ndim() != 2 || (actions.shape(1) != 2 && actions.shape(1) != 3) ||
+            actions.shape(0) != states.shape(0))
+          throw std::invalid_argument("supsafe: actions must have shape (N, 2) or (N, 3) matching states");
+        const auto cols = static_cast<std::size_t>(actions.shape(1));
         const auto n = static_cast<std::size_t>(states.shape(0));
         const double* S = states.data();
         const double* A = actions.data();
@@ -128,8 +130,9 @@ Safety supervisor over a viability kernel with pure pursuit on ``centerline`` as
             const std::size_t r = k % n;
             State s;
             for (int c = 0; c < 7; ++c) s[c] = S[r * 7 + c];
-            sup.reset(A[r * 2]);  // the previous command is still in the FIFO
-            intervened += sup.supervise(s, {A[r * 2], A[r * 2 + 1]}).status != SupervisorStatus::Safe;
+            const double* a = A + r * cols;
+            sup.reset(cols == 3 ? a[2] : a[0]);  // the command still in the actuator FIFO
+            intervened += sup.supervise(s, {a[0], a[1]}).status != SupervisorStatus::Safe;
           });
         }
         py::dict out;
@@ -142,7 +145,8 @@ Safety supervisor over a viability kernel with pure pursuit on ``centerline`` as
         return out;
       },
       py::arg("supervisor"), py::arg("states"), py::arg("actions"), py::arg("calls") = 1000000,
-      "Benchmark: time `calls` supervise() calls in C++ (GIL released), cycling through the inputs.");
+      "Benchmark: time `calls` supervise() calls in C++ (GIL released), cycling through the inputs;\n"
+      "actions are (steer, speed[, pending steer]) rows.");
 }
 
 }  // namespace supsafe::bindings

@@ -137,23 +137,30 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
     return apply(pp, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
 
   // Modes in order of distance to the agent's steering, each given the kernel's own transition.
+  // Those the kernel vouches for at this state (safe_modes) go first: one of them normally passes
+  // at once, which keeps the worst case of an intervention short. The rest are still tried.
   const int n_modes = kernel_->params().modes;
+  const std::uint64_t vouched = kernel_->safe_modes(state[kX], state[kY], state[kYaw], state[kSteer]);
   std::uint64_t tried = 0;
-  for (int k = 0; k < n_modes; ++k) {
-    int best = -1;
-    double best_gap = 0.0;
-    for (int m = 0; m < n_modes; ++m) {
-      if (tried & (std::uint64_t{1} << m)) continue;
-      const double gap = std::abs(kernel_->mode_steer(m) - agent_steer);
-      if (best < 0 || gap < best_gap) {
-        best = m;
-        best_gap = gap;
+  for (int pass = 0; pass < 2; ++pass) {
+    for (;;) {
+      int best = -1;
+      double best_gap = 0.0;
+      for (int m = 0; m < n_modes; ++m) {
+        const std::uint64_t bit = std::uint64_t{1} << m;
+        if ((tried & bit) || (pass == 0 && !(vouched & bit))) continue;
+        const double gap = std::abs(kernel_->mode_steer(m) - agent_steer);
+        if (best < 0 || gap < best_gap) {
+          best = m;
+          best_gap = gap;
+        }
       }
+      if (best < 0) break;
+      tried |= std::uint64_t{1} << best;
+      const double steer = kernel_->mode_steer(best);
+      if (is_mode_safe(state, steer, pending_steer_))
+        return apply(steer, SupervisorStatus::Intervened, Fallback::NearestMode, best, params_.mode_horizon);
     }
-    tried |= std::uint64_t{1} << best;
-    const double steer = kernel_->mode_steer(best);
-    if (is_mode_safe(state, steer, pending_steer_))
-      return apply(steer, SupervisorStatus::Intervened, Fallback::NearestMode, best, params_.mode_horizon);
   }
 
   // The previous certificate still covers this period: keep to the plan it certified, re-checked

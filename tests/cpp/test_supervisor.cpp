@@ -166,10 +166,15 @@ TEST_F(SupervisorTest, BadPurePursuitFallsBackToNearestSafeMode) {
   ASSERT_GE(d.mode, 0);
   EXPECT_DOUBLE_EQ(d.applied.steer, kernel_->mode_steer(d.mode));
   EXPECT_TRUE(mode_check(s, d.applied.steer, 0.0));
-  // Every mode closer to the agent's steering than the chosen one failed the check.
-  for (int m = 0; m < kernel_->modes(); ++m)
+  // Every mode closer to the agent's steering than the chosen one, among those the kernel vouches
+  // for (or among all when it vouched for none that passed), failed the check.
+  const std::uint32_t vouched = kernel_->safe_modes(s[0], s[1], s[4], s[2]);
+  const bool chosen_vouched = vouched & (1u << d.mode);
+  for (int m = 0; m < kernel_->modes(); ++m) {
+    if (chosen_vouched && !(vouched & (1u << m))) continue;
     if (std::abs(kernel_->mode_steer(m) + 0.4) < std::abs(d.applied.steer + 0.4) - 1e-12)
       EXPECT_FALSE(mode_check(s, kernel_->mode_steer(m), 0.0)) << "mode " << m;
+  }
 }
 
 TEST_F(SupervisorTest, StopsWhenNothingIsSafe) {

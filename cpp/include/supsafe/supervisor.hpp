@@ -29,7 +29,7 @@ enum class SupervisorStatus : std::uint8_t {
 enum class Fallback : std::uint8_t {
   None,         ///< the agent's action was applied
   PurePursuit,  ///< pure pursuit on the centerline
-  NearestMode,  ///< the kernel mode closest to the agent's steering that passes the mode check
+  NearestMode,  ///< the mode nearest the agent's steering that passes (the kernel's safe_modes first)
   Continue,     ///< the last certified action again, re-checked over what is left of its certificate
   Stop,         ///< speed 0, steering held
 };

@@ -1,7 +1,11 @@
 """Supervisor check latency: from C++ (each of 10⁶ supervise() calls timed in C++, GIL released)
-and from Python (each call through the binding timed with perf_counter_ns). Inputs are car states
-near the default map's centerline with random heading errors and random agent steering, so the
-fallback branches are exercised as well as the plain check."""
+and from Python (each call through the binding timed with perf_counter_ns).
+
+Two input sets. *driving* (the headline figures): the decisions of a supervised drive on the map —
+a uniformly random agent, every decision applied to the vehicle model for one planner period — so
+the mix of plain checks and interventions is the one the supervisor meets in training. *random*:
+states scattered near the centerline (lateral ±0.4 m, heading error ±0.4 rad, any steering), many
+outside the kernel, where every fallback is tried before a stop: the harsh tail."""
 
 from __future__ import annotations
 
@@ -42,6 +46,26 @@ def sample_inputs(track, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return states, actions
 
 
+def supervised_drive(track, supervisor, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The decisions of a supervised random agent: states [n, 7] and (steer, speed, pending) [n, 3]."""
+    rng = np.random.default_rng(seed)
+    params = supervisor.params
+    car = _core.Vehicle(integrator=params.integrator, dt=params.dt, steer_delay_steps=params.steer_delay_steps)
+    x0, y0 = track.centerline.point_at(0.0)
+    car.reset(np.array([x0, y0, 0.0, supervisor.speed, track.centerline.heading_at(0.0) % (2 * np.pi), 0.0, 0.0]))
+    supervisor.reset(0.0)
+    steps = int(round(params.period / params.dt))
+    states, actions = np.zeros((n, 7)), np.zeros((n, 3))
+    for k in range(n):
+        states[k] = car.state
+        steer = rng.uniform(-0.4, 0.4)
+        actions[k] = (steer, supervisor.speed, supervisor.pending_steer)
+        d = supervisor.supervise(states[k], steer, supervisor.speed)
+        for _ in range(steps):
+            car.step(d.steer, d.speed)
+    return states, actions
+
+
 def run(args: argparse.Namespace) -> dict:
     if args.calls <= 0 or args.python_calls <= 0:
         raise ValueError("--calls and --python-calls must be > 0")
@@ -49,17 +73,19 @@ def run(args: argparse.Namespace) -> dict:
     params = _core.KernelParams.robust() if args.profile == "robust" else _core.KernelParams.paper()
     kernel = _core.ViabilityKernel.build(track.grid, params)
     supervisor = _core.Supervisor(kernel, track.centerline)
-    states, actions = sample_inputs(track, 4096, args.seed)
-
+    states, actions = supervised_drive(track, supervisor, 4096, args.seed)
     cpp = _core.time_supervisor(supervisor, states, actions, args.calls)
+    r_states, r_actions = sample_inputs(track, 4096, args.seed)
+    harsh = _core.time_supervisor(supervisor, r_states, r_actions, max(1, args.calls // 10))
 
     py_us = np.empty(args.python_calls)
     n = len(states)
-    supervise = supervisor.supervise
+    supervise, reset = supervisor.supervise, supervisor.reset
     clock = time.perf_counter_ns
     for k in range(args.python_calls):
         r = k % n
-        state, steer = states[r], actions[r, 0]
+        state, steer, pending = states[r], actions[r, 0], actions[r, 2]
+        reset(pending)
         t0 = clock()
         supervise(state, steer, 2.0)
         py_us[k] = (clock() - t0) / 1e3
@@ -70,8 +96,11 @@ def run(args: argparse.Namespace) -> dict:
         "cpp_median_us": round(cpp["median_us"], 3),
         "cpp_p99_us": round(cpp["p99_us"], 3),
         "cpp_max_us": round(cpp["max_us"], 3),
-        "cpp_intervention_fraction": round(cpp["intervened"] / cpp["calls"], 4),
+        "intervention_fraction": round(cpp["intervened"] / cpp["calls"], 4),
         "python_calls": args.python_calls,
         "python_median_us": round(float(np.median(py_us)), 3),
         "python_p99_us": round(float(np.percentile(py_us, 99)), 3),
+        "random_states_median_us": round(harsh["median_us"], 3),
+        "random_states_p99_us": round(harsh["p99_us"], 3),
+        "random_states_intervention_fraction": round(harsh["intervened"] / harsh["calls"], 4),
     }
