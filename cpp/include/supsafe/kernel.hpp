@@ -12,7 +12,7 @@
 /// ## Construction
 /// K⁰ = drivable states; K^{i+1} = {x ∈ K^i : for every sub-cell u of x there is a mode m such that
 /// every endpoint successor of (x, u, m) is in K^i and every intermediate footprint check of
-/// (x, u, m) is in K⁰}, iterated to the greatest fixed point (unique: any sweep order gives the same
+/// (x, u, m) is in the footprint set (K⁰ itself unless check_heading_factor > 1)}, iterated to the greatest fixed point (unique: any sweep order gives the same
 /// set, bit for bit). Off the grid is unsafe. Sub-cells (robust) split the heading and steering bins:
 /// the supervisor knows the car's true state, so the mode may differ between parts of a bin — one
 /// mode for a whole bin would make the kernel forget, every step, where in the bin the car is, and
