@@ -18,3 +18,7 @@ run(${CMAKE_COMMAND} -S "${SOURCE_DIR}/examples/cpp" -B "${example_build}" -G "$
     "-DCMAKE_PREFIX_PATH=${prefix}" "-DEigen3_DIR=${EIGEN_DIR}" -DCMAKE_BUILD_TYPE=Release)
 run(${CMAKE_COMMAND} --build "${example_build}")
 run("${example_build}/supervised_loop")
+# The map/kernel driver: C++-loaded map (PGM), kernel built here, the Python-recorded decisions reproduced.
+run("${example_build}/kernel_driver" "${SOURCE_DIR}/examples/data/lab17/lab17.yaml"
+    "${SOURCE_DIR}/examples/data/lab17/recording.csv" --kernel "${BUILD_DIR}/_install_test/lab17.kernel"
+    --build paper --rate 0 --check)

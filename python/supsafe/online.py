@@ -286,14 +286,15 @@ class StateEstimator:
         if not self.predict or n <= 0:
             return s
         n = min(n, 100)  # a watchdog stops the car long before 1 s; never roll out further
-        # FIFO: the commands in effect over the delay before the stamp, oldest first.
+        # FIFO after the physics step ending at the stamp: the commands of the last d steps, oldest
+        # first (step j, starting at j·dt, pushes the command in effect at j·dt).
         d = self._steer_delay_steps
-        pending = np.array([self.steer_command_at(self._stamp - (d - 1 - i) * self.dt) for i in range(d)]) \
+        pending = np.array([self.steer_command_at(self._stamp - (d - i) * self.dt + 1e-9) for i in range(d)]) \
             if d > 0 else 0.0
         self._vehicle.reset(s, pending)
         actions = np.empty((n, 2))
         for k in range(n):
-            tk = self._stamp + k * self.dt
+            tk = self._stamp + k * self.dt + 1e-9  # a command sent at tk acts from the step starting at tk
             actions[k, 0] = self.steer_command_at(tk)
             actions[k, 1] = self._speed_command_at(tk, s[3])
         out = self._vehicle.rollout(actions)[-1]

@@ -29,7 +29,8 @@ import numpy as np
 from .errors import SupsafeError
 from .ros2 import conversions as C
 
-__all__ = ["MODES", "RealtimeDriver", "save_recording", "load_recording", "RECORDING_COLUMNS"]
+__all__ = ["MODES", "RealtimeDriver", "SimulatedClock", "save_recording", "load_recording", "RECORDING_COLUMNS",
+           "export_driver_bundle"]
 
 #: How training runs between ticks.
 MODES = ("thread", "interleaved")
@@ -39,15 +40,32 @@ RECORDING_COLUMNS = ("tick", "time", "x", "y", "steer", "speed", "yaw", "yaw_rat
                      "agent_steer", "applied_steer", "applied_speed", "intervened")
 
 
+class SimulatedClock:
+    """A clock that moves only when slept on: ``clock()`` reads it, ``clock.sleep(d)`` advances it.
+    With it (and ``mode="interleaved"``) the driver runs the same loop as fast as the machine
+    allows and deterministically — tests, and ``reproduce real --simulated-clock``. Latencies read
+    0 on it: the work between two reads takes no simulated time."""
+
+    def __init__(self, start: float = 0.0) -> None:
+        self.now = float(start)
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        if seconds > 0:
+            self.now += float(seconds)
+
+
 class RealtimeDriver:
     """Drives ``env`` (a :class:`~supsafe.reality.RealityEnv`, already reset where the run starts)
     with ``bridge`` (a :class:`~supsafe.ros2.bridge.MessageBridge` over the trainer) in real time.
 
     ``mode``: ``"thread"`` (the trainer's worker thread trains) or ``"interleaved"`` (this loop
-    calls ``trainer.train_until`` up to each tick). ``sleep``/``clock`` are injectable (the
-    trainer's clock is used for everything)."""
+    calls ``trainer.train_until`` up to each tick). The trainer's clock is the driver's; ``sleep``
+    defaults to ``time.sleep``, or to the clock's own when it is a :class:`SimulatedClock`."""
 
-    def __init__(self, env, bridge, *, mode: str = "thread", sleep: Callable[[float], None] = time.sleep,
+    def __init__(self, env, bridge, *, mode: str = "thread", sleep: Optional[Callable[[float], None]] = None,
                  jitter_seed: int = 0, spin_s: float = 0.0005) -> None:
         if mode not in MODES:
             raise SupsafeError(f"mode must be one of {MODES}, got {mode!r}")
@@ -57,9 +75,11 @@ class RealtimeDriver:
         self.bridge = bridge
         self.trainer = bridge.trainer
         self.mode = mode
-        self.sleep = sleep
         self.clock = self.trainer.clock
-        self.spin_s = float(spin_s)
+        self.sleep = sleep if sleep is not None else (
+            self.clock.sleep if isinstance(self.clock, SimulatedClock) else time.sleep)
+        # Spinning only makes sense on a real clock; a simulated one moves only when slept on.
+        self.spin_s = 0.0 if isinstance(self.clock, SimulatedClock) else float(spin_s)
         self._rng = np.random.default_rng(np.random.SeedSequence([int(jitter_seed), 0x7E1]))
         self.trajectory: list = []  # per tick: time, x, y, yaw, speed, steer (true state), collided
 
@@ -157,11 +177,14 @@ class RealtimeDriver:
         return out
 
     def _sleep_until(self, t: float) -> None:
+        spin = self.spin_s
         while True:
             d = t - self.clock()
-            if d <= self.spin_s:
+            if d <= 0.0:
+                return
+            if d <= spin:
                 break
-            self.sleep(d - self.spin_s)
+            self.sleep(d - spin if spin > 0 else d)
         while self.clock() < t:  # the last fraction of a millisecond: spin (sleep overshoots)
             pass
 
@@ -184,7 +207,7 @@ def save_recording(path, step_log: dict) -> Path:
         for i in range(n):
             row = [int(step_log["tick"][i])] + [repr(float(step_log[c][i])) for c in RECORDING_COLUMNS[1:-1]]
             row.append(int(step_log["intervened"][i]))
-            row += [repr(float(v)) for v in obs[i]]
+            row += [f"{float(v):.7g}" for v in obs[i]]  # float32 values: 7 digits keep them
             w.writerow(row)
     return path
 
@@ -209,3 +232,48 @@ def load_recording(path) -> dict:
     out["intervened"] = out["intervened"].astype(np.int64)
     out["obs"] = data[:, len(RECORDING_COLUMNS):].astype(np.float32)
     return out
+
+
+def export_driver_bundle(track_map, out_dir, *, kernel=None, step_log: Optional[dict] = None) -> dict:
+    """Write what a C++ driver (``examples/cpp/kernel_driver.cpp``, ``supsafe/map_io.hpp``) loads:
+    ``<name>.pgm`` (the map image as stored, 8-bit P5) with ``<name>.yaml`` naming it (the other keys
+    as in the map's own yaml), ``<name>_centerline.csv``, ``<name>.grid.json`` (the grid's size,
+    free-cell count and hash, for checking a C++ loader), and optionally ``<name>.kernel``
+    (``kernel.save``) and ``recording.csv`` (:func:`save_recording` of ``step_log``). Returns the
+    paths. Raises when the PGM would not load as the same grid (e.g. a map that needs its alpha
+    channel)."""
+    import json
+    import shutil
+
+    import yaml
+    from PIL import Image
+
+    from .maps import load_map
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    name = track_map.name
+    paths = {"pgm": out / f"{name}.pgm", "yaml": out / f"{name}.yaml", "centerline": out / f"{name}_centerline.csv",
+             "grid": out / f"{name}.grid.json"}
+    Image.fromarray(np.asarray(track_map.image, dtype=np.uint8), mode="L").save(paths["pgm"])
+    meta = yaml.safe_load(Path(track_map.yaml_path).read_text(encoding="utf-8"))
+    meta["image"] = paths["pgm"].name
+    paths["yaml"].write_text(yaml.safe_dump(meta, sort_keys=False, default_flow_style=None), encoding="utf-8")
+    src = Path(track_map.yaml_path).with_name(f"{Path(track_map.yaml_path).stem}_centerline.csv")
+    if not src.is_file():
+        raise SupsafeError(f"{track_map.yaml_path}: no centerline csv to export")
+    shutil.copyfile(src, paths["centerline"])
+    again = load_map(paths["yaml"])
+    if again.grid.hash != track_map.grid.hash:
+        raise SupsafeError(f"{paths['yaml']}: the PGM export does not load as the same grid (hash differs)")
+    g = track_map.grid
+    paths["grid"].write_text(json.dumps({
+        "nx": int(g.nx), "ny": int(g.ny), "resolution": float(g.resolution), "origin": list(g.origin),
+        "free_cells": int(np.count_nonzero(g.free_cells)), "hash": f"{int(g.hash):016x}",
+    }, indent=2) + "\n", encoding="utf-8")
+    if kernel is not None:
+        paths["kernel"] = out / f"{name}.kernel"
+        kernel.save(str(paths["kernel"]))
+    if step_log is not None:
+        paths["recording"] = save_recording(out / "recording.csv", step_log)
+    return paths

@@ -11,3 +11,4 @@
 #include "supsafe/pure_pursuit.hpp"
 #include "supsafe/supervisor.hpp"
 #include "supsafe/latency.hpp"
+#include "supsafe/map_io.hpp"

@@ -8,7 +8,7 @@ import importlib
 import sys
 
 # Sub-command groups, each a module in this package exposing register(subparsers).
-_GROUPS = ("demo", "kernel", "map", "bench", "sim", "train", "reproduce")
+_GROUPS = ("demo", "kernel", "map", "bench", "sim", "train", "reproduce", "ros2")
 
 
 def build_parser() -> argparse.ArgumentParser:

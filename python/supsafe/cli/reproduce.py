@@ -80,3 +80,13 @@ def _sim(args: argparse.Namespace) -> int:
     else:
         print(f"study done in {result['wall_s']:.0f} s; report: {result['report']}")
     return 0
+
+
+def _add_real(sub: argparse._SubParsersAction) -> None:
+    # `reproduce real`: the real-car study on the reality profile (defined in supsafe.study_real).
+    from ..study_real import add_cli
+
+    add_cli(sub)
+
+
+_TARGETS["real"] = _add_real

@@ -88,6 +88,10 @@ class MessageBridge:
         cmd = self.trainer.tick(now=now, started=started)
         return cmd, C.make_drive(cmd.steer, cmd.speed, now, self.frame_id, self.drive_type)
 
+    def drive_stop(self, now: float):
+        """A stop (speed 0, the last steering held) as a drive message: for shutdown and failures."""
+        return C.make_drive(self.trainer.estimator.steer_command_at(now), 0.0, now, self.frame_id, self.drive_type)
+
     def _now(self, now: Optional[float]) -> float:
         if now is None:
             raise SupsafeError("stamp_source='arrival' needs the arrival time")

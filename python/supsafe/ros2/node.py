@@ -1,0 +1,237 @@
+"""The ROS 2 node: online training (``train``) or supervised driving (``drive``) on an F1Tenth car.
+
+Subscribes ``scan_topic`` (``sensor_msgs/LaserScan``, default ``/scan``) and ``odom_topic``
+(``nav_msgs/Odometry``: ``/pf/pose/odom`` from the particle filter by default, ``/ego_racecar/odom``
+for the F1Tenth simulator bridge), publishes ``drive_topic`` (``ackermann_msgs/AckermannDriveStamped``,
+``/drive``) from a ``rate_hz`` timer. Everything between the messages and the command is
+:class:`~supsafe.ros2.bridge.MessageBridge` over :class:`~supsafe.online.OnlineTrainer` — the code the
+real-time simulator driver runs — built by :func:`build_session`, which needs no ROS (tested without it).
+
+ROS parameters (all with defaults, see :data:`DEFAULTS`): topics; ``map`` (shipped name or map_server
+yaml), ``kernel`` (kernel file; empty: build or load the cached car kernel), ``kernel_profile``;
+``speed``, ``schedule`` (``continuous`` | ``paper``), ``updates_per_tick``, ``batch_size``,
+``deadline_ms``, ``watchdog_s``, ``rate_hz``; ``agent`` (a checkpoint to start from; required to
+``drive``); ``out_dir`` (checkpoints ``checkpoint.pt`` every ``checkpoint_every_s`` and at shutdown,
+``ticks.csv``, ``steps.csv``, ``summary.json``); ``stamp_source``, ``use_twist``, ``predict_pose``;
+``seed``; ``frame_id``.
+
+rclpy is imported only inside :func:`run_node` and the node class factory: ``import supsafe.ros2.node``
+works without ROS.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+from ..errors import SupsafeError
+
+__all__ = ["DEFAULTS", "ROLES", "Session", "build_session", "rclpy_available", "run_node"]
+
+ROLES = ("train", "drive")
+
+#: The node's ROS parameters and their defaults.
+DEFAULTS: dict = {
+    "scan_topic": "/scan",
+    "odom_topic": "/pf/pose/odom",
+    "drive_topic": "/drive",
+    "map": "lab65",
+    "kernel": "",
+    "kernel_profile": "robust",
+    "speed": 2.0,
+    "schedule": "continuous",
+    "updates_per_tick": 20,
+    "batch_size": 40,
+    "deadline_ms": 20.0,
+    "watchdog_s": 0.2,
+    "rate_hz": 10.0,
+    "agent": "",
+    "out_dir": "supsafe_run",
+    "checkpoint_every_s": 30.0,
+    "stamp_source": "header",
+    "use_twist": "auto",
+    "predict_pose": True,
+    "seed": 0,
+    "frame_id": "base_link",
+}
+
+
+def rclpy_available() -> bool:
+    try:
+        import rclpy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _require_rclpy():
+    try:
+        import rclpy
+        from ackermann_msgs.msg import AckermannDriveStamped
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import LaserScan
+    except ImportError as exc:
+        raise SupsafeError(
+            f"supsafe ros2 needs ROS 2 (rclpy, sensor_msgs, nav_msgs, ackermann_msgs): {exc.name or exc} is not "
+            "installed here; source your ROS 2 setup (e.g. /opt/ros/humble/setup.bash) and install "
+            "ros-<distro>-ackermann-msgs"
+        ) from None
+    return rclpy, LaserScan, Odometry, AckermannDriveStamped
+
+
+@dataclass
+class Session:
+    """What the node runs, built without ROS: the trainer, the bridge and where files go."""
+
+    role: str
+    params: dict
+    trainer: Any
+    bridge: Any
+    out_dir: Optional[Path]
+
+    def save(self, final: bool = False) -> None:
+        """Checkpoint (train) and logs. ``final``: also stops the trainer and writes the summary."""
+        from ..realtime import save_recording
+        from ..study_real import _write_columns
+
+        tr = self.trainer
+        if final:
+            tr.stop()
+        if self.out_dir is None:
+            return
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        if self.role == "train":
+            tr.checkpoint(self.out_dir / "checkpoint.pt", extra={"ros_params": self.params}, wait=final or not tr.running)
+        if final:
+            _write_columns(self.out_dir / "ticks.csv", tr.tick_log())
+            steps = tr.step_log()
+            _write_columns(self.out_dir / "steps.csv", {k: v for k, v in steps.items() if k != "obs"})
+            save_recording(self.out_dir / "recording.csv", steps)
+            summary = {**tr.summary(), **self.bridge.counters(), "role": self.role}
+            (self.out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+
+
+def _check(params: dict) -> dict:
+    unknown = set(params) - set(DEFAULTS)
+    if unknown:
+        raise SupsafeError(f"unknown node parameter(s) {sorted(unknown)}; known: {', '.join(DEFAULTS)}")
+    p = {**DEFAULTS, **params}
+    for k, v in DEFAULTS.items():
+        if isinstance(v, bool):
+            if not isinstance(p[k], bool):
+                raise SupsafeError(f"parameter {k} must be true or false, got {p[k]!r}")
+        elif isinstance(v, (int, float)) and (isinstance(p[k], bool) or not isinstance(p[k], (int, float))):
+            raise SupsafeError(f"parameter {k} must be a number, got {p[k]!r}")
+    if p["rate_hz"] <= 0:
+        raise SupsafeError(f"parameter rate_hz must be > 0, got {p['rate_hz']}")
+    return p
+
+
+def build_session(role: str, params: Optional[dict] = None, *, clock=time.perf_counter) -> Session:
+    """The trainer and bridge a node with these parameters runs (see :data:`DEFAULTS`)."""
+    from ..checkpoint import load_checkpoint
+    from ..maps import load_map
+    from ..online import OnlineConfig, car_supervisor, car_vehicle_params, make_trainer
+    from ..td3 import TD3, TD3Config
+    from .bridge import MessageBridge
+
+    if role not in ROLES:
+        raise SupsafeError(f"role must be one of {ROLES}, got {role!r}")
+    p = _check(dict(params or {}))
+    track = load_map(p["map"], require_centerline=True)
+    supervisor = car_supervisor(track, profile=p["kernel_profile"], kernel=p["kernel"] or None)
+    if p["agent"]:
+        ck = load_checkpoint(p["agent"], obs_dim=20, act_dim=1)
+        agent, buffer = ck.agent, (ck.buffer if role == "train" else None)  # training continues with its data
+    elif role == "drive":
+        raise SupsafeError("drive needs an agent: set the parameter agent to a checkpoint (agent.pt / checkpoint.pt)")
+    else:
+        agent = TD3(20, 1, TD3Config.car(learning_starts=0, seed=int(p["seed"]), batch_size=int(p["batch_size"])))
+        buffer = None
+    config = OnlineConfig(schedule=p["schedule"], period_s=1.0 / p["rate_hz"], deadline_s=p["deadline_ms"] / 1e3,
+                          watchdog_s=p["watchdog_s"], speed=p["speed"], updates_per_tick=int(p["updates_per_tick"]),
+                          train=role == "train")
+    trainer = make_trainer(agent, supervisor, track, config, vehicle=car_vehicle_params(), buffer=buffer,
+                           predict=bool(p["predict_pose"]), clock=clock)
+    bridge = MessageBridge(trainer, stamp_source=p["stamp_source"], use_twist=p["use_twist"], frame_id=p["frame_id"])
+    out = Path(p["out_dir"]) if p["out_dir"] else None
+    return Session(role, p, trainer, bridge, out)
+
+
+def run_node(role: str, overrides: Optional[dict] = None, ros_args: Optional[list] = None) -> int:
+    """Start rclpy, run the node until shutdown (Ctrl-C), save, and return 0."""
+    rclpy, LaserScan, Odometry, AckermannDriveStamped = _require_rclpy()
+    from rclpy.node import Node
+    from rclpy.qos import qos_profile_sensor_data
+
+    rclpy.init(args=ros_args)
+
+    class SupsafeNode(Node):
+        def __init__(self) -> None:
+            super().__init__(f"supsafe_{role}")
+            for name, default in DEFAULTS.items():
+                self.declare_parameter(name, (overrides or {}).get(name, default))
+            params = {name: self.get_parameter(name).value for name in DEFAULTS}
+            self.session = build_session(role, params)
+            self.session.bridge.drive_type = AckermannDriveStamped
+            self._pub = self.create_publisher(AckermannDriveStamped, params["drive_topic"], 10)
+            self.create_subscription(LaserScan, params["scan_topic"], self._on_scan, qos_profile_sensor_data)
+            self.create_subscription(Odometry, params["odom_topic"], self._on_odom, 10)
+            self.create_timer(1.0 / params["rate_hz"], self._on_tick)
+            if role == "train":
+                self.session.trainer.start()
+                if params["checkpoint_every_s"] > 0:
+                    self.create_timer(float(params["checkpoint_every_s"]), lambda: self.session.save())
+            self.get_logger().info(
+                f"supsafe {role}: map {params['map']}, {params['schedule']} schedule, {params['speed']} m/s, "
+                f"{params['scan_topic']} + {params['odom_topic']} -> {params['drive_topic']}")
+
+        def _now(self) -> float:
+            return self.get_clock().now().nanoseconds * 1e-9
+
+        def _on_scan(self, msg) -> None:
+            if not self.session.bridge.on_scan(msg, self._now()):
+                self.get_logger().warn(self.session.bridge.last_error, throttle_duration_sec=1.0)
+
+        def _on_odom(self, msg) -> None:
+            if not self.session.bridge.on_odom(msg, self._now()):
+                self.get_logger().warn(self.session.bridge.last_error, throttle_duration_sec=1.0)
+
+        def _on_tick(self) -> None:
+            try:
+                cmd, drive = self.session.bridge.tick(self._now())
+            except SupsafeError as exc:  # the trainer's worker failed: stop the car, say why
+                self._pub.publish(self.session.bridge.drive_stop(self._now()))
+                self.get_logger().error(str(exc), throttle_duration_sec=1.0)
+                return
+            self._pub.publish(drive)
+            if cmd.source == "watchdog":
+                self.get_logger().warn("no fresh scan/pose for 0.2 s: stopping", throttle_duration_sec=1.0)
+
+    node = SupsafeNode()
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        try:
+            node._pub.publish(node.session.bridge.drive_stop(node._now()))
+        finally:
+            node.session.save(final=True)
+            node.destroy_node()
+            if rclpy.ok():
+                rclpy.shutdown()
+    return 0
+
+
+def main_train(argv: Optional[list] = None) -> int:
+    """Console entry point of the colcon package: ``ros2 run supsafe_ros train``."""
+    return run_node("train", ros_args=argv)
+
+
+def main_drive(argv: Optional[list] = None) -> int:
+    """Console entry point of the colcon package: ``ros2 run supsafe_ros drive``."""
+    return run_node("drive", ros_args=argv)

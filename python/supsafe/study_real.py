@@ -1,0 +1,539 @@
+"""The paper's real-car study, with the reality-profile simulator standing in for the car
+(``supsafe reproduce real``).
+
+1. **Baseline**: TD3 trained conventionally (progress reward, crash = -1 and reset) for
+   ``baseline_steps`` (30k) steps in the *nominal* simulator on environment 1, then transferred.
+2. **Supervised, online**: for each schedule (``paper``: stop every 20 steps for 20 updates;
+   ``continuous``: train between ticks, never stop), a fresh agent learns from scratch while it
+   drives ``train_laps`` (2) laps of environment 1 at ``train_speed`` (2 m/s) on the reality
+   profile, in wall-clock real time through the ROS node's message path (:mod:`supsafe.realtime`),
+   every action checked by the car supervisor (robust kernel over the authors' car model). A crash
+   would end a real run; here it is counted, the car is put back on the centerline and the run
+   goes on.
+3. **Tests**, supervisor removed: every agent drives ``test_laps`` laps of environment 1 (at
+   ``test_speed_env1``) and of the unseen environment 2 (at ``test_speed_env2``, 1.5 m/s), in the
+   nominal simulator ("simulation") and in the reality profile ("reality").
+4. The paper's table (distance, lap time, mean |steering|, total curvature; simulation and reality
+   columns for both environments, :mod:`supsafe.metrics`), the training reward per 20 steps, the
+   trajectories, ``results.json`` and ``report.md``.
+
+Layout of the output directory::
+
+    baseline/                  the baseline's training run (supsafe.training run directory)
+    online-<schedule>/         agent.pt (checkpoint with replay buffer), steps.csv, ticks.csv,
+                               summary.json, recording.csv (scans and poses for the C++ driver)
+    tests/<agent>-<env>-<world>_laps.npz
+    figures/*.png
+    results.json, report.md
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from .errors import SupsafeError
+from .reality import RealityProfile
+
+__all__ = ["PAPER_REAL", "RealStudyConfig", "run_real_study"]
+
+#: What the paper reports for environment 1 on the real car (baseline vs supervisor).
+PAPER_REAL = {
+    "baseline": {"distance_m": 65.7, "lap_time_s": 35.5, "mean_abs_steering": 0.22, "total_curvature": 207.5},
+    "supervisor": {"distance_m": 61.6, "lap_time_s": 32.5, "mean_abs_steering": 0.06, "total_curvature": 86.3},
+}
+
+_METRICS = (("distance_m", "distance [m]", ".1f"), ("lap_time_s", "lap time [s]", ".1f"),
+            ("mean_abs_steering", "mean abs steering [rad]", ".3f"), ("total_curvature", "total curvature [1/m]", ".1f"))
+_WORLDS = ("simulation", "reality")
+
+
+@dataclass
+class RealStudyConfig:
+    """What ``reproduce real`` runs."""
+
+    env1: str = "lab65"
+    """Environment 1 (trained on): the ≈65 m lab loop."""
+    env2: str = "lab17"
+    """Environment 2 (unseen): the ≈17 m loop."""
+    baseline_steps: int = 30_000
+    """Baseline training steps in the nominal simulator (the paper: 30k)."""
+    train_laps: float = 2.0
+    """Laps of environment 1 the supervised agents train online for (the paper: 2)."""
+    train_speed: float = 2.0
+    """Speed of the online training [m/s] (the kernel's)."""
+    test_speed_env1: float = 2.0
+    """Test speed on environment 1 [m/s]."""
+    test_speed_env2: float = 1.5
+    """Test speed on environment 2 [m/s] (the paper: 1.5)."""
+    test_laps: int = 5
+    """Test laps per agent, environment and world."""
+    schedules: tuple = ("paper", "continuous")
+    """Online schedules trained (one agent each)."""
+    updates_per_tick: int = 20
+    """Continuous schedule: updates granted per tick."""
+    mode: str = "thread"
+    """How the continuous schedule trains between ticks: ``thread`` or ``interleaved``."""
+    kernel_profile: str = "robust"
+    """Kernel profile of the car supervisor."""
+    range_scale: float = 10.0
+    """Observation: beam range / this, clipped to [0, 1] (the paper's simulation: 10 m; its car code
+    used 5 m)."""
+    seed: int = 0
+    """Seed of the agents, the baseline's run and the reality profile (floor, noise)."""
+    simulated_clock: bool = False
+    """Run the online phase on a simulated clock (as fast as possible, deterministic) instead of
+    the wall clock."""
+    reality: dict = field(default_factory=dict)
+    """Overrides of :class:`~supsafe.reality.RealityProfile` fields."""
+    quick: bool = False
+    """Marks the reduced version (:meth:`quick_version`)."""
+
+    @classmethod
+    def quick_version(cls, **overrides) -> "RealStudyConfig":
+        """A few-minute version of the same pipeline: a short baseline, one training lap, 2 test laps."""
+        values = dict(baseline_steps=3000, train_laps=1.0, test_laps=2, quick=True)
+        values.update(overrides)
+        return cls(**values)
+
+    def validate(self) -> "RealStudyConfig":
+        for name in ("baseline_steps", "test_laps", "updates_per_tick"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+                raise SupsafeError(f"{name} must be a positive integer, got {v!r}")
+        for name in ("train_laps", "train_speed", "test_speed_env1", "test_speed_env2", "range_scale"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise SupsafeError(f"{name} must be a positive number, got {v!r}")
+        if not self.schedules or any(s not in ("paper", "continuous") for s in self.schedules):
+            raise SupsafeError(f"schedules must be a non-empty subset of (paper, continuous), got {self.schedules!r}")
+        if self.mode not in ("thread", "interleaved"):
+            raise SupsafeError(f"mode must be thread or interleaved, got {self.mode!r}")
+        if self.kernel_profile not in ("robust", "paper"):
+            raise SupsafeError(f"kernel_profile must be robust or paper, got {self.kernel_profile!r}")
+        self.profile()
+        return self
+
+    def profile(self) -> RealityProfile:
+        """The reality profile (seeded with :attr:`seed`, then :attr:`reality` overrides)."""
+        known = set(RealityProfile.__dataclass_fields__)
+        unknown = set(self.reality) - known
+        if unknown:
+            raise SupsafeError(f"unknown reality profile field(s) {sorted(unknown)}; known: {sorted(known)}")
+        return RealityProfile(**{"seed": int(self.seed), **self.reality}).validate()
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["schedules"] = list(self.schedules)
+        return d
+
+
+# ---------------------------------------------------------------------------------------------
+# phases
+
+
+def _train_baseline(config: RealStudyConfig, out: Path, log) -> tuple:
+    from .td3 import TD3Config
+    from .training import TrainConfig, train
+
+    tc = TrainConfig(map=config.env1, method="baseline", steps=config.baseline_steps, seed=config.seed,
+                     out_dir=str(out / "baseline"), td3=TD3Config(torch_threads=1, buffer_size=config.baseline_steps),
+                     checkpoint_every=max(config.baseline_steps // 4, 1000), progress=False, tensorboard=False)
+    from .env import F1TenthEnv
+    from .maps import load_map
+    from .wrappers import BaselineReward
+
+    # The training loop's own environment, with this study's observation scale.
+    env = BaselineReward(F1TenthEnv(track_map=load_map(config.env1, require_centerline=True), time_limit=None,
+                                    range_scale=config.range_scale), max_episode_steps=tc.baseline_max_episode_steps)
+    summary = train(tc, force=True, env=env)
+    agent = summary.pop("agent")
+    log(f"baseline: {summary['steps']} steps in the nominal simulator in {summary['wall_s']:.0f} s, "
+        f"{summary['training_crashes']} crashes, {summary['laps']} laps")
+    return agent, summary
+
+
+def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out: Path, log) -> tuple:
+    """One supervised agent trained online on the reality profile; returns (agent, summary)."""
+    from .online import OnlineConfig, car_vehicle_params, make_trainer
+    from .reality import RealityEnv
+    from .realtime import RealtimeDriver, SimulatedClock, save_recording
+    from .ros2.bridge import MessageBridge
+    from .td3 import TD3, TD3Config
+
+    run = out / f"online-{schedule}"
+    run.mkdir(parents=True, exist_ok=True)
+    env = RealityEnv(track_map=track, profile=config.profile(), speed=config.train_speed, time_limit=None,
+                     range_scale=config.range_scale)
+    env.reset(seed=config.seed)  # at rest at the start line, as a car is put down
+    agent = TD3(env.observation_space.shape[0], 1, TD3Config.car(learning_starts=0, seed=config.seed, torch_threads=1))
+    clock = SimulatedClock() if config.simulated_clock else time.perf_counter
+    mode = "interleaved" if config.simulated_clock else config.mode
+    ocfg = OnlineConfig(schedule=schedule, speed=config.train_speed, updates_per_tick=config.updates_per_tick)
+    trainer = make_trainer(agent, supervisor, track, ocfg, vehicle=car_vehicle_params(), clock=clock)
+    bridge = MessageBridge(trainer, range_scale=config.range_scale)
+    length = track.centerline.length
+    driven = 0.0
+    crashes = 0
+    wall = 0.0
+    segments = []
+    trajectory = []
+    while driven < config.train_laps * length - 1e-6:
+        driver = RealtimeDriver(env, bridge, mode=mode, jitter_seed=config.seed + len(segments))
+        res = driver.run(laps=(config.train_laps * length - driven) / length)
+        segments.append(res)
+        trajectory.append(driver.trajectory_array())
+        driven += res["progress_m"]
+        wall += res["wall_s"]
+        if not res["crashed"]:
+            break
+        crashes += 1
+        if crashes > 20:
+            log(f"online {schedule}: {crashes} crashes; giving up")
+            break
+        # A crash ends a real run: put the car back on the centerline where it left it, at rest.
+        st = env.simulator.status(0)
+        x, y = track.centerline.point_at(st.s)
+        env.reset(options={"pose": (float(x), float(y), float(track.centerline.heading_at(st.s))), "speed": 0.0})
+        log(f"online {schedule}: crash {crashes} after {driven:.1f} m; car put back on the centerline")
+    summary = trainer.summary()
+    summary.update({"laps": driven / length, "progress_m": driven, "crashes": crashes, "wall_s": wall,
+                    "late_ticks": sum(r["late_ticks"] for r in segments),
+                    "overruns": sum(r["overruns"] for r in segments), "mode": mode,
+                    "clock": "simulated" if config.simulated_clock else "wall"})
+    trainer.checkpoint(run / "agent.pt", extra={"study": config.to_dict()})
+    steps = trainer.step_log()
+    _write_columns(run / "steps.csv", {k: v for k, v in steps.items() if k != "obs"})
+    ticks = trainer.tick_log()
+    _write_columns(run / "ticks.csv", ticks)
+    save_recording(run / "recording.csv", steps)
+    np.save(run / "trajectory.npy", np.concatenate(trajectory) if trajectory else np.zeros((0, 7)))
+    (run / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    log(f"online {schedule}: {summary['steps']} steps, {driven / length:.2f} laps in {wall:.0f} s ({mode}), "
+        f"{summary['interventions']} interventions, {crashes} crashes, {summary['updates']} updates, "
+        f"tick p99 {summary['tick_p99_ms']:.2f} ms, {summary['missed_deadlines']} missed deadlines")
+    return agent, summary
+
+
+def _test(agent, track, speed: float, world: str, config: RealStudyConfig) -> tuple:
+    from .env import F1TenthEnv
+    from .evaluation import EvalConfig, evaluate_agent
+    from .reality import RealityEnv
+
+    if world == "simulation":
+        env = F1TenthEnv(track_map=track, speed=speed, time_limit=None, range_scale=config.range_scale)
+    else:
+        env = RealityEnv(track_map=track, profile=config.profile(), speed=speed, time_limit=None,
+                         range_scale=config.range_scale)
+        env.reset(seed=config.seed + 1)
+    limit = 3.0 * track.centerline.length / speed
+    try:
+        return evaluate_agent(agent, track, EvalConfig(laps=config.test_laps, time_limit_s=limit), env=env)
+    finally:
+        env.close()
+
+
+def _write_columns(path: Path, cols: dict) -> None:
+    names = list(cols)
+    n = len(cols[names[0]]) if names else 0
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for i in range(n):
+            w.writerow([cols[c][i].item() if hasattr(cols[c][i], "item") else cols[c][i] for c in names])
+
+
+# ---------------------------------------------------------------------------------------------
+# the study
+
+
+def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Callable[[str], None] = print) -> dict:
+    """Run the study into ``out``; returns ``{"report", "results", "figures", "wall_s"}``."""
+    from .evaluation import save_laps
+    from .maps import load_map
+    from .online import car_supervisor
+
+    config.validate()
+    out = Path(out)
+    if out.exists() and any(out.iterdir()):
+        if not force:
+            raise SupsafeError(f"{out}: output directory exists (use --force to replace it)")
+        _clear(out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    env1 = load_map(config.env1, require_centerline=True)
+    env2 = load_map(config.env2, require_centerline=True)
+    t = time.perf_counter()
+    supervisor = car_supervisor(env1, profile=config.kernel_profile)
+    log(f"car supervisor for {env1.name} ({config.kernel_profile} kernel, car model): {time.perf_counter() - t:.1f} s")
+
+    agents, training = {}, {}
+    agents["baseline"], training["baseline"] = _train_baseline(config, out, log)
+    for schedule in config.schedules:
+        name = f"supervisor-{schedule}"
+        agents[name], training[name] = _train_online(config, schedule, env1, supervisor, out, log)
+
+    tests = {}
+    (out / "tests").mkdir(exist_ok=True)
+    for name, agent in agents.items():
+        for env_key, track, speed in (("env1", env1, config.test_speed_env1), ("env2", env2, config.test_speed_env2)):
+            for world in _WORLDS:
+                metrics, laps = _test(agent, track, speed, world, config)
+                save_laps(out / "tests" / f"{name}-{env_key}-{world}_laps.npz", laps)
+                tests[(name, env_key, world)] = metrics
+                log(f"test {name} on {track.name} ({world}, {speed} m/s): success {metrics['success_rate']:.0%}, "
+                    f"distance {metrics['distance_m']:.1f} m, mean |steer| {metrics['mean_abs_steering']:.3f}, "
+                    f"curvature {metrics['total_curvature']:.1f}")
+    wall = time.perf_counter() - started
+    results = {
+        "config": config.to_dict(),
+        "reality_profile": config.profile().to_dict(),
+        "zone_mu_env1": None,
+        "training": training,
+        "tests": [{"agent": a, "env": e, "world": w, **m} for (a, e, w), m in tests.items()],
+        "wall_s": wall,
+    }
+    from .reality import RealityEnv
+
+    probe = RealityEnv(track_map=env1, profile=config.profile(), time_limit=None)
+    results["zone_mu_env1"] = list(probe.zone_mu)
+    probe.close()
+    (out / "results.json").write_text(json.dumps(results, indent=2, default=_json_default) + "\n", encoding="utf-8")
+    figures = make_figures(out, config, list(agents), env1, env2)
+    report = write_report(out / "report.md", config, results, figures)
+    return {"report": report, "results": results, "figures": figures, "wall_s": wall}
+
+
+def _json_default(v):
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating,)):
+        return float(v)
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
+
+
+def _clear(out: Path) -> None:
+    import shutil
+
+    known = {"baseline", "tests", "figures", "results.json", "report.md"}
+    others = [p.name for p in out.iterdir() if p.name not in known and not p.name.startswith("online-")]
+    if others:
+        raise SupsafeError(f"{out}: --force only replaces a previous study; it also holds {', '.join(sorted(others)[:5])}")
+    for p in out.iterdir():
+        shutil.rmtree(p) if p.is_dir() else p.unlink()
+
+
+# ---------------------------------------------------------------------------------------------
+# figures and report
+
+_AGENT_COLOURS = {"baseline": "tab:red", "supervisor-paper": "tab:blue", "supervisor-continuous": "tab:green"}
+_AGENT_LABELS = {"baseline": "baseline (sim-trained, transferred)", "supervisor-paper": "supervisor, paper schedule",
+                 "supervisor-continuous": "supervisor, continuous schedule"}
+
+
+def _figure(w: float, h: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(w, h), dpi=110)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def plot_online_rewards(out: Path, schedules, path: Path) -> Path:
+    """Training reward per 20 steps of each online run (-1 per intervention)."""
+    from .plots import window_sums
+
+    fig = _figure(7.0, 3.2)
+    ax = fig.add_subplot(1, 1, 1)
+    for schedule in schedules:
+        steps = _read_columns(out / f"online-{schedule}" / "steps.csv")
+        x, y = window_sums(steps["reward"], 20)
+        name = f"supervisor-{schedule}"
+        ax.plot(x, y, color=_AGENT_COLOURS[name], lw=1.2, marker="o", ms=2.5, label=_AGENT_LABELS[name])
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("training step (10 Hz)")
+    ax.set_ylabel("reward / 20 steps")
+    ax.set_title("online training on the reality profile (environment 1)", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    return path
+
+
+def _read_columns(path: Path) -> dict:
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], rows[1:]
+    out = {}
+    for k, name in enumerate(header):
+        try:
+            out[name] = np.array([float(r[k]) for r in body])
+        except ValueError:
+            out[name] = np.array([r[k] for r in body])
+    return out
+
+
+def make_figures(out: Path, config: RealStudyConfig, agent_names, env1, env2) -> dict:
+    from .evaluation import load_laps
+    from .plots import plot_trajectories
+
+    fig_dir = out / "figures"
+    figures = {"training_rewards": plot_online_rewards(out, config.schedules, fig_dir / "training_rewards.png")}
+    for env_key, track in (("env1", env1), ("env2", env2)):
+        for world in _WORLDS:
+            paths, crashes = {}, {}
+            for name in agent_names:
+                laps = load_laps(out / "tests" / f"{name}-{env_key}-{world}_laps.npz")
+                label = _AGENT_LABELS[name]
+                paths[label] = laps["paths"][:1]  # one lap per agent keeps the figure readable
+                crashes[label] = [p[-1] for p, c in zip(laps["paths"], laps["crashed"]) if c]
+            figures[f"trajectories_{env_key}_{world}"] = plot_trajectories(
+                track, paths, fig_dir / f"trajectories_{env_key}_{world}.png", crashes=crashes)
+    # what the supervised agents drove while learning (interventions included)
+    online = {}
+    for schedule in config.schedules:
+        traj = np.load(out / f"online-{schedule}" / "trajectory.npy")
+        online[_AGENT_LABELS[f"supervisor-{schedule}"]] = [traj[:, 1:3]]
+    figures["online_training_paths"] = plot_trajectories(env1, online, fig_dir / "online_training_paths.png")
+    return figures
+
+
+def _fmt(v, f) -> str:
+    return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, f)
+
+
+def write_report(path: Path, config: RealStudyConfig, results: dict, figures: dict) -> Path:
+    tests = {(t["agent"], t["env"], t["world"]): t for t in results["tests"]}
+    agents = ["baseline"] + [f"supervisor-{s}" for s in config.schedules]
+    prof = results["reality_profile"]
+    lines = [
+        f"# supsafe real-car study, reality profile{' (quick version)' if config.quick else ''}",
+        "",
+        f"Environment 1 `{config.env1}` (trained on), environment 2 `{config.env2}` (unseen). Baseline: "
+        f"{config.baseline_steps} steps of conventional TD3 in the nominal simulator, transferred. Supervised: "
+        f"trained online for {config.train_laps:g} laps of environment 1 at {config.train_speed:g} m/s on the "
+        f"reality profile ({'simulated clock' if config.simulated_clock else 'wall-clock real time'}), kernel "
+        f"`{config.kernel_profile}` over the authors' car model. Tests: {config.test_laps} laps per agent, "
+        f"supervisor removed, environment 1 at {config.test_speed_env1:g} m/s and environment 2 at "
+        f"{config.test_speed_env2:g} m/s. Wall time of the study {results['wall_s']:.0f} s.",
+        "",
+        "Reality profile: friction zones μ = " + ", ".join(f"{m:.2f}" for m in results["zone_mu_env1"])
+        + f" (environment 1; drawn from {prof['mu_range']}), m {prof['mass']} kg, a_max {prof['a_max']} m/s², "
+        f"+{prof['extra_steer_delay_steps']} steps steering delay, servo offset {prof['servo_offset']} rad, speed lag "
+        f"{prof['speed_lag_s']} s, LiDAR σ {prof['lidar_noise']} m and {prof['lidar_dropout']:.0%} dropouts, pose "
+        f"σ {prof['pose_noise_xy']} m / {prof['pose_noise_yaw']} rad, {prof['pose_latency_s'] * 1e3:.0f} ms pose "
+        f"latency, period jitter σ {prof['period_jitter_s'] * 1e3:.0f} ms.",
+        "",
+        "## Online training (reality profile, environment 1)",
+        "",
+        "| agent | steps | laps | driving time [s] | interventions | crashes | updates | updates / driving tick | stops to train | tick p50 [ms] | tick p99 [ms] | missed deadlines |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name in agents[1:]:
+        s = results["training"][name]
+        lines.append(
+            f"| {_AGENT_LABELS[name]} | {s['steps']} | {s['laps']:.2f} | {s['wall_s']:.0f} | {s['interventions']} | "
+            f"**{s['crashes']}** | {s['updates']} | {s['updates_per_driving_tick']:.1f} | {s['training_stops']} | "
+            f"{_fmt(s['tick_p50_ms'], '.2f')} | {_fmt(s['tick_p99_ms'], '.2f')} | {s['missed_deadlines']} |")
+    b = results["training"]["baseline"]
+    lines += ["", f"Baseline training (nominal simulator): {b['steps']} steps, {b['training_crashes']} crashes.", ""]
+    lines += ["## Test laps (supervisor removed)", ""]
+    header = "| agent | metric | env 1 simulation | env 1 reality | env 2 simulation | env 2 reality | paper (env 1, car) |"
+    lines += [header, "|---|---|---|---|---|---|---|"]
+    for name in agents:
+        rows = list(_METRICS) + [("success_rate", "success rate", ".0%"), ("crashes", "crashes", "d")]
+        for key, label, f in rows:
+            vals = [_fmt(tests[(name, e, w)].get(key), f) for e in ("env1", "env2") for w in _WORLDS]
+            paper_key = "supervisor" if name.startswith("supervisor") else "baseline"
+            paper = PAPER_REAL[paper_key].get(key)
+            lines.append(f"| {_AGENT_LABELS[name]} | {label} | " + " | ".join(vals) + f" | {_fmt(paper, f) if paper is not None else '—'} |")
+    lines += ["", "Metrics are means over the completed test laps (all laps when none completed); mean |steering| "
+              "over every step driven; distance and total curvature from the driven path (`supsafe.metrics`).", ""]
+    lines += ["## Against the paper's figures", ""]
+    for name in agents[1:]:
+        s = results["training"][name]
+        lines.append(f"- {_AGENT_LABELS[name]}: crashes during online training: **{s['crashes']}** (paper: none).")
+    for name in agents[1:]:
+        for e in ("env1", "env2"):
+            t_b, t_s = tests[("baseline", e, "reality")], tests[(name, e, "reality")]
+            if not (t_b["completed"] and t_s["completed"]):
+                lines.append(f"- {_AGENT_LABELS[name]} vs baseline, {e} reality: not comparable — completed laps "
+                             f"{t_s['completed']}/{t_s['laps']} vs {t_b['completed']}/{t_b['laps']} (the path metrics "
+                             "compare completed laps).")
+                continue
+            parts = []
+            for key, label, _ in _METRICS:
+                if key == "lap_time_s":
+                    continue
+                vb, vs = t_b.get(key), t_s.get(key)
+                if vb is None or vs is None:
+                    parts.append(f"{label}: n/a")
+                    continue
+                parts.append(f"{label} {vs:.3g} {'<' if vs < vb else '≥'} {vb:.3g} ({'as the paper' if vs < vb else 'not reached'})")
+            lines.append(f"- {_AGENT_LABELS[name]} vs baseline, {e} reality: " + "; ".join(parts) + ".")
+    lines += ["", "The paper (environment 1, real car, baseline vs supervisor): distance 65.7 vs 61.6 m, lap time "
+              "35.5 vs 32.5 s, mean |steering| 0.22 vs 0.06 rad, total curvature 207.5 vs 86.3 1/m.", "", "## Figures", ""]
+    for key, fig in figures.items():
+        lines += [f"![{key}]({Path(fig).relative_to(path.parent).as_posix()})", ""]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# command line (registered by supsafe.cli.reproduce as `reproduce real`)
+
+
+def add_cli(sub) -> None:
+    """Add the ``real`` target to ``supsafe reproduce``."""
+    p = sub.add_parser(
+        "real",
+        help="the real-car study on the reality-profile simulator: transferred baseline vs online supervised training",
+        description="Trains the baseline in the nominal simulator, trains supervised agents online in real time on "
+        "the reality profile (paper and continuous schedules), tests all of them in simulation and reality on both "
+        "environments, and writes OUT/report.md with the paper's table and figures.",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (must not exist or be empty)")
+    p.add_argument("--quick", action="store_true", help="a few-minute version of the same pipeline")
+    p.add_argument("--baseline-steps", type=int, default=None, help="baseline training steps (default 30000; --quick 3000)")
+    p.add_argument("--train-laps", type=float, default=None, help="online training laps (default 2; --quick 1)")
+    p.add_argument("--test-laps", type=int, default=None, help="test laps per agent, env and world (default 5; --quick 2)")
+    p.add_argument("--schedules", nargs="+", choices=("paper", "continuous"), default=None,
+                   help="online schedules to train (default both)")
+    p.add_argument("--mode", choices=("thread", "interleaved"), default="thread",
+                   help="how the continuous schedule trains between ticks (default thread)")
+    p.add_argument("--kernel-profile", choices=("robust", "paper"), default="robust")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--simulated-clock", action="store_true",
+                   help="run the online phase on a simulated clock (fast, deterministic) instead of in real time")
+    p.add_argument("--force", action="store_true", help="replace a previous study in DIR")
+    p.add_argument("--json", action="store_true", help="end with one JSON object (report path, wall_s)")
+    p.set_defaults(func=_cli_real)
+
+
+def _cli_real(args) -> int:
+    import sys
+
+    overrides = {k: v for k, v in {
+        "baseline_steps": args.baseline_steps, "train_laps": args.train_laps, "test_laps": args.test_laps,
+        "schedules": tuple(args.schedules) if args.schedules else None,
+    }.items() if v is not None}
+    overrides.update(mode=args.mode, kernel_profile=args.kernel_profile, seed=args.seed,
+                     simulated_clock=bool(args.simulated_clock))
+    config = RealStudyConfig.quick_version(**overrides) if args.quick else RealStudyConfig(**overrides)
+    result = run_real_study(config, args.out, force=args.force, log=lambda m: print(m, file=sys.stderr, flush=True))
+    if args.json:
+        print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"]}))
+    else:
+        print(f"real-car study done in {result['wall_s']:.0f} s; report: {result['report']}")
+    return 0
