@@ -23,3 +23,12 @@ add_test(NAME install_and_build_example
           -DGENERATOR=${CMAKE_GENERATOR} -DEIGEN_DIR=${Eigen3_DIR}
           -P ${CMAKE_CURRENT_SOURCE_DIR}/install_example.cmake)
 set_tests_properties(install_and_build_example PROPERTIES TIMEOUT 600)
+
+if(SUPSAFE_BUILD_PYTHON)
+  # The Python twin of the C++ example runs against the build tree.
+  add_test(NAME python_example_supervised_loop
+    COMMAND ${Python_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/python/supervised_loop.py
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(python_example_supervised_loop PROPERTIES
+    ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python:${CMAKE_BINARY_DIR}/python" TIMEOUT 600)
+endif()
