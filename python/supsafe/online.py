@@ -375,9 +375,11 @@ class OnlineTrainer:
         self.ticks = 0
         self.steps = 0              # driving steps the agent acted in (training or not)
         self.transitions = 0        # transitions handed to the trainer
-        self.stored = 0             # transitions added to the buffer
-        self.updates = 0
-        self.dropped_updates = 0    # granted but dropped (backlog cap, or not ready to learn)
+        self._stored = 0            # transitions added to the buffer
+        self._updates = 0
+        self._dropped = 0           # updates granted but dropped (backlog cap, or not ready to learn)
+        self.lost_transitions = 0   # process mode: the ring was full (the trainer process stalled)
+        self._backend: Optional[_ProcessBackend] = None
         self.interventions = 0
         self.no_safe_action = 0
         self.missed_deadlines = 0
@@ -447,8 +449,14 @@ class OnlineTrainer:
             o, a, r, term = self._pending
             self._pending = None
             if cfg.train:
-                self._queue.append((o, a, r, obs, term))
-                self.transitions += 1
+                if self._backend is not None:
+                    if self._backend.push(o, a, r, obs, term):
+                        self.transitions += 1
+                    else:
+                        self.lost_transitions += 1
+                else:
+                    self._queue.append((o, a, r, obs, term))
+                    self.transitions += 1
 
         # --- paper schedule: stop every paper_steps steps until the updates ran and the car stands
         if cfg.schedule == "paper" and cfg.train:
@@ -458,8 +466,7 @@ class OnlineTrainer:
                 self.episodes += 1  # the car stops: the learner's episode ends (truncated, it bootstraps)
                 self._grant(cfg.paper_updates, cap=False)
             if self._pausing:
-                with self._lock:
-                    busy = self._credits > 0
+                busy = self.pending_updates() > 0
                 if busy or abs(state[3]) > cfg.stop_speed:
                     steer = self._pp.steer(state[0], state[1], state[4])
                     return self._finish(Command(steer, 0.0, "training_stop", tick=k), c0, now, state)
@@ -473,7 +480,9 @@ class OnlineTrainer:
             if cfg.train and self.steps < self._learning_starts:
                 action = self.agent.random_action()
             else:
-                action = self.agent.act(obs, explore=cfg.train and cfg.explore)
+                explore = cfg.train and cfg.explore
+                action = (self._backend.actor.act(obs, explore) if self._backend is not None
+                          else self.agent.act(obs, explore=explore))
             a1 = self.clock()
             self._act_times.append(a1 - a0)
             # The median of recent forward passes: one preempted pass must not make every later
@@ -535,12 +544,15 @@ class OnlineTrainer:
     def _grant(self, n: int, cap: bool) -> None:
         if n <= 0:
             return
+        if self._backend is not None:
+            self._backend.grant(n, cap)
+            return
         with self._lock:
             self._credits += n
             if cap:
                 limit = self.config.max_backlog_ticks * self.config.updates_per_tick
                 if self._credits > limit:
-                    self.dropped_updates += self._credits - limit
+                    self._dropped += self._credits - limit
                     self._credits = limit
         self._wake.set()
 
@@ -549,10 +561,10 @@ class OnlineTrainer:
         while q:
             o, a, r, o2, term = q.popleft()
             self.buffer.add(o, a, r, o2, term)
-            self.stored += 1
+            self._stored += 1
 
     def _ready(self) -> bool:
-        return len(self.buffer) > 0 and self.stored >= max(self._learning_starts, 1)
+        return len(self.buffer) > 0 and self._stored >= max(self._learning_starts, 1)
 
     def _update_once(self) -> bool:
         """Drain the queue and run one update if one is granted; False when there was none to run."""
@@ -563,7 +575,7 @@ class OnlineTrainer:
             self._drain()
             if not self._ready():
                 with self._lock:
-                    self.dropped_updates += self._credits
+                    self._dropped += self._credits
                     self._credits = 0
                 return False
             u0 = self.clock()
@@ -572,12 +584,29 @@ class OnlineTrainer:
             self._update_est = float(np.median(self._update_times))
         with self._lock:
             self._credits -= 1
-            self.updates += 1
+            self._updates += 1
         return True
 
     def pending_updates(self) -> int:
+        if self._backend is not None:
+            return self._backend.pending()
         with self._lock:
             return self._credits
+
+    @property
+    def updates(self) -> int:
+        """TD3 updates run so far."""
+        return self._backend.updates if self._backend is not None else self._updates
+
+    @property
+    def stored(self) -> int:
+        """Transitions added to the replay buffer so far."""
+        return self._backend.stored if self._backend is not None else self._stored
+
+    @property
+    def dropped_updates(self) -> int:
+        """Updates granted but not run (backlog cap, or not ready to learn yet)."""
+        return self._backend.dropped_total if self._backend is not None else self._dropped
 
     def train_until(self, t_end: float) -> int:
         """Time-sliced training in the caller's thread: run granted updates while one more still
@@ -595,9 +624,20 @@ class OnlineTrainer:
             self._do_checkpoint()
         return n
 
-    def start(self) -> None:
-        """Train in a background thread until :meth:`stop`."""
-        if not self.config.train or self._thread is not None:
+    def start(self, mode: str = "thread") -> None:
+        """Train in the background until :meth:`stop`: ``"thread"`` — a worker thread of this
+        process (torch releases the GIL inside its kernels; the GIL switch interval is lowered while
+        it runs); ``"process"`` — a child process (the control loop never waits for the GIL; the
+        actor reaches it through shared memory)."""
+        if mode not in ("thread", "process"):
+            raise SupsafeError(f"mode must be thread or process, got {mode!r}")
+        if not self.config.train or self.running:
+            return
+        if mode == "process":
+            with self._update_lock:
+                self._drain()  # the child starts from the buffer as it is now
+            self._backend = _ProcessBackend(self)
+            self._backend_base = (self._updates, self._stored, self._dropped)
             return
         self._stopping = False
         if self.config.worker_switch_interval_s is not None:
@@ -607,7 +647,15 @@ class OnlineTrainer:
         self._thread.start()
 
     def stop(self, drain: bool = True) -> None:
-        """Stop the worker (after the update it is running) and store every queued transition."""
+        """Stop the background training (after the update it is running) and store every queued
+        transition (process mode: the child's agent and buffer replace this process's)."""
+        if self._backend is not None:
+            b, self._backend = self._backend, None
+            u0, s0, d0 = self._backend_base
+            try:
+                b.stop(self)
+            finally:
+                self._updates, self._stored, self._dropped = u0 + b.updates, s0 + b.stored, d0 + b.dropped_total
         if self._thread is not None:
             self._stopping = True
             self._wake.set()
@@ -623,7 +671,7 @@ class OnlineTrainer:
 
     @property
     def running(self) -> bool:
-        return self._thread is not None
+        return self._thread is not None or self._backend is not None
 
     def _worker(self) -> None:
         try:
@@ -641,6 +689,8 @@ class OnlineTrainer:
             self._worker_error = exc
 
     def _raise_worker_error(self) -> None:
+        if self._backend is not None and not self._backend.alive():
+            raise SupsafeError("the online trainer's process died")
         if self._worker_error is not None:
             exc, self._worker_error = self._worker_error, None
             raise SupsafeError(f"the online trainer's worker failed: {type(exc).__name__}: {exc}") from exc
@@ -650,6 +700,10 @@ class OnlineTrainer:
         """Save the agent and replay buffer (:func:`supsafe.checkpoint.save_checkpoint`). With a
         worker running the save happens between its updates; ``wait`` blocks until it is written
         (never call that from a tick). Without a worker it is written now."""
+        if self._backend is not None:
+            self._backend.checkpoint(path, {"online": self.summary(), "config": self.config.to_dict(), **(extra or {})},
+                                     wait)
+            return
         if self._thread is None:
             self._checkpoint_request = (path, extra, None)
             self._do_checkpoint()
@@ -690,6 +744,7 @@ class OnlineTrainer:
             "updates": self.updates,
             "updates_per_driving_tick": self.updates / driving if driving else 0.0,
             "dropped_updates": self.dropped_updates,
+            "lost_transitions": self.lost_transitions,
             "interventions": self.interventions,
             "no_safe_action": self.no_safe_action,
             "missed_deadlines": self.missed_deadlines,
@@ -746,16 +801,39 @@ def car_vehicle_params(overrides: Optional[dict] = None):
     return params_from_dict({**CAR_MODEL, **(overrides or {})})
 
 
-def car_supervisor(track_map, *, profile: str = "robust", vehicle=None, kernel=None, cache_dir=None):
+def car_supervisor(track_map, *, profile: str = "robust", vehicle=None, kernel=None, cache_dir=None,
+                   hold_periods: int = 2, period_s: float = 0.1):
     """A supervisor for a real car on ``track_map``: the kernel (built once and cached, or loaded
-    from ``kernel``, a file) over :func:`car_vehicle_params` unless ``vehicle`` says otherwise."""
-    from .supervisor import kernel_params, make_supervisor
+    from ``kernel``, a file) over :func:`car_vehicle_params` unless ``vehicle`` says otherwise.
 
-    vp = vehicle if vehicle is not None else car_vehicle_params()
+    ``hold_periods``: the robust check certifies the agent's action held for that many control
+    periods — in the kernel after each, drivable all along — so that a tick that comes up to
+    ``(hold_periods - 1) · period_s`` late (a loaded computer; the F1Tenth mux drops a driver after
+    0.2 s anyway) still finds the car in the kernel. The nominal check (one period) trusts every
+    tick to be on time. The paper profile's check (0.25 s and 0.5 s) is kept as it is."""
+    from . import _core
+    from .supervisor import get_kernel, kernel_params, make_supervisor
+
+    if isinstance(hold_periods, bool) or not isinstance(hold_periods, int) or not 1 <= hold_periods <= 5:
+        raise SupsafeError(f"hold_periods must be an integer in [1, 5], got {hold_periods!r}")
     if kernel is not None:
-        return make_supervisor(track_map, kernel, cache_dir=cache_dir)
-    return make_supervisor(track_map, profile=profile, cache_dir=cache_dir,
-                           params=kernel_params(profile, vehicle=vp))
+        from pathlib import Path
+
+        path = Path(kernel)
+        if not path.is_file():
+            raise SupsafeError(f"{path}: kernel file not found")
+        try:
+            k = _core.ViabilityKernel.load(str(path), track_map.grid)
+        except (RuntimeError, ValueError) as exc:
+            raise SupsafeError(f"{path}: {str(exc).removeprefix('supsafe: ')}") from None
+    else:
+        vp = vehicle if vehicle is not None else car_vehicle_params()
+        k, _ = get_kernel(track_map, kernel_params(profile, vehicle=vp), cache_dir=cache_dir)
+    params = _core.SupervisorParams.for_kernel(k.params)
+    if k.params.to_dict()["profile"] == "robust" and hold_periods > 1:
+        params.horizon = hold_periods * period_s
+        params.kernel_check_times = [(i + 1) * period_s for i in range(hold_periods)]
+    return make_supervisor(track_map, k, supervisor_params=params)
 
 
 def make_trainer(agent, supervisor, track_map, config: Optional[OnlineConfig] = None, *, vehicle=None,
@@ -765,3 +843,281 @@ def make_trainer(agent, supervisor, track_map, config: Optional[OnlineConfig] = 
     vp = vehicle if vehicle is not None else car_vehicle_params()
     est = StateEstimator(vp, dt=0.01, steer_delay_steps=2, predict=predict)
     return OnlineTrainer(agent, supervisor, track_map.centerline, config, buffer=buffer, estimator=est, clock=clock)
+
+
+# ---------------------------------------------------------------------------------------------
+# training in a child process
+
+
+_C_WRITTEN, _C_GRANTED, _C_DONE, _C_STORED, _C_SEQ, _C_STOP, _C_DROPPED, _C_ERROR = range(8)
+_RING_ROWS = 4096
+
+
+class _ActorView:
+    """The agent's actor for the control process: a numpy forward pass over a local copy of the
+    parameters, refreshed from shared memory when the trainer published new ones (a sequence
+    counter, odd while writing: a torn copy is never used)."""
+
+    def __init__(self, shared: np.ndarray, counters: np.ndarray, sizes, noise: float, seed: int) -> None:
+        self._shared, self._ctr = shared, counters
+        self._flat = shared.copy()
+        self._seq = int(counters[_C_SEQ])
+        self._layers = []
+        off = 0
+        for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+            W = self._flat[off:off + n_in * n_out].reshape(n_in, n_out)
+            off += n_in * n_out
+            b = self._flat[off:off + n_out]
+            off += n_out
+            self._layers.append((W, b))
+        self._noise = float(noise)
+        self._rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xAC7]))
+
+    def refresh(self) -> None:
+        s1 = int(self._ctr[_C_SEQ])
+        if s1 == self._seq or s1 & 1:
+            return
+        tmp = self._shared.copy()
+        if int(self._ctr[_C_SEQ]) == s1:  # not rewritten meanwhile
+            self._flat[:] = tmp
+            self._seq = s1
+
+    def act(self, obs: np.ndarray, explore: bool) -> np.ndarray:
+        self.refresh()
+        h = np.asarray(obs, dtype=np.float32)
+        last = len(self._layers) - 1
+        for k, (W, b) in enumerate(self._layers):
+            h = h @ W + b
+            if k < last:
+                np.maximum(h, 0.0, out=h)
+        a = np.tanh(h)
+        if explore and self._noise > 0:
+            a = np.clip(a + self._rng.normal(0.0, self._noise, a.shape).astype(np.float32), -1.0, 1.0)
+        return a
+
+
+class _ProcessBackend:
+    """TD3 updates in a child process, so that training never holds the control loop's GIL.
+
+    Shared memory carries the transitions (a ring the control loop appends to), the actor's
+    parameters (published by the trainer after every actor update) and counters with one writer
+    each (rows written, updates granted / done, transitions stored, parameter sequence, stop,
+    dropped, error). A pipe carries checkpoints and, at the end, the trained agent and buffer back
+    into the control process's objects."""
+
+    def __init__(self, trainer: "OnlineTrainer") -> None:
+        import multiprocessing as mp
+        from multiprocessing import shared_memory
+
+        agent, buffer = trainer.agent, trainer.buffer
+        self._width = buffer.layout.width
+        self._layout = buffer.layout
+        n_par = int(agent.actor.data.numel())
+        self._shm = [shared_memory.SharedMemory(create=True, size=max(1, size)) for size in
+                     (_RING_ROWS * self._width * 4, n_par * 4, 8 * 8)]
+        self._ring = np.ndarray((_RING_ROWS, self._width), np.float32, buffer=self._shm[0].buf)
+        self._par = np.ndarray((n_par,), np.float32, buffer=self._shm[1].buf)
+        self._ctr = np.ndarray((8,), np.int64, buffer=self._shm[2].buf)
+        self._ctr[:] = 0
+        self._par[:] = agent.actor.data.detach().cpu().numpy()
+        self.actor = _ActorView(self._par, self._ctr, [agent.obs_dim, *agent.config.hidden_sizes, agent.act_dim],
+                                agent.config.exploration_noise, agent.config.seed)
+        ctx = mp.get_context("spawn")
+        self._wake = ctx.Event()
+        self._conn, child = ctx.Pipe()
+        spec = {
+            "shm": [s.name for s in self._shm], "width": self._width, "n_par": n_par,
+            # bytes, not tensors: pickling tensors to a spawned process shares their storage
+            # through file descriptors, which is fragile; the child loads these weights-only
+            "agent": _to_bytes(agent.state_dict()), "buffer": buffer.state_dict(),
+            "learning_starts": int(trainer._learning_starts),
+        }
+        self._proc = ctx.Process(target=_process_main, args=(spec, child, self._wake), name="supsafe-online-trainer",
+                                 daemon=True)
+        self._proc.start()
+        child.close()
+        self._limit = trainer.config.max_backlog_ticks * trainer.config.updates_per_tick
+        self.dropped = 0
+        self._final = (0, 0, 0)
+
+    # control-process side ------------------------------------------------------------------
+    def push(self, obs, action, reward, next_obs, terminated) -> bool:
+        w = int(self._ctr[_C_WRITTEN])
+        if w - int(self._ctr[_C_STORED]) >= _RING_ROWS:
+            return False  # the trainer is more than _RING_ROWS transitions behind: it is not running
+        row = self._ring[w % _RING_ROWS]
+        L = self._layout
+        row[L.obs] = obs
+        row[L.action] = action
+        row[L.reward] = reward
+        row[L.next_obs] = next_obs
+        row[L.terminated] = float(terminated)
+        self._ctr[_C_WRITTEN] = w + 1  # after the row: the trainer reads only complete rows
+        return True
+
+    def grant(self, n: int, cap: bool) -> None:
+        g = int(self._ctr[_C_GRANTED]) + n
+        if cap:
+            done = int(self._ctr[_C_DONE])
+            if g - done > self._limit:
+                self.dropped += g - done - self._limit
+                g = done + self._limit
+        self._ctr[_C_GRANTED] = g
+        self._wake.set()
+
+    def pending(self) -> int:
+        return max(0, int(self._ctr[_C_GRANTED]) - int(self._ctr[_C_DONE])) if self._ctr is not None else 0
+
+    @property
+    def updates(self) -> int:
+        return int(self._ctr[_C_DONE]) if self._ctr is not None else self._final[0]
+
+    @property
+    def stored(self) -> int:
+        return int(self._ctr[_C_STORED]) if self._ctr is not None else self._final[1]
+
+    @property
+    def dropped_total(self) -> int:
+        return self.dropped + (int(self._ctr[_C_DROPPED]) if self._ctr is not None else self._final[2])
+
+    def alive(self) -> bool:
+        return self._proc.is_alive() and not self._ctr[_C_ERROR]
+
+    def checkpoint(self, path, extra: dict, wait: bool) -> None:
+        self._conn.send(("checkpoint", str(path), extra))
+        self._wake.set()
+        if wait:
+            self._reply("checkpointed")
+
+    def _reply(self, what: str, timeout: float = 120.0):
+        if not self._conn.poll(timeout):
+            raise SupsafeError(f"the online trainer's process did not answer ({what})")
+        kind, payload = self._conn.recv()
+        if kind == "error":
+            raise SupsafeError(f"the online trainer's process failed: {payload}")
+        return payload
+
+    def stop(self, trainer: "OnlineTrainer") -> None:
+        """Stop the child after it stored every transition; its agent and buffer replace ours."""
+        try:
+            self._ctr[_C_STOP] = 1
+            self._wake.set()
+            while True:  # checkpoint acknowledgements may still be queued before the final state
+                if not self._conn.poll(120.0):
+                    raise SupsafeError("the online trainer's process did not stop")
+                kind, payload = self._conn.recv()
+                if kind == "error":
+                    raise SupsafeError(f"the online trainer's process failed: {payload}")
+                if kind == "final":
+                    break
+            agent_state, buffer_state, losses = payload
+            trainer.agent.load_state_dict(_from_bytes(agent_state))
+            trainer.buffer.load_state_dict(buffer_state)
+            trainer.last_losses = losses
+        finally:
+            self._proc.join(10.0)
+            if self._proc.is_alive():
+                self._proc.kill()
+            self._conn.close()
+            # Keep the final counts, then drop every view of the shared memory before unmapping it.
+            self.dropped += max(0, int(self._ctr[_C_GRANTED]) - int(self._ctr[_C_DONE]))  # granted, never run
+            self._final = (int(self._ctr[_C_DONE]), int(self._ctr[_C_STORED]), int(self._ctr[_C_DROPPED]))
+            self._ring = self._par = self._ctr = None
+            self.actor = None
+            for s in self._shm:
+                s.close()
+                s.unlink()
+
+
+def _to_bytes(state: dict) -> bytes:
+    import io
+
+    import torch
+
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    return buf.getvalue()
+
+
+def _from_bytes(data: bytes) -> dict:
+    import io
+
+    import torch
+
+    return torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+
+
+def _process_main(spec: dict, conn, wake) -> None:
+    """The child: store the transitions it finds in the ring, run the updates granted, publish the
+    actor, answer checkpoint requests, and at stop send the agent and buffer back."""
+    from multiprocessing import shared_memory
+
+    import torch
+
+    from .checkpoint import save_checkpoint
+    from .replay_buffer import ReplayBuffer
+    from .td3 import TD3, TD3Config
+
+    shms = [shared_memory.SharedMemory(name=n) for n in spec["shm"]]
+    ctr = None
+    try:
+        torch.set_num_threads(1)
+        width = spec["width"]
+        ring = np.ndarray((_RING_ROWS, width), np.float32, buffer=shms[0].buf)
+        par = np.ndarray((spec["n_par"],), np.float32, buffer=shms[1].buf)
+        ctr = np.ndarray((8,), np.int64, buffer=shms[2].buf)
+        state = _from_bytes(spec["agent"])
+        agent = TD3(state["obs_dim"], state["act_dim"], TD3Config.from_dict(state["config"]))
+        agent.load_state_dict(state)
+        buffer = ReplayBuffer.from_state_dict(spec["buffer"])
+        L = buffer.layout
+        read = 0
+        losses: dict = {}
+        actor_updates = agent.actor_opt.step_count
+
+        def drain() -> None:
+            nonlocal read
+            w = int(ctr[_C_WRITTEN])
+            while read < w:
+                row = ring[read % _RING_ROWS]
+                buffer.add(row[L.obs], row[L.action], row[L.reward][0], row[L.next_obs], row[L.terminated][0] > 0.5)
+                read += 1
+            ctr[_C_STORED] = read
+
+        while True:
+            wake.wait(0.05)
+            wake.clear()
+            drain()
+            while int(ctr[_C_DONE]) < int(ctr[_C_GRANTED]) and not ctr[_C_STOP]:
+                drain()
+                if len(buffer) == 0 or read < max(spec["learning_starts"], 1):
+                    ctr[_C_DROPPED] += int(ctr[_C_GRANTED]) - int(ctr[_C_DONE])
+                    ctr[_C_DONE] = int(ctr[_C_GRANTED])
+                    break
+                losses = agent.update(buffer, 1)
+                ctr[_C_DONE] += 1
+                if agent.actor_opt.step_count != actor_updates:  # publish the new actor
+                    actor_updates = agent.actor_opt.step_count
+                    ctr[_C_SEQ] += 1
+                    par[:] = agent.actor.data.numpy()
+                    ctr[_C_SEQ] += 1
+            while conn.poll():
+                kind, path, extra = conn.recv()
+                if kind == "checkpoint":
+                    drain()
+                    save_checkpoint(path, agent, buffer=buffer, extra=extra)
+                    conn.send(("checkpointed", path))
+            if ctr[_C_STOP]:
+                drain()
+                conn.send(("final", (_to_bytes(agent.state_dict()), buffer.state_dict(), losses)))
+                return
+    except BaseException as exc:  # noqa: BLE001 - reported to the control process
+        try:
+            if ctr is not None:
+                ctr[_C_ERROR] = 1
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        except Exception:  # noqa: BLE001
+            pass
+    finally:
+        for s in shms:
+            s.close()

@@ -32,8 +32,8 @@ from .ros2 import conversions as C
 __all__ = ["MODES", "RealtimeDriver", "SimulatedClock", "save_recording", "load_recording", "RECORDING_COLUMNS",
            "export_driver_bundle"]
 
-#: How training runs between ticks.
-MODES = ("thread", "interleaved")
+#: How training runs between ticks: a worker thread, time-sliced in the control loop, or a child process.
+MODES = ("thread", "interleaved", "process")
 
 #: Columns of a recording (:func:`save_recording`), then ``obs_0 .. obs_{n-1}``.
 RECORDING_COLUMNS = ("tick", "time", "x", "y", "steer", "speed", "yaw", "yaw_rate", "slip", "pending_steer",
@@ -61,8 +61,8 @@ class RealtimeDriver:
     """Drives ``env`` (a :class:`~supsafe.reality.RealityEnv`, already reset where the run starts)
     with ``bridge`` (a :class:`~supsafe.ros2.bridge.MessageBridge` over the trainer) in real time.
 
-    ``mode``: ``"thread"`` (the trainer's worker thread trains) or ``"interleaved"`` (this loop
-    calls ``trainer.train_until`` up to each tick). The trainer's clock is the driver's; ``sleep``
+    ``mode``: ``"thread"`` (the trainer's worker thread trains), ``"interleaved"`` (this loop calls
+    ``trainer.train_until`` up to each tick) or ``"process"`` (a child process trains). The trainer's clock is the driver's; ``sleep``
     defaults to ``time.sleep``, or to the clock's own when it is a :class:`SimulatedClock`."""
 
     def __init__(self, env, bridge, *, mode: str = "thread", sleep: Optional[Callable[[float], None]] = None,
@@ -100,8 +100,8 @@ class RealtimeDriver:
         dt = env.settings.dt
         sim = lambda: env.simulator  # noqa: E731 - the active zone's simulator
         start_progress = sim().status(0).progress
-        if self.mode == "thread":
-            tr.start()
+        if self.mode in ("thread", "process"):
+            tr.start(self.mode)
         t0 = self.clock()
         next_tick = t0
         steps_done = 0

@@ -77,15 +77,19 @@ class RealStudyConfig:
     """Test laps per agent, environment and world."""
     schedules: tuple = ("paper", "continuous")
     """Online schedules trained (one agent each)."""
-    updates_per_tick: int = 20
-    """Continuous schedule: updates granted per tick."""
+    updates_per_tick: int = 1
+    """Continuous schedule: updates granted per tick. 1 = the paper schedule's budget (one update
+    per step), so the two agents differ only in when they train; the loop sustains 20 (``supsafe
+    bench online``), but with TD3 on ~700 transitions 5 or 20 updates per step learned less reliably
+    (3 seeds each, simulated clock: see the report)."""
     mode: str = "thread"
     """How the continuous schedule trains between ticks: ``thread`` or ``interleaved``."""
     kernel_profile: str = "robust"
     """Kernel profile of the car supervisor."""
-    range_scale: float = 10.0
-    """Observation: beam range / this, clipped to [0, 1] (the paper's simulation: 10 m; its car code
-    used 5 m)."""
+    range_scale: float = 5.0
+    """Observation: beam range / this, clipped to [0, 1]. The authors' car code used 5 m (their
+    simulation 10 m); with 10 m the agents trained on environment 1 failed on environment 2 in most
+    seeds."""
     seed: int = 0
     """Seed of the agents, the baseline's run and the reality profile (floor, noise)."""
     simulated_clock: bool = False
@@ -510,6 +514,9 @@ def add_cli(sub) -> None:
     p.add_argument("--test-laps", type=int, default=None, help="test laps per agent, env and world (default 5; --quick 2)")
     p.add_argument("--schedules", nargs="+", choices=("paper", "continuous"), default=None,
                    help="online schedules to train (default both)")
+    p.add_argument("--updates-per-tick", type=int, default=None,
+                   help="continuous schedule: updates per tick (default 1, the paper schedule's budget)")
+    p.add_argument("--range-scale", type=float, default=None, help="observation range scale [m] (default 5)")
     p.add_argument("--mode", choices=("thread", "interleaved"), default="thread",
                    help="how the continuous schedule trains between ticks (default thread)")
     p.add_argument("--kernel-profile", choices=("robust", "paper"), default="robust")
@@ -527,6 +534,7 @@ def _cli_real(args) -> int:
     overrides = {k: v for k, v in {
         "baseline_steps": args.baseline_steps, "train_laps": args.train_laps, "test_laps": args.test_laps,
         "schedules": tuple(args.schedules) if args.schedules else None,
+        "updates_per_tick": args.updates_per_tick, "range_scale": args.range_scale,
     }.items() if v is not None}
     overrides.update(mode=args.mode, kernel_profile=args.kernel_profile, seed=args.seed,
                      simulated_clock=bool(args.simulated_clock))

@@ -167,13 +167,19 @@ def test_decisions_equal_the_supervisors_on_the_same_inputs(kernel, track):
     assert log["intervened"].sum() == tr.interventions > 0  # a fresh agent needs correcting
 
 
-@pytest.mark.parametrize("mode", ["thread", "interleaved"])
+@pytest.mark.parametrize("mode", ["thread", "interleaved", "process"])
 def test_continuous_schedule_loses_no_transition(kernel, track, mode):
     env = F1TenthEnv(track_map=track, time_limit=None)
     tr = make(kernel, track, updates_per_tick=3)
-    if mode == "thread":
-        tr.start()
+    if mode != "interleaved":
+        tr.start(mode)
     drive(tr, env, 150, interleave=mode == "interleaved")
+    if mode == "process":  # the child needs a moment to start: let it run what is granted
+        import time
+
+        limit = time.monotonic() + 60.0
+        while tr.pending_updates() and time.monotonic() < limit:
+            time.sleep(0.02)
     tr.stop()
     log = tr.step_log()
     n = len(log["tick"])
@@ -184,8 +190,10 @@ def test_continuous_schedule_loses_no_transition(kernel, track, mode):
     np.testing.assert_array_equal(got.action[:, 0], (log["agent_steer"][:-1] / 0.4).astype(np.float32))
     np.testing.assert_array_equal(got.reward[:, 0], log["reward"][:-1])
     np.testing.assert_array_equal(got.terminated[:, 0], log["intervened"][:-1])
-    assert tr.updates > 0
     assert tr.updates + tr.dropped_updates + tr.pending_updates() == 3 * n
+    assert tr.updates > 0
+    # the agent here is the trained one (in process mode its state came back from the child)
+    assert tr.agent.updates == tr.updates
 
 
 def test_paper_schedule_stops_every_20_steps_to_train(kernel, track):

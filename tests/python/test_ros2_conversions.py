@@ -166,3 +166,41 @@ def test_supsafe_imports_without_rclpy_and_the_cli_says_so():
     assert res.returncode == 2, res.stderr
     lines = [ln for ln in res.stderr.strip().splitlines() if ln]
     assert len(lines) == 1 and "rclpy" in lines[0] and "ROS 2" in lines[0]
+
+
+def test_node_session_builds_runs_and_saves_without_ros(tmp_path, monkeypatch):
+    from supsafe.checkpoint import load_checkpoint
+    from supsafe.maps import load_map
+    from supsafe.ros2.node import DEFAULTS, build_session
+
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "kernels"))
+    t = [0.0]
+    params = {"map": "lab17", "kernel_profile": "paper", "out_dir": str(tmp_path / "run"), "updates_per_tick": 2}
+    s = build_session("train", params, clock=lambda: t[0])
+    assert s.trainer.config.schedule == DEFAULTS["schedule"] and s.trainer.config.updates_per_tick == 2
+    track = load_map("lab17")
+    x, y, yaw = track.start_pose
+    for k in range(30):
+        now = 0.1 * k
+        s.bridge.on_scan(C.make_laser_scan(np.full(1080, 1.2), -2.35, 4.7 / 1079, 0.0, 30.0, now), now)
+        s.bridge.on_odom(C.make_odometry(x + 0.2 * k, y, yaw, now, vx=2.0), now)
+        cmd, drive = s.bridge.tick(now)
+        s.trainer.train_until(t[0] + 1.0)  # nothing moves on this clock: granted updates all run
+        assert drive.drive.speed in (0.0, 2.0)
+    s.save(final=True)
+    run = tmp_path / "run"
+    for name in ("checkpoint.pt", "ticks.csv", "steps.csv", "recording.csv", "summary.json"):
+        assert (run / name).is_file(), name
+    ck = load_checkpoint(run / "checkpoint.pt")
+    assert len(ck.buffer) == 29 and ck.extra["ros_params"]["map"] == "lab17"
+    # drive: the trained agent, no training, no buffer
+    d = build_session("drive", {**params, "agent": str(run / "checkpoint.pt"), "out_dir": ""})
+    assert not d.trainer.config.train and d.trainer.buffer is None and d.out_dir is None
+    with pytest.raises(SupsafeError, match="drive needs an agent"):
+        build_session("drive", {"map": "lab17", "kernel_profile": "paper"})
+    with pytest.raises(SupsafeError, match="unknown node parameter"):
+        build_session("train", {"mapp": "lab17"})
+    with pytest.raises(SupsafeError, match="speed must be a number"):
+        build_session("train", {"map": "lab17", "speed": "fast"})
+    with pytest.raises(SupsafeError, match="role"):
+        build_session("fly", {})

@@ -1,0 +1,33 @@
+"""colcon (ament_python) package supsafe_ros: `ros2 run supsafe_ros train|drive`, `ros2 launch
+supsafe_ros supsafe_train.launch.py`. The node itself is supsafe.ros2.node from the supsafe Python
+package, which must be installed in the same Python (`python3 -m pip install <repo>`); the launch
+file is the one the package ships (python/supsafe/ros2/launch/)."""
+
+from pathlib import Path
+
+from setuptools import setup
+
+PACKAGE = "supsafe_ros"
+HERE = Path(__file__).resolve().parent
+LAUNCH = HERE.parents[1] / "python" / "supsafe" / "ros2" / "launch" / "supsafe_train.launch.py"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[PACKAGE],
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", [str(LAUNCH)]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    description="ROS 2 node of supsafe: online training under a safety supervisor on an F1Tenth car",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "train = supsafe_ros:main_train",
+            "drive = supsafe_ros:main_drive",
+        ],
+    },
+)
