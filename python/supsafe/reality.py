@@ -38,7 +38,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from .env import F1TenthEnv, _I, _STATUS_FIELDS, _TRAJECTORY_KEEP
+from .env import F1TenthEnv, _I, _TRAJECTORY_KEEP
 from .errors import SupsafeError
 from .sim import SimSettings, make_simulator
 

@@ -30,7 +30,7 @@ from .errors import SupsafeError
 from .ros2 import conversions as C
 
 __all__ = ["MODES", "RealtimeDriver", "SimulatedClock", "save_recording", "load_recording", "RECORDING_COLUMNS",
-           "export_driver_bundle"]
+           "export_driver_bundle", "write_columns"]
 
 #: How training runs between ticks: a worker thread, time-sliced in the control loop, or a child process.
 MODES = ("thread", "interleaved", "process")
@@ -191,6 +191,19 @@ class RealtimeDriver:
     def trajectory_array(self) -> np.ndarray:
         """[ticks, 7]: time, x, y, yaw, speed, steer (the true state after each tick's physics), collided."""
         return np.array(self.trajectory, dtype=np.float64).reshape(-1, 7)
+
+
+def write_columns(path, cols: dict) -> Path:
+    """Equal-length columns (name -> array) as a CSV with a header line."""
+    path = Path(path)
+    names = list(cols)
+    n = len(cols[names[0]]) if names else 0
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for i in range(n):
+            w.writerow([cols[c][i].item() if hasattr(cols[c][i], "item") else cols[c][i] for c in names])
+    return path
 
 
 def save_recording(path, step_log: dict) -> Path:

@@ -33,7 +33,7 @@ import csv
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -168,7 +168,7 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
     """One supervised agent trained online on the reality profile; returns (agent, summary)."""
     from .online import OnlineConfig, car_vehicle_params, make_trainer
     from .reality import RealityEnv
-    from .realtime import RealtimeDriver, SimulatedClock, save_recording
+    from .realtime import RealtimeDriver, SimulatedClock, save_recording, write_columns
     from .ros2.bridge import MessageBridge
     from .td3 import TD3, TD3Config
 
@@ -214,9 +214,9 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
                     "clock": "simulated" if config.simulated_clock else "wall"})
     trainer.checkpoint(run / "agent.pt", extra={"study": config.to_dict()})
     steps = trainer.step_log()
-    _write_columns(run / "steps.csv", {k: v for k, v in steps.items() if k != "obs"})
+    write_columns(run / "steps.csv", {k: v for k, v in steps.items() if k != "obs"})
     ticks = trainer.tick_log()
-    _write_columns(run / "ticks.csv", ticks)
+    write_columns(run / "ticks.csv", ticks)
     save_recording(run / "recording.csv", steps)
     np.save(run / "trajectory.npy", np.concatenate(trajectory) if trajectory else np.zeros((0, 7)))
     (run / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
@@ -242,16 +242,6 @@ def _test(agent, track, speed: float, world: str, config: RealStudyConfig) -> tu
         return evaluate_agent(agent, track, EvalConfig(laps=config.test_laps, time_limit_s=limit), env=env)
     finally:
         env.close()
-
-
-def _write_columns(path: Path, cols: dict) -> None:
-    names = list(cols)
-    n = len(cols[names[0]]) if names else 0
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(names)
-        for i in range(n):
-            w.writerow([cols[c][i].item() if hasattr(cols[c][i], "item") else cols[c][i] for c in names])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -388,9 +378,46 @@ def _read_columns(path: Path) -> dict:
     return out
 
 
+def plot_paths(track, paths: dict, path: Path, title: str, crashes: Optional[dict] = None) -> Path:
+    """Driven paths over the map image, one colour per agent (keys of :data:`_AGENT_LABELS`),
+    crash points marked x."""
+    fig = _figure(6.5, 5.5)
+    ax = fig.add_subplot(1, 1, 1)
+    img = np.asarray(track.image)
+    h, w = img.shape
+    ox, oy, res = track.origin[0], track.origin[1], track.resolution
+    ax.imshow(img, cmap="gray", origin="upper", extent=(ox, ox + w * res, oy, oy + h * res), vmin=0, vmax=255)
+    c = track.centerline_array
+    ax.plot(np.r_[c[:, 0], c[0, 0]], np.r_[c[:, 1], c[0, 1]], "--", color="0.6", lw=0.6)
+    pts = []
+    for name, group in paths.items():
+        for i, p in enumerate(group):
+            p = np.asarray(p)
+            if len(p):
+                pts.append(p[:, :2])
+                ax.plot(p[:, 0], p[:, 1], color=_AGENT_COLOURS[name], lw=0.9, alpha=0.8,
+                        label=_AGENT_LABELS[name] if i == 0 else None)
+        hits = (crashes or {}).get(name)
+        if hits:
+            hits = np.asarray(hits)
+            ax.scatter(hits[:, 0], hits[:, 1], marker="x", color=_AGENT_COLOURS[name], s=30, zorder=3)
+    if pts:
+        allp = np.concatenate(pts)
+        ax.set_xlim(allp[:, 0].min() - 1.0, allp[:, 0].max() + 1.0)
+        ax.set_ylim(allp[:, 1].min() - 1.0, allp[:, 1].max() + 1.0)
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    return path
+
+
 def make_figures(out: Path, config: RealStudyConfig, agent_names, env1, env2) -> dict:
     from .evaluation import load_laps
-    from .plots import plot_trajectories
 
     fig_dir = out / "figures"
     figures = {"training_rewards": plot_online_rewards(out, config.schedules, fig_dir / "training_rewards.png")}
@@ -399,17 +426,19 @@ def make_figures(out: Path, config: RealStudyConfig, agent_names, env1, env2) ->
             paths, crashes = {}, {}
             for name in agent_names:
                 laps = load_laps(out / "tests" / f"{name}-{env_key}-{world}_laps.npz")
-                label = _AGENT_LABELS[name]
-                paths[label] = laps["paths"][:1]  # one lap per agent keeps the figure readable
-                crashes[label] = [p[-1] for p, c in zip(laps["paths"], laps["crashed"]) if c]
-            figures[f"trajectories_{env_key}_{world}"] = plot_trajectories(
-                track, paths, fig_dir / f"trajectories_{env_key}_{world}.png", crashes=crashes)
+                paths[name] = laps["paths"][:1]  # one lap per agent keeps the figure readable
+                crashes[name] = [p[-1] for p, c in zip(laps["paths"], laps["crashed"]) if c]
+            figures[f"trajectories_{env_key}_{world}"] = plot_paths(
+                track, paths, fig_dir / f"trajectories_{env_key}_{world}.png",
+                f"test laps, {'environment 1' if env_key == 'env1' else 'environment 2 (unseen)'}, {world} "
+                "(supervisor removed; x: crashes over all test laps)", crashes)
     # what the supervised agents drove while learning (interventions included)
     online = {}
     for schedule in config.schedules:
         traj = np.load(out / f"online-{schedule}" / "trajectory.npy")
-        online[_AGENT_LABELS[f"supervisor-{schedule}"]] = [traj[:, 1:3]]
-    figures["online_training_paths"] = plot_trajectories(env1, online, fig_dir / "online_training_paths.png")
+        online[f"supervisor-{schedule}"] = [traj[:, 1:3]]
+    figures["online_training_paths"] = plot_paths(env1, online, fig_dir / "online_training_paths.png",
+                                                  "online training paths (reality profile, supervisor on)")
     return figures
 
 
@@ -430,7 +459,9 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
         f"reality profile ({'simulated clock' if config.simulated_clock else 'wall-clock real time'}), kernel "
         f"`{config.kernel_profile}` over the authors' car model. Tests: {config.test_laps} laps per agent, "
         f"supervisor removed, environment 1 at {config.test_speed_env1:g} m/s and environment 2 at "
-        f"{config.test_speed_env2:g} m/s. Wall time of the study {results['wall_s']:.0f} s.",
+        f"{config.test_speed_env2:g} m/s. One agent per method (seed {config.seed}); observation range scale "
+        f"{config.range_scale:g} m; continuous schedule {config.updates_per_tick} update(s) per tick. Wall time of "
+        f"the study {results['wall_s']:.0f} s.",
         "",
         "Reality profile: friction zones μ = " + ", ".join(f"{m:.2f}" for m in results["zone_mu_env1"])
         + f" (environment 1; drawn from {prof['mu_range']}), m {prof['mass']} kg, a_max {prof['a_max']} m/s², "

@@ -94,8 +94,7 @@ class Session:
 
     def save(self, final: bool = False) -> None:
         """Checkpoint (train) and logs. ``final``: also stops the trainer and writes the summary."""
-        from ..realtime import save_recording
-        from ..study_real import _write_columns
+        from ..realtime import save_recording, write_columns
 
         tr = self.trainer
         if final:
@@ -106,9 +105,9 @@ class Session:
         if self.role == "train":
             tr.checkpoint(self.out_dir / "checkpoint.pt", extra={"ros_params": self.params}, wait=final or not tr.running)
         if final:
-            _write_columns(self.out_dir / "ticks.csv", tr.tick_log())
+            write_columns(self.out_dir / "ticks.csv", tr.tick_log())
             steps = tr.step_log()
-            _write_columns(self.out_dir / "steps.csv", {k: v for k, v in steps.items() if k != "obs"})
+            write_columns(self.out_dir / "steps.csv", {k: v for k, v in steps.items() if k != "obs"})
             save_recording(self.out_dir / "recording.csv", steps)
             summary = {**tr.summary(), **self.bridge.counters(), "role": self.role}
             (self.out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
