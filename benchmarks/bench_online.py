@@ -1,6 +1,6 @@
 """Continuous online training at 10 Hz in real time: tick latency, updates per tick, deadlines.
 
-    python benchmarks/bench_online.py [--json] [--seconds 60] [--mode thread|interleaved] [--compare]
+    python benchmarks/bench_online.py [--json] [--seconds 60] [--mode interleaved|thread|process] [--compare]
 
 The same as `supsafe bench online`; see supsafe/bench/online.py for the protocol.
 """

@@ -392,6 +392,7 @@ class OnlineTrainer:
         self._update_est = 1e-3     # typical update [s]
         self._update_times: collections.deque = collections.deque(maxlen=63)
         self._ticks_log: list = []
+        self._cpu0 = 0.0
         self._steps_log: list = []
         self._obs_log: list = []
 
@@ -424,6 +425,7 @@ class OnlineTrainer:
         (default: ``clock()``); ``started``: when the tick began on ``clock`` (default: now on
         ``clock``; a scheduler passes the tick's scheduled time so that waking up late counts)."""
         c0 = self.clock() if started is None else float(started)
+        self._cpu0 = time.thread_time()  # the tick's own CPU time: its cost without preemption
         if now is None:
             now = self.clock()
         cfg = self.config
@@ -533,7 +535,7 @@ class OnlineTrainer:
         self.estimator.command(now, cmd.steer, cmd.speed)
         cmd.latency_s = self.clock() - c0
         self._ticks_log.append((cmd.tick, now, cmd.latency_s, COMMAND_SOURCES.index(cmd.source), cmd.steer,
-                                cmd.speed, self.updates))
+                                cmd.speed, self.updates, time.thread_time() - self._cpu0))
         return cmd
 
     def flush_pending(self) -> None:
@@ -734,6 +736,7 @@ class OnlineTrainer:
     # ---- reports ---------------------------------------------------------------------------
     def summary(self) -> dict:
         lat = np.array([t[2] for t in self._ticks_log]) * 1e3 if self._ticks_log else np.zeros(0)
+        cpu = np.array([t[7] for t in self._ticks_log]) * 1e3 if self._ticks_log else np.zeros(0)
         driving = sum(1 for t in self._ticks_log if COMMAND_SOURCES[t[3]] in ("agent", "intervened", "no_safe_action"))
         return {
             "schedule": self.config.schedule,
@@ -754,13 +757,15 @@ class OnlineTrainer:
             "tick_p50_ms": float(np.percentile(lat, 50)) if lat.size else None,
             "tick_p99_ms": float(np.percentile(lat, 99)) if lat.size else None,
             "tick_max_ms": float(lat.max()) if lat.size else None,
+            "tick_cpu_p50_ms": float(np.percentile(cpu, 50)) if cpu.size else None,
+            "tick_cpu_p99_ms": float(np.percentile(cpu, 99)) if cpu.size else None,
         }
 
     def tick_log(self) -> dict:
         """Per tick: ``tick``, ``time``, ``latency_s``, ``source`` (names), ``steer``, ``speed``,
-        ``updates`` (the update count when the tick ended)."""
+        ``updates`` (the update count when the tick ended), ``cpu_s`` (the tick's own CPU time)."""
         rows = self._ticks_log
-        cols = list(zip(*rows)) if rows else [()] * 7
+        cols = list(zip(*rows)) if rows else [()] * 8
         return {
             "tick": np.array(cols[0], dtype=np.int64),
             "time": np.array(cols[1], dtype=np.float64),
@@ -769,6 +774,7 @@ class OnlineTrainer:
             "steer": np.array(cols[4], dtype=np.float64),
             "speed": np.array(cols[5], dtype=np.float64),
             "updates": np.array(cols[6], dtype=np.int64),
+            "cpu_s": np.array(cols[7], dtype=np.float64),
         }
 
     STEP_COLUMNS = ("tick", "time", "agent_steer", "applied_steer", "applied_speed", "intervened", "reward",

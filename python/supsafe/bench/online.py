@@ -5,15 +5,17 @@ path), for ``--seconds`` (60 by default).
 The car starts on the map's centerline at 2 m/s with a fresh TD3 agent (the paper's car settings,
 batch 40, learning from the first step) under the car supervisor (robust kernel over the authors'
 car model); every driving tick grants ``--updates-per-tick`` TD3 updates, run between ticks by a
-background thread (``--mode thread``), time-sliced in the control loop (``--mode interleaved``) or
+background thread (``--mode thread``), time-sliced in the control loop (``--mode interleaved``, the
+default: on this 2-core machine it missed the fewest deadlines of the three) or
 by a child process (``--mode process``: the control loop then never waits for the GIL); ``--compare``
 also runs the other modes and reports each under its name.
 
 Figures: ``tick_p50_ms`` / ``tick_p99_ms`` / ``tick_max_ms`` — each tick's latency from its
 scheduled time to the drive command (waking up late counts; the emulated world's own work does
 not); ``updates_per_tick`` — updates run per driving tick; ``missed_deadlines`` — ticks that sent the
-supervisor's safe action because the agent would have been late; ``late_ticks`` — ticks whose
-command left after the deadline anyway; ``update_ms`` — one update alone (median of 200 after the
+supervisor's safe action because the agent would have been late; ``tick_cpu_p99_ms`` — the tick's
+own CPU time (what it costs when nothing preempts it); ``late_ticks`` — ticks whose command left
+after the deadline anyway; ``update_ms`` — one update alone (median of 200 after the
 run); ``idle_loop_*_ms`` — the same 10 Hz wait with no work at all (up to 20 s): the platform's own
 wake-up lateness, a floor under the tick figures. The machine's load average and CPU count are
 printed with them: on a shared machine other processes' load shows up in the tail latencies.
@@ -32,7 +34,7 @@ from ..maps import DEFAULT_MAP
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=60.0, help="wall-clock seconds driven (default: %(default)s)")
-    parser.add_argument("--mode", choices=("thread", "interleaved", "process"), default="thread",
+    parser.add_argument("--mode", choices=("thread", "interleaved", "process"), default="interleaved",
                         help="how updates run between ticks (default: %(default)s)")
     parser.add_argument("--compare", action="store_true", help="also run the other modes (reported under their names)")
     parser.add_argument("--map", default=DEFAULT_MAP, help="shipped map name or map yaml (default: %(default)s)")
@@ -70,6 +72,7 @@ def _one(args, mode: str) -> dict:
         "tick_p50_ms": round(out["tick_p50_ms"], 3),
         "tick_p99_ms": round(out["tick_p99_ms"], 3),
         "tick_max_ms": round(out["tick_max_ms"], 3),
+        "tick_cpu_p99_ms": round(out["tick_cpu_p99_ms"], 3),
         "updates_per_tick": round(out["updates_per_driving_tick"], 2),
         "updates": out["updates"],
         "missed_deadlines": out["missed_deadlines"],
