@@ -19,6 +19,7 @@ follows the wall clock (to within one physics step).
 from __future__ import annotations
 
 import csv
+import gc
 import math
 import time
 from pathlib import Path
@@ -102,6 +103,10 @@ class RealtimeDriver:
         start_progress = sim().status(0).progress
         if self.mode in ("thread", "process"):
             tr.start(self.mode)
+        # Everything built so far (networks, maps, kernel) goes to the collector's permanent
+        # generation: a full collection during the loop then scans only what the loop made.
+        gc.collect()
+        gc.freeze()
         t0 = self.clock()
         next_tick = t0
         steps_done = 0
@@ -159,6 +164,7 @@ class RealtimeDriver:
                     overruns += 1
                     next_tick = self.clock()
         finally:
+            gc.unfreeze()
             tr.stop()  # joins the worker (thread mode) and stores every queued transition
             tr.flush_pending()
         wall = self.clock() - t0

@@ -211,6 +211,10 @@ def run_node(role: str, overrides: Optional[dict] = None, ros_args: Optional[lis
                 self.get_logger().warn("no fresh scan/pose for 0.2 s: stopping", throttle_duration_sec=1.0)
 
     node = SupsafeNode()
+    import gc
+
+    gc.collect()
+    gc.freeze()  # what the set-up built stays out of the collector's scans during the run
     try:
         rclpy.spin(node)
     except KeyboardInterrupt:
