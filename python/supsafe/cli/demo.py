@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from ..errors import SupsafeError
+from .options import int_option as _int
 
 DEFAULT_OUT = "supsafe-demo"
 DEFAULT_STEPS = 4000
@@ -38,16 +39,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="replace a previous demo in DIR")
     p.add_argument("--json", action="store_true", help="end with one JSON object of the results")
     p.set_defaults(func=_demo)
-
-
-def _int(name: str, text, minimum: int = 1) -> int:
-    try:
-        value = int(text)
-    except (TypeError, ValueError):
-        raise SupsafeError(f"--{name} must be an integer, got {text!r}") from None
-    if value < minimum:
-        raise SupsafeError(f"--{name} must be >= {minimum}, got {value}")
-    return value
 
 
 def _say(msg: str) -> None:

@@ -10,6 +10,7 @@ import json
 import sys
 
 from ..errors import SupsafeError
+from .options import int_option as _int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -48,16 +49,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--kernel-profile", default=None, help="kernel profile with --with-supervisor (default: the run's)")
     e.add_argument("--json", action="store_true", help="end with one JSON object of the metrics")
     e.set_defaults(func=_evaluate)
-
-
-def _int(name: str, text, minimum: int = 1) -> int:
-    try:
-        value = int(text)
-    except (TypeError, ValueError):
-        raise SupsafeError(f"--{name} must be an integer, got {text!r}") from None
-    if value < minimum:
-        raise SupsafeError(f"--{name} must be >= {minimum}, got {value}")
-    return value
 
 
 def _train(args: argparse.Namespace) -> int:
