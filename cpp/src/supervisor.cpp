@@ -102,6 +102,39 @@ bool Supervisor::is_mode_safe(const State& state, double steer, double pending_s
   return rollout_safe(state, steer, pending_steer, mode_steps_, &mode_steps_, 1);
 }
 
+double Supervisor::braking_steer(const State& state, double hold_steer) const noexcept {
+  // Nothing certified: brake. Keep the steering if braking with it stays on the track for the
+  // mode horizon, else the mode nearest it that does; if none does, keep it anyway.
+  auto clear = [&](double steer) {
+    Vehicle car = model_;
+    car.reset(state, pending_steer_);
+    for (int step = 1; step <= mode_steps_; ++step) {
+      car.step(steer, 0.0);
+      const State& s = car.state();
+      if (!kernel_->drivable(s[kX], s[kY], s[kYaw])) return false;
+    }
+    return true;
+  };
+  if (clear(hold_steer)) return hold_steer;
+  const int n_modes = kernel_->params().modes;
+  std::uint64_t tried = 0;
+  for (int k = 0; k < n_modes; ++k) {
+    int best = -1;
+    double best_gap = 0.0;
+    for (int m = 0; m < n_modes; ++m) {
+      if (tried & (std::uint64_t{1} << m)) continue;
+      const double gap = std::abs(kernel_->mode_steer(m) - hold_steer);
+      if (best < 0 || gap < best_gap) {
+        best = m;
+        best_gap = gap;
+      }
+    }
+    tried |= std::uint64_t{1} << best;
+    if (clear(kernel_->mode_steer(best))) return kernel_->mode_steer(best);
+  }
+  return hold_steer;
+}
+
 Decision Supervisor::supervise(const State& state, const Action& agent) noexcept {
   Decision d;
   const double hold_steer = std::isfinite(pending_steer_) ? pending_steer_ : 0.0;
@@ -116,11 +149,11 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
     return d;
   };
   auto stop = [&]() {
-    d.applied = {hold_steer, 0.0};
+    d.applied = {state.allFinite() ? braking_steer(state, hold_steer) : hold_steer, 0.0};
     d.status = SupervisorStatus::NoSafeAction;
     d.fallback = Fallback::Stop;
     d.mode = -1;
-    pending_steer_ = hold_steer;
+    pending_steer_ = d.applied.steer;
     committed_remaining_ = 0.0;
     return d;
   };

@@ -186,6 +186,41 @@ TEST_F(SupervisorTest, StopsWhenNothingIsSafe) {
   EXPECT_EQ(d.applied.speed, 0.0);
 }
 
+TEST_F(SupervisorTest, StopSteersAlongABrakingPathThatStaysOnTheTrack) {
+  auto braking_clear = [](const State& s, double steer, double pending) {
+    supsafe::Vehicle car(kernel_->params().vehicle, kernel_->params().integrator, kernel_->params().dt,
+                         kernel_->params().steer_delay_steps);
+    car.reset(s, pending);
+    for (int k = 0; k < kernel_->params().steps_per_transition(); ++k) {
+      car.step(steer, 0.0);
+      if (!kernel_->drivable(car.state()[0], car.state()[1], car.state()[4])) return false;
+    }
+    return true;
+  };
+  Supervisor sup(kernel_, circle(3.5));
+  std::mt19937_64 rng(13);
+  std::uniform_real_distribution<double> angle(0, 2 * M_PI), radius(2.7, 4.3), yaw(-1.2, 1.2),
+      steer(-0.4, 0.4);
+  int stops = 0, changed = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const State s = on_ring(angle(rng), radius(rng), yaw(rng));
+    const double pending = steer(rng);
+    sup.reset(pending);
+    const Decision d = sup.supervise(s, {steer(rng), 2.0});
+    if (d.status != SupervisorStatus::NoSafeAction) continue;
+    ++stops;
+    EXPECT_EQ(d.applied.speed, 0.0);
+    if (braking_clear(s, pending, pending)) {
+      EXPECT_DOUBLE_EQ(d.applied.steer, pending);  // keep the steering when braking with it is clear
+    } else if (d.applied.steer != pending) {
+      ++changed;
+      EXPECT_TRUE(braking_clear(s, d.applied.steer, pending));
+    }
+  }
+  EXPECT_GT(stops, 10);
+  RecordProperty("steering_changed", changed);
+}
+
 TEST_F(SupervisorTest, OffTheMapIsNeverSafe) {
   Supervisor sup(kernel_, circle(3.5));
   State s = on_ring(0.0, 3.5);

@@ -31,7 +31,7 @@ enum class Fallback : std::uint8_t {
   PurePursuit,  ///< pure pursuit on the centerline
   NearestMode,  ///< the mode nearest the agent's steering that passes (the kernel's safe_modes first)
   Continue,     ///< the last certified action again, re-checked over what is left of its certificate
-  Stop,         ///< speed 0, steering held
+  Stop,         ///< speed 0; steering held, or the mode nearest it whose braking path is drivable
 };
 
 struct Decision {
@@ -125,6 +125,7 @@ class Supervisor {
 
   bool rollout_safe(const State& state, double steer, double pending_steer, int steps,
                     const int* checks, int n_checks) const noexcept;
+  double braking_steer(const State& state, double hold_steer) const noexcept;
 };
 
 const char* to_string(SupervisorStatus status) noexcept;
