@@ -347,10 +347,14 @@ class F1TenthEnv(gym.Env):
         self._act[0, 1] = speed
         self._sim.step_observe(self._act, self.substeps, self.beam_indices, self.range_scale, True, self._obs,
                                self._info)
+        return self._finish_step(self._obs[0].copy(), prev_progress)
+
+    def _finish_step(self, obs, prev_progress: float):
+        """The step's result from the car's info row: termination on collision, truncation by the
+        time limit, progress reward, render bookkeeping (shared with subclasses' _advance)."""
         row = self._info[0]
         collided = bool(row[_I["collided"]])
-        terminated = collided
-        truncated = bool(not terminated and self.time_limit is not None
+        truncated = bool(not collided and self.time_limit is not None
                          and row[_I["time"]] >= self.time_limit - 1e-9)
         reward = -1.0 if collided else float(row[_I["progress"]] - prev_progress) / self._sim.centerline_length
         if self.render_mode is not None:
@@ -359,7 +363,7 @@ class F1TenthEnv(gym.Env):
                 del self._trajectory[: len(self._trajectory) - _TRAJECTORY_KEEP]
             if self.render_mode == "human":
                 self.render()
-        return self._obs[0].copy(), reward, terminated, truncated, self._make_info(row)
+        return obs, reward, collided, truncated, self._make_info(row)
 
     def _make_info(self, row) -> dict:
         laps = int(row[13])

@@ -38,7 +38,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from .env import F1TenthEnv, _I, _TRAJECTORY_KEEP
+from .env import F1TenthEnv, _I
 from .errors import SupsafeError
 from .sim import SimSettings, make_simulator
 
@@ -262,17 +262,7 @@ class RealityEnv(F1TenthEnv):
         self._physics(self._period_steps())
         obs = self._observe()
         self._sim.info_into(self._info)
-        row = self._info[0]
-        collided = bool(row[_I["collided"]])
-        truncated = bool(not collided and self.time_limit is not None and row[_I["time"]] >= self.time_limit - 1e-9)
-        reward = -1.0 if collided else float(row[_I["progress"]] - prev_progress) / self._sim.centerline_length
-        if self.render_mode is not None:
-            self._trajectory.append((row[0], row[1]))
-            if len(self._trajectory) > _TRAJECTORY_KEEP:
-                del self._trajectory[: len(self._trajectory) - _TRAJECTORY_KEEP]
-            if self.render_mode == "human":
-                self.render()
-        return obs, reward, collided, truncated, self._make_info(row)
+        return self._finish_step(obs, prev_progress)
 
     # ---- sensors -----------------------------------------------------------------------------
     def _dropouts(self, r: np.ndarray) -> np.ndarray:
