@@ -38,6 +38,7 @@ the message stamps), so the tests run on simulated clocks.
 from __future__ import annotations
 
 import collections
+import gc
 import math
 import sys
 import threading
@@ -122,6 +123,10 @@ class OnlineConfig:
     worker_switch_interval_s: Optional[float] = 0.0005
     """While the background worker runs, ``sys.setswitchinterval`` is set to this (None: leave
     it): how long the worker may hold the GIL when a tick wants it."""
+    log_capacity: int = 65536
+    """Per-tick and per-step records kept in memory (the latest ones: 65536 ticks are 1.8 h at
+    10 Hz). They live in preallocated arrays, so a long run neither grows its memory nor gives the
+    garbage collector more objects to scan; counters cover the whole run."""
 
     def validate(self) -> "OnlineConfig":
         if self.schedule not in SCHEDULES:
@@ -129,7 +134,7 @@ class OnlineConfig:
         for name in ("period_s", "deadline_s", "watchdog_s", "max_steer", "stop_speed", "update_margin_s"):
             _pos(name, getattr(self, name))
         _pos("speed", self.speed, allow_zero=True)
-        for name in ("updates_per_tick", "max_backlog_ticks", "paper_steps", "paper_updates"):
+        for name in ("updates_per_tick", "max_backlog_ticks", "paper_steps", "paper_updates", "log_capacity"):
             _pos(name, getattr(self, name), integer=True, allow_zero=name == "updates_per_tick")
         if self.learning_starts is not None:
             _pos("learning_starts", self.learning_starts, integer=True, allow_zero=True)
@@ -302,6 +307,75 @@ class StateEstimator:
 
 
 # ---------------------------------------------------------------------------------------------
+# bounded records
+
+
+class _Ring:
+    """The latest ``capacity`` rows of a fixed-width float64 record, with an optional float32
+    observation row each. Preallocated (``np.empty``: the pages are touched as rows are written), so
+    recording a tick allocates nothing the garbage collector tracks and memory stays bounded."""
+
+    def __init__(self, capacity: int, width: int, obs_dim: int = 0) -> None:
+        self.capacity = int(capacity)
+        self.rows = np.empty((self.capacity, int(width)), dtype=np.float64)
+        self.obs = np.empty((self.capacity, int(obs_dim)), dtype=np.float32) if obs_dim else None
+        self.count = 0  #: rows written over the whole run
+
+    def next_index(self) -> int:
+        i = self.count % self.capacity
+        self.count += 1
+        return i
+
+    def __len__(self) -> int:
+        return min(self.count, self.capacity)
+
+    def _order(self, a: np.ndarray) -> np.ndarray:
+        if self.count <= self.capacity:
+            return a[: self.count].copy()
+        i = self.count % self.capacity
+        return np.concatenate([a[i:], a[:i]])
+
+    def ordered(self) -> np.ndarray:
+        """The kept rows, oldest first (a copy)."""
+        return self._order(self.rows)
+
+    def ordered_obs(self) -> np.ndarray:
+        return self._order(self.obs)
+
+    def column(self, k: int) -> np.ndarray:
+        """Column ``k`` of the kept rows (any order; for statistics)."""
+        return self.rows[: len(self), k]
+
+
+class _GcClock:
+    """Seconds the garbage collector has run in this process (any thread), from ``gc.callbacks``:
+    a tick reads it at its start and end to know how much of its time was a collection."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self.collections = 0
+        self._start = 0.0
+
+    def __call__(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._start = time.perf_counter()
+        else:
+            self.seconds += time.perf_counter() - self._start
+            self.collections += 1
+
+
+_GC_CLOCK = _GcClock()
+
+
+def gc_clock() -> _GcClock:
+    """The process's :class:`_GcClock`, installed in ``gc.callbacks`` on first use (about a
+    microsecond per collection)."""
+    if not any(cb is _GC_CLOCK for cb in gc.callbacks):
+        gc.callbacks.append(_GC_CLOCK)
+    return _GC_CLOCK
+
+
+# ---------------------------------------------------------------------------------------------
 # the trainer
 
 
@@ -391,10 +465,17 @@ class OnlineTrainer:
         self._act_times: collections.deque = collections.deque(maxlen=31)
         self._update_est = 1e-3     # typical update [s]
         self._update_times: collections.deque = collections.deque(maxlen=63)
-        self._ticks_log: list = []
+        # bounded per-tick / per-step records (see TICK_COLUMNS, STEP_COLUMNS)
+        self._tick_ring = _Ring(cfg.log_capacity, len(self.TICK_COLUMNS))
+        self._step_ring = _Ring(cfg.log_capacity, len(self.STEP_COLUMNS), self._obs_dim)
+        self._gc = gc_clock()
         self._cpu0 = 0.0
-        self._steps_log: list = []
-        self._obs_log: list = []
+        self._entry = 0.0
+        self._gc0 = 0.0
+        self._latency_max = 0.0
+        self.late_ticks = 0              # command left after deadline_s
+        self.late_ticks_cpu_ok = 0       # ... while the tick's own CPU time stayed within deadline_s
+        self.missed_late_start = 0       # missed deadlines whose tick began too late to ask the agent
 
     # ---- inputs ----------------------------------------------------------------------------
     def observe_scan(self, obs, stamp: float) -> None:
@@ -424,8 +505,11 @@ class OnlineTrainer:
         """One control period: the command to send now. ``now``: the time base of the stamps
         (default: ``clock()``); ``started``: when the tick began on ``clock`` (default: now on
         ``clock``; a scheduler passes the tick's scheduled time so that waking up late counts)."""
-        c0 = self.clock() if started is None else float(started)
+        entry = self.clock()
+        c0 = entry if started is None else float(started)
+        self._entry = entry
         self._cpu0 = time.thread_time()  # the tick's own CPU time: its cost without preemption
+        self._gc0 = self._gc.seconds
         if now is None:
             now = self.clock()
         cfg = self.config
@@ -477,8 +561,9 @@ class OnlineTrainer:
 
         # --- the agent, unless it would be late
         action = None
+        a_started = None
         if self.clock() - c0 + 2.0 * self._act_est <= cfg.deadline_s:
-            a0 = self.clock()
+            a0 = a_started = self.clock()
             if cfg.train and self.steps < self._learning_starts:
                 action = self.agent.random_action()
             else:
@@ -494,6 +579,7 @@ class OnlineTrainer:
                 action = None  # too late: the safe action goes out, and the agent learns nothing from it
         if action is None:
             self.missed_deadlines += 1
+            self.missed_late_start += a_started is None  # too late before the agent was even asked
             steer = self._pp.steer(state[0], state[1], state[4])
             if self.supervisor is not None:
                 d = self.supervisor.supervise(state, steer, cfg.speed)
@@ -526,16 +612,28 @@ class OnlineTrainer:
             if cfg.schedule == "continuous":
                 self._grant(cfg.updates_per_tick, cap=True)
         cmd = Command(steer, speed, source, agent_steer=agent_steer, tick=k)
-        self._steps_log.append((k, now, agent_steer, steer, speed, int(intervened), reward, pending_before,
-                                *state.tolist()))
-        self._obs_log.append(obs)
+        ring = self._step_ring
+        i = ring.next_index()
+        row = ring.rows[i]
+        row[:8] = (k, now, agent_steer, steer, speed, intervened, reward, pending_before)
+        row[8:] = state
+        ring.obs[i] = obs
         return self._finish(cmd, c0, now, state)
 
     def _finish(self, cmd: Command, c0: float, now: float, state) -> Command:
         self.estimator.command(now, cmd.steer, cmd.speed)
-        cmd.latency_s = self.clock() - c0
-        self._ticks_log.append((cmd.tick, now, cmd.latency_s, COMMAND_SOURCES.index(cmd.source), cmd.steer,
-                                cmd.speed, self.updates, time.thread_time() - self._cpu0))
+        end = self.clock()
+        cpu = time.thread_time() - self._cpu0
+        cmd.latency_s = lat = end - c0
+        ring = self._tick_ring
+        ring.rows[ring.next_index()] = (cmd.tick, now, lat, COMMAND_SOURCES.index(cmd.source), cmd.steer, cmd.speed,
+                                        self.updates, cpu, self._entry - c0, end - self._entry,
+                                        self._gc.seconds - self._gc0)
+        if lat > self._latency_max:
+            self._latency_max = lat
+        if lat > self.config.deadline_s:
+            self.late_ticks += 1
+            self.late_ticks_cpu_ok += cpu <= self.config.deadline_s
         return cmd
 
     def flush_pending(self) -> None:
@@ -675,6 +773,23 @@ class OnlineTrainer:
     def running(self) -> bool:
         return self._thread is not None or self._backend is not None
 
+    def background_ids(self) -> list:
+        """What trains in the background, for the operating system: the worker thread's native id
+        (thread mode) or the child's pid (process mode); empty when nothing does."""
+        if self._thread is not None and self._thread.native_id is not None:
+            return [int(self._thread.native_id)]
+        if self._backend is not None:
+            return [int(self._backend.pid)]
+        return []
+
+    def last_tick_record(self) -> np.ndarray:
+        """The latest tick's record (columns :attr:`TICK_COLUMNS`): a view, rewritten by the next
+        tick. Raises before the first tick."""
+        ring = self._tick_ring
+        if ring.count == 0:
+            raise SupsafeError("no tick yet")
+        return ring.rows[(ring.count - 1) % ring.capacity]
+
     def _worker(self) -> None:
         try:
             while not self._stopping:
@@ -734,10 +849,33 @@ class OnlineTrainer:
                 done.set()
 
     # ---- reports ---------------------------------------------------------------------------
+    #: Columns of :meth:`tick_log`: ``latency_s`` runs from the tick's start (``started``) to its
+    #: command, ``start_delay_s`` from ``started`` to when the tick's code began (a late wake-up, the
+    #: caller's work), ``work_s`` from then to the command (wall), ``cpu_s`` the tick thread's CPU
+    #: time over ``work_s``, ``gc_s`` the garbage collector's time within ``work_s`` (any thread).
+    TICK_COLUMNS = ("tick", "time", "latency_s", "source", "steer", "speed", "updates", "cpu_s", "start_delay_s",
+                    "work_s", "gc_s")
+
     def summary(self) -> dict:
-        lat = np.array([t[2] for t in self._ticks_log]) * 1e3 if self._ticks_log else np.zeros(0)
-        cpu = np.array([t[7] for t in self._ticks_log]) * 1e3 if self._ticks_log else np.zeros(0)
-        driving = sum(1 for t in self._ticks_log if COMMAND_SOURCES[t[3]] in ("agent", "intervened", "no_safe_action"))
+        """Counters over the whole run; the latency percentiles over the ticks still kept
+        (``ticks_in_stats``: all of them unless the run outgrew ``log_capacity``)."""
+        ring = self._tick_ring
+        n = len(ring)
+        C = self.TICK_COLUMNS.index
+
+        def pct(k: int, q: float, scale: float = 1e3):
+            return float(np.percentile(ring.column(k), q)) * scale if n else None
+
+        if n:
+            src = ring.column(C("source"))
+            driving = int(np.isin(src, [COMMAND_SOURCES.index(s) for s in ("agent", "intervened", "no_safe_action")]).sum())
+            gc_s = ring.column(C("gc_s"))
+        else:
+            driving, gc_s = 0, np.zeros(0)
+        if ring.count > n:  # older ticks were dropped from the records: rate from the kept ones
+            upt = (float(ring.column(C("updates")).max() - ring.column(C("updates")).min()) / driving) if driving else 0.0
+        else:
+            upt = self.updates / driving if driving else 0.0
         return {
             "schedule": self.config.schedule,
             "ticks": self.ticks,
@@ -745,52 +883,60 @@ class OnlineTrainer:
             "transitions": self.transitions,
             "stored": self.stored,
             "updates": self.updates,
-            "updates_per_driving_tick": self.updates / driving if driving else 0.0,
+            "updates_per_driving_tick": upt,
             "dropped_updates": self.dropped_updates,
             "lost_transitions": self.lost_transitions,
             "interventions": self.interventions,
             "no_safe_action": self.no_safe_action,
             "missed_deadlines": self.missed_deadlines,
+            "missed_deadlines_late_start": self.missed_late_start,
+            "late_ticks": self.late_ticks,
+            "late_ticks_cpu_within_deadline": self.late_ticks_cpu_ok,
             "watchdog_stops": self.watchdog_stops,
             "training_stops": self.training_stops,
             "episodes": self.episodes,
-            "tick_p50_ms": float(np.percentile(lat, 50)) if lat.size else None,
-            "tick_p99_ms": float(np.percentile(lat, 99)) if lat.size else None,
-            "tick_max_ms": float(lat.max()) if lat.size else None,
-            "tick_cpu_p50_ms": float(np.percentile(cpu, 50)) if cpu.size else None,
-            "tick_cpu_p99_ms": float(np.percentile(cpu, 99)) if cpu.size else None,
+            "ticks_in_stats": n,
+            "tick_p50_ms": pct(C("latency_s"), 50),
+            "tick_p99_ms": pct(C("latency_s"), 99),
+            "tick_max_ms": self._latency_max * 1e3 if n else None,
+            "tick_cpu_p50_ms": pct(C("cpu_s"), 50),
+            "tick_cpu_p99_ms": pct(C("cpu_s"), 99),
+            "tick_start_delay_p99_ms": pct(C("start_delay_s"), 99),
+            "tick_work_p50_ms": pct(C("work_s"), 50),
+            "tick_work_p99_ms": pct(C("work_s"), 99),
+            "ticks_with_gc": int((gc_s > 0).sum()),
+            "tick_gc_max_ms": float(gc_s.max()) * 1e3 if n else None,
         }
 
     def tick_log(self) -> dict:
-        """Per tick: ``tick``, ``time``, ``latency_s``, ``source`` (names), ``steer``, ``speed``,
-        ``updates`` (the update count when the tick ended), ``cpu_s`` (the tick's own CPU time)."""
-        rows = self._ticks_log
-        cols = list(zip(*rows)) if rows else [()] * 8
-        return {
-            "tick": np.array(cols[0], dtype=np.int64),
-            "time": np.array(cols[1], dtype=np.float64),
-            "latency_s": np.array(cols[2], dtype=np.float64),
-            "source": np.array([COMMAND_SOURCES[i] for i in cols[3]], dtype=str),
-            "steer": np.array(cols[4], dtype=np.float64),
-            "speed": np.array(cols[5], dtype=np.float64),
-            "updates": np.array(cols[6], dtype=np.int64),
-            "cpu_s": np.array(cols[7], dtype=np.float64),
-        }
+        """The kept ticks (the latest ``log_capacity``), oldest first: the columns of
+        :attr:`TICK_COLUMNS` (``source`` as names)."""
+        rows = self._tick_ring.ordered()
+        out = {}
+        for k, name in enumerate(self.TICK_COLUMNS):
+            col = rows[:, k]
+            if name == "source":
+                out[name] = np.array([COMMAND_SOURCES[int(i)] for i in col], dtype=str)
+            elif name in ("tick", "updates"):
+                out[name] = col.astype(np.int64)
+            else:
+                out[name] = col
+        return out
 
     STEP_COLUMNS = ("tick", "time", "agent_steer", "applied_steer", "applied_speed", "intervened", "reward",
                     "pending_steer", "x", "y", "steer", "speed", "yaw", "yaw_rate", "slip")
 
     def step_log(self) -> dict:
-        """Per driving step (the agent acted): the columns of :attr:`STEP_COLUMNS` — the state is the
-        estimate the supervisor saw, ``pending_steer`` the supervisor's FIFO assumption before its
-        check (NaN without a supervisor) — and ``obs`` ([steps, obs_dim], the agent's input)."""
-        rows = self._steps_log
-        cols = list(zip(*rows)) if rows else [()] * len(self.STEP_COLUMNS)
+        """The kept driving steps (the agent acted; the latest ``log_capacity``), oldest first: the
+        columns of :attr:`STEP_COLUMNS` — the state is the estimate the supervisor saw,
+        ``pending_steer`` the supervisor's FIFO assumption before its check (NaN without a
+        supervisor) — and ``obs`` ([steps, obs_dim], the agent's input)."""
+        rows = self._step_ring.ordered()
         out = {}
-        for name, col in zip(self.STEP_COLUMNS, cols):
-            dtype = np.int64 if name in ("tick", "intervened") else np.float64
-            out[name] = np.array(col, dtype=dtype)
-        out["obs"] = np.array(self._obs_log, dtype=np.float32).reshape(len(self._obs_log), self._obs_dim)
+        for k, name in enumerate(self.STEP_COLUMNS):
+            col = rows[:, k]
+            out[name] = col.astype(np.int64) if name in ("tick", "intervened") else col
+        out["obs"] = self._step_ring.ordered_obs()
         return out
 
 
@@ -988,6 +1134,10 @@ class _ProcessBackend:
 
     def alive(self) -> bool:
         return self._proc.is_alive() and not self._ctr[_C_ERROR]
+
+    @property
+    def pid(self) -> int:
+        return self._proc.pid
 
     def checkpoint(self, path, extra: dict, wait: bool) -> None:
         self._conn.send(("checkpoint", str(path), extra))

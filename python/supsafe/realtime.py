@@ -19,22 +19,183 @@ follows the wall clock (to within one physics step).
 from __future__ import annotations
 
 import csv
+import ctypes
+import ctypes.util
 import gc
 import math
+import os
 import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 
 from .errors import SupsafeError
+from .online import OnlineTrainer, _Ring
 from .ros2 import conversions as C
 
-__all__ = ["MODES", "RealtimeDriver", "SimulatedClock", "save_recording", "load_recording", "RECORDING_COLUMNS",
-           "export_driver_bundle", "write_columns"]
+__all__ = ["MODES", "GC_MODES", "LoopTuning", "RealtimeDriver", "SimulatedClock", "save_recording", "load_recording",
+           "RECORDING_COLUMNS", "TIMING_COLUMNS", "LATE_CAUSES", "lateness", "export_driver_bundle", "write_columns"]
 
 #: How training runs between ticks: a worker thread, time-sliced in the control loop, or a child process.
 MODES = ("thread", "interleaved", "process")
+
+#: ``auto``: Python's own collection thresholds (a collection can start inside a tick);
+#: ``manual``: automatic collection off while the loop runs, the loop collects right after each
+#: tick's command went out (the youngest generation every tick, older ones every 10 / 100 ticks).
+GC_MODES = ("auto", "manual")
+
+#: Per tick of :meth:`RealtimeDriver.timing_log` (times on the trainer's clock): ``scheduled``
+#: (the tick's time), ``train_end`` (interleaved: when the last update before it ended; else NaN),
+#: ``wake`` (when the wait returned), ``emulation_s`` (the simulated world's catch-up and sensors,
+#: not counted in the latency), ``latency_s``, ``start_delay_s``, ``work_s``, ``cpu_s``, ``gc_s``
+#: (the trainer's record of the tick) and ``collect_s`` (the loop's own collection after the tick).
+TIMING_COLUMNS = ("scheduled", "train_end", "wake", "emulation_s", "latency_s", "start_delay_s", "work_s", "cpu_s",
+                  "gc_s", "collect_s")
+
+#: What made a late tick late (its largest share of the latency): ``training_overrun`` (an update
+#: before it ran past the tick's time: interleaved mode), ``late_wake`` (the wait returned late: the
+#: thread was not running when its time came), ``before_tick`` (between the wake-up and the
+#: trainer's tick: message conversion), ``tick_gc`` (a garbage collection inside the tick),
+#: ``tick_cpu`` (the tick thread's other CPU time in the tick — its work, or a stall the platform
+#: charges as CPU time), ``tick_wait`` (the tick was not on the CPU: preempted, or waiting for the
+#: GIL in thread mode).
+LATE_CAUSES = ("training_overrun", "late_wake", "before_tick", "tick_gc", "tick_cpu", "tick_wait")
+
+
+_T_LAT, _T_DELAY, _T_WORK, _T_CPU, _T_GC = (OnlineTrainer.TICK_COLUMNS.index(n) for n in
+                                           ("latency_s", "start_delay_s", "work_s", "cpu_s", "gc_s"))
+
+
+@dataclass(frozen=True)
+class LoopTuning:
+    """What the real-time loop asks of the interpreter and the operating system. Best effort: what
+    cannot be applied here (no permission, not Linux) is reported by :meth:`RealtimeDriver.run`
+    under ``tuning``, never raised."""
+
+    spin_s: float = 0.002
+    """The last part of each wait spins on the clock instead of sleeping: a sleeping CPU wakes up
+    late (in a virtual machine especially)."""
+    gc: str = "manual"
+    """See :data:`GC_MODES`."""
+    priority: Optional[int] = 50
+    """SCHED_FIFO priority (1-99) of the tick thread while the loop runs (needs root or
+    CAP_SYS_NICE); None leaves the scheduling policy alone."""
+    lock_memory: bool = True
+    """``mlockall(MCL_CURRENT | MCL_FUTURE)`` while the loop runs: no page fault in a tick."""
+    tick_cpu: Optional[int] = None
+    """Pin the tick thread to this CPU, and the trainer (worker thread or child process) to the
+    others; None: no pinning."""
+    trainer_nice: int = 10
+    """Niceness of the trainer's worker thread or child process: the tick wins the CPU."""
+
+    def validate(self) -> "LoopTuning":
+        if not (isinstance(self.spin_s, (int, float)) and not isinstance(self.spin_s, bool)
+                and math.isfinite(self.spin_s) and 0.0 <= self.spin_s <= 0.05):
+            raise SupsafeError(f"LoopTuning.spin_s must be in [0, 0.05] s, got {self.spin_s!r}")
+        if self.gc not in GC_MODES:
+            raise SupsafeError(f"LoopTuning.gc must be one of {GC_MODES}, got {self.gc!r}")
+        if self.priority is not None and (isinstance(self.priority, bool) or not isinstance(self.priority, int)
+                                          or not 1 <= self.priority <= 99):
+            raise SupsafeError(f"LoopTuning.priority must be None or an integer in [1, 99], got {self.priority!r}")
+        if self.tick_cpu is not None and (isinstance(self.tick_cpu, bool) or not isinstance(self.tick_cpu, int)
+                                          or self.tick_cpu < 0):
+            raise SupsafeError(f"LoopTuning.tick_cpu must be None or a CPU number, got {self.tick_cpu!r}")
+        if isinstance(self.trainer_nice, bool) or not isinstance(self.trainer_nice, int) or not 0 <= self.trainer_nice <= 19:
+            raise SupsafeError(f"LoopTuning.trainer_nice must be an integer in [0, 19], got {self.trainer_nice!r}")
+        return self
+
+    @classmethod
+    def plain(cls, **overrides) -> "LoopTuning":
+        """Nothing asked of the system: Python's collector, normal priority, no locking or
+        pinning, the wait spinning its last 0.5 ms (the driver's behaviour before tuning existed)."""
+        return cls(**{"spin_s": 0.0005, "gc": "auto", "priority": None, "lock_memory": False, "tick_cpu": None,
+                      "trainer_nice": 0, **overrides})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+_MCL_CURRENT, _MCL_FUTURE = 1, 2
+
+
+def _libc():
+    name = ctypes.util.find_library("c")
+    return ctypes.CDLL(name, use_errno=True) if name else None
+
+
+class _Tuned:
+    """Applies a :class:`LoopTuning` to this thread (and the trainer's thread or process) and
+    undoes it. ``applied``: what took effect, and why not where it did not."""
+
+    def __init__(self, tuning: LoopTuning, trainer) -> None:
+        self.tuning, self.trainer = tuning, trainer
+        self.applied: dict = {}
+        self._undo: list = []
+
+    def __enter__(self) -> "_Tuned":
+        t, a = self.tuning, self.applied
+        if t.gc == "manual":
+            was = gc.isenabled()
+            gc.disable()
+            self._undo.append(lambda: gc.enable() if was else None)
+        a["gc"] = t.gc
+        trainer_ids = self._trainer_ids()
+        if t.trainer_nice:
+            ok = []
+            for tid in trainer_ids:
+                try:
+                    os.setpriority(os.PRIO_PROCESS, tid, t.trainer_nice)  # per thread on Linux
+                    ok.append(tid)
+                except (OSError, AttributeError) as exc:
+                    a["trainer_nice_error"] = str(exc)
+            a["trainer_nice"] = t.trainer_nice if ok else None
+        if t.tick_cpu is not None:
+            try:
+                old = os.sched_getaffinity(0)
+                cpus = set(old)
+                if t.tick_cpu not in cpus:
+                    raise OSError(f"CPU {t.tick_cpu} is not available to this process ({sorted(cpus)})")
+                os.sched_setaffinity(0, {t.tick_cpu})
+                self._undo.append(lambda: os.sched_setaffinity(0, old))
+                others = (cpus - {t.tick_cpu}) or cpus
+                for tid in trainer_ids:
+                    os.sched_setaffinity(tid, others)
+                a["tick_cpu"], a["trainer_cpus"] = t.tick_cpu, sorted(others) if trainer_ids else None
+            except (OSError, AttributeError) as exc:
+                a["tick_cpu"], a["tick_cpu_error"] = None, str(exc)
+        if t.priority is not None:
+            try:
+                old_policy, old_param = os.sched_getscheduler(0), os.sched_getparam(0)
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(t.priority))
+                self._undo.append(lambda: os.sched_setscheduler(0, old_policy, old_param))
+                a["sched_fifo"] = t.priority
+            except (OSError, AttributeError) as exc:
+                a["sched_fifo"], a["sched_fifo_error"] = None, str(exc)
+        if t.lock_memory:
+            libc = _libc()
+            if libc is None or not hasattr(libc, "mlockall"):
+                a["mlockall"], a["mlockall_error"] = False, "no libc mlockall"
+            elif libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+                a["mlockall"], a["mlockall_error"] = False, os.strerror(ctypes.get_errno())
+            else:
+                a["mlockall"] = True
+                self._undo.append(libc.munlockall)
+        return self
+
+    def _trainer_ids(self) -> list:
+        return self.trainer.background_ids() if self.trainer is not None else []
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        while self._undo:
+            try:
+                self._undo.pop()()
+            except OSError:
+                pass
 
 #: Columns of a recording (:func:`save_recording`), then ``obs_0 .. obs_{n-1}``.
 RECORDING_COLUMNS = ("tick", "time", "x", "y", "steer", "speed", "yaw", "yaw_rate", "slip", "pending_steer",
@@ -63,11 +224,13 @@ class RealtimeDriver:
     with ``bridge`` (a :class:`~supsafe.ros2.bridge.MessageBridge` over the trainer) in real time.
 
     ``mode``: ``"thread"`` (the trainer's worker thread trains), ``"interleaved"`` (this loop calls
-    ``trainer.train_until`` up to each tick) or ``"process"`` (a child process trains). The trainer's clock is the driver's; ``sleep``
-    defaults to ``time.sleep``, or to the clock's own when it is a :class:`SimulatedClock`."""
+    ``trainer.train_until`` up to each tick) or ``"process"`` (a child process trains). The
+    trainer's clock is the driver's; ``sleep`` defaults to ``time.sleep``, or to the clock's own
+    when it is a :class:`SimulatedClock`. ``tuning``: see :class:`LoopTuning` (default: its
+    defaults; on a simulated clock only its collector mode applies — nothing waits there)."""
 
     def __init__(self, env, bridge, *, mode: str = "thread", sleep: Optional[Callable[[float], None]] = None,
-                 jitter_seed: int = 0, spin_s: float = 0.0005) -> None:
+                 jitter_seed: int = 0, tuning: Optional[LoopTuning] = None) -> None:
         if mode not in MODES:
             raise SupsafeError(f"mode must be one of {MODES}, got {mode!r}")
         if not hasattr(env, "advance") or not hasattr(env, "laser_scan") or not hasattr(env, "odometry"):
@@ -77,20 +240,27 @@ class RealtimeDriver:
         self.trainer = bridge.trainer
         self.mode = mode
         self.clock = self.trainer.clock
-        self.sleep = sleep if sleep is not None else (
-            self.clock.sleep if isinstance(self.clock, SimulatedClock) else time.sleep)
-        # Spinning only makes sense on a real clock; a simulated one moves only when slept on.
-        self.spin_s = 0.0 if isinstance(self.clock, SimulatedClock) else float(spin_s)
+        simulated = isinstance(self.clock, SimulatedClock)
+        self.sleep = sleep if sleep is not None else (self.clock.sleep if simulated else time.sleep)
+        tuning = (tuning if tuning is not None else LoopTuning()).validate()
+        if simulated:  # nothing to wait for: no spinning, no real-time priority for a loop that never sleeps
+            tuning = LoopTuning.plain(gc=tuning.gc, spin_s=0.0)
+        self.tuning = tuning
+        self.spin_s = tuning.spin_s
         self._rng = np.random.default_rng(np.random.SeedSequence([int(jitter_seed), 0x7E1]))
-        self.trajectory: list = []  # per tick: time, x, y, yaw, speed, steer (true state), collided
+        # The last run's ticks, bounded like the trainer's records (its log_capacity).
+        cap = max(int(self.trainer.config.log_capacity), 1)
+        self._trajectory = _Ring(cap, 7)  # time, x, y, yaw, speed, steer (true state), collided
+        self._timing = _Ring(cap, len(TIMING_COLUMNS))
 
     def run(self, *, laps: Optional[float] = None, seconds: Optional[float] = None,
             max_ticks: Optional[int] = None, on_tick: Optional[Callable[[int, object], None]] = None) -> dict:
         """Drive until ``laps`` laps were driven (progress along the centerline), ``seconds`` of
         wall time passed, ``max_ticks`` ticks ran, or the car crashed. Returns the trainer's
         summary plus ``wall_s``, ``laps``, ``progress_m``, ``crashed``, ``overruns`` (ticks more than
-        a period late, rescheduled), ``late_ticks`` (latency above the deadline) and the bridge's
-        counters."""
+        a period late, rescheduled), ``late_ticks`` (latency above the deadline, this run), the
+        lateness breakdown (:meth:`timing_summary`), ``tuning`` (what of :class:`LoopTuning` took
+        effect) and the bridge's counters."""
         if laps is None and seconds is None and max_ticks is None:
             raise SupsafeError("give laps, seconds or max_ticks")
         env, tr = self.env, self.trainer
@@ -103,10 +273,14 @@ class RealtimeDriver:
         start_progress = sim().status(0).progress
         if self.mode in ("thread", "process"):
             tr.start(self.mode)
+        manual_gc = self.tuning.gc == "manual"
+        timing, trajectory = self._timing, self._trajectory
+        timing.count = trajectory.count = 0
         # Everything built so far (networks, maps, kernel) goes to the collector's permanent
-        # generation: a full collection during the loop then scans only what the loop made.
+        # generation: a collection during the loop then scans only what the loop made.
         gc.collect()
         gc.freeze()
+        tuned = _Tuned(self.tuning, tr).__enter__()  # undone in the finally below
         t0 = self.clock()
         next_tick = t0
         steps_done = 0
@@ -115,8 +289,10 @@ class RealtimeDriver:
         try:
             while True:
                 # (1) wait, training meanwhile
+                train_end = math.nan
                 if self.mode == "interleaved":
                     tr.train_until(next_tick)
+                    train_end = self.clock()
                 self._sleep_until(next_tick)
                 scheduled = next_tick
                 w0 = self.clock()
@@ -140,11 +316,20 @@ class RealtimeDriver:
                 # (5) the car receives the command
                 steer, speed, _ = C.drive_to_command(drive)
                 env.hold(steer, speed)
+                rec = tr.last_tick_record()  # a view: read it before the next tick
+                # (6) the command is out: now is the time to collect garbage (manual mode)
+                collect = math.nan
+                if manual_gc:
+                    g0 = self.clock()
+                    gc.collect(2 if ticks % 100 == 99 else 1 if ticks % 10 == 9 else 0)
+                    collect = self.clock() - g0
+                timing.rows[timing.next_index()] = (scheduled, train_end, w0, emulation, rec[_T_LAT], rec[_T_DELAY],
+                                                    rec[_T_WORK], rec[_T_CPU], rec[_T_GC], collect)
                 ticks += 1
                 late += cmd.latency_s > cfg.deadline_s
                 st = sim().status(0)
                 x = env.vehicle_state()
-                self.trajectory.append((now, x[0], x[1], x[4], x[3], x[2], int(st.collided)))
+                trajectory.rows[trajectory.next_index()] = (now, x[0], x[1], x[4], x[3], x[2], st.collided)
                 if on_tick is not None:
                     on_tick(ticks, cmd)
                 if st.collided:
@@ -164,6 +349,7 @@ class RealtimeDriver:
                     overruns += 1
                     next_tick = self.clock()
         finally:
+            tuned.close()
             gc.unfreeze()
             tr.stop()  # joins the worker (thread mode) and stores every queued transition
             tr.flush_pending()
@@ -178,9 +364,20 @@ class RealtimeDriver:
             "crashed": crashed,
             "overruns": overruns,
             "late_ticks": late,
+            **self.timing_summary(cfg.deadline_s),
+            "tuning": {**self.tuning.to_dict(), "applied": tuned.applied},
             **self.bridge.counters(),
         })
         return out
+
+    def timing_log(self) -> dict:
+        """The last run's ticks (the latest ``log_capacity``): the columns of :data:`TIMING_COLUMNS`."""
+        rows = self._timing.ordered()
+        return {name: rows[:, k] for k, name in enumerate(TIMING_COLUMNS)}
+
+    def timing_summary(self, deadline_s: float) -> dict:
+        """:func:`lateness` of the last run (its latest ``log_capacity`` ticks)."""
+        return lateness(self._timing.ordered(), deadline_s)
 
     def _sleep_until(self, t: float) -> None:
         spin = self.spin_s
@@ -191,12 +388,51 @@ class RealtimeDriver:
             if d <= spin:
                 break
             self.sleep(d - spin if spin > 0 else d)
-        while self.clock() < t:  # the last fraction of a millisecond: spin (sleep overshoots)
+        while self.clock() < t:  # the last part: spin (a sleep wakes up late)
             pass
 
     def trajectory_array(self) -> np.ndarray:
-        """[ticks, 7]: time, x, y, yaw, speed, steer (the true state after each tick's physics), collided."""
-        return np.array(self.trajectory, dtype=np.float64).reshape(-1, 7)
+        """[ticks, 7] of the last run (its latest ``log_capacity`` ticks): time, x, y, yaw, speed,
+        steer (the true state after each tick's physics), collided."""
+        return self._trajectory.ordered()
+
+
+def lateness(timing: np.ndarray, deadline_s: float) -> dict:
+    """Where the latency of ``timing``'s ticks ([ticks, TIMING_COLUMNS]) arose, in milliseconds:
+    ``late_wake_*`` how late the wait returned (the platform: the loop's thread was not running when
+    its time came), ``training_overrun_*`` (interleaved: ticks an update ran into), ``collect_*``
+    (the loop's own collections, outside ticks), and ``late_causes``: for each tick later than
+    ``deadline_s``, its largest share of the latency (:data:`LATE_CAUSES`). Empty for no ticks."""
+    T = np.asarray(timing, dtype=np.float64).reshape(-1, len(TIMING_COLUMNS))
+    if len(T) == 0:
+        return {}
+    c = {name: T[:, k] for k, name in enumerate(TIMING_COLUMNS)}
+    train_end = np.where(np.isnan(c["train_end"]), -np.inf, c["train_end"])
+    overrun = np.clip(train_end - c["scheduled"], 0.0, None)
+    wake_late = np.clip(c["wake"] - np.maximum(c["scheduled"], train_end), 0.0, None)
+    before = np.clip(c["start_delay_s"] - overrun - wake_late, 0.0, None)
+    gc_share = c["gc_s"]
+    cpu_share = np.clip(c["cpu_s"] - gc_share, 0.0, None)
+    tick_wait = np.clip(c["work_s"] - c["cpu_s"], 0.0, None)
+    shares = np.stack([overrun, wake_late, before, gc_share, cpu_share, tick_wait], axis=1)
+    late = c["latency_s"] > deadline_s
+    counts = np.bincount(np.argmax(shares[late], axis=1), minlength=len(LATE_CAUSES)) if late.any() \
+        else np.zeros(len(LATE_CAUSES), dtype=int)
+    collect = c["collect_s"][~np.isnan(c["collect_s"])]
+
+    def ms(a, q):
+        return round(float(np.percentile(a, q)) * 1e3, 3) if len(a) else None
+
+    return {
+        "late_wake_p50_ms": ms(wake_late, 50),
+        "late_wake_p99_ms": ms(wake_late, 99),
+        "late_wake_max_ms": ms(wake_late, 100),
+        "training_overrun_ticks": int((overrun > 0).sum()),
+        "training_overrun_max_ms": ms(overrun, 100),
+        "collect_p99_ms": ms(collect, 99),
+        "collect_max_ms": ms(collect, 100),
+        "late_causes": {name: int(n) for name, n in zip(LATE_CAUSES, counts)},
+    }
 
 
 def write_columns(path, cols: dict) -> Path:

@@ -77,13 +77,23 @@ class RealStudyConfig:
     """Test laps per agent, environment and world."""
     schedules: tuple = ("paper", "continuous")
     """Online schedules trained (one agent each)."""
-    updates_per_tick: int = 1
-    """Continuous schedule: updates granted per tick. 1 = the paper schedule's budget (one update
-    per step), so the two agents differ only in when they train; the loop sustains 20 (``supsafe
-    bench online``), but with TD3 on ~700 transitions 5 or 20 updates per step learned less reliably
-    (3 seeds each, simulated clock: see the report)."""
-    mode: str = "thread"
-    """How the continuous schedule trains between ticks: ``thread`` or ``interleaved``."""
+    updates_per_tick: int = 5
+    """Continuous schedule: updates granted per tick. The paper schedule's budget is one update
+    per step, spent while the car stands; not stopping is what lets the continuous schedule spend
+    more (the loop sustains 20, ``supsafe bench online``). With 1 per tick its agent learned
+    slowly (58-131 interventions in the 2 laps, seeds 0-9, simulated clock) and under-steered in
+    environment 2's curves, which are tighter than any of environment 1 (centerline curvature
+    p90 0.54 vs 0.26 1/m): it completed every environment-2 test lap in 6 of 10 seeds, and drove
+    longer paths (16.2-18.8 m) than the paper schedule's agent (15.6-17.1 m, 10 of 10). It is not
+    the speed (the paper agent's stops put half its steps below 1.9 m/s, but the 1-update agent
+    fails environment 2 at its training speed of 2 m/s too) nor when the updates run (20 every 20
+    steps without stopping drove as long paths, 17.3-18.2 m). With 5 per tick: 18-37
+    interventions and every environment-2 lap completed in 10 of 10 seeds (15.7-17.6 m). Of the
+    other values tried (5 seeds each), 2, 3 and 20 per tick failed environment 2 in 1-3 seeds,
+    10 completed it but drove 18.9 m in 2 seeds: 5 is the best of six tried, not a tuned optimum."""
+    mode: str = "interleaved"
+    """How training runs between ticks on the wall clock: ``interleaved`` (time-sliced in the
+    control loop: no thread competes with the tick for the GIL), ``thread`` or ``process``."""
     kernel_profile: str = "robust"
     """Kernel profile of the car supervisor."""
     range_scale: float = 5.0
@@ -118,8 +128,8 @@ class RealStudyConfig:
                 raise SupsafeError(f"{name} must be a positive number, got {v!r}")
         if not self.schedules or any(s not in ("paper", "continuous") for s in self.schedules):
             raise SupsafeError(f"schedules must be a non-empty subset of (paper, continuous), got {self.schedules!r}")
-        if self.mode not in ("thread", "interleaved"):
-            raise SupsafeError(f"mode must be thread or interleaved, got {self.mode!r}")
+        if self.mode not in ("thread", "interleaved", "process"):
+            raise SupsafeError(f"mode must be thread, interleaved or process, got {self.mode!r}")
         if self.kernel_profile not in ("robust", "paper"):
             raise SupsafeError(f"kernel_profile must be robust or paper, got {self.kernel_profile!r}")
         self.profile()
@@ -159,6 +169,7 @@ def _train_baseline(config: RealStudyConfig, out: Path, log) -> tuple:
                                     range_scale=config.range_scale), max_episode_steps=tc.baseline_max_episode_steps)
     summary = train(tc, force=True, env=env)
     agent = summary.pop("agent")
+    summary.pop("last_agent", None)  # the same agent here: no selection (the paper's protocol)
     log(f"baseline: {summary['steps']} steps in the nominal simulator in {summary['wall_s']:.0f} s, "
         f"{summary['training_crashes']} crashes, {summary['laps']} laps")
     return agent, summary
@@ -168,7 +179,7 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
     """One supervised agent trained online on the reality profile; returns (agent, summary)."""
     from .online import OnlineConfig, car_vehicle_params, make_trainer
     from .reality import RealityEnv
-    from .realtime import RealtimeDriver, SimulatedClock, save_recording, write_columns
+    from .realtime import LATE_CAUSES, RealtimeDriver, SimulatedClock, save_recording, write_columns
     from .ros2.bridge import MessageBridge
     from .td3 import TD3, TD3Config
 
@@ -211,6 +222,9 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
     summary.update({"laps": driven / length, "progress_m": driven, "crashes": crashes, "wall_s": wall,
                     "late_ticks": sum(r["late_ticks"] for r in segments),
                     "overruns": sum(r["overruns"] for r in segments), "mode": mode,
+                    "late_causes": {c: sum(r.get("late_causes", {}).get(c, 0) for r in segments)
+                                    for c in LATE_CAUSES},
+                    "tuning": segments[0].get("tuning") if segments else None,
                     "clock": "simulated" if config.simulated_clock else "wall"})
     trainer.checkpoint(run / "agent.pt", extra={"study": config.to_dict()})
     steps = trainer.step_log()
@@ -482,6 +496,16 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
             f"**{s['crashes']}** | {s['updates']} | {s['updates_per_driving_tick']:.1f} | {s['training_stops']} | "
             f"{_fmt(s['tick_p50_ms'], '.2f')} | {_fmt(s['tick_p99_ms'], '.2f')} | {s['missed_deadlines']} |")
     b = results["training"]["baseline"]
+    lines.append("")
+    for name in agents[1:]:
+        s = results["training"][name]
+        causes = s.get("late_causes") or {}
+        applied = (s.get("tuning") or {}).get("applied") or {}
+        lines.append(
+            f"- {_AGENT_LABELS[name]} ({s.get('mode')}, {s.get('clock')} clock): {s.get('late_ticks', 0)} ticks sent "
+            "their command after the deadline; largest share of each: "
+            + (", ".join(f"{k.replace('_', ' ')} {v}" for k, v in causes.items() if v) or "none")
+            + (f". Loop tuning: {', '.join(f'{k} {v}' for k, v in applied.items())}" if applied else "") + ".")
     lines += ["", f"Baseline training (nominal simulator): {b['steps']} steps, {b['training_crashes']} crashes.", ""]
     lines += ["## Test laps (supervisor removed)", ""]
     header = "| agent | metric | env 1 simulation | env 1 reality | env 2 simulation | env 2 reality | paper (env 1, car) |"
@@ -546,10 +570,10 @@ def add_cli(sub) -> None:
     p.add_argument("--schedules", nargs="+", choices=("paper", "continuous"), default=None,
                    help="online schedules to train (default both)")
     p.add_argument("--updates-per-tick", type=int, default=None,
-                   help="continuous schedule: updates per tick (default 1, the paper schedule's budget)")
+                   help="continuous schedule: updates per tick (default 5; the paper schedule spends 1 per step)")
     p.add_argument("--range-scale", type=float, default=None, help="observation range scale [m] (default 5)")
-    p.add_argument("--mode", choices=("thread", "interleaved"), default="thread",
-                   help="how the continuous schedule trains between ticks (default thread)")
+    p.add_argument("--mode", choices=("thread", "interleaved", "process"), default="interleaved",
+                   help="how training runs between ticks on the wall clock (default interleaved)")
     p.add_argument("--kernel-profile", choices=("robust", "paper"), default="robust")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--simulated-clock", action="store_true",

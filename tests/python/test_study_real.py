@@ -55,7 +55,11 @@ def test_online_training_is_supervised_and_logged(study):
         assert s["stored"] == s["transitions"] > 0  # nothing lost between the loop and the buffer
     assert paper["training_stops"] > 0 and cont["training_stops"] == 0
     assert paper["updates"] == 20 * paper["training_stops"]
-    assert cont["updates_per_driving_tick"] == pytest.approx(1.0, abs=0.05)
+    # every granted update ran, except the first tick's (nothing stored yet to learn from) and the
+    # last tick's (the run ended before them)
+    per_tick = RealStudyConfig().updates_per_tick
+    assert cont["dropped_updates"] == per_tick
+    assert cont["updates"] + cont["dropped_updates"] + per_tick == per_tick * cont["steps"]
     for schedule in ("paper", "continuous"):
         run = out / f"online-{schedule}"
         steps = _read_columns(run / "steps.csv")

@@ -6,19 +6,33 @@ The car starts on the map's centerline at 2 m/s with a fresh TD3 agent (the pape
 batch 40, learning from the first step) under the car supervisor (robust kernel over the authors'
 car model); every driving tick grants ``--updates-per-tick`` TD3 updates, run between ticks by a
 background thread (``--mode thread``), time-sliced in the control loop (``--mode interleaved``, the
-default: on this 2-core machine it missed the fewest deadlines of the three) or
-by a child process (``--mode process``: the control loop then never waits for the GIL); ``--compare``
-also runs the other modes and reports each under its name.
+default) or by a child process (``--mode process``: the control loop then never waits for the GIL);
+``--compare`` also runs the other modes and reports each under its name. The loop runs with
+:class:`~supsafe.realtime.LoopTuning`'s defaults (manual garbage collection, SCHED_FIFO, mlockall,
+a 2 ms spin at the end of each wait; ``--plain`` asks nothing of the system, the options below
+change one thing each); ``tuning.applied`` says what took effect.
 
-Figures: ``tick_p50_ms`` / ``tick_p99_ms`` / ``tick_max_ms`` — each tick's latency from its
-scheduled time to the drive command (waking up late counts; the emulated world's own work does
-not); ``updates_per_tick`` — updates run per driving tick; ``missed_deadlines`` — ticks that sent the
-supervisor's safe action because the agent would have been late; ``tick_cpu_p99_ms`` — the tick's
-own CPU time (what it costs when nothing preempts it); ``late_ticks`` — ticks whose command left
-after the deadline anyway; ``update_ms`` — one update alone (median of 200 after the
-run); ``idle_loop_*_ms`` — the same 10 Hz wait with no work at all (up to 20 s): the platform's own
-wake-up lateness, a floor under the tick figures. The machine's load average and CPU count are
-printed with them: on a shared machine other processes' load shows up in the tail latencies.
+Required figures, as measured: ``tick_p50_ms`` / ``tick_p99_ms`` / ``tick_max_ms`` — each tick's
+latency from its scheduled time to the drive command (waking up late counts; the emulated world's
+own work does not); ``updates_per_tick`` — updates run per driving tick; ``missed_deadlines`` —
+ticks that sent the supervisor's safe action because the agent would have been late.
+
+Where the latency arises (the same ticks, split; see :data:`supsafe.realtime.LATE_CAUSES`):
+``tick_cpu_p99_ms`` — the tick thread's CPU time; ``tick_work_p99_ms`` — the tick's own wall
+time; ``late_wake_*_ms`` — how late the loop's wait returned (nothing of the loop's ran);
+``late_ticks`` — commands after the deadline, with ``late_causes`` (each late tick's largest
+share) and ``late_ticks_cpu_within_deadline`` (late ticks whose own CPU time stayed within the
+deadline: the time went to waiting, not to the tick's work); ``missed_deadlines_late_start`` —
+missed deadlines whose tick began too late to ask the agent at all.
+
+The platform's floor, measured after the runs: ``idle_loop_*_ms`` — the same 10 Hz wait (same
+tuning) with no work at all (up to 20 s): how late each wake-up is; ``spin_probe`` — a loop that
+does nothing but read the clock (``--probe-seconds``, one process per CPU at once): gaps longer than
+2 ms are times the process did not run although it never waited; ``cpu_charged`` is the share of
+that gap time the system still counted as the process's CPU time (time the virtual machine's host
+took away unseen — so CPU time cannot tell such a stall from work); ``simultaneous`` counts gaps on
+one CPU that overlap a gap on another. The machine's load average and CPU count are printed too:
+on a shared machine other processes' load shows up in the tail latencies.
 """
 
 from __future__ import annotations
@@ -43,6 +57,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--deadline-ms", type=float, default=20.0, help="tick deadline (default 20 ms)")
     parser.add_argument("--nominal", action="store_true", help="drive the nominal simulator instead of the reality profile")
     parser.add_argument("--seed", type=int, default=0)
+    t = parser.add_argument_group("loop tuning (default: supsafe.realtime.LoopTuning's defaults)")
+    t.add_argument("--plain", action="store_true",
+                   help="ask nothing of the system (automatic gc, normal priority, no mlockall, 0.5 ms spin); "
+                        "the options below still apply on top")
+    t.add_argument("--gc", choices=("auto", "manual"), default=None, help="garbage collection in the loop")
+    t.add_argument("--priority", type=int, default=None, help="SCHED_FIFO priority of the tick thread (0: none)")
+    t.add_argument("--lock-memory", choices=("on", "off"), default=None, help="mlockall during the run")
+    t.add_argument("--spin-ms", type=float, default=None, help="spin this long at the end of each wait")
+    t.add_argument("--tick-cpu", type=int, default=None,
+                   help="pin the tick thread to this CPU and the trainer to the others (-1: no pinning)")
+    parser.add_argument("--probe-seconds", type=float, default=10.0,
+                        help="seconds of the clock-reading spin probe (0: skip; default: %(default)s)")
+
+
+def _tuning(args):
+    from ..realtime import LoopTuning
+
+    base = LoopTuning.plain() if getattr(args, "plain", False) else LoopTuning()
+    changes = {}
+    if getattr(args, "gc", None) is not None:
+        changes["gc"] = args.gc
+    if getattr(args, "priority", None) is not None:
+        changes["priority"] = args.priority or None
+    if getattr(args, "lock_memory", None) is not None:
+        changes["lock_memory"] = args.lock_memory == "on"
+    if getattr(args, "spin_ms", None) is not None:
+        changes["spin_s"] = args.spin_ms / 1e3
+    if getattr(args, "tick_cpu", None) is not None:
+        changes["tick_cpu"] = None if args.tick_cpu < 0 else args.tick_cpu
+    from dataclasses import replace
+
+    return replace(base, **changes).validate()
 
 
 def _one(args, mode: str) -> dict:
@@ -62,28 +108,44 @@ def _one(args, mode: str) -> dict:
     cfg = OnlineConfig(schedule="continuous", updates_per_tick=args.updates_per_tick,
                        deadline_s=args.deadline_ms / 1e3)
     trainer = make_trainer(agent, supervisor, track, cfg, vehicle=car_vehicle_params())
-    driver = RealtimeDriver(env, MessageBridge(trainer), mode=mode, jitter_seed=args.seed)
+    driver = RealtimeDriver(env, MessageBridge(trainer), mode=mode, jitter_seed=args.seed, tuning=_tuning(args))
     out = driver.run(seconds=args.seconds)
     update_ms = _update_ms(agent, trainer)
+    r3 = lambda v: None if v is None else round(v, 3)  # noqa: E731
     return {
         "mode": mode,
         "seconds": round(out["wall_s"], 2),
         "ticks": out["ticks"],
-        "tick_p50_ms": round(out["tick_p50_ms"], 3),
-        "tick_p99_ms": round(out["tick_p99_ms"], 3),
-        "tick_max_ms": round(out["tick_max_ms"], 3),
-        "tick_cpu_p99_ms": round(out["tick_cpu_p99_ms"], 3),
+        "tick_p50_ms": r3(out["tick_p50_ms"]),
+        "tick_p99_ms": r3(out["tick_p99_ms"]),
+        "tick_max_ms": r3(out["tick_max_ms"]),
         "updates_per_tick": round(out["updates_per_driving_tick"], 2),
-        "updates": out["updates"],
         "missed_deadlines": out["missed_deadlines"],
+        "missed_deadlines_late_start": out["missed_deadlines_late_start"],
         "late_ticks": out["late_ticks"],
+        "late_ticks_cpu_within_deadline": out["late_ticks_cpu_within_deadline"],
+        "late_causes": out.get("late_causes"),
+        "tick_cpu_p50_ms": r3(out["tick_cpu_p50_ms"]),
+        "tick_cpu_p99_ms": r3(out["tick_cpu_p99_ms"]),
+        "tick_work_p50_ms": r3(out["tick_work_p50_ms"]),
+        "tick_work_p99_ms": r3(out["tick_work_p99_ms"]),
+        "tick_start_delay_p99_ms": r3(out["tick_start_delay_p99_ms"]),
+        "late_wake_p50_ms": out.get("late_wake_p50_ms"),
+        "late_wake_p99_ms": out.get("late_wake_p99_ms"),
+        "late_wake_max_ms": out.get("late_wake_max_ms"),
+        "training_overrun_ticks": out.get("training_overrun_ticks"),
+        "training_overrun_max_ms": out.get("training_overrun_max_ms"),
+        "ticks_with_gc": out["ticks_with_gc"],
+        "collect_p99_ms": out.get("collect_p99_ms"),
         "overruns": out["overruns"],
+        "updates": out["updates"],
         "update_ms": None if update_ms is None else round(update_ms, 3),
         "transitions_stored": out["stored"],
         "transitions": out["transitions"],
         "interventions": out["interventions"],
         "crashed": out["crashed"],
         "laps": round(out["laps"], 2),
+        "tuning": out["tuning"],
     }
 
 
@@ -99,22 +161,82 @@ def _update_ms(agent, trainer) -> float:
     return float(np.median(times)) * 1e3
 
 
-def _idle_loop(seconds: float) -> dict:
-    """The platform's floor: the driver's wait (sleep, then spin the last 0.5 ms) at 10 Hz with no
-    work at all; the lateness of each wake-up [ms]. On a shared or virtual machine this alone can
-    exceed the tick budget."""
+def _idle_loop(seconds: float, tuning) -> dict:
+    """The platform's floor: the driver's wait (sleep, then spin the tuning's last ``spin_s``) at
+    10 Hz with no work at all, under the same tuning; the lateness of each wake-up [ms]. On a
+    shared or virtual machine this alone can exceed the tick budget."""
+    from ..realtime import _Tuned
+
     late = []
-    t = time.perf_counter()
-    for _ in range(max(10, int(seconds * 10))):
-        t += 0.1
-        while t - time.perf_counter() > 0.0005:
-            time.sleep(t - time.perf_counter() - 0.0005)
-        while time.perf_counter() < t:
-            pass
-        late.append((time.perf_counter() - t) * 1e3)
+    spin = tuning.spin_s
+    with _Tuned(tuning, None):
+        t = time.perf_counter()
+        for _ in range(max(10, int(seconds * 10))):
+            t += 0.1
+            while t - time.perf_counter() > spin:
+                time.sleep(max(t - time.perf_counter() - spin, 0.0))
+            while time.perf_counter() < t:
+                pass
+            late.append((time.perf_counter() - t) * 1e3)
     a = np.array(late)
     return {"idle_loop_p50_ms": round(float(np.median(a)), 3), "idle_loop_p99_ms": round(float(np.percentile(a, 99)), 3),
-            "idle_loop_max_ms": round(float(a.max()), 3)}
+            "idle_loop_max_ms": round(float(a.max()), 3),
+            "idle_loop_over_10ms": int((a > 10.0).sum()), "idle_loop_wakeups": len(a)}
+
+
+def _spin_gaps(seconds: float, cpu, queue) -> None:
+    """Child of :func:`_spin_probe`: read the clock for ``seconds`` on ``cpu``; report each gap
+    over 1 ms as (start, length, thread CPU time over it)."""
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})
+    pc, tt = time.perf_counter, time.thread_time
+    t0 = last = pc()
+    c_last = tt()
+    gaps = []
+    while True:
+        t, c = pc(), tt()
+        if t - last > 0.001:
+            gaps.append((last, t - last, c - c_last))
+        last, c_last = t, c
+        if t - t0 > seconds:
+            break
+    queue.put((cpu, t0, last, gaps))
+
+
+def _spin_probe(seconds: float) -> dict:
+    """A clock-reading spin loop on every CPU at once (one process each, pinned): the gaps it sees
+    are the platform's stalls; see the module docstring."""
+    import multiprocessing as mp
+
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [None]
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    procs = [ctx.Process(target=_spin_gaps, args=(seconds, c, q), daemon=True) for c in cpus]
+    for p in procs:
+        p.start()
+    results = [q.get(timeout=seconds + 60.0) for _ in procs]
+    for p in procs:
+        p.join(10.0)
+    results.sort(key=lambda r: (r[0] is None, r[0]))
+    per_cpu = {}
+    arrays = []
+    for cpu, t0, t1, gaps in results:
+        g = np.array(gaps, dtype=np.float64).reshape(-1, 3)
+        arrays.append(g)
+        big = g[g[:, 1] > 0.002]
+        per_cpu[str(cpu)] = {
+            "gaps_over_2ms": len(big),
+            "gaps_over_10ms": int((g[:, 1] > 0.01).sum()),
+            "max_gap_ms": round(float(g[:, 1].max()) * 1e3, 2) if len(g) else 0.0,
+            "stalled_share": round(float(big[:, 1].sum()) / (t1 - t0), 4),
+            "cpu_charged": round(float(big[:, 2].sum() / big[:, 1].sum()), 3) if len(big) else None,
+        }
+    out = {"seconds": seconds, "per_cpu": per_cpu}
+    if len(arrays) >= 2:
+        a, b = (x[x[:, 1] > 0.002] for x in arrays[:2])
+        both = sum(1 for s, d, _ in a if ((b[:, 0] < s + d) & (b[:, 0] + b[:, 1] > s)).any())
+        out["simultaneous"] = {"gaps_cpu0": len(a), "of_them_overlapping_a_gap_on_cpu1": both}
+    return out
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -122,13 +244,18 @@ def run(args: argparse.Namespace) -> dict:
         raise ValueError("--seconds must be > 0")
     if args.updates_per_tick < 0:
         raise ValueError("--updates-per-tick must be >= 0")
+    if getattr(args, "probe_seconds", 0.0) < 0:
+        raise ValueError("--probe-seconds must be >= 0")
+    tuning = _tuning(args)
     started = time.time()
     figures = _one(args, args.mode)
     if args.compare:
         for other in ("thread", "interleaved", "process"):
             if other != args.mode:
                 figures[other] = _one(args, other)
-    figures.update(_idle_loop(min(args.seconds, 20.0)))
+    figures.update(_idle_loop(min(args.seconds, 20.0), tuning))
+    if getattr(args, "probe_seconds", 0.0) > 0:
+        figures["spin_probe"] = _spin_probe(args.probe_seconds)
     figures.update({
         "profile": "nominal" if args.nominal else "reality",
         "kernel_profile": args.profile,
