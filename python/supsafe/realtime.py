@@ -35,7 +35,7 @@ from .errors import SupsafeError
 from .online import OnlineTrainer, _Ring
 from .ros2 import conversions as C
 
-__all__ = ["MODES", "GC_MODES", "LoopTuning", "RealtimeDriver", "SimulatedClock", "save_recording", "load_recording",
+__all__ = ["MODES", "GC_MODES", "LoopTuning", "collect_after_tick", "RealtimeDriver", "SimulatedClock", "save_recording", "load_recording",
            "RECORDING_COLUMNS", "TIMING_COLUMNS", "LATE_CAUSES", "lateness", "export_driver_bundle", "write_columns"]
 
 #: How training runs between ticks: a worker thread, time-sliced in the control loop, or a child process.
@@ -115,6 +115,13 @@ class LoopTuning:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def collect_after_tick(k: int) -> None:
+    """The manual collection after tick ``k`` (:data:`GC_MODES`): the youngest generation every
+    tick, the middle one every 10th, all of them every 100th (what was built before the loop is
+    frozen out of the scans)."""
+    gc.collect(2 if k % 100 == 99 else 1 if k % 10 == 9 else 0)
 
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
@@ -321,7 +328,7 @@ class RealtimeDriver:
                 collect = math.nan
                 if manual_gc:
                     g0 = self.clock()
-                    gc.collect(2 if ticks % 100 == 99 else 1 if ticks % 10 == 9 else 0)
+                    collect_after_tick(ticks)
                     collect = self.clock() - g0
                 timing.rows[timing.next_index()] = (scheduled, train_end, w0, emulation, rec[_T_LAT], rec[_T_DELAY],
                                                     rec[_T_WORK], rec[_T_CPU], rec[_T_GC], collect)

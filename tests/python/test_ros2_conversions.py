@@ -204,3 +204,12 @@ def test_node_session_builds_runs_and_saves_without_ros(tmp_path, monkeypatch):
         build_session("train", {"map": "lab17", "speed": "fast"})
     with pytest.raises(SupsafeError, match="role"):
         build_session("fly", {})
+    # the loop's tuning comes from the parameters; bad values are refused before anything is built
+    assert s.tuning.gc == "manual" and s.tuning.priority is None and not s.tuning.lock_memory
+    tuned = build_session("drive", {**params, "agent": str(run / "checkpoint.pt"), "out_dir": "", "gc_mode": "auto",
+                                    "realtime_priority": 40, "lock_memory": True}).tuning
+    assert (tuned.gc, tuned.priority, tuned.lock_memory) == ("auto", 40, True)
+    for bad, match in (({"trainer_mode": "fork"}, "trainer_mode"), ({"gc_mode": "never"}, "gc_mode"),
+                       ({"realtime_priority": 100}, "realtime_priority"), ({"lock_memory": 1}, "lock_memory")):
+        with pytest.raises(SupsafeError, match=match):
+            build_session("train", {"map": "lab17", **bad})

@@ -184,11 +184,19 @@ def _idle_loop(seconds: float, tuning) -> dict:
             "idle_loop_over_10ms": int((a > 10.0).sum()), "idle_loop_wakeups": len(a)}
 
 
-def _spin_gaps(seconds: float, cpu, queue) -> None:
-    """Child of :func:`_spin_probe`: read the clock for ``seconds`` on ``cpu``; report each gap
-    over 1 ms as (start, length, thread CPU time over it)."""
+def _spin_gaps(seconds: float, cpu, priority, queue) -> None:
+    """Child of :func:`_spin_probe`: read the clock for ``seconds`` on ``cpu`` (at SCHED_FIFO
+    ``priority`` when given and permitted: then no process of this machine can preempt it); report
+    each gap over 1 ms as (start, length, thread CPU time over it)."""
     if cpu is not None:
         os.sched_setaffinity(0, {cpu})
+    fifo = False
+    if priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            fifo = True
+        except (OSError, AttributeError):
+            pass
     pc, tt = time.perf_counter, time.thread_time
     t0 = last = pc()
     c_last = tt()
@@ -200,18 +208,18 @@ def _spin_gaps(seconds: float, cpu, queue) -> None:
         last, c_last = t, c
         if t - t0 > seconds:
             break
-    queue.put((cpu, t0, last, gaps))
+    queue.put((cpu, fifo, t0, last, gaps))
 
 
-def _spin_probe(seconds: float) -> dict:
-    """A clock-reading spin loop on every CPU at once (one process each, pinned): the gaps it sees
-    are the platform's stalls; see the module docstring."""
+def _spin_probe(seconds: float, priority=None) -> dict:
+    """A clock-reading spin loop on every CPU at once (one process each, pinned, at the loop's
+    SCHED_FIFO ``priority``): the gaps it sees are the platform's stalls; see the module docstring."""
     import multiprocessing as mp
 
     cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [None]
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
-    procs = [ctx.Process(target=_spin_gaps, args=(seconds, c, q), daemon=True) for c in cpus]
+    procs = [ctx.Process(target=_spin_gaps, args=(seconds, c, priority, q), daemon=True) for c in cpus]
     for p in procs:
         p.start()
     results = [q.get(timeout=seconds + 60.0) for _ in procs]
@@ -220,11 +228,12 @@ def _spin_probe(seconds: float) -> dict:
     results.sort(key=lambda r: (r[0] is None, r[0]))
     per_cpu = {}
     arrays = []
-    for cpu, t0, t1, gaps in results:
+    for cpu, fifo, t0, t1, gaps in results:
         g = np.array(gaps, dtype=np.float64).reshape(-1, 3)
         arrays.append(g)
         big = g[g[:, 1] > 0.002]
         per_cpu[str(cpu)] = {
+            "sched_fifo": fifo,
             "gaps_over_2ms": len(big),
             "gaps_over_10ms": int((g[:, 1] > 0.01).sum()),
             "max_gap_ms": round(float(g[:, 1].max()) * 1e3, 2) if len(g) else 0.0,
@@ -255,7 +264,7 @@ def run(args: argparse.Namespace) -> dict:
                 figures[other] = _one(args, other)
     figures.update(_idle_loop(min(args.seconds, 20.0), tuning))
     if getattr(args, "probe_seconds", 0.0) > 0:
-        figures["spin_probe"] = _spin_probe(args.probe_seconds)
+        figures["spin_probe"] = _spin_probe(args.probe_seconds, tuning.priority)
     figures.update({
         "profile": "nominal" if args.nominal else "reality",
         "kernel_profile": args.profile,

@@ -13,7 +13,12 @@ yaml), ``kernel`` (kernel file; empty: build or load the cached car kernel), ``k
 ``deadline_ms``, ``watchdog_s``, ``rate_hz``; ``agent`` (a checkpoint to start from; required to
 ``drive``); ``out_dir`` (checkpoints ``checkpoint.pt`` every ``checkpoint_every_s`` and at shutdown,
 ``ticks.csv``, ``steps.csv``, ``summary.json``); ``stamp_source``, ``use_twist``, ``predict_pose``;
-``seed``; ``frame_id``.
+``seed``; ``frame_id``; ``trainer_mode`` (``thread`` | ``process``: where the updates run);
+``gc_mode`` (``manual``: no automatic garbage collection while spinning, the node collects right
+after each tick's command is published; ``auto``), ``realtime_priority`` (SCHED_FIFO priority of the
+node's thread, 0: leave it; needs root or CAP_SYS_NICE) and ``lock_memory`` (mlockall while
+spinning) — see :class:`supsafe.realtime.LoopTuning`; what took effect is logged. The per-tick logs
+keep the latest 65536 ticks (1.8 h at 10 Hz): a long run does not grow.
 
 rclpy is imported only inside :func:`run_node` and the node class factory: ``import supsafe.ros2.node``
 works without ROS.
@@ -56,6 +61,10 @@ DEFAULTS: dict = {
     "predict_pose": True,
     "seed": 0,
     "frame_id": "base_link",
+    "trainer_mode": "thread",
+    "gc_mode": "manual",
+    "realtime_priority": 0,
+    "lock_memory": False,
 }
 
 
@@ -91,6 +100,7 @@ class Session:
     trainer: Any
     bridge: Any
     out_dir: Optional[Path]
+    tuning: Any = None  #: the :class:`~supsafe.realtime.LoopTuning` of the node's loop
 
     def save(self, final: bool = False) -> None:
         """Checkpoint (train) and logs. ``final``: also stops the trainer and writes the summary."""
@@ -126,6 +136,11 @@ def _check(params: dict) -> dict:
             raise SupsafeError(f"parameter {k} must be a number, got {p[k]!r}")
     if p["rate_hz"] <= 0:
         raise SupsafeError(f"parameter rate_hz must be > 0, got {p['rate_hz']}")
+    for k, allowed in (("trainer_mode", ("thread", "process")), ("gc_mode", ("manual", "auto"))):
+        if p[k] not in allowed:
+            raise SupsafeError(f"parameter {k} must be one of {', '.join(allowed)}, got {p[k]!r}")
+    if not isinstance(p["realtime_priority"], int) or not 0 <= p["realtime_priority"] <= 99:
+        raise SupsafeError(f"parameter realtime_priority must be an integer in [0, 99], got {p['realtime_priority']!r}")
     return p
 
 
@@ -157,13 +172,20 @@ def build_session(role: str, params: Optional[dict] = None, *, clock=time.perf_c
                            predict=bool(p["predict_pose"]), clock=clock)
     bridge = MessageBridge(trainer, stamp_source=p["stamp_source"], use_twist=p["use_twist"], frame_id=p["frame_id"])
     out = Path(p["out_dir"]) if p["out_dir"] else None
-    return Session(role, p, trainer, bridge, out)
+    from ..realtime import LoopTuning
+
+    # rclpy's timer does the waiting: nothing to spin; the trainer runs at a lower priority
+    tuning = LoopTuning(spin_s=0.0, gc=p["gc_mode"], priority=p["realtime_priority"] or None,
+                        lock_memory=p["lock_memory"], tick_cpu=None, trainer_nice=10).validate()
+    return Session(role, p, trainer, bridge, out, tuning)
 
 
 def run_node(role: str, overrides: Optional[dict] = None, ros_args: Optional[list] = None) -> int:
     """Start rclpy, run the node until shutdown (Ctrl-C), save, and return 0."""
     rclpy, LaserScan, Odometry, AckermannDriveStamped = _require_rclpy()
     from rclpy.node import Node
+
+    from ..realtime import _Tuned, collect_after_tick
     from rclpy.qos import qos_profile_sensor_data
 
     rclpy.init(args=ros_args)
@@ -181,9 +203,11 @@ def run_node(role: str, overrides: Optional[dict] = None, ros_args: Optional[lis
             self.create_subscription(Odometry, params["odom_topic"], self._on_odom, 10)
             self.create_timer(1.0 / params["rate_hz"], self._on_tick)
             if role == "train":
-                self.session.trainer.start()
+                self.session.trainer.start(params["trainer_mode"])
                 if params["checkpoint_every_s"] > 0:
                     self.create_timer(float(params["checkpoint_every_s"]), lambda: self.session.save())
+            self._ticks = 0
+            self._manual_gc = self.session.tuning.gc == "manual"
             self.get_logger().info(
                 f"supsafe {role}: map {params['map']}, {params['schedule']} schedule, {params['speed']} m/s, "
                 f"{params['scan_topic']} + {params['odom_topic']} -> {params['drive_topic']}")
@@ -207,6 +231,9 @@ def run_node(role: str, overrides: Optional[dict] = None, ros_args: Optional[lis
                 self.get_logger().error(str(exc), throttle_duration_sec=1.0)
                 return
             self._pub.publish(drive)
+            if self._manual_gc:  # the command is out: collect now, not inside the next tick
+                collect_after_tick(self._ticks)
+            self._ticks += 1
             if cmd.source == "watchdog":
                 self.get_logger().warn("no fresh scan/pose for 0.2 s: stopping", throttle_duration_sec=1.0)
 
@@ -215,11 +242,14 @@ def run_node(role: str, overrides: Optional[dict] = None, ros_args: Optional[lis
 
     gc.collect()
     gc.freeze()  # what the set-up built stays out of the collector's scans during the run
+    tuned = _Tuned(node.session.tuning, node.session.trainer).__enter__()
+    node.get_logger().info(f"loop tuning: {tuned.applied}")
     try:
         rclpy.spin(node)
     except KeyboardInterrupt:
         pass
     finally:
+        tuned.close()
         try:
             node._pub.publish(node.session.bridge.drive_stop(node._now()))
         finally:
