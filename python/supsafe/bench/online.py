@@ -27,12 +27,14 @@ missed deadlines whose tick began too late to ask the agent at all.
 
 The platform's floor, measured after the runs: ``idle_loop_*_ms`` — the same 10 Hz wait (same
 tuning) with no work at all (up to 20 s): how late each wake-up is; ``spin_probe`` — a loop that
-does nothing but read the clock (``--probe-seconds``, one process per CPU at once): gaps longer than
-2 ms are times the process did not run although it never waited; ``cpu_charged`` is the share of
-that gap time the system still counted as the process's CPU time (time the virtual machine's host
-took away unseen — so CPU time cannot tell such a stall from work); ``simultaneous`` counts gaps on
-one CPU that overlap a gap on another. The machine's load average and CPU count are printed too:
-on a shared machine other processes' load shows up in the tail latencies.
+does nothing but read the clock (``--probe-seconds``, one process per CPU at once, at the loop's
+SCHED_FIFO priority, so no process of this machine can preempt it): gaps longer than 2 ms are times
+it did not run although it never waited — the host (a virtual machine's) took the CPU; ``cpu_charged``
+is the share of that gap time still counted as the process's CPU time (stalls the host does not
+report as steal: CPU time cannot tell those from work); ``simultaneous`` counts gaps on one CPU
+that overlap a gap on the other. Each run also reports ``others_cpu_share`` (CPU time other
+processes of this machine used during it, per CPU-second) and ``steal_share`` (what the host
+reported as stolen): on a shared machine other processes' load shows up in the tail latencies.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from typing import Optional
 
 import numpy as np
 
@@ -109,7 +112,9 @@ def _one(args, mode: str) -> dict:
                        deadline_s=args.deadline_ms / 1e3)
     trainer = make_trainer(agent, supervisor, track, cfg, vehicle=car_vehicle_params())
     driver = RealtimeDriver(env, MessageBridge(trainer), mode=mode, jitter_seed=args.seed, tuning=_tuning(args))
+    before = _cpu_times()
     out = driver.run(seconds=args.seconds)
+    machine = _machine_share(before, _cpu_times())
     update_ms = _update_ms(agent, trainer)
     r3 = lambda v: None if v is None else round(v, 3)  # noqa: E731
     return {
@@ -145,8 +150,38 @@ def _one(args, mode: str) -> dict:
         "interventions": out["interventions"],
         "crashed": out["crashed"],
         "laps": round(out["laps"], 2),
+        **machine,
         "tuning": out["tuning"],
     }
+
+
+def _cpu_times() -> Optional[dict]:
+    """Machine-wide CPU time from /proc/stat (busy = user + nice + system + irq + softirq; steal:
+    time the host ran something else while a CPU of this machine wanted to run) and this process
+    tree's own CPU time, in seconds; None where /proc/stat does not exist."""
+    import resource
+
+    try:
+        with open("/proc/stat", encoding="ascii") as fh:
+            f = [int(v) for v in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    hz = os.sysconf("SC_CLK_TCK")
+    own = sum(getattr(resource.getrusage(w), k) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
+              for k in ("ru_utime", "ru_stime"))
+    return {"busy": (f[0] + f[1] + f[2] + f[5] + f[6]) / hz, "steal": f[7] / hz if len(f) > 7 else 0.0,
+            "own": own, "t": time.perf_counter()}
+
+
+def _machine_share(before: Optional[dict], after: Optional[dict]) -> dict:
+    """Over a run: the share of the machine's CPU time other processes used, and the share the
+    host reported as stolen (per CPU-second)."""
+    if before is None or after is None:
+        return {}
+    cap = (after["t"] - before["t"]) * (os.cpu_count() or 1)
+    others = (after["busy"] - before["busy"]) - (after["own"] - before["own"])
+    return {"others_cpu_share": round(max(others, 0.0) / cap, 3),
+            "steal_share": round((after["steal"] - before["steal"]) / cap, 3)}
 
 
 def _update_ms(agent, trainer) -> float:
@@ -169,6 +204,7 @@ def _idle_loop(seconds: float, tuning) -> dict:
 
     late = []
     spin = tuning.spin_s
+    before = _cpu_times()
     with _Tuned(tuning, None):
         t = time.perf_counter()
         for _ in range(max(10, int(seconds * 10))):
@@ -178,10 +214,12 @@ def _idle_loop(seconds: float, tuning) -> dict:
             while time.perf_counter() < t:
                 pass
             late.append((time.perf_counter() - t) * 1e3)
+    machine = _machine_share(before, _cpu_times())
     a = np.array(late)
     return {"idle_loop_p50_ms": round(float(np.median(a)), 3), "idle_loop_p99_ms": round(float(np.percentile(a, 99)), 3),
             "idle_loop_max_ms": round(float(a.max()), 3),
-            "idle_loop_over_10ms": int((a > 10.0).sum()), "idle_loop_wakeups": len(a)}
+            "idle_loop_over_10ms": int((a > 10.0).sum()), "idle_loop_wakeups": len(a),
+            **{f"idle_loop_{k}": v for k, v in machine.items()}}
 
 
 def _spin_gaps(seconds: float, cpu, priority, queue) -> None:
