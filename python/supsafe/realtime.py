@@ -407,7 +407,7 @@ class RealtimeDriver:
 def lateness(timing: np.ndarray, deadline_s: float) -> dict:
     """Where the latency of ``timing``'s ticks ([ticks, TIMING_COLUMNS]) arose, in milliseconds:
     ``late_wake_*`` how late the wait returned (the platform: the loop's thread was not running when
-    its time came), ``training_overrun_*`` (interleaved: ticks an update ran into), ``collect_*``
+    its time came), ``latency_less_late_wake_p99_ms`` (the latency without that lateness), ``training_overrun_*`` (interleaved: ticks an update ran into), ``collect_*``
     (the loop's own collections, outside ticks), and ``late_causes``: for each tick later than
     ``deadline_s``, its largest share of the latency (:data:`LATE_CAUSES`). Empty for no ticks."""
     T = np.asarray(timing, dtype=np.float64).reshape(-1, len(TIMING_COLUMNS))
@@ -431,6 +431,8 @@ def lateness(timing: np.ndarray, deadline_s: float) -> dict:
         return round(float(np.percentile(a, q)) * 1e3, 3) if len(a) else None
 
     return {
+        # the latency less the wait's lateness: what the loop's own work (and stalls within it) adds
+        "latency_less_late_wake_p99_ms": ms(np.clip(c["latency_s"] - wake_late, 0.0, None), 99),
         "late_wake_p50_ms": ms(wake_late, 50),
         "late_wake_p99_ms": ms(wake_late, 99),
         "late_wake_max_ms": ms(wake_late, 100),

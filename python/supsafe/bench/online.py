@@ -20,6 +20,7 @@ ticks that sent the supervisor's safe action because the agent would have been l
 Where the latency arises (the same ticks, split; see :data:`supsafe.realtime.LATE_CAUSES`):
 ``tick_cpu_p99_ms`` — the tick thread's CPU time; ``tick_work_p99_ms`` — the tick's own wall
 time; ``late_wake_*_ms`` — how late the loop's wait returned (nothing of the loop's ran);
+``latency_less_late_wake_p99_ms`` — the latency without that lateness;
 ``late_ticks`` — commands after the deadline, with ``late_causes`` (each late tick's largest
 share) and ``late_ticks_cpu_within_deadline`` (late ticks whose own CPU time stayed within the
 deadline: the time went to waiting, not to the tick's work); ``missed_deadlines_late_start`` —
@@ -135,6 +136,7 @@ def _one(args, mode: str) -> dict:
         "tick_work_p50_ms": r3(out["tick_work_p50_ms"]),
         "tick_work_p99_ms": r3(out["tick_work_p99_ms"]),
         "tick_start_delay_p99_ms": r3(out["tick_start_delay_p99_ms"]),
+        "latency_less_late_wake_p99_ms": out.get("latency_less_late_wake_p99_ms"),
         "late_wake_p50_ms": out.get("late_wake_p50_ms"),
         "late_wake_p99_ms": out.get("late_wake_p99_ms"),
         "late_wake_max_ms": out.get("late_wake_max_ms"),
