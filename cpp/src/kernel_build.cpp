@@ -1,6 +1,7 @@
 // Viability kernel construction: K⁰ from the map, then the greatest fixed point over bit-packed
-// rows (shift-and-AND over 64-bit words), multi-threaded, re-evaluating only rows whose successors
-// changed in the previous sweep.
+// rows (shift-and-AND over 64-bit words), multi-threaded and in place (Gauss–Seidel), re-evaluating
+// only words whose supporting successors changed in the previous sweep, and remembering per word
+// which modes are dead and which footprint checks already passed.
 #include <algorithm>
 #include <array>
 #include <atomic>
@@ -8,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <limits>
 #include <stdexcept>
 #include <thread>
@@ -30,18 +32,29 @@ int resolve_threads(int threads) {
   return hc == 0 ? 1 : static_cast<int>(hc);
 }
 
-/// Runs work(t) for t in [0, n) on n threads (the caller is thread 0).
+/// Runs work(t) for t in [0, n) on n threads (the caller is thread 0). An exception thrown by any
+/// of them is rethrown here once all have finished.
 template <typename F>
 void parallel(int n, F&& work) {
   if (n <= 1) {
     work(0);
     return;
   }
+  std::vector<std::exception_ptr> errors(n);
+  auto guarded = [&](int t) {
+    try {
+      work(t);
+    } catch (...) {
+      errors[t] = std::current_exception();
+    }
+  };
   std::vector<std::thread> pool;
   pool.reserve(n - 1);
-  for (int t = 1; t < n; ++t) pool.emplace_back([&work, t] { work(t); });
-  work(0);
+  for (int t = 1; t < n; ++t) pool.emplace_back(guarded, t);
+  guarded(0);
   for (auto& th : pool) th.join();
+  for (auto& e : errors)
+    if (e) std::rethrow_exception(e);
 }
 
 int floor_div64(int v) { return v >= 0 ? v / 64 : -((-v + 63) / 64); }
@@ -267,14 +280,16 @@ struct KernelBuilder {
   // ---- the fixed point ----------------------------------------------------------------------------
 
   struct Tap {
-    std::ptrdiff_t off;  // word offset from the evaluated word
-    unsigned sh;         // bit shift within the word pair
+    std::int32_t off;  // word offset from the evaluated word (8-byte taps: half the cache footprint)
+    std::uint32_t sh;  // bit shift within the word pair
   };
 
   static std::uint64_t fetch(const std::uint64_t* at, const Tap& t) noexcept {
     // Bits i + di for i in this word: the low word shifted down, the next word's low bits on top.
     // (x << 1) << (63 - sh) is x << (64 - sh) without the undefined shift by 64 when sh == 0.
-    return (at[t.off] >> t.sh) | ((at[t.off + 1] << 1) << (63 - t.sh));
+    // Relaxed atomic loads: another thread may be storing a (smaller) value into the word.
+    return (__atomic_load_n(at + t.off, __ATOMIC_RELAXED) >> t.sh) |
+           ((__atomic_load_n(at + t.off + 1, __ATOMIC_RELAXED) << 1) << (63 - t.sh));
   }
 
   /// 3×3 erosion of one word: bit i of row j survives when bits i-1..i+1 of rows j-1..j+1 are set.
@@ -284,6 +299,18 @@ struct KernelBuilder {
       const std::uint64_t* p = at + d;
       const std::uint64_t x = p[0];
       r &= x & ((x >> 1) | (p[1] << 63)) & ((x << 1) | (p[-1] >> 63));
+    }
+    return r;
+  }
+
+  /// erode3_word with sequentially consistent loads (K is being changed by other threads).
+  static std::uint64_t erode3_word_seq_cst(const std::uint64_t* at, std::ptrdiff_t stride) noexcept {
+    std::uint64_t r = ~std::uint64_t{0};
+    for (std::ptrdiff_t d : {-stride, std::ptrdiff_t{0}, stride}) {
+      const std::uint64_t* p = at + d;
+      const std::uint64_t x = __atomic_load_n(p, __ATOMIC_SEQ_CST);
+      const std::uint64_t right = __atomic_load_n(p + 1, __ATOMIC_SEQ_CST), left = __atomic_load_n(p - 1, __ATOMIC_SEQ_CST);
+      r &= x & ((x >> 1) | (right << 63)) & ((x << 1) | (left >> 63));
     }
     return r;
   }
@@ -317,7 +344,7 @@ struct KernelBuilder {
           std::uint64_t r = ~std::uint64_t{0};
           for (int dj = 0; dj < h && r; ++dj)
             for (int di = 0; di < w && r; ++di)
-              r &= fetch(src.data() + idx, Tap{static_cast<std::ptrdiff_t>(dj) * L.stride, static_cast<unsigned>(di)});
+              r &= fetch(src.data() + idx, Tap{static_cast<std::int32_t>(dj * L.stride), static_cast<std::uint32_t>(di)});
           dst[idx] = r;
         }
       }
@@ -401,7 +428,9 @@ struct KernelBuilder {
     // the footprint set eroded by a few rectangles (static: checks never change).
     // Built after the covers below, and only those some tap reads (the paper profile needs none).
     std::vector<std::uint64_t> E;
-    const std::vector<std::pair<int, int>> static_shapes{{3, 3}, {2, 2}, {2, 1}, {1, 2}};
+    // Largest first. Footprint checks form bands a few cells wide; these cover them with ~20 %
+    // fewer reads than 3×3 blocks alone, for one more copy of the footprint set.
+    const std::vector<std::pair<int, int>> static_shapes{{4, 4}, {3, 3}, {3, 2}, {2, 3}, {2, 1}, {1, 2}};
     std::vector<std::vector<std::uint64_t>> FE(static_shapes.size());
 
     // Taps per entry e = (c * nu + u) * modes + m (c = h * ns + s), the table's entry order, by the
@@ -410,52 +439,76 @@ struct KernelBuilder {
     const SuccessorTable& t = k.table_;
     const int nu = t.sub_cells();
     const int entries = nc * nu * nm;
-    constexpr int kKinds = 7;
+    constexpr int kKinds = 3 + 6;  // K, E, F0, F0's erosions by static_shapes
     std::array<std::vector<Tap>, kKinds> taps;
     std::array<std::vector<std::uint32_t>, kKinds> start;
     for (auto& st : start) st.assign(1, 0);
-    int qmin = 0, qmax = 0;
-    auto tap = [&](int kind, std::ptrdiff_t class_delta, int di, int dj) {
-      const int q = floor_div64(di);
-      qmin = std::min(qmin, q);
-      qmax = std::max(qmax, q);
-      taps[kind].push_back(Tap{class_delta * static_cast<std::ptrdiff_t>(cw) + static_cast<std::ptrdiff_t>(dj) * L.stride + q,
-                               static_cast<unsigned>(di - 64 * q)});
-    };
+    // Taps address words as 32-bit offsets within the kernel's bits (any class to any class).
+    if (static_cast<double>(nc) * static_cast<double>(cw) >= 2147483647.0)
+      throw std::invalid_argument("supsafe: kernel too large (" + std::to_string(nc) + " classes of " +
+                                  std::to_string(cw) + " words; at most 2^31 words)");
+    // Each entry's taps on its own (in parallel: covers are the slow part), then concatenated.
+    using EntryTaps = std::array<std::vector<Tap>, kKinds>;
+    std::vector<EntryTaps> per_entry(entries);
+    std::vector<std::pair<int, int>> qrange(threads, {0, 0});
     const auto t_taps = Clock::now();
-    for (int e = 0; e < entries; ++e) {
-      const int c = e / (nu * nm);
-      // Endpoints grouped by successor class, checks by heading: each group is a cell set to cover.
+    std::atomic<int> next_entry{0};
+    parallel(threads, [&](int th) {
+      int& qmin_t = qrange[th].first;
+      int& qmax_t = qrange[th].second;
       std::vector<std::pair<int, std::pair<int, int>>> ends, chks;
-      for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it)
-        ends.push_back({it->h * ns + it->s, {it->di, it->dj}});
-      for (auto it = t.checks_begin(e); it != t.checks_end(e); ++it) chks.push_back({it->h, {it->di, it->dj}});
-      std::sort(ends.begin(), ends.end());
-      std::sort(chks.begin(), chks.end());
-      for (std::size_t q = 0; q < ends.size();) {
-        std::size_t r = q;
-        std::vector<std::pair<int, int>> cells;
-        while (r < ends.size() && ends[r].first == ends[q].first) cells.push_back(ends[r++].second);
-        // E is centred: a 3×3 block anchored at (a, b) is E's bit at (a + 1, b + 1).
-        for (const auto& b : cover(cells, {{3, 3}}))
-          if (b[0] < 0) tap(0, ends[q].first - c, b[1], b[2]);
-          else tap(1, ends[q].first - c, b[1] + 1, b[2] + 1);
-        q = r;
-      }
-      for (std::size_t q = 0; q < chks.size();) {
-        std::size_t r = q;
-        std::vector<std::pair<int, int>> cells;
-        while (r < chks.size() && chks[r].first == chks[q].first) cells.push_back(chks[r++].second);
-        for (const auto& b : cover(cells, static_shapes)) tap(3 + b[0], chks[q].first, b[1], b[2]);
-        q = r;
-      }
-      for (int kind = 0; kind < kKinds; ++kind) {
+      std::vector<std::pair<int, int>> cells;
+      for (int e; (e = next_entry.fetch_add(1)) < entries;) {
+        EntryTaps& out_taps = per_entry[e];
+        auto tap = [&](int kind, std::ptrdiff_t class_delta, int di, int dj) {
+          const int q = floor_div64(di);
+          qmin_t = std::min(qmin_t, q);
+          qmax_t = std::max(qmax_t, q);
+          const std::ptrdiff_t off = class_delta * static_cast<std::ptrdiff_t>(cw) + static_cast<std::ptrdiff_t>(dj) * L.stride + q;
+          out_taps[kind].push_back(Tap{static_cast<std::int32_t>(off), static_cast<std::uint32_t>(di - 64 * q)});
+        };
+        const int c = e / (nu * nm);
+        // Endpoints grouped by successor class, checks by heading: each group is a cell set to cover.
+        ends.clear();
+        chks.clear();
+        for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it)
+          ends.push_back({it->h * ns + it->s, {it->di, it->dj}});
+        for (auto it = t.checks_begin(e); it != t.checks_end(e); ++it) chks.push_back({it->h, {it->di, it->dj}});
+        std::sort(ends.begin(), ends.end());
+        std::sort(chks.begin(), chks.end());
+        for (std::size_t q = 0; q < ends.size();) {
+          std::size_t r = q;
+          cells.clear();
+          while (r < ends.size() && ends[r].first == ends[q].first) cells.push_back(ends[r++].second);
+          // E is centred: a 3×3 block anchored at (a, b) is E's bit at (a + 1, b + 1).
+          for (const auto& b : cover(cells, {{3, 3}}))
+            if (b[0] < 0) tap(0, ends[q].first - c, b[1], b[2]);
+            else tap(1, ends[q].first - c, b[1] + 1, b[2] + 1);
+          q = r;
+        }
+        for (std::size_t q = 0; q < chks.size();) {
+          std::size_t r = q;
+          cells.clear();
+          while (r < chks.size() && chks[r].first == chks[q].first) cells.push_back(chks[r++].second);
+          for (const auto& b : cover(cells, static_shapes)) tap(3 + b[0], chks[q].first, b[1], b[2]);
+          q = r;
+        }
         // Memory order: neighbouring taps read neighbouring words.
-        std::sort(taps[kind].begin() + start[kind].back(), taps[kind].end(),
-                  [](const Tap& x, const Tap& y) { return x.off != y.off ? x.off < y.off : x.sh < y.sh; });
+        for (auto& v : out_taps)
+          std::sort(v.begin(), v.end(), [](const Tap& x, const Tap& y) { return x.off != y.off ? x.off < y.off : x.sh < y.sh; });
+      }
+    });
+    int qmin = 0, qmax = 0;
+    for (const auto& [lo, hi] : qrange) {
+      qmin = std::min(qmin, lo);
+      qmax = std::max(qmax, hi);
+    }
+    for (int e = 0; e < entries; ++e)
+      for (int kind = 0; kind < kKinds; ++kind) {
+        taps[kind].insert(taps[kind].end(), per_entry[e][kind].begin(), per_entry[e][kind].end());
         start[kind].push_back(static_cast<std::uint32_t>(taps[kind].size()));
       }
-    }
+    per_entry = {};
     const bool use_e = !taps[1].empty();
     if (use_e) erode3(K, E, nc);
     for (std::size_t q = 0; q < static_shapes.size(); ++q)
@@ -463,9 +516,11 @@ struct KernelBuilder {
     if (debug_) {
       std::size_t n[kKinds];
       for (int kind = 0; kind < kKinds; ++kind) n[kind] = taps[kind].size();
-      std::fprintf(stderr, "supsafe kernel taps in %.2fs per entry: K %.1f E %.1f F %.1f F33 %.1f F22 %.1f F21 %.1f F12 %.1f\n",
-                   seconds_since(t_taps), double(n[0]) / entries, double(n[1]) / entries, double(n[2]) / entries,
-                   double(n[3]) / entries, double(n[4]) / entries, double(n[5]) / entries, double(n[6]) / entries);
+      std::fprintf(stderr, "supsafe kernel taps in %.2fs, per entry: K %.1f E %.1f F0 %.1f", seconds_since(t_taps),
+                   double(n[0]) / entries, double(n[1]) / entries, double(n[2]) / entries);
+      for (std::size_t q = 0; q < static_shapes.size(); ++q)
+        std::fprintf(stderr, " F%dx%d %.1f", static_shapes[q].first, static_shapes[q].second, double(n[3 + q]) / entries);
+      std::fprintf(stderr, "\n");
     }
     // Mode order per class: the mode nearest the current steering (robust) or straight ahead
     // (paper) first — the one most likely to keep a whole word.
@@ -502,16 +557,11 @@ struct KernelBuilder {
     const std::size_t nrows = static_cast<std::size_t>(nc) * bh;
     std::vector<std::uint64_t> dirty(nrows, all_groups);
 
-    struct Change {
-      std::size_t idx;
-      std::uint64_t value;
-    };
     struct RowChange {
       std::size_t row;
       std::uint64_t groups;
     };
     struct ThreadOut {
-      std::vector<Change> changes;
       std::vector<RowChange> rows;
       std::int64_t removed = 0;
       std::int64_t evals = 0;
@@ -520,47 +570,158 @@ struct KernelBuilder {
     std::vector<std::size_t> todo;
     todo.reserve(nrows);
 
-    const std::uint64_t* base[kKinds] = {K.data(), E.data(), F0.data(), FE[0].data(), FE[1].data(), FE[2].data(), FE[3].data()};
+    const std::uint64_t* base[kKinds] = {K.data(), E.data(), F0.data()};
+    for (std::size_t q = 0; q < static_shapes.size(); ++q) base[3 + q] = FE[q].data();
     const Tap* tp[kKinds];
     const std::uint32_t* st[kKinds];
     for (int kind = 0; kind < kKinds; ++kind) {
       tp[kind] = taps[kind].data();
       st[kind] = start[kind].data();
     }
+    // Memo slots exist only for words where K⁰ has a bit (K⁰ is shared by a heading's steering bins).
+    std::vector<std::int32_t> slot(static_cast<std::size_t>(nh) * bh * words, -1);
+    std::size_t nslots = 0;
+    for (int h = 0; h < nh; ++h)
+      for (int j = 0; j < bh; ++j)
+        for (int w = 0; w < words; ++w)
+          if (K0[L.word_index(h, j, w)]) slot[(static_cast<std::size_t>(h) * bh + j) * words + w] = static_cast<std::int32_t>(nslots++);
+    // What the sweeps learn per (word, sub-cell), one 16-bit field per fact, bit m for mode m:
+    //  - live: m may still keep some bit of the word. K only shrinks, so a mode that keeps none of
+    //    the word's bits now never will again: dropping it is exact.
+    //  - support: m kept some bit at the word's last evaluation (none: never evaluated).
+    //  - clear: m's footprint checks passed for every bit the word still had when they were first
+    //    read. They are static and the word only loses bits, so they never need reading again.
+    //  - blocked: those checks were read once and failed some bit (read them again, on fewer bits).
+    constexpr int kLive = 0, kSupport = 16, kClear = 32, kBlocked = 48;
+    const std::uint64_t all_modes = (std::uint64_t{1} << nm) - 1;
+    std::vector<std::uint64_t> memo(nslots * ns * nu, all_modes << kLive);
+    auto field = [](std::uint64_t v, int f) { return static_cast<std::uint32_t>((v >> f) & 0xffffu); };
+    // Words of K and of E that changed in the previous sweep, one bit per word of K's index space.
+    std::vector<std::uint64_t> changed_k((K.size() + 63) / 64, 0), changed_e(use_e ? changed_k.size() : 0, 0);
+    auto bit_of = [](const std::vector<std::uint64_t>& bits, std::size_t i) { return (bits[i >> 6] >> (i & 63)) & 1u; };
+    auto memo_of = [&](int c, int j, int w) {
+      const int h = c / ns, s = c % ns;
+      return &memo[(static_cast<std::size_t>(slot[(static_cast<std::size_t>(h) * bh + j) * words + w]) * ns + s) * nu];
+    };
+
+    // A word keeps its value when none of the K or E words its supporting modes read has changed:
+    // each of its bits is still kept by the mode that kept it, and no bit can come back.
+    auto support_unchanged = [&](int c, int j, int w, std::size_t idx) -> bool {
+      const std::uint64_t* mv = memo_of(c, j, w);
+      for (int u = 0; u < nu; ++u) {
+        std::uint32_t sup = field(mv[u], kSupport);
+        if (!sup) return false;
+        const int eb = (c * nu + u) * nm;
+        while (sup) {
+          const int e = eb + __builtin_ctz(sup);
+          sup &= sup - 1;
+          for (int kind = 0; kind < 2; ++kind) {
+            const auto& bits = kind == 0 ? changed_k : changed_e;
+            for (std::uint32_t q = st[kind][e]; q < st[kind][e + 1]; ++q) {
+              const Tap& t = tp[kind][q];
+              const std::size_t at = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(idx) + t.off);
+              if (bit_of(bits, at) || (t.sh && bit_of(bits, at + 1))) return false;
+            }
+          }
+        }
+      }
+      return true;
+    };
+
     // A bit survives when every sub-cell has some mode whose successors are all still safe.
     auto eval = [&](int c, int j, int w) -> std::uint64_t {
       const std::size_t idx = L.word_index(c, j, w);
       const std::size_t idx0 = L.word_index(0, j, w);
       std::uint64_t alive = base[0][idx];
-      const std::uint64_t* at[kKinds] = {base[0] + idx,  base[1] + idx,  base[2] + idx0, base[3] + idx0,
-                                         base[4] + idx0, base[5] + idx0, base[6] + idx0};
+      // Endpoint taps are relative to this word's class, footprint taps to class 0.
+      const std::uint64_t* at[kKinds];
+      for (int kind = 0; kind < kKinds; ++kind) at[kind] = base[kind] + (kind < 2 ? idx : idx0);
       const int* o = &order[static_cast<std::size_t>(c) * nm];
+      std::uint64_t* mv = memo_of(c, j, w);
       for (int u = 0; u < nu && alive; ++u) {
         std::uint64_t acc = 0;
+        std::uint64_t m_live = field(mv[u], kLive), support = 0;
+        std::uint64_t m_clear = field(mv[u], kClear), m_blocked = field(mv[u], kBlocked);
+        const std::uint32_t prev = field(mv[u], kSupport);
         const int eb = (c * nu + u) * nm;
-        for (int mi = 0; mi < nm; ++mi) {
-          const int e = eb + o[mi];
-          std::uint64_t x = alive & ~acc;
-          // Eroded (cheap, broad) reads first: they decide most words.
-          for (int kind : {1, 0, 3, 4, 5, 6, 2})
-            for (std::uint32_t q = st[kind][e]; x && q < st[kind][e + 1]; ++q) x &= fetch(at[kind], tp[kind][q]);
-          acc |= x;
-          if (acc == alive) break;
-        }
+        // Modes that kept bits last time first: they most likely keep the word whole again.
+        for (int pass = 0; pass < 2 && acc != alive; ++pass)
+          for (int mi = 0; mi < nm; ++mi) {
+            const int m = o[mi];
+            const std::uint64_t mb = std::uint64_t{1} << m;
+            if (!(m_live & mb) || ((prev >> m) & 1u) != (pass == 0 ? 1u : 0u)) continue;
+            const int e = eb + m;
+            // Until some mode has kept a bit, x is exactly this mode's survivors: zero proves the
+            // mode dead for this word. After that only the bits still uncovered matter.
+            std::uint64_t x = alive & ~acc;
+            // Successors first (eroded reads: cheap and broad), then the static footprint checks.
+            for (int kind : {1, 0})
+              for (std::uint32_t q = st[kind][e]; x && q < st[kind][e + 1]; ++q) x &= fetch(at[kind], tp[kind][q]);
+            if (x && !(m_clear & mb)) {
+              // Read on every bit still alive (not only x): once they pass all of them, the mode is
+              // clear and they are never read again.
+              std::uint64_t f = alive;
+              for (int kind : {3, 4, 5, 6, 7, 8, 2})
+                for (std::uint32_t q = st[kind][e]; f && q < st[kind][e + 1]; ++q) f &= fetch(at[kind], tp[kind][q]);
+              if (f == alive) m_clear |= mb;
+              else m_blocked |= mb;
+              if (!f) m_live &= ~mb;  // the checks fail every bit: dead for good
+              x &= f;
+            }
+            if (!x && !acc) m_live &= ~mb;
+            if (x) support |= mb;
+            acc |= x;
+            if (acc == alive) break;
+          }
+        mv[u] = (m_live << kLive) | (support << kSupport) | (m_clear << kClear) | (m_blocked << kBlocked);
         alive = acc;
       }
       return alive;
     };
 
+    // Gauss–Seidel: a changed word is stored at once, so words evaluated later in the same sweep
+    // already see it. Other threads may read the old or the new value; both are sound (K only
+    // shrinks), and a change is re-examined by its readers in the next sweep, so a sweep that
+    // changes nothing has verified every word against the final K.
+    std::vector<std::uint64_t> changed_k_next(changed_k.size(), 0), changed_e_next(changed_e.size(), 0);
+    auto mark = [](std::vector<std::uint64_t>& bits, std::size_t i) {
+      __atomic_fetch_or(&bits[i >> 6], std::uint64_t{1} << (i & 63), __ATOMIC_RELAXED);
+    };
+    auto store_change = [&](std::size_t idx, std::uint64_t nv) {
+      // Sequentially consistent store and loads: of two threads changing neighbouring K words, at
+      // least one sees both changes when it recomputes the E words between them.
+      __atomic_store_n(&K[idx], nv, __ATOMIC_SEQ_CST);
+      mark(changed_k_next, idx);
+      if (!use_e) return;
+      const std::size_t wpos = idx % L.stride, rpos = (idx / L.stride) % L.rows;
+      for (int dj = -1; dj <= 1; ++dj) {
+        const long jr = static_cast<long>(rpos) - L.pad_rows + dj;
+        if (jr < 0 || jr >= bh) continue;
+        for (int dw = -1; dw <= 1; ++dw) {
+          const long wr = static_cast<long>(wpos) - L.pad_left + dw;
+          if (wr < 0 || wr >= words) continue;
+          const std::size_t ei = idx + static_cast<std::ptrdiff_t>(dj) * L.stride + dw;
+          const std::uint64_t ev = erode3_word_seq_cst(K.data() + ei, L.stride);
+          const std::uint64_t old = __atomic_fetch_and(&E[ei], ev, __ATOMIC_SEQ_CST);
+          if ((old & ev) != old) mark(changed_e_next, ei);
+        }
+      }
+    };
+
     for (int iter = 1;; ++iter) {
+      // Heading-major, then row, then steering bin: the steering bins of a heading read nearly the
+      // same words (successor headings, footprint bins), so they run while those are in cache.
       todo.clear();
-      for (std::size_t r = 0; r < nrows; ++r)
-        if (dirty[r]) todo.push_back(r);
+      for (int h = 0; h < nh; ++h)
+        for (int j = 0; j < bh; ++j)
+          for (int s = 0; s < ns; ++s) {
+            const std::size_t r = static_cast<std::size_t>(h * ns + s) * bh + j;
+            if (dirty[r]) todo.push_back(r);
+          }
       std::atomic<std::size_t> next{0};
       constexpr std::size_t kChunk = 64;
       parallel(threads, [&](int th) {
         ThreadOut& o = out[th];
-        o.changes.clear();
         o.rows.clear();
         o.removed = 0;
         o.evals = 0;
@@ -578,12 +739,13 @@ struct KernelBuilder {
               const int w1 = std::min(words, (g + 1) * group);
               for (int w = g * group; w < w1; ++w) {
                 const std::size_t idx = L.word_index(c, j, w);
-                const std::uint64_t cur = base[0][idx];
+                const std::uint64_t cur = base[0][idx];  // only this thread writes this word
                 if (!cur) continue;
+                if (iter > 1 && support_unchanged(c, j, w, idx)) continue;
                 const std::uint64_t nv = eval(c, j, w);
                 ++o.evals;
                 if (nv != cur) {
-                  o.changes.push_back(Change{idx, nv});
+                  store_change(idx, nv);
                   o.removed += __builtin_popcountll(cur & ~nv);
                   changed |= std::uint64_t{1} << g;
                 }
@@ -606,25 +768,10 @@ struct KernelBuilder {
         if (progress) progress(iter, 0);
         break;
       }
-      // Jacobi update: every evaluation of this sweep read the previous sweep's K (and E).
-      for (const auto& o : out)
-        for (const auto& ch : o.changes) K[ch.idx] = ch.value;
-      // E follows K: each changed word affects the E words around it (content positions only).
-      for (const auto& o : out)
-        for (const auto& ch : o.changes) {
-          if (!use_e) break;
-          const std::size_t wpos = ch.idx % L.stride, rpos = (ch.idx / L.stride) % L.rows;
-          for (int dj = -1; dj <= 1; ++dj) {
-            const long jr = static_cast<long>(rpos) - L.pad_rows + dj;
-            if (jr < 0 || jr >= bh) continue;
-            for (int dw = -1; dw <= 1; ++dw) {
-              const long wr = static_cast<long>(wpos) - L.pad_left + dw;
-              if (wr < 0 || wr >= words) continue;
-              const std::size_t idx = ch.idx + static_cast<std::ptrdiff_t>(dj) * L.stride + dw;
-              E[idx] = erode3_word(K.data() + idx, L.stride);
-            }
-          }
-        }
+      changed_k.swap(changed_k_next);
+      changed_e.swap(changed_e_next);
+      std::fill(changed_k_next.begin(), changed_k_next.end(), 0);
+      std::fill(changed_e_next.begin(), changed_e_next.end(), 0);
       std::fill(dirty.begin(), dirty.end(), 0);
       for (const auto& o : out)
         for (const auto& rc : o.rows) {

@@ -94,7 +94,9 @@ def _assert_equals_reference(grid, profile: str, nontrivial: bool = True) -> Non
     fast = kernel_array(k)
     assert fast.shape == ref.shape == (k.nx, k.ny, k.headings, k.steer_bins)
     assert np.array_equal(fast, ref), f"{np.sum(fast != ref)} states differ"
-    assert sweeps == k.stats["iterations"]
+    # In-place (Gauss–Seidel) sweeps see this sweep's removals already: never more sweeps than the
+    # reference's Jacobi iteration, and the same fixed point.
+    assert 1 <= k.stats["iterations"] <= sweeps
     if nontrivial:
         assert 0 < k.stats["safe_states"] < k.stats["drivable_states"]
     k1 = build_kernel(grid, profile, threads=1, **REF_PARAMS[profile])

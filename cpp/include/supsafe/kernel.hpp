@@ -80,7 +80,9 @@ struct KernelCell {
 
 /// What a build measured.
 struct KernelStats {
-  int iterations = 0;                  ///< sweeps to the fixed point (the last one removes nothing)
+  /// Sweeps to the fixed point (the last one removes nothing). Sweeps update in place, so with
+  /// several threads the count can vary by one between builds; the kernel itself never does.
+  int iterations = 0;
   std::uint64_t states = 0;            ///< nx · ny · headings · steer bins
   std::uint64_t drivable_states = 0;   ///< |K⁰| counted over steering bins too
   std::uint64_t free_states = 0;       ///< states whose cell centre is on a free map cell (common denominator)
