@@ -149,7 +149,7 @@ class _Tuned:
             self._undo.append(lambda: gc.enable() if was else None)
         a["gc"] = t.gc
         trainer_ids = self._trainer_ids()
-        if t.trainer_nice:
+        if t.trainer_nice and trainer_ids:
             ok = []
             for tid in trainer_ids:
                 try:
