@@ -26,7 +26,8 @@ import numpy as np
 from . import metrics as M
 from .errors import SupsafeError
 
-__all__ = ["EvalConfig", "LapResult", "run_laps", "summarise", "evaluate_agent", "evaluate_run", "start_poses"]
+__all__ = ["EvalConfig", "LapResult", "Validator", "run_laps", "summarise", "evaluate_agent", "evaluate_run",
+           "start_poses"]
 
 
 @dataclass
@@ -41,10 +42,24 @@ class EvalConfig:
     """Time limit of one lap [s]; None: 3x the centerline length at the driving speed."""
     spread_starts: bool = True
     """Start lap k at arc length k·L/laps (True) or every lap at the map's start pose (False)."""
+    start_s: Optional[tuple] = None
+    """Arc lengths [m] of the lap starts, one lap each (overrides ``laps`` and ``spread_starts``):
+    the validation laps of a training run start at places the test laps do not."""
+    lap_fraction: float = 1.0
+    """Fraction of the centerline a lap must cover to count as completed (1: a full lap; the
+    validation laps of agent selection drive shorter ones from more starts)."""
 
     def validate(self) -> "EvalConfig":
+        if self.start_s is not None:
+            s = np.asarray(self.start_s, dtype=np.float64).reshape(-1) if len(self.start_s) else np.zeros(0)
+            if s.size == 0 or not np.isfinite(s).all():
+                raise SupsafeError(f"start_s must be a non-empty sequence of finite arc lengths, got {self.start_s!r}")
+            self.start_s = tuple(float(v) for v in s)
+            self.laps = len(self.start_s)
         if isinstance(self.laps, bool) or not isinstance(self.laps, (int, np.integer)) or self.laps <= 0:
             raise SupsafeError(f"laps must be a positive integer, got {self.laps!r}")
+        if not (isinstance(self.lap_fraction, (int, float)) and 0.0 < self.lap_fraction <= 1.0):
+            raise SupsafeError(f"lap_fraction must be in (0, 1], got {self.lap_fraction!r}")
         if self.time_limit_s is not None and not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
             raise SupsafeError(f"time_limit_s must be a positive number, got {self.time_limit_s!r}")
         return self
@@ -64,6 +79,8 @@ class LapResult:
     agent_steering: np.ndarray  #: the policy's steering of each step [rad]
     interventions: int = 0
     no_safe_action: int = 0
+    first_intervention: int = -1  #: step index of the first intervention (-1: none)
+    alone_m: float = math.nan  #: centerline progress before the first intervention or the end [m]
 
     @property
     def distance(self) -> float:
@@ -74,14 +91,17 @@ class LapResult:
         return M.total_curvature(self.path)
 
 
-def start_poses(track_map, n: int, spread: bool = True) -> list[tuple[float, float, float, float]]:
-    """(s, x, y, yaw) of the ``n`` lap starts."""
+def start_poses(track_map, n: int, spread: bool = True, start_s=None) -> list[tuple[float, float, float, float]]:
+    """(s, x, y, yaw) of the ``n`` lap starts (or of the arc lengths ``start_s``, taken modulo the
+    centerline's length)."""
     cl = track_map.centerline
     if cl is None:
         raise SupsafeError(f"map '{track_map.name}' has no centerline: test laps need one")
+    if start_s is None:
+        start_s = [(k * cl.length / n) if spread else 0.0 for k in range(n)]
     out = []
-    for k in range(n):
-        s = (k * cl.length / n) if spread else 0.0
+    for s in start_s:
+        s = float(s) % cl.length
         x, y = cl.point_at(s)
         out.append((float(s), float(x), float(y), float(cl.heading_at(s))))
     return out
@@ -102,24 +122,31 @@ def run_laps(
     config = (config or EvalConfig()).validate()
     base = env.unwrapped
     max_steer, speed, period = float(base.max_steer), float(base.speed), float(base.period)
-    limit_s = config.time_limit_s or 3.0 * track_map.centerline.length / max(speed, 1e-6)
+    length = float(track_map.centerline.length)
+    limit_s = config.time_limit_s or 3.0 * config.lap_fraction * length / max(speed, 1e-6)
     max_steps = int(math.ceil(limit_s / period))
+    partial = config.lap_fraction < 1.0
+    goal_m = config.lap_fraction * length
     results = []
-    for s0, x, y, yaw in start_poses(track_map, config.laps, config.spread_starts):
+    for s0, x, y, yaw in start_poses(track_map, config.laps, config.spread_starts, config.start_s):
         obs, info = reset_pose(env, (x, y, yaw), speed)
         if supervisor is not None:
             supervisor.reset(0.0)
         path = [(x, y)]
         steer_log, agent_log = [], []
         interventions = no_safe = 0
+        first = -1
         completed = crashed = False
         time_s = 0.0
+        progress = alone = 0.0
         for k in range(max_steps):
             a = np.asarray(policy(obs), dtype=np.float64).reshape(-1)
             steer = float(np.clip(a[0], -1.0, 1.0)) * max_steer
             cmd_speed = speed
             if supervisor is not None:
                 d = supervisor.supervise(true_state(env), steer, speed)
+                if d.intervened and first < 0:
+                    first, alone = k, progress
                 interventions += bool(d.intervened)
                 no_safe += STATUS_NAMES[d.status] == "no_safe_action"
                 steer, cmd_speed = d.steer, d.speed
@@ -128,20 +155,27 @@ def run_laps(
             steer_log.append(steer)
             px, py = info["pose"][0], info["pose"][1]
             path.append((px, py))
+            progress = float(info.get("progress", progress))
             time_s = (k + 1) * period
             if info.get("collision") or terminated:  # the environment terminates on collisions
                 crashed = True
                 break
-            if info.get("laps", 0) >= 1:
+            if partial and progress >= goal_m:
+                completed = True
+                break
+            if not partial and info.get("laps", 0) >= 1:
                 completed = True
                 time_s = float(info.get("lap_time") or time_s)
                 break
             if truncated:
                 break
+        if first < 0:
+            alone = progress
         results.append(LapResult(
             start_s=s0, completed=completed, crashed=crashed, timed_out=not (completed or crashed),
             time_s=time_s, path=np.asarray(path, dtype=np.float64), steering=np.asarray(steer_log),
             agent_steering=np.asarray(agent_log), interventions=interventions, no_safe_action=no_safe,
+            first_intervention=first, alone_m=alone,
         ))
     return results
 
@@ -197,6 +231,65 @@ def evaluate_agent(agent, track_map, config: EvalConfig | None = None, superviso
     return summarise(laps, track_map.name, with_supervisor=supervisor is not None), laps
 
 
+class Validator:
+    """Validation laps that score a policy for agent selection during training
+    (:attr:`supsafe.training.TrainConfig.select_every`).
+
+    ``laps`` laps of the deterministic policy, each over ``lap_fraction`` of the centerline, start
+    at arc lengths drawn uniformly along it from ``seed`` (fixed for the validator's life, so every
+    snapshot drives the same laps, and almost surely none of them where a test lap of
+    :func:`run_laps` starts). Many short laps test more starts for the same driving: a policy that
+    fails, fails in the first seconds after a start it has not met before or at one corner, and
+    ``laps * lap_fraction`` still covers the whole track that many times.
+
+    With ``supervisor`` the laps run with it on, as on the real car: nothing can crash, and a lap
+    completed without any intervention is exactly the lap the policy drives alone (the supervisor
+    only ever replaces actions), so ``clean_laps`` counts laps the policy provably completes
+    without it. Without a supervisor (the baseline, in simulation) a clean lap is a completed one.
+
+    :meth:`score` returns ``laps``, ``clean_laps``, ``interventions_per_lap``, ``alone_fraction``
+    (mean fraction of a lap driven before the first intervention or crash), ``crashes`` and
+    ``lap_time_s`` (mean over clean laps, None without any); :meth:`rank` orders scores: more clean
+    laps first, then fewer interventions per lap, then a longer drive alone. ``time_limit_s`` is a
+    full lap's limit (scaled by ``lap_fraction``; None: 3x the lap's length at the driving speed)."""
+
+    def __init__(self, env, track_map, supervisor=None, laps: int = 20, seed: int = 0,
+                 time_limit_s: Optional[float] = None, lap_fraction: float = 0.25) -> None:
+        if isinstance(laps, bool) or not isinstance(laps, (int, np.integer)) or laps <= 0:
+            raise SupsafeError(f"validation laps must be a positive integer, got {laps!r}")
+        if track_map.centerline is None:
+            raise SupsafeError(f"map '{track_map.name}' has no centerline: validation laps need one")
+        self.env, self.track_map, self.supervisor = env, track_map, supervisor
+        length = float(track_map.centerline.length)
+        # Own stream (not the training's): validation never changes what training draws.
+        rng = np.random.default_rng(np.random.SeedSequence((int(seed), 0x7A11D)))
+        self.starts = tuple(float(v) for v in np.sort(rng.uniform(0.0, length, int(laps))))
+        limit = None if time_limit_s is None else float(time_limit_s) * float(lap_fraction)
+        self.config = EvalConfig(start_s=self.starts, time_limit_s=limit, lap_fraction=lap_fraction).validate()
+        self._goal_m = float(lap_fraction) * length
+
+    @property
+    def with_supervisor(self) -> bool:
+        return self.supervisor is not None
+
+    def score(self, policy: Callable[[np.ndarray], np.ndarray]) -> dict:
+        laps = run_laps(policy, self.env, self.track_map, self.config, supervisor=self.supervisor)
+        clean = [lap for lap in laps if lap.completed and lap.interventions == 0]
+        return {
+            "laps": len(laps),
+            "clean_laps": len(clean),
+            "interventions_per_lap": float(np.mean([lap.interventions for lap in laps])),
+            "alone_fraction": float(np.mean([min(1.0, max(0.0, lap.alone_m) / self._goal_m) for lap in laps])),
+            "crashes": sum(lap.crashed for lap in laps),
+            "lap_time_s": float(np.mean([lap.time_s for lap in clean])) if clean else None,
+        }
+
+    @staticmethod
+    def rank(score: dict) -> tuple:
+        """Sort key of a :meth:`score` (larger is better)."""
+        return (score["clean_laps"], -score["interventions_per_lap"], score["alone_fraction"])
+
+
 def save_laps(path, laps: list[LapResult]) -> Path:
     """The test laps' paths and steering as an ``.npz`` (for plots)."""
     path = Path(path)
@@ -231,11 +324,13 @@ def evaluate_run(
     laps: int | None = None,
     with_supervisor: bool = False,
     kernel_profile: str | None = None,
+    last: bool = False,
     write: bool = True,
 ) -> dict:
-    """Evaluate the agent of a training run directory (``agent.pt``, else ``checkpoint.pt``) or of a
-    checkpoint file. Writes ``eval[-MAP][-supervised].json`` and the laps' ``.npz`` beside it.
-    Returns ``{"metrics", "laps", "path"}``."""
+    """Evaluate the agent of a training run directory (``agent.pt``, the run's result, else
+    ``checkpoint.pt``; with ``last``, ``agent_last.pt``, the agent trained last of a run with agent
+    selection) or of a checkpoint file. Writes ``eval[-last][-MAP][-supervised].json`` and the
+    laps' ``.npz`` beside it. Returns ``{"metrics", "laps", "path"}``."""
     from .checkpoint import load_checkpoint
     from .maps import load_map
     from .training import load_run_config
@@ -244,12 +339,20 @@ def evaluate_run(
     config = None
     if run.is_dir():
         config = load_run_config(run)
-        ckpt_path = run / "agent.pt"
+        if last:
+            ckpt_path = run / "agent_last.pt"
+            if not ckpt_path.is_file():
+                raise SupsafeError(f"{run}: no agent_last.pt: the run had no agent selection (its agent.pt is the "
+                                   "last agent) or has not finished")
+        else:
+            ckpt_path = run / "agent.pt"
         if not ckpt_path.is_file():
             ckpt_path = run / "checkpoint.pt"
         if not ckpt_path.is_file():
             raise SupsafeError(f"{run}: no agent.pt or checkpoint.pt: the run has not saved an agent yet")
     elif run.is_file():
+        if last:
+            raise SupsafeError(f"{run}: 'last' needs a run directory, not an agent file")
         ckpt_path = run
     else:
         raise SupsafeError(f"{run}: no such run directory or agent file")
@@ -282,7 +385,8 @@ def evaluate_run(
     out_path = None
     if write and run.is_dir():
         same_map = map_name is None or map_name == config.map
-        suffix = ("" if same_map else f"-{track_map.name}") + ("-supervised" if with_supervisor else "")
+        suffix = (("-last" if last else "") + ("" if same_map else f"-{track_map.name}")
+                  + ("-supervised" if with_supervisor else ""))
         out_path = run / f"eval{suffix}.json"
         out_path.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         save_laps(run / f"eval{suffix}_laps.npz", lap_results)

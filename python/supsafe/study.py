@@ -2,9 +2,16 @@
 parallel worker processes (one torch thread each), each agent tested with the supervisor removed,
 then figures and a markdown report with the tables beside the paper's values.
 
+Agent selection (the protocol of :mod:`supsafe.training`) runs for both methods alike:
+``select_rounds`` rounds over each run, where the online and the target actor each drive
+``select_laps`` validation laps (the supervised method with the supervisor on, the baseline without
+it), and the best-ranked candidate is the run's agent. The test laps then test the selected agent
+and, for comparison, the agent trained last (``eval_last.json``); the report gives both.
+
 Layout of the output directory::
 
-    runs/<map>-<method>-s<seed>/   a training run directory (config, log, agent, eval.json, ...)
+    runs/<map>-<method>-s<seed>/   a training run directory (config, log, agent, eval.json,
+                                   eval_last.json, ...)
     figures/*.png                  training rewards, lap metrics, steering, trajectories
     results.json                   every run's training summary and test metrics
     report.md                      the report
@@ -23,6 +30,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .errors import SupsafeError
+from .training import DEFAULT_SELECT_ROUNDS
 
 __all__ = ["PAPER_MAPS", "PAPER_RESULTS", "StudyConfig", "shared_maps_dir", "run_study"]
 
@@ -64,6 +72,16 @@ class StudyConfig:
     """Update schedule of every run."""
     shared_dir: Optional[str] = None
     """Directory holding ``maps/`` (default ``<repo>/../shared``)."""
+    exploration_noise_final: Optional[float] = 0.0
+    """Both methods: the exploration noise's std falls linearly from the paper's 0.1 to this value
+    over each run (None: the paper's constant 0.1). With the sound kernel the constant noise keeps
+    causing interventions at the kernel's edge to the end of a run."""
+    select_rounds: int = DEFAULT_SELECT_ROUNDS
+    """Agent-selection rounds over each run, both methods (0: the agent trained last is tested)."""
+    select_laps: int = 20
+    """Validation laps per candidate and round."""
+    select_lap_fraction: float = 0.25
+    """Length of a validation lap as a fraction of the centerline."""
     quick: bool = False
     """Marks the reduced version (:meth:`quick_version`)."""
 
@@ -77,10 +95,12 @@ class StudyConfig:
     def validate(self) -> "StudyConfig":
         if not self.maps:
             raise SupsafeError("the study needs at least one map")
-        for name in ("seeds", "baseline_steps", "supervisor_steps", "eval_laps"):
+        for name in ("seeds", "baseline_steps", "supervisor_steps", "eval_laps", "select_laps"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
                 raise SupsafeError(f"{name} must be a positive integer, got {v!r}")
+        if isinstance(self.select_rounds, bool) or not isinstance(self.select_rounds, int) or self.select_rounds < 0:
+            raise SupsafeError(f"select_rounds must be a non-negative integer, got {self.select_rounds!r}")
         if self.jobs is not None and (not isinstance(self.jobs, int) or self.jobs <= 0):
             raise SupsafeError(f"jobs must be a positive integer, got {self.jobs!r}")
         return self
@@ -130,12 +150,18 @@ def _run_job(job: dict) -> dict:
     config = TrainConfig.from_dict(job["config"])
     start = time.perf_counter()
     summary = train(config, force=True)
-    agent = summary.pop("agent")
+    agent, last = summary.pop("agent"), summary.pop("last_agent")
     track_map = load_map(config.map, require_centerline=True)
-    metrics, laps = evaluate_agent(agent, track_map, EvalConfig(laps=config.eval_laps))
     run_dir = Path(config.out_dir)
-    (run_dir / "eval.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    save_laps(run_dir / "eval_laps.npz", laps)
+    evals = {}
+    for key, who in (("eval", agent), ("eval_last", last)):
+        if key == "eval_last" and who is agent:
+            evals[key] = evals["eval"]  # no selection: the agent is the last one
+            continue
+        metrics, laps = evaluate_agent(who, track_map, EvalConfig(laps=config.eval_laps))
+        (run_dir / f"{key}.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+        save_laps(run_dir / f"{key}_laps.npz", laps)
+        evals[key] = metrics
     return {
         "name": job["name"],
         "map": job["map"],
@@ -143,14 +169,15 @@ def _run_job(job: dict) -> dict:
         "seed": config.seed,
         "run_dir": str(run_dir),
         "train": summary,
-        "eval": metrics,
+        "eval": evals["eval"],
+        "eval_last": evals["eval_last"],
         "job_wall_s": time.perf_counter() - start,
     }
 
 
 def _jobs(config: StudyConfig, out: Path, maps_dir: Optional[Path]) -> list[dict]:
     from .td3 import TD3Config
-    from .training import TrainConfig
+    from .training import TrainConfig, select_every
 
     jobs = []
     for name in config.maps:
@@ -163,6 +190,9 @@ def _jobs(config: StudyConfig, out: Path, maps_dir: Optional[Path]) -> list[dict
                     td3=TD3Config(torch_threads=1, buffer_size=max(steps, 1)), schedule=config.schedule,
                     kernel_profile=config.kernel_profile, eval_laps=config.eval_laps,
                     checkpoint_every=max(steps // 4, 1000), progress=False, tensorboard=False,
+                    select_every=select_every(steps, config.select_rounds), select_laps=config.select_laps,
+                    select_lap_fraction=config.select_lap_fraction,
+                    exploration_noise_final=config.exploration_noise_final,
                 )
                 jobs.append({"name": run, "map": name, "steps": steps, "config": tc.to_dict()})
     jobs.sort(key=lambda j: -j["steps"])  # longest first: the pool finishes together
@@ -229,9 +259,12 @@ def _is_shipped(name: str) -> bool:
 
 def _log_result(log, res: dict, k: int, n: int) -> None:
     e, t = res["eval"], res["train"]
+    last = res.get("eval_last") or e
+    sel = t.get("selection") or {}
+    picked = f" (selected {sel['actor']} actor at step {sel['step']}; last agent {last['success_rate']:.0%})" if sel.get("step") else ""
     log(
         f"[{k}/{n}] {res['name']}: {t['steps']} steps in {t['wall_s']:.0f} s, {t['training_crashes']} crashes, "
-        f"{t['interventions']} interventions; test success {e['success_rate']:.0%}"
+        f"{t['interventions']} interventions; test success {e['success_rate']:.0%}{picked}"
     )
 
 
@@ -315,6 +348,14 @@ def _late_intervention_reward(run_dir: str, last: int = 1000) -> float:
     return float(tail.sum() / max(len(tail), 1) * 20.0)
 
 
+def _selected(group: Sequence[dict]) -> str:
+    picks = []
+    for r in group:
+        sel = r["train"].get("selection")
+        picks.append("last" if not sel or sel.get("step") is None else f"{sel['step']} {sel['actor']}")
+    return ", ".join(picks)
+
+
 def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, path: Path, wall_s: float) -> Path:
     """The study's markdown report."""
     maps = sorted({r["map"] for r in results})
@@ -326,12 +367,22 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
         f"removed; kernel profile `{config.kernel_profile}`; schedule `{config.schedule}`. Wall time {wall_s:.0f} s "
         f"({wall_s / 60:.1f} min) with {config.jobs or os.cpu_count()} worker(s).",
         "",
+        (f"Agent selection, both methods: {config.select_rounds} rounds per run; in each, the online and the target "
+         f"actor drive {config.select_laps} validation laps from starts drawn from the seed (supervised runs with the "
+         "supervisor on, counting laps driven without an intervention; the baseline without it, counting completed "
+         "laps), and the best-ranked candidate is tested. The agent trained last is tested too (last table)."
+         if config.select_rounds else "No agent selection: the agent trained last is tested."),
+        "",
+        ("Exploration noise: constant N(0, 0.1) (the paper)." if config.exploration_noise_final is None else
+         f"Exploration noise, both methods: std from the paper's 0.1 at the first step linearly down to "
+         f"{config.exploration_noise_final:g} at the last."),
+        "",
         "Values are `mean [min, max]` over seeds.",
         "",
         "## Training",
         "",
-        "| map | method | steps | crashes during training | interventions | intervention reward / 20 steps, last 1k steps |",
-        "|---|---|---|---|---|---|",
+        "| map | method | steps | crashes during training | interventions | intervention reward / 20 steps, last 1k steps | selected (step, actor) per seed |",
+        "|---|---|---|---|---|---|---|",
     ]
     for name in maps:
         for method in ("baseline", "supervisor"):
@@ -344,7 +395,7 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
             lines.append(
                 f"| {name.upper()} | {method} | {group[0]['train']['steps']} | {sum(crashes)} (per seed {crashes}) | "
                 f"{'—' if method == 'baseline' else _fmt_stats(_stats(inter), '.0f')} | "
-                f"{'—' if late is None else _fmt_stats(late, '.3f')} |"
+                f"{'—' if late is None else _fmt_stats(late, '.3f')} | {_selected(group)} |"
             )
     lines += [
         "",
@@ -391,6 +442,24 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
         verdict = "≥" if s >= b else "<"
         extra = "" if paper is None else f"; paper {paper:.0%}: {'reached' if s >= paper else 'not reached'}"
         lines.append(f"- {name.upper()}: supervised success {s:.0%} {verdict} baseline {b:.0%}{extra}.")
+    if config.select_rounds and any(r.get("eval_last") for r in results):
+        lines += [
+            "",
+            "## Test laps of the agents trained last (no selection)",
+            "",
+            "| map | method | success rate | normalised lap time | mean abs steering [rad] | crashes |",
+            "|---|---|---|---|---|---|",
+        ]
+        for name in maps:
+            for method in ("baseline", "supervisor"):
+                ev = [r["eval_last"] for r in results if r["map"] == name and r["method"] == method and r.get("eval_last")]
+                if not ev:
+                    continue
+                lines.append(
+                    f"| {name.upper()} | {method} | {_fmt_stats(_stats([e['success_rate'] for e in ev]), pct=True)} | "
+                    f"{_fmt_stats(_stats([e['normalised_lap_time'] for e in ev]), '.3f')} | "
+                    f"{_fmt_stats(_stats([e['mean_abs_steering'] for e in ev]), '.3f')} | {sum(e['crashes'] for e in ev)} |"
+                )
     lines += ["", "The paper's qualitative claims:", ""] + [f"- {c}" for c in PAPER_RESULTS["claims"]]
     lines += ["", "## Figures", ""]
     for key, fig in figures.items():

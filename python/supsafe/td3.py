@@ -466,10 +466,11 @@ class TD3:
         self._infer_bufs = [np.zeros(n, np.float32) for n in hidden + [self.act_dim]]
 
     # ------------------------------------------------------------------------------- acting
-    def act(self, obs, explore: bool = False) -> np.ndarray:
+    def act(self, obs, explore: bool = False, noise: float | None = None) -> np.ndarray:
         """Action in [-1, 1] for one observation ([obs_dim] -> [act_dim]) or a batch ([n, obs_dim]
-        -> [n, act_dim]); with ``explore`` adds N(0, exploration_noise) and clips. Runs a numpy
-        forward pass of the current actor (no torch, no autograd); thread-safe against update()."""
+        -> [n, act_dim]); with ``explore`` adds N(0, sigma) and clips, sigma = ``noise`` if given
+        (a schedule's current value) else ``config.exploration_noise``. Runs a numpy forward pass
+        of the current actor (no torch, no autograd); thread-safe against update()."""
         x = np.asarray(obs, dtype=np.float32)
         single = x.shape == (self.obs_dim,)
         if not single and not (x.ndim == 2 and x.shape[1] == self.obs_dim):
@@ -492,8 +493,11 @@ class TD3:
                     np.maximum(out, 0.0, out=out)
                 h = out
             action = np.tanh(h)  # a new array: the caller may keep it
-        if explore and self.config.exploration_noise > 0.0:
-            action += self._np_rng.normal(0.0, self.config.exploration_noise, action.shape).astype(np.float32)
+        sigma = self.config.exploration_noise if noise is None else float(noise)
+        if not sigma >= 0.0 or math.isinf(sigma):  # also catches NaN
+            raise SupsafeError(f"TD3.act: noise must be a non-negative finite number, got {noise!r}")
+        if explore and sigma > 0.0:
+            action += self._np_rng.normal(0.0, sigma, action.shape).astype(np.float32)
             np.clip(action, -1.0, 1.0, out=action)
         return action
 
@@ -642,6 +646,36 @@ class TD3:
                 lin.bias.copy_(b)
             mods += [lin, torch.nn.ReLU() if l < last else torch.nn.Tanh()]
         return torch.nn.Sequential(*mods)
+
+    # ------------------------------------------------------------------ deployable policies
+    ACTORS = ("online", "target")
+
+    def actor_params(self, which: str = "online") -> torch.Tensor:
+        """A CPU copy of the actor's flat parameters: ``"online"`` (the actor being trained) or
+        ``"target"`` (its Polyak average, the target actor: an exponential moving average over
+        about 1/tau actor updates, which changes far less from one update to the next)."""
+        if which == "online":
+            return self.actor.data.detach().to("cpu", copy=True)
+        if which == "target":
+            return self.actor_target.detach().to("cpu", copy=True)
+        raise SupsafeError(f"TD3: unknown actor {which!r} (expected one of: {', '.join(self.ACTORS)})")
+
+    def with_actor(self, params: torch.Tensor | str) -> "TD3":
+        """A copy of this agent whose (online) actor has ``params`` (from :meth:`actor_params`, or
+        ``"online"``/``"target"``): the deployable policy of a training snapshot. Critics,
+        optimiser state and generators are copied as they are."""
+        if isinstance(params, str):
+            params = self.actor_params(params)
+        params = torch.as_tensor(params)
+        if tuple(params.shape) != (self.actor.data.numel(),):
+            raise SupsafeError(
+                f"TD3: actor parameters have shape {tuple(params.shape)}, expected ({self.actor.data.numel()},)"
+            )
+        state = self.state_dict()
+        state["actor"] = params.to("cpu", copy=True)
+        other = TD3(self.obs_dim, self.act_dim, self.config)
+        other.load_state_dict(state)
+        return other
 
     # ------------------------------------------------------------------------- persistence
     def state_dict(self) -> dict:

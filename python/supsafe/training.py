@@ -13,13 +13,28 @@ Two update schedules: ``"every_step"`` (one TD3 update after every environment s
 study) and ``"car"`` (collect ``car_period`` steps, then ``car_period`` updates — the real car stopped
 every 20 steps to train).
 
+Agent selection (``select_every`` > 0; off by default, as in the paper, where the agent trained
+last is the result): TD3's actor changes a lot from one update to the next, and a policy that
+drove well a few hundred steps ago can fail a corner after the next updates (measured on MCO, seed
+2: the last actor completed 0 of 20 test laps, the snapshots taken every 500 steps from step 1500
+to 5500 all completed 20 of 20). Every ``select_every`` steps, and at the end, two candidate
+policies drive ``select_laps`` validation laps (:class:`~supsafe.evaluation.Validator`, starts
+drawn from the seed, not the test laps' starts): the online actor and the target actor (its
+Polyak average, tau = 0.005, i.e. over about the last 200 actor updates). The best-ranked
+candidate of the run is kept: most laps completed alone, then fewest interventions per lap, then
+the longest drive alone, then the latest. The supervised method validates with the supervisor on
+(no crash; an intervention-free lap is exactly the lap the policy drives alone), so the protocol
+runs on a real car too; the baseline validates without it (it trains in simulation, where a crash
+costs nothing).
+
 A run directory holds ``config.json``, the per-step log (``log.csv`` or ``log.jsonl``: agent action,
 applied action, intervention, reward, pose, ...), ``checkpoint.pt`` (agent, replay buffer, RNG
-states, the environment's state and the log's offset, written every ``checkpoint_every`` steps),
-``agent.pt`` (the final agent) and ``summary.json``. An interrupted run resumed with
-``train(config, resume=True)`` continues from its last checkpoint: the log is cut back to what that
-checkpoint had written, so no logged step is lost or duplicated, and the continuation is the same as
-an uninterrupted run's.
+states, the environment's state, the selection so far and the log's offset, written every
+``checkpoint_every`` steps), ``agent.pt`` (the result: the selected agent, or the last one when
+selection is off), ``agent_last.pt`` (the last agent, when selection is on) and ``summary.json``.
+An interrupted run resumed with ``train(config, resume=True)`` continues from its last checkpoint:
+the log is cut back to what that checkpoint had written, so no logged step is lost or duplicated,
+and the continuation (selection included) is the same as an uninterrupted run's.
 """
 
 from __future__ import annotations
@@ -49,6 +64,10 @@ __all__ = [
     "read_log",
     "load_run_config",
     "run_files",
+    "make_training_env",
+    "make_validator",
+    "select_every",
+    "DEFAULT_SELECT_ROUNDS",
 ]
 
 METHODS = ("supervisor", "baseline")
@@ -76,9 +95,20 @@ LOG_COLUMNS = (
     "progress",  # arc length driven along the centerline since the car was last reset [m]
 )
 
+#: Agent-selection rounds of `supsafe train` and of the study.
+DEFAULT_SELECT_ROUNDS = 12
+
+
+def select_every(steps: int, rounds: int) -> int:
+    """Steps between selection rounds so that ``rounds`` rounds (the last at the end) fit in
+    ``steps`` steps; 0 (no selection) for ``rounds`` <= 0."""
+    return 0 if rounds <= 0 else max(-(-int(steps) // int(rounds)), 1)
+
+
 _CONFIG_FILE = "config.json"
 _CHECKPOINT_FILE = "checkpoint.pt"
 _AGENT_FILE = "agent.pt"
+_LAST_AGENT_FILE = "agent_last.pt"
 _SUMMARY_FILE = "summary.json"
 _TB_DIR = "tensorboard"
 
@@ -133,6 +163,20 @@ class TrainConfig:
     """Show a progress bar (tqdm when installed, else a line every few seconds)."""
     tensorboard: bool = True
     """Write TensorBoard scalars to ``<out_dir>/tensorboard`` when tensorboard is installed."""
+    exploration_noise_final: Optional[float] = None
+    """Exploration schedule: the noise's std goes linearly from ``td3.exploration_noise`` (the
+    paper's 0.1) at the first step to this value at the last; None keeps it constant (the paper).
+    With the sound kernel, noise near its boundary keeps causing interventions late in a run."""
+    select_every: int = 0
+    """Steps between agent-selection rounds (see the module docstring); 0: no selection, the
+    result is the agent trained last (the paper's protocol)."""
+    select_laps: int = 20
+    """Validation laps each candidate policy drives in a selection round."""
+    select_lap_fraction: float = 0.25
+    """Length of a validation lap as a fraction of the centerline (short laps from many starts)."""
+    select_with_supervisor: Optional[bool] = None
+    """Validation laps with the supervisor on (True) or off (False); None: on for the supervised
+    method, off for the baseline."""
 
     def validate(self) -> "TrainConfig":
         """Raise :class:`SupsafeError` naming the first bad field; return self."""
@@ -146,12 +190,25 @@ class TrainConfig:
             raise SupsafeError(f"unknown log format '{self.log_format}' (expected one of: {', '.join(LOG_FORMATS)})")
         if self.kernel_profile not in ("robust", "paper"):
             raise SupsafeError(f"unknown kernel profile '{self.kernel_profile}' (expected robust or paper)")
-        for name in ("steps", "car_period", "baseline_max_episode_steps", "eval_laps", "checkpoint_every"):
+        for name in ("steps", "car_period", "baseline_max_episode_steps", "eval_laps", "checkpoint_every",
+                     "select_laps"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v <= 0:
                 raise SupsafeError(f"{name} must be a positive integer, got {v!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise SupsafeError(f"seed must be a non-negative integer, got {self.seed!r}")
+        for name in ("seed", "select_every"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise SupsafeError(f"{name} must be a non-negative integer, got {v!r}")
+        if self.exploration_noise_final is not None and not (
+            isinstance(self.exploration_noise_final, (int, float)) and not isinstance(self.exploration_noise_final, bool)
+            and math.isfinite(self.exploration_noise_final) and self.exploration_noise_final >= 0
+        ):
+            raise SupsafeError(
+                f"exploration_noise_final must be None or a non-negative number, got {self.exploration_noise_final!r}")
+        if not (isinstance(self.select_lap_fraction, (int, float)) and 0.0 < self.select_lap_fraction <= 1.0):
+            raise SupsafeError(f"select_lap_fraction must be in (0, 1], got {self.select_lap_fraction!r}")
+        if self.select_with_supervisor not in (None, True, False):
+            raise SupsafeError(f"select_with_supervisor must be None, True or False, got {self.select_with_supervisor!r}")
         if self.eval_time_limit_s is not None and not (
             isinstance(self.eval_time_limit_s, (int, float)) and math.isfinite(self.eval_time_limit_s)
             and self.eval_time_limit_s > 0
@@ -163,6 +220,21 @@ class TrainConfig:
             raise SupsafeError(f"td3 must be a TD3Config, got {type(self.td3).__name__}")
         self.td3.validate()
         return self
+
+    @property
+    def validates_with_supervisor(self) -> bool:
+        """Whether selection's validation laps run with the supervisor on."""
+        if self.select_with_supervisor is None:
+            return self.method == "supervisor"
+        return bool(self.select_with_supervisor)
+
+    def exploration_noise_at(self, step: int) -> float:
+        """Std of the exploration noise at (0-based) ``step``: see :attr:`exploration_noise_final`."""
+        start = float(self.td3.exploration_noise)
+        if self.exploration_noise_final is None:
+            return start
+        frac = min(max(step / max(self.steps - 1, 1), 0.0), 1.0)
+        return start + (float(self.exploration_noise_final) - start) * frac
 
     def agent_config(self):
         """The TD3 configuration actually used: ``td3`` with this run's seed."""
@@ -196,6 +268,7 @@ def run_files(out_dir: str | Path, log_format: str = "csv") -> dict:
         "log": d / f"log.{log_format}",
         "checkpoint": d / _CHECKPOINT_FILE,
         "agent": d / _AGENT_FILE,
+        "agent_last": d / _LAST_AGENT_FILE,
         "summary": d / _SUMMARY_FILE,
         "tensorboard": d / _TB_DIR,
     }
@@ -393,7 +466,8 @@ def _prepare_out_dir(config: TrainConfig, resume: bool, force: bool) -> Optional
             raise SupsafeError(f"{out}: nothing to resume (no {_CONFIG_FILE})")
         saved = load_run_config(out)
         for name in ("map", "method", "seed", "schedule", "car_period", "kernel_profile", "log_format",
-                     "baseline_max_episode_steps"):
+                     "baseline_max_episode_steps", "select_every", "select_laps", "select_lap_fraction",
+                     "select_with_supervisor", "exploration_noise_final"):
             if getattr(saved, name) != getattr(config, name):
                 raise SupsafeError(
                     f"{out}: cannot resume: the run was started with {name}={getattr(saved, name)!r}, "
@@ -433,8 +507,9 @@ def _clear_run_dir(out: Path) -> None:
 # environment
 
 
-def make_training_env(config: TrainConfig, track_map=None, supervisor=None):
-    """The environment a run trains on, wrapped for its method; returns ``(env, supervisor)``."""
+def make_training_env(config: TrainConfig, track_map=None, supervisor=None, kernel=None):
+    """The environment a run trains on, wrapped for its method; returns ``(env, supervisor)``.
+    ``kernel`` (a loaded :class:`~supsafe._core.ViabilityKernel`) saves loading it again."""
     from .env import F1TenthEnv
     from .maps import load_map
     from .wrappers import BaselineReward, SupervisorWrapper
@@ -449,12 +524,92 @@ def make_training_env(config: TrainConfig, track_map=None, supervisor=None):
             from .supervisor import make_supervisor
 
             supervisor = make_supervisor(
-                track_map, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir
+                track_map, kernel, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir
             )
         env = SupervisorWrapper(env, supervisor)
     else:
         env = BaselineReward(env, max_episode_steps=config.baseline_max_episode_steps)
     return env, supervisor
+
+
+def make_validator(config: TrainConfig, track_map=None, kernel=None):
+    """The :class:`~supsafe.evaluation.Validator` of a run's agent selection: its own environment
+    (and its own supervisor, so validation never touches the training car's state), the run's
+    seed, ``select_laps`` laps, with or without the supervisor as the config says."""
+    from .env import F1TenthEnv
+    from .evaluation import Validator
+    from .maps import load_map
+
+    if track_map is None:
+        track_map = load_map(config.map, require_centerline=True)
+    supervisor = None
+    if config.validates_with_supervisor:
+        from .supervisor import make_supervisor
+
+        supervisor = make_supervisor(track_map, kernel, profile=config.kernel_profile,
+                                     cache_dir=config.kernel_cache_dir)
+    env = F1TenthEnv(track_map=track_map, time_limit=None)  # the validator applies its own limit
+    return Validator(env, track_map, supervisor, laps=config.select_laps, seed=int(config.seed),
+                     time_limit_s=config.eval_time_limit_s, lap_fraction=config.select_lap_fraction)
+
+
+def _default_env(config: TrainConfig, selection: bool):
+    """The training environment and, when ``selection``, the validator, sharing one kernel."""
+    from .maps import load_map
+
+    track_map = load_map(config.map, require_centerline=True)
+    kernel = None
+    if config.method == "supervisor" or (selection and config.validates_with_supervisor):
+        from .supervisor import get_kernel
+
+        kernel, _ = get_kernel(track_map, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir)
+    env, _ = make_training_env(config, track_map, kernel=kernel)
+    validator = make_validator(config, track_map, kernel) if selection else None
+    return env, validator
+
+
+class _Selection:
+    """Agent selection over a run (see the module docstring): the rounds so far and the best
+    candidate's actor parameters."""
+
+    def __init__(self, validator) -> None:
+        self.validator = validator
+        self.history: list[dict] = []
+        self.best: dict | None = None
+        self.best_params = None
+        self.wall_s = 0.0
+
+    @staticmethod
+    def _key(entry: dict) -> tuple:
+        from .evaluation import Validator
+
+        # Ties go to the later snapshot (trained on more), then to the target actor (smoother).
+        return Validator.rank(entry) + (entry["step"], entry["actor"] == "target")
+
+    def round(self, agent, step: int) -> list[dict]:
+        started = time.perf_counter()
+        entries = []
+        for which in ("online", "target"):
+            params = agent.actor_params(which)
+            policy = agent.with_actor(params)
+            entry = {"step": int(step), "actor": which, **self.validator.score(lambda o, p=policy: p.act(o))}
+            entries.append(entry)
+            self.history.append(entry)
+            if self.best is None or self._key(entry) > self._key(self.best):
+                self.best, self.best_params = entry, params
+        self.wall_s += time.perf_counter() - started
+        return entries
+
+    def state(self) -> dict:
+        return {"history": self.history, "best": self.best, "best_params": self.best_params, "wall_s": self.wall_s}
+
+    def restore(self, state: dict) -> None:
+        import torch
+
+        self.history = list(state["history"])
+        self.best = state["best"]
+        self.best_params = None if state["best_params"] is None else torch.as_tensor(state["best_params"])
+        self.wall_s = float(state["wall_s"])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -480,28 +635,39 @@ def train(
     resume: bool = False,
     force: bool = False,
     env=None,
+    validator=None,
     callback: Callable[[int, dict], None] | None = None,
 ) -> dict:
     """Train one agent; returns the summary (also written to ``summary.json``).
 
     ``resume`` continues the run in ``config.out_dir`` from its last checkpoint (to ``config.steps``
     in all); ``force`` replaces a previous run there. ``env`` overrides the environment (already
-    wrapped for the method). ``callback(step, info)`` is called after every step (tests use it to
-    interrupt a run).
+    wrapped for the method); with agent selection on, a given ``env`` needs a ``validator``
+    (:class:`~supsafe.evaluation.Validator`; built from the config when ``env`` is not given).
+    ``callback(step, info)`` is called after every step (tests use it to interrupt a run).
 
     Summary keys: ``steps``, ``training_crashes``, ``interventions``, ``no_safe_action``, ``laps``,
     ``episodes``, ``updates``, ``reward_sum``, ``wall_s`` (all segments of a resumed run) and the
-    run's ``map``, ``method``, ``seed``, ``out_dir``; ``agent`` is the trained :class:`~supsafe.td3.TD3`
-    (not in ``summary.json``).
+    run's ``map``, ``method``, ``seed``, ``out_dir``; ``selection`` (None when off: the selected
+    round's step, actor and validation score, the rounds run, their wall time) and
+    ``selection_history`` (every candidate's score). ``agent`` is the resulting
+    :class:`~supsafe.td3.TD3` (the selected one when selection is on) and ``last_agent`` the agent
+    trained last (neither in ``summary.json``).
     """
     from .checkpoint import load_checkpoint, save_checkpoint
     from .td3 import TD3
 
     config.validate()
+    selecting = config.select_every > 0
+    if selecting and env is not None and validator is None:
+        raise SupsafeError("agent selection (select_every > 0) with a given env needs a validator "
+                           "(supsafe.evaluation.Validator), or set select_every=0")
     out = _prepare_out_dir(config, resume, force)
     files = run_files(out, config.log_format) if out is not None else None
     if env is None:
-        env, _ = make_training_env(config)
+        env, built = _default_env(config, selecting)
+        validator = validator or built
+    selection = _Selection(validator) if selecting else None
     obs_dim = int(np.prod(env.observation_space.shape))
     act_dim = int(np.prod(env.action_space.shape))
     max_steer = float(getattr(env.unwrapped, "max_steer", 0.4))
@@ -518,6 +684,8 @@ def train(
         log = StepLog(files["log"], config.log_format, offset=int(extra["log_bytes"]))
         env.reset(seed=int(config.seed))  # builds the episode machinery; the state is then restored
         _restore_env(env, extra["env"])
+        if selection is not None and extra.get("selection") is not None:
+            selection.restore(extra["selection"])
         obs = np.asarray(extra["obs"], dtype=np.float32)
         needs_reset = bool(extra["needs_reset"])
     else:
@@ -557,6 +725,7 @@ def train(
             "env": _snapshot_env(env),
             "obs": np.asarray(obs, dtype=np.float32),
             "needs_reset": needs_reset,
+            "selection": None if selection is None else selection.state(),
         }
         save_checkpoint(files["checkpoint"], agent, buffer=buffer, extra=extra)
 
@@ -566,7 +735,8 @@ def train(
             if needs_reset:
                 obs, _ = env.reset()
                 needs_reset = False
-            action = agent.random_action() if t < learning_starts else agent.act(obs, explore=True)
+            action = (agent.random_action() if t < learning_starts
+                      else agent.act(obs, explore=True, noise=config.exploration_noise_at(t)))
             next_obs, reward, terminated, truncated, info = env.step(action)
             buffer.add(obs, action, reward, next_obs, terminated)
             reward = float(reward)
@@ -621,6 +791,14 @@ def train(
             if pending_bar >= 50 or counters.step == config.steps:
                 bar.update(pending_bar, crashes=counters.crashes, interventions=counters.interventions)
                 pending_bar = 0
+            if selection is not None and t + 1 > learning_starts and (
+                (t + 1) % config.select_every == 0 or t + 1 == config.steps
+            ):
+                for entry in selection.round(agent, t + 1):
+                    if writer is not None:
+                        writer.add_scalar(f"selection/clean_laps_{entry['actor']}", entry["clean_laps"], t)
+                        writer.add_scalar(f"selection/interventions_per_lap_{entry['actor']}",
+                                          entry["interventions_per_lap"], t)
             if callback is not None:
                 callback(t, info)
             if out is not None and (t + 1) % config.checkpoint_every == 0 and t + 1 < config.steps:
@@ -650,13 +828,32 @@ def train(
         "method": config.method,
         "seed": int(config.seed),
         "out_dir": None if out is None else str(out),
+        "selection": None,
+        "selection_history": [],
     }
+    result = agent
+    if selection is not None:
+        best = selection.best
+        summary["selection_history"] = selection.history
+        summary["selection"] = {
+            "every": config.select_every, "laps": config.select_laps,
+            "with_supervisor": config.validates_with_supervisor, "rounds": len(selection.history) // 2,
+            "wall_s": selection.wall_s,
+            **({"step": None, "actor": "online", "score": None} if best is None else
+               {"step": best["step"], "actor": best["actor"],
+                "score": {k: v for k, v in best.items() if k not in ("step", "actor")}}),
+        }
+        if selection.best_params is not None:
+            result = agent.with_actor(selection.best_params)
     if out is not None:
         checkpoint()
         log.close()
-        agent.save(files["agent"], extra={"summary": summary, "config": config.to_dict()})
+        result.save(files["agent"], extra={"summary": summary, "config": config.to_dict()})
+        if selection is not None:
+            agent.save(files["agent_last"], extra={"summary": summary, "config": config.to_dict()})
         files["summary"].write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    summary["agent"] = agent
+    summary["agent"] = result
+    summary["last_agent"] = agent
     return summary
 
 

@@ -75,9 +75,24 @@ def test_start_poses_are_spread_along_the_centerline():
     assert [p[0] for p in start_poses(env.track_map, 3, spread=False)] == [0.0, 0.0, 0.0]
 
 
+def test_a_partial_lap_counts_once_its_fraction_of_the_track_is_driven():
+    env = FakeCorridorEnv()
+    laps = run_laps(_straight, env, env.track_map, EvalConfig(start_s=(3.0, 41.0), lap_fraction=0.5))
+    assert [lap.start_s for lap in laps] == pytest.approx([3.0, 1.0])  # modulo the track's length
+    assert all(lap.completed for lap in laps)
+    assert [lap.time_s for lap in laps] == pytest.approx([0.5 * LAP_LENGTH / env.speed] * 2, abs=0.11)
+    assert all(lap.alone_m >= 0.5 * LAP_LENGTH and lap.first_intervention == -1 for lap in laps)
+
+
 def test_bad_input():
     with pytest.raises(SupsafeError, match="laps must be a positive integer"):
         EvalConfig(laps=0).validate()
+    with pytest.raises(SupsafeError, match="lap_fraction must be in"):
+        EvalConfig(lap_fraction=0.0).validate()
+    with pytest.raises(SupsafeError, match="start_s must be a non-empty sequence"):
+        EvalConfig(start_s=()).validate()
+    with pytest.raises(SupsafeError, match="start_s must be a non-empty sequence"):
+        EvalConfig(start_s=(1.0, float("nan"))).validate()
     with pytest.raises(SupsafeError, match="no test laps"):
         summarise([])
 
@@ -153,3 +168,40 @@ def test_cli_evaluate_a_trained_run(tmp_path, capsys, monkeypatch):
     assert rc != 0 and "give --map" in capsys.readouterr().err
     rc = main(["evaluate", str(run / "agent.pt"), "--map", "lab17", "--laps", "1", "--json"])
     assert rc == 0 and json.loads(capsys.readouterr().out.strip().splitlines()[-1])["laps"] == 1
+
+
+# ---- validation laps (agent selection during training)
+
+
+def test_validator_starts_are_fixed_by_the_seed_and_are_not_the_test_starts():
+    from supsafe.evaluation import Validator
+
+    env = FakeCorridorEnv()
+    a = Validator(env, env.track_map, laps=6, seed=3)
+    assert a.starts == Validator(FakeCorridorEnv(), env.track_map, laps=6, seed=3).starts
+    assert a.starts != Validator(env, env.track_map, laps=6, seed=4).starts
+    assert len(a.starts) == 6 and all(0.0 <= s < LAP_LENGTH for s in a.starts)
+    test_starts = {p[0] for p in start_poses(env.track_map, 20)}
+    assert not test_starts & set(a.starts)
+    with pytest.raises(SupsafeError, match="validation laps must be a positive integer"):
+        Validator(env, env.track_map, laps=0)
+
+
+def test_validator_counts_laps_completed_alone_with_and_without_the_supervisor():
+    from supsafe.evaluation import Validator
+
+    env = FakeCorridorEnv()
+    alone = Validator(env, env.track_map, laps=3)
+    watched = Validator(env, env.track_map, supervisor=FakeSupervisor(), laps=3)
+    good = alone.score(_straight)
+    assert good == watched.score(_straight)  # never intervened: the same laps
+    assert good["clean_laps"] == 3 and good["interventions_per_lap"] == 0 and good["alone_fraction"] == 1.0
+    assert good["lap_time_s"] == pytest.approx(0.25 * LAP_LENGTH / env.speed, abs=0.11)  # a quarter lap each
+    crash = alone.score(_into_the_wall)
+    assert crash["clean_laps"] == 0 and crash["crashes"] == 3 and 0.0 <= crash["alone_fraction"] < 0.5
+    kept = watched.score(_into_the_wall)  # the supervisor keeps it on the track, but it never drives alone
+    assert kept["clean_laps"] == 0 and kept["crashes"] == 0 and kept["interventions_per_lap"] > 1
+    assert kept["alone_fraction"] < 0.5 and kept["lap_time_s"] is None
+    assert Validator.rank(good) > Validator.rank(kept) and Validator.rank(good) > Validator.rank(crash)
+    fewer = dict(kept, interventions_per_lap=1.0, alone_fraction=0.0)
+    assert Validator.rank(fewer) > Validator.rank(kept)  # fewer interventions first, then distance alone

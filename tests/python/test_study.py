@@ -9,7 +9,7 @@ import pytest
 from train_fakes import FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
-from supsafe.evaluation import EvalConfig, run_laps, save_laps, summarise
+from supsafe.evaluation import EvalConfig, Validator, run_laps, save_laps, summarise
 from supsafe.study import PAPER_MAPS, StudyConfig, make_figures, shared_maps_dir, write_report
 from supsafe.td3 import TD3Config
 from supsafe.training import TrainConfig, train
@@ -45,15 +45,20 @@ def _fake_results(tmp_path):
         for seed in range(2):
             run = tmp_path / "runs" / f"lab17-{method}-s{seed}"
             cfg = TrainConfig(map="lab17", method=method, steps=120, seed=seed, out_dir=str(run), progress=False,
-                              tensorboard=False, td3=TD3Config(hidden_sizes=(8, 8), learning_starts=20))
+                              tensorboard=False, td3=TD3Config(hidden_sizes=(8, 8), learning_starts=20),
+                              select_every=60, select_laps=2)
             base = FakeCorridorEnv()
             env = SupervisorWrapper(base, FakeSupervisor()) if method == "supervisor" else BaselineReward(base, 100)
-            summary = train(cfg, env=env)
-            agent = summary.pop("agent")
-            laps = run_laps(lambda o: agent.act(o), FakeCorridorEnv(), base.track_map, EvalConfig(laps=2))
-            save_laps(run / "eval_laps.npz", laps)
+            validator = Validator(FakeCorridorEnv(), base.track_map, FakeSupervisor() if method == "supervisor" else None,
+                                  laps=2, seed=seed)
+            summary = train(cfg, env=env, validator=validator)
+            evals = {}
+            for key, who in (("eval", summary.pop("agent")), ("eval_last", summary.pop("last_agent"))):
+                laps = run_laps(lambda o, a=who: a.act(o), FakeCorridorEnv(), base.track_map, EvalConfig(laps=2))
+                save_laps(run / f"{key}_laps.npz", laps)
+                evals[key] = summarise(laps, "lab17")
             results.append({"name": run.name, "map": "lab17", "method": method, "seed": seed, "run_dir": str(run),
-                            "train": summary, "eval": summarise(laps, "lab17")})
+                            "train": summary, **evals})
     return results
 
 
@@ -68,7 +73,16 @@ def test_figures_and_report_from_runs(tmp_path):
     assert "| LAB17 | baseline |" in text and "| LAB17 | supervisor |" in text
     assert "Crashes during supervised training: **0**" in text
     assert "![lap_metrics](figures/lap_metrics.png)" in text
+    assert "Agent selection, both methods: 12 rounds per run" in text
+    sel = results[-1]["train"]["selection"]
+    assert f"{sel['step']} {sel['actor']}" in text  # the selected snapshot of each run
+    assert "## Test laps of the agents trained last (no selection)" in text
+    assert "linearly down to 0 at the last" in text
     json.dumps(results, default=str)
+    plain = write_report(StudyConfig(maps=("lab17",), seeds=2, select_rounds=0, exploration_noise_final=None), results,
+                         figures, tmp_path / "plain.md", 12.0).read_text()
+    assert "No agent selection" in plain and "trained last (no selection)" not in plain
+    assert "constant N(0, 0.1) (the paper)" in plain
 
 
 def test_cli_reproduce_without_shared_maps(tmp_path, capsys):
@@ -80,7 +94,10 @@ def test_cli_reproduce_without_shared_maps(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, message", [(["--seeds", "0"], "--seeds must be a positive integer"),
-                                           (["--jobs", "x"], "--jobs must be an integer")])
+                                           (["--jobs", "x"], "--jobs must be an integer"),
+                                           (["--select-rounds", "-1"], "--select-rounds must be a non-negative integer"),
+                                           (["--select-laps", "0"], "--select-laps must be a positive integer"),
+                                           (["--noise-final", "loud"], "--noise-final must be a non-negative number")])
 def test_cli_reproduce_bad_numbers(tmp_path, capsys, args, message):
     from supsafe.cli.main import main
 

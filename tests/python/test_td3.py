@@ -326,6 +326,33 @@ def test_fast_act_equals_the_torch_actor():
     noisy = agent.act(np.repeat(obs[:1], 500, 0), explore=True)
     assert np.all(np.abs(noisy) <= 1.0)
     assert 0.05 < float(np.std(noisy[:, 0])) < 0.15  # N(0, 0.1), a little clipping
+    quiet = agent.act(np.repeat(obs[:1], 500, 0), explore=True, noise=0.01)  # a schedule's value
+    assert 0.005 < float(np.std(quiet[:, 0])) < 0.015
+    np.testing.assert_array_equal(agent.act(obs, explore=True, noise=0.0), agent.act(obs))
+    with pytest.raises(SupsafeError, match="noise must be a non-negative finite number"):
+        agent.act(obs, explore=True, noise=-1.0)
+
+
+def test_with_actor_deploys_the_target_actor_as_a_standalone_copy():
+    agent = TD3(OBS, ACT, TD3Config(seed=5))
+    agent.update(_filled_buffer(agent), 40)
+    online, target = agent.actor_params("online"), agent.actor_params("target")
+    assert not online.equal(target)  # the Polyak average lags the actor
+    deployed = agent.with_actor("target")
+    assert deployed.state_dict()["actor"].equal(target)
+    assert deployed.state_dict()["critic"].equal(agent.state_dict()["critic"])
+    obs = np.random.default_rng(2).normal(size=(8, OBS)).astype(np.float32)
+    assert not np.allclose(deployed.act(obs), agent.act(obs))
+    twin = agent.with_actor(online)
+    np.testing.assert_array_equal(twin.act(obs), agent.act(obs))
+    online.zero_()  # a copy: changing it changes neither agent
+    np.testing.assert_array_equal(twin.act(obs), agent.act(obs))
+    agent.update(_filled_buffer(agent, seed=1), 4)
+    assert deployed.state_dict()["actor"].equal(target)  # training the original leaves the copy alone
+    with pytest.raises(SupsafeError, match="unknown actor 'best'"):
+        agent.actor_params("best")
+    with pytest.raises(SupsafeError, match="actor parameters have shape"):
+        agent.with_actor(torch.zeros(3))
 
 
 def test_act_and_update_reject_bad_input():

@@ -9,7 +9,7 @@ import pytest
 from train_fakes import FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
-from supsafe.td3 import TD3Config
+from supsafe.td3 import TD3, TD3Config
 from supsafe.training import LOG_COLUMNS, TrainConfig, load_run_config, read_log, train
 from supsafe.wrappers import BaselineReward, SupervisorWrapper
 
@@ -252,3 +252,127 @@ def test_cli_resume_refuses_another_method(tmp_path, capsys):
     train(_config(tmp_path, steps=60), env=_env())
     rc, _, err = _cli(capsys, "train", "--out", str(tmp_path / "run"), "--resume", "--method", "baseline")
     assert rc != 0 and "method='supervisor'" in err
+
+
+# ---- agent selection
+
+
+class _ScriptedValidator:
+    """Hands out prepared scores in order (to test which candidate the loop keeps)."""
+
+    with_supervisor = True
+
+    def __init__(self, clean):
+        self.clean = list(clean)
+        self.calls = 0
+
+    def score(self, policy):
+        policy(np.zeros(3, np.float32))  # the candidate is a working policy
+        c = self.clean[self.calls]
+        self.calls += 1
+        return {"laps": 4, "clean_laps": c, "interventions_per_lap": float(4 - c), "alone_fraction": c / 4,
+                "crashes": 0, "lap_time_s": None}
+
+    rank = staticmethod(lambda s: (s["clean_laps"], -s["interventions_per_lap"], s["alone_fraction"]))
+
+
+def _validator(supervised=True, laps=3):
+    from supsafe.evaluation import Validator
+
+    base = FakeCorridorEnv()
+    return Validator(base, base.track_map, FakeSupervisor() if supervised else None, laps=laps, seed=0)
+
+
+def test_selection_keeps_the_best_candidate_and_the_last_agent(tmp_path):
+    # rounds at steps 100, 200, 300, 400 (online, target each); the best is round 2's target
+    scripted = _ScriptedValidator([0, 1, 2, 4, 1, 1, 3, 0])
+    summary = train(_config(tmp_path, select_every=100, select_laps=4), env=_env(), validator=scripted)
+    assert scripted.calls == 8
+    sel = summary["selection"]
+    assert (sel["step"], sel["actor"], sel["rounds"]) == (200, "target", 4)
+    assert sel["score"]["clean_laps"] == 4 and sel["with_supervisor"] is True
+    assert [(e["step"], e["actor"]) for e in summary["selection_history"][:2]] == [(100, "online"), (100, "target")]
+    run = tmp_path / "run"
+    chosen, last = TD3.load(run / "agent.pt"), TD3.load(run / "agent_last.pt")
+    assert chosen.state_dict()["actor"].equal(summary["agent"].state_dict()["actor"])
+    assert last.state_dict()["actor"].equal(summary["last_agent"].state_dict()["actor"])
+    assert not chosen.state_dict()["actor"].equal(last.state_dict()["actor"])
+    saved = json.loads((run / "summary.json").read_text())
+    assert saved["selection"]["step"] == 200 and len(saved["selection_history"]) == 8
+
+
+def test_selection_ties_go_to_the_later_snapshot_then_the_target_actor(tmp_path):
+    summary = train(_config(tmp_path, select_every=100), env=_env(), validator=_ScriptedValidator([3] * 8))
+    assert (summary["selection"]["step"], summary["selection"]["actor"]) == (400, "target")
+    expected = summary["last_agent"].with_actor("target").state_dict()["actor"]
+    assert summary["agent"].state_dict()["actor"].equal(expected)
+
+
+def test_selection_with_real_validation_laps_leaves_training_unchanged(tmp_path):
+    plain = train(_config(tmp_path, "plain"), env=_env())
+    selected = train(_config(tmp_path, "sel", select_every=150, select_laps=2), env=_env(),
+                     validator=_validator(laps=2))
+    a, b = read_log(tmp_path / "plain"), read_log(tmp_path / "sel")
+    for col in ("agent_steer", "applied_steer", "x", "y", "reward"):
+        np.testing.assert_array_equal(a[col], b[col], err_msg=col)  # validation drives its own car
+    assert plain["agent"].state_dict()["actor"].equal(selected["last_agent"].state_dict()["actor"])
+    steps = [e["step"] for e in selected["selection_history"]]
+    assert steps == [150, 150, 300, 300, 400, 400]  # every 150 steps after learning starts, and the end
+    assert all(e["laps"] == 2 and e["crashes"] == 0 for e in selected["selection_history"])
+    assert plain["selection"] is None and not (tmp_path / "plain" / "agent_last.pt").exists()
+
+
+def test_baseline_selection_validates_without_the_supervisor(tmp_path):
+    v = _validator(supervised=False, laps=2)
+    summary = train(_config(tmp_path, method="baseline", select_every=200), env=_env("baseline"), validator=v)
+    assert summary["selection"]["rounds"] == 2
+    assert all(e["interventions_per_lap"] == 0 for e in summary["selection_history"])
+    assert TrainConfig(method="baseline").validates_with_supervisor is False
+    assert TrainConfig(method="supervisor").validates_with_supervisor is True
+    assert TrainConfig(method="baseline", select_with_supervisor=True).validates_with_supervisor is True
+
+
+def test_selection_needs_a_validator_with_a_given_env_and_checks_its_fields(tmp_path):
+    with pytest.raises(SupsafeError, match="needs a validator"):
+        train(_config(tmp_path, select_every=100), env=_env())
+    assert not (tmp_path / "run").exists()
+    with pytest.raises(SupsafeError, match="select_every must be a non-negative integer"):
+        TrainConfig(select_every=-1).validate()
+    with pytest.raises(SupsafeError, match="select_laps must be a positive integer"):
+        TrainConfig(select_laps=0).validate()
+
+
+def test_exploration_noise_schedule_is_linear_to_its_final_value():
+    paper = TrainConfig(steps=101)
+    assert paper.exploration_noise_at(0) == paper.exploration_noise_at(100) == 0.1  # the paper: constant
+    falling = TrainConfig(steps=101, exploration_noise_final=0.0)
+    assert [falling.exploration_noise_at(t) for t in (0, 50, 100)] == pytest.approx([0.1, 0.05, 0.0])
+    with pytest.raises(SupsafeError, match="exploration_noise_final must be None or a non-negative number"):
+        TrainConfig(exploration_noise_final=-0.1).validate()
+
+
+def test_training_explores_with_the_scheduled_noise(tmp_path, monkeypatch):
+    seen = []
+    original = TD3.act
+
+    def spy(self, obs, explore=False, noise=None):
+        if explore:
+            seen.append(noise)
+        return original(self, obs, explore, noise)
+
+    monkeypatch.setattr(TD3, "act", spy)
+    train(_config(tmp_path, steps=150, exploration_noise_final=0.02), env=_env())
+    assert len(seen) == 100  # after the 50 random warm-up steps
+    assert seen[0] == pytest.approx(0.1 - 0.08 * 50 / 149) and seen[-1] == pytest.approx(0.02)
+    assert all(a > b for a, b in zip(seen, seen[1:]))
+
+
+def test_interrupted_run_with_selection_resumes_to_the_same_choice(tmp_path):
+    kw = dict(select_every=100, select_laps=2)
+    full = train(_config(tmp_path, "full", **kw), env=_env(), validator=_validator(laps=2))
+    with pytest.raises(_Interrupt):
+        train(_config(tmp_path, "cut", **kw), env=_env(), validator=_validator(laps=2), callback=_interrupt_at(257))
+    resumed = train(_config(tmp_path, "cut", **kw), env=_env(), validator=_validator(laps=2), resume=True)
+    assert resumed["selection_history"] == full["selection_history"]
+    assert resumed["selection"]["step"] == full["selection"]["step"]
+    assert resumed["agent"].state_dict()["actor"].equal(full["agent"].state_dict()["actor"])

@@ -3,7 +3,11 @@
 1. builds the viability kernel of the map (or reuses the cached one),
 2. trains a randomly initialised TD3 agent with the supervisor (the paper's reformulation) — the
    car never crashes,
-3. tests the agent with the supervisor removed,
+   (exploration noise falling from the paper's 0.1 to 0 over the run) and selects the agent: 12
+   times in the run the online and the target actor drive 20 validation laps of a quarter track
+   with the supervisor on, and the one with most laps driven without an intervention is kept (such
+   a lap is exactly the lap the agent drives alone),
+3. tests the selected agent with the supervisor removed,
 4. writes a report (markdown + figures) and prints where.
 """
 
@@ -65,7 +69,7 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     from ..maps import DEFAULT_MAP, load_map
     from ..plots import plot_steering, plot_trajectories, plot_training_rewards
     from ..supervisor import get_kernel, kernel_params, make_supervisor
-    from ..training import TrainConfig, read_log, train
+    from ..training import DEFAULT_SELECT_ROUNDS, TrainConfig, make_validator, read_log, select_every, train
 
     out = Path(out)
     run_dir = out / "run"
@@ -89,16 +93,22 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
 
     config = TrainConfig(map=str(track_map.yaml_path), method="supervisor", steps=steps, seed=seed,
                          out_dir=str(run_dir), kernel_profile=kernel_profile, eval_laps=laps,
-                         progress=progress, tensorboard=False)
+                         progress=progress, tensorboard=False,
+                         select_every=select_every(steps, DEFAULT_SELECT_ROUNDS), exploration_noise_final=0.0)
     say(f"training a random TD3 agent with the supervisor for {steps} steps ({steps / 10:.0f} s of driving)")
     from ..training import make_training_env
 
     env, _ = make_training_env(config, track_map=track_map, supervisor=supervisor)
-    summary = train(config, env=env)
+    summary = train(config, env=env, validator=make_validator(config, track_map, kernel))
     agent = summary.pop("agent")
+    summary.pop("last_agent")
+    sel = summary["selection"]
     say(
         f"trained in {summary['wall_s']:.1f} s: {summary['training_crashes']} crashes, "
         f"{summary['interventions']} interventions, {summary['laps']} laps driven"
+        + ("" if sel["step"] is None else
+           f"; selected the {sel['actor']} actor of step {sel['step']} ({sel['score']['clean_laps']}/"
+           f"{sel['score']['laps']} validation laps without an intervention)")
     )
 
     say(f"testing with the supervisor removed: {laps} laps")
@@ -145,6 +155,16 @@ def _clear_demo_dir(out: Path) -> None:
         shutil.rmtree(p) if p.is_dir() else p.unlink()
 
 
+def _selection_line(sel) -> str:
+    if not sel or sel["step"] is None:
+        return "- agent: the one trained last"
+    sc = sel["score"]
+    return (f"- agent: selected over {sel['rounds']} validation rounds (supervisor on, {sel['laps']} laps per "
+            f"candidate, {sel['wall_s']:.1f} s in all): the {sel['actor']} actor of step {sel['step']}, "
+            f"{sc['clean_laps']}/{sc['laps']} laps without an intervention, {sc['interventions_per_lap']:.1f} "
+            "interventions per lap")
+
+
 def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metrics, log, figures, wall) -> Path:
     n = len(log["reward"])
     chunks = []
@@ -170,6 +190,7 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
         f"- **crashes: {summary['training_crashes']}**",
         f"- interventions: {summary['interventions']} (no safe action: {summary['no_safe_action']})",
         f"- laps driven: {summary['laps']}",
+        _selection_line(summary["selection"]),
         "",
         "| steps | interventions | intervention reward per 20 steps |",
         "|---|---|---|",

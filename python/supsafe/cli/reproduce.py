@@ -26,6 +26,11 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--supervisor-steps", default=None, help="override the supervised training steps")
     p.add_argument("--laps", default=None, help="test laps per agent (default 20; --quick 5)")
     p.add_argument("--kernel-profile", default="robust", help="robust (default) or paper")
+    p.add_argument("--select-rounds", default=None,
+                   help="agent-selection rounds per run, both methods (default 12; 0: test the agent trained last)")
+    p.add_argument("--select-laps", default=None, help="validation laps per candidate and round (default 20)")
+    p.add_argument("--noise-final", default=None,
+                   help="exploration noise std at the end of each run, linear from 0.1 (default 0; 'paper': constant 0.1)")
     p.add_argument("--shared", default=None, metavar="DIR", help="directory holding maps/ (default <repo>/../shared)")
     p.add_argument("--force", action="store_true", help="replace a previous study in DIR")
     p.add_argument("--json", action="store_true", help="end with one JSON object (report path, wall_s)")
@@ -44,20 +49,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         add(targets)
 
 
-def _int(name: str, text) -> int | None:
+def _int(name: str, text, minimum: int = 1) -> int | None:
     if text is None:
         return None
     try:
         value = int(text)
     except (TypeError, ValueError):
         raise SupsafeError(f"--{name} must be an integer, got {text!r}") from None
-    if value <= 0:
-        raise SupsafeError(f"--{name} must be a positive integer, got {value}")
+    if value < minimum:
+        raise SupsafeError(f"--{name} must be a {'positive' if minimum == 1 else 'non-negative'} integer, got {value}")
     return value
 
 
 def _sim(args: argparse.Namespace) -> int:
     from ..study import PAPER_MAPS, StudyConfig, run_study
+    from .train import noise_final_option
 
     overrides = {
         k: v
@@ -67,9 +73,13 @@ def _sim(args: argparse.Namespace) -> int:
             "baseline_steps": _int("baseline-steps", args.baseline_steps),
             "supervisor_steps": _int("supervisor-steps", args.supervisor_steps),
             "eval_laps": _int("laps", args.laps),
+            "select_rounds": _int("select-rounds", args.select_rounds, minimum=0),
+            "select_laps": _int("select-laps", args.select_laps),
         }.items()
         if v is not None
     }
+    if args.noise_final is not None:
+        overrides["exploration_noise_final"] = noise_final_option(args.noise_final)
     overrides["maps"] = tuple(m.lower() for m in (args.maps or PAPER_MAPS))
     overrides["kernel_profile"] = args.kernel_profile
     overrides["shared_dir"] = args.shared

@@ -10,6 +10,7 @@ import json
 import sys
 
 from ..errors import SupsafeError
+from ..training import DEFAULT_SELECT_ROUNDS, select_every
 from .options import int_option as _int
 
 
@@ -29,6 +30,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--kernel-profile", default="robust", help="robust (default) or paper")
     p.add_argument("--log-format", default="csv", help="csv (default) or jsonl")
     p.add_argument("--checkpoint-every", default="1000", help="steps between checkpoints (default 1000)")
+    p.add_argument("--select-rounds", default=str(DEFAULT_SELECT_ROUNDS),
+                   help=f"agent selection: validation rounds over the run (default {DEFAULT_SELECT_ROUNDS}, one every "
+                   "steps/rounds steps; 0: the result is the agent trained last, as in the paper)")
+    p.add_argument("--noise-final", default="paper",
+                   help="exploration noise std at the last step, linear from 0.1 ('paper', the default: constant 0.1)")
+    p.add_argument("--select-laps", default="20",
+                   help="validation laps (a quarter of the track each) per candidate and round (default 20)")
     p.add_argument("--resume", action="store_true", help="continue the run in DIR from its last checkpoint")
     p.add_argument("--force", action="store_true", help="replace a previous run in DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -46,9 +54,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--map", default=None, help="map to test on (default: the training map)")
     e.add_argument("--laps", default=None, help="test laps (default: the run's eval_laps, 20)")
     e.add_argument("--with-supervisor", action="store_true", help="keep the supervisor on during the test laps")
+    e.add_argument("--last", action="store_true",
+                   help="test the agent trained last (agent_last.pt) instead of the selected one (agent.pt)")
     e.add_argument("--kernel-profile", default=None, help="kernel profile with --with-supervisor (default: the run's)")
     e.add_argument("--json", action="store_true", help="end with one JSON object of the metrics")
     e.set_defaults(func=_evaluate)
+
+
+def noise_final_option(text: str) -> float | None:
+    """``--noise-final``: a non-negative number, or 'paper' for the paper's constant noise."""
+    if text == "paper":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value >= 0.0 and value < float("inf")):
+        raise SupsafeError(f"--noise-final must be a non-negative number or 'paper', got {text!r}")
+    return value
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -68,10 +91,14 @@ def _train(args: argparse.Namespace) -> int:
     else:
         map_name = args.map or DEFAULT_MAP
         resolve_map(map_name)  # unknown map: lists the shipped ones
+        steps = _int("steps", args.steps) if args.steps is not None else 6000
         config = TrainConfig(
             map=map_name,
             method=args.method or "supervisor",
-            steps=_int("steps", args.steps) if args.steps is not None else 6000,
+            steps=steps,
+            select_every=select_every(steps, _int("select-rounds", args.select_rounds, minimum=0)),
+            select_laps=_int("select-laps", args.select_laps),
+            exploration_noise_final=noise_final_option(args.noise_final),
             seed=_int("seed", args.seed, minimum=0),
             out_dir=args.out,
             schedule=args.schedule,
@@ -84,13 +111,18 @@ def _train(args: argparse.Namespace) -> int:
     config.validate()
     summary = train(config, resume=args.resume, force=args.force)
     summary.pop("agent", None)
+    summary.pop("last_agent", None)
     if args.json:
         print(json.dumps(summary))
     else:
+        sel = summary.get("selection")
+        chosen = "" if not sel or sel["step"] is None else (
+            f" (selected: the {sel['actor']} actor at step {sel['step']}, {sel['score']['clean_laps']}/"
+            f"{sel['score']['laps']} validation laps completed alone; the last agent is in agent_last.pt)")
         print(
             f"trained {summary['steps']} steps ({config.method}, map {config.map}, seed {config.seed}) in "
             f"{summary['wall_s']:.1f} s: {summary['training_crashes']} crashes, {summary['interventions']} "
-            f"interventions, {summary['laps']} laps; agent in {args.out}/agent.pt"
+            f"interventions, {summary['laps']} laps; agent in {args.out}/agent.pt{chosen}"
         )
     return 0
 
@@ -101,7 +133,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     laps = _int("laps", args.laps) if args.laps is not None else None
     result = evaluate_run(
         args.run_dir, map_name=args.map, laps=laps, with_supervisor=args.with_supervisor,
-        kernel_profile=args.kernel_profile,
+        kernel_profile=args.kernel_profile, last=args.last,
     )
     metrics = result["metrics"]
     if args.json:
