@@ -292,42 +292,23 @@ struct KernelBuilder {
            ((__atomic_load_n(at + t.off + 1, __ATOMIC_RELAXED) << 1) << (63 - t.sh));
   }
 
-  /// 3×3 erosion of one word: bit i of row j survives when bits i-1..i+1 of rows j-1..j+1 are set.
-  static std::uint64_t erode3_word(const std::uint64_t* at, std::ptrdiff_t stride) noexcept {
+  /// Side of the square erosion E of K the endpoint taps read (endpoint blobs are a few cells
+  /// across: 4×4 blocks cover them with about a quarter fewer reads than 3×3 ones).
+  static constexpr int kE = 4;
+
+  /// Word of E at `at`: bit i set when bits i..i+kE-1 of rows j..j+kE-1 of K are all set (the
+  /// square anchored at its lower-left cell). `rows_left`: content rows from this one up (fewer
+  /// than kE: the square reaches above the bounding box, where nothing is safe). Sequentially
+  /// consistent loads, because other threads may be changing K while E is kept up to date.
+  static std::uint64_t erode_e_word(const std::uint64_t* at, std::ptrdiff_t stride, int rows_left) noexcept {
+    if (rows_left < kE) return 0;
     std::uint64_t r = ~std::uint64_t{0};
-    for (std::ptrdiff_t d : {-stride, std::ptrdiff_t{0}, stride}) {
-      const std::uint64_t* p = at + d;
-      const std::uint64_t x = p[0];
-      r &= x & ((x >> 1) | (p[1] << 63)) & ((x << 1) | (p[-1] >> 63));
+    for (int d = 0; d < kE && r; ++d) {
+      const std::uint64_t* p = at + d * stride;
+      const std::uint64_t x = __atomic_load_n(p, __ATOMIC_SEQ_CST), y = __atomic_load_n(p + 1, __ATOMIC_SEQ_CST);
+      for (int di = 0; di < kE; ++di) r &= di == 0 ? x : (x >> di) | (y << (64 - di));
     }
     return r;
-  }
-
-  /// erode3_word with sequentially consistent loads (K is being changed by other threads).
-  static std::uint64_t erode3_word_seq_cst(const std::uint64_t* at, std::ptrdiff_t stride) noexcept {
-    std::uint64_t r = ~std::uint64_t{0};
-    for (std::ptrdiff_t d : {-stride, std::ptrdiff_t{0}, stride}) {
-      const std::uint64_t* p = at + d;
-      const std::uint64_t x = __atomic_load_n(p, __ATOMIC_SEQ_CST);
-      const std::uint64_t right = __atomic_load_n(p + 1, __ATOMIC_SEQ_CST), left = __atomic_load_n(p - 1, __ATOMIC_SEQ_CST);
-      r &= x & ((x >> 1) | (right << 63)) & ((x << 1) | (left >> 63));
-    }
-    return r;
-  }
-
-  /// dst = 3×3 erosion of src over the content rows and words of `classes` classes (padding stays 0).
-  void erode3(const std::vector<std::uint64_t>& src, std::vector<std::uint64_t>& dst, int classes) const {
-    const KernelLayout& L = k.layout_;
-    dst.assign(src.size(), 0);
-    parallel(threads, [&](int th) {
-      for (int row = th; row < classes * L.bh; row += threads) {
-        const int c = row / L.bh, j = row % L.bh;
-        for (int w = 0; w < L.words; ++w) {
-          const std::size_t idx = L.word_index(c, j, w);
-          dst[idx] = erode3_word(src.data() + idx, L.stride);
-        }
-      }
-    });
   }
 
   /// dst = erosion of src by a w × h rectangle anchored at its lower-left cell: bit (i, j) survives
@@ -341,7 +322,8 @@ struct KernelBuilder {
         const int c = row / L.bh, j = row % L.bh;
         for (int wd = 0; wd < L.words; ++wd) {
           const std::size_t idx = L.word_index(c, j, wd);
-          std::uint64_t r = ~std::uint64_t{0};
+          // A rectangle reaching above the bounding box covers rows where nothing is set.
+          std::uint64_t r = j + h <= L.bh ? ~std::uint64_t{0} : 0;
           for (int dj = 0; dj < h && r; ++dj)
             for (int di = 0; di < w && r; ++di)
               r &= fetch(src.data() + idx, Tap{static_cast<std::int32_t>(dj * L.stride), static_cast<std::uint32_t>(di)});
@@ -424,7 +406,7 @@ struct KernelBuilder {
     k.stats_.iterations = 0;
     if (L.bw == 0) return;
 
-    // Eroded copies: E = 3×3 erosion of K centred on each cell (kept up to date as K shrinks), and
+    // Eroded copies: E = erosion of K by a kE × kE square (kept up to date as K shrinks), and
     // the footprint set eroded by a few rectangles (static: checks never change).
     // Built after the covers below, and only those some tap reads (the paper profile needs none).
     std::vector<std::uint64_t> E;
@@ -480,10 +462,9 @@ struct KernelBuilder {
           std::size_t r = q;
           cells.clear();
           while (r < ends.size() && ends[r].first == ends[q].first) cells.push_back(ends[r++].second);
-          // E is centred: a 3×3 block anchored at (a, b) is E's bit at (a + 1, b + 1).
-          for (const auto& b : cover(cells, {{3, 3}}))
+          for (const auto& b : cover(cells, {{kE, kE}}))
             if (b[0] < 0) tap(0, ends[q].first - c, b[1], b[2]);
-            else tap(1, ends[q].first - c, b[1] + 1, b[2] + 1);
+            else tap(1, ends[q].first - c, b[1], b[2]);
           q = r;
         }
         for (std::size_t q = 0; q < chks.size();) {
@@ -510,7 +491,7 @@ struct KernelBuilder {
       }
     per_entry = {};
     const bool use_e = !taps[1].empty();
-    if (use_e) erode3(K, E, nc);
+    if (use_e) erode_rect(K, E, nc, kE, kE);
     for (std::size_t q = 0; q < static_shapes.size(); ++q)
       if (!taps[3 + q].empty()) erode_rect(F0, FE[q], nf, static_shapes[q].first, static_shapes[q].second);
     if (debug_) {
@@ -550,8 +531,8 @@ struct KernelBuilder {
     const int group = (words + 63) / 64;
     const int ngroups = (words + group - 1) / group;
     const std::uint64_t all_groups = ngroups >= 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << ngroups) - 1;
-    // Predecessor word w reads successor words w + q and w + q + 1, and an E word depends on its K
-    // neighbours ±1: a change in K word w' affects predecessor words w' - q - 2 ... w' - q + 1.
+    // Predecessor word w reads successor words w + q and w + q + 1, and an E word depends on K
+    // words w and w + 1: a change in K word w' affects predecessor words w' - q - 2 ... w' - q.
     const int wspan = std::max(qmax + 1, -qmin) + 1;
     const int gspan = (wspan + group - 1) / group;
     const std::size_t nrows = static_cast<std::size_t>(nc) * bh;
@@ -693,15 +674,16 @@ struct KernelBuilder {
       __atomic_store_n(&K[idx], nv, __ATOMIC_SEQ_CST);
       mark(changed_k_next, idx);
       if (!use_e) return;
+      // The E words whose square covers a bit of this word: rows j - kE + 1 .. j, words w - 1, w.
       const std::size_t wpos = idx % L.stride, rpos = (idx / L.stride) % L.rows;
-      for (int dj = -1; dj <= 1; ++dj) {
+      for (int dj = -(kE - 1); dj <= 0; ++dj) {
         const long jr = static_cast<long>(rpos) - L.pad_rows + dj;
         if (jr < 0 || jr >= bh) continue;
-        for (int dw = -1; dw <= 1; ++dw) {
+        for (int dw = -1; dw <= 0; ++dw) {
           const long wr = static_cast<long>(wpos) - L.pad_left + dw;
           if (wr < 0 || wr >= words) continue;
           const std::size_t ei = idx + static_cast<std::ptrdiff_t>(dj) * L.stride + dw;
-          const std::uint64_t ev = erode3_word_seq_cst(K.data() + ei, L.stride);
+          const std::uint64_t ev = erode_e_word(K.data() + ei, L.stride, bh - static_cast<int>(jr));
           const std::uint64_t old = __atomic_fetch_and(&E[ei], ev, __ATOMIC_SEQ_CST);
           if ((old & ev) != old) mark(changed_e_next, ei);
         }
@@ -779,9 +761,9 @@ struct KernelBuilder {
           for (int sft = -gspan; sft <= gspan; ++sft) dil |= sft >= 0 ? rc.groups << sft : rc.groups >> -sft;
           dil &= all_groups;
           const int c2 = static_cast<int>(rc.row / bh), j2 = static_cast<int>(rc.row % bh);
-          // E rows j2 ± 1 changed too: their readers are the readers of rows j2 ± 1.
+          // E rows j2 - kE + 1 .. j2 changed too: their readers are the readers of those rows.
           for (const auto& [c, dj] : rev[c2])
-            for (int dd = -1; dd <= 1; ++dd) {
+            for (int dd = -(kE - 1); dd <= 0; ++dd) {
               const int j = j2 + dd - dj;
               if (j >= 0 && j < bh) dirty[static_cast<std::size_t>(c) * bh + j] |= dil;
             }
