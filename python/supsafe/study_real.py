@@ -83,13 +83,13 @@ class RealStudyConfig:
     more (the loop sustains 20, ``supsafe bench online``). With 1 per tick its agent learned
     slowly (58-131 interventions in the 2 laps, seeds 0-9, simulated clock) and under-steered in
     environment 2's curves, which are tighter than any of environment 1 (centerline curvature
-    p90 0.54 vs 0.26 1/m): it completed every environment-2 test lap in 6 of 10 seeds, and drove
-    longer paths (16.2-18.8 m) than the paper schedule's agent (15.6-17.1 m, 10 of 10). It is not
-    the speed (the paper agent's stops put half its steps below 1.9 m/s, but the 1-update agent
+    p90 0.54 vs 0.26 1/m): it completed every environment-2 test lap (simulation and reality) in 6
+    of 10 seeds, and drove longer paths (16.2-18.8 m) than the paper schedule's agent (15.6-17.1 m,
+    10 of 10). It is not the speed (the paper agent's stops put half its steps below 1.9 m/s, but the 1-update agent
     fails environment 2 at its training speed of 2 m/s too) nor when the updates run (20 every 20
     steps without stopping drove as long paths, 17.3-18.2 m). With 5 per tick: 18-37
     interventions and every environment-2 lap completed in 10 of 10 seeds (15.7-17.6 m). Of the
-    other values tried (5 seeds each), 2, 3 and 20 per tick failed environment 2 in 1-3 seeds,
+    other values tried (5 seeds each), 2, 3 and 20 per tick failed environment 2 in 2-3 seeds,
     10 completed it but drove 18.9 m in 2 seeds: 5 is the best of six tried, not a tuned optimum."""
     mode: str = "interleaved"
     """How training runs between ticks on the wall clock: ``interleaved`` (time-sliced in the
