@@ -30,7 +30,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .errors import SupsafeError
-from .training import DEFAULT_SELECT_ROUNDS
+from .training import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY
 
 __all__ = ["PAPER_MAPS", "PAPER_RESULTS", "StudyConfig", "shared_maps_dir", "run_study"]
 
@@ -72,10 +72,18 @@ class StudyConfig:
     """Update schedule of every run."""
     shared_dir: Optional[str] = None
     """Directory holding ``maps/`` (default ``<repo>/../shared``)."""
-    exploration_noise_final: Optional[float] = 0.0
+    supervisor_update_every: int = SUPERVISED_UPDATE_EVERY
+    """Supervised runs: one TD3 update every this many steps. The paper gives no ratio for
+    simulation; measured over 4 maps x 8 seeds, 1 per step left 4.2 interventions in the last 1k
+    steps of 6k (1 per 2 steps: 1.7, 1 per 4: 0.9; 2 per step: 6.5): the fewer updates, the less
+    the actor changes between steps and the fewer states it forgets how to keep."""
+    baseline_update_every: int = 1
+    """Baseline runs: one TD3 update per step (its best measured: 1 per 4 steps lowered its
+    selected agents' mean success over the 4 maps from 88 % to 80 %)."""
+    exploration_noise_final: Optional[float] = None
     """Both methods: the exploration noise's std falls linearly from the paper's 0.1 to this value
-    over each run (None: the paper's constant 0.1). With the sound kernel the constant noise keeps
-    causing interventions at the kernel's edge to the end of a run."""
+    over each run; None (default): the paper's constant 0.1 (a fall to 0 did not change the late
+    intervention rate measurably: 3.7 vs 4.2 per 1k steps over 32 runs)."""
     select_rounds: int = DEFAULT_SELECT_ROUNDS
     """Agent-selection rounds over each run, both methods (0: the agent trained last is tested)."""
     select_laps: int = 20
@@ -95,7 +103,8 @@ class StudyConfig:
     def validate(self) -> "StudyConfig":
         if not self.maps:
             raise SupsafeError("the study needs at least one map")
-        for name in ("seeds", "baseline_steps", "supervisor_steps", "eval_laps", "select_laps"):
+        for name in ("seeds", "baseline_steps", "supervisor_steps", "eval_laps", "select_laps",
+                     "supervisor_update_every", "baseline_update_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
                 raise SupsafeError(f"{name} must be a positive integer, got {v!r}")
@@ -182,7 +191,8 @@ def _jobs(config: StudyConfig, out: Path, maps_dir: Optional[Path]) -> list[dict
     jobs = []
     for name in config.maps:
         path = _map_path(name, maps_dir)
-        for method, steps in (("baseline", config.baseline_steps), ("supervisor", config.supervisor_steps)):
+        for method, steps, every in (("baseline", config.baseline_steps, config.baseline_update_every),
+                                     ("supervisor", config.supervisor_steps, config.supervisor_update_every)):
             for seed in range(config.seeds):
                 run = f"{name}-{method}-s{seed}"
                 tc = TrainConfig(
@@ -193,6 +203,7 @@ def _jobs(config: StudyConfig, out: Path, maps_dir: Optional[Path]) -> list[dict
                     select_every=select_every(steps, config.select_rounds), select_laps=config.select_laps,
                     select_lap_fraction=config.select_lap_fraction,
                     exploration_noise_final=config.exploration_noise_final,
+                    update_every=every if config.schedule == "every_step" else 1,
                 )
                 jobs.append({"name": run, "map": name, "steps": steps, "config": tc.to_dict()})
     jobs.sort(key=lambda j: -j["steps"])  # longest first: the pool finishes together
@@ -372,6 +383,9 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
          "supervisor on, counting laps driven without an intervention; the baseline without it, counting completed "
          "laps), and the best-ranked candidate is tested. The agent trained last is tested too (last table)."
          if config.select_rounds else "No agent selection: the agent trained last is tested."),
+        "",
+        f"TD3 updates: one every {config.supervisor_update_every} step(s) in supervised runs, one every "
+        f"{config.baseline_update_every} step(s) in baseline runs (the paper's hyperparameters otherwise).",
         "",
         ("Exploration noise: constant N(0, 0.1) (the paper)." if config.exploration_noise_final is None else
          f"Exploration noise, both methods: std from the paper's 0.1 at the first step linearly down to "

@@ -68,6 +68,7 @@ __all__ = [
     "make_validator",
     "select_every",
     "DEFAULT_SELECT_ROUNDS",
+    "SUPERVISED_UPDATE_EVERY",
 ]
 
 METHODS = ("supervisor", "baseline")
@@ -97,6 +98,9 @@ LOG_COLUMNS = (
 
 #: Agent-selection rounds of `supsafe train` and of the study.
 DEFAULT_SELECT_ROUNDS = 12
+#: TD3 updates per step of supervised runs in `supsafe train`, the demo and the study: one every 4
+#: steps (see :attr:`supsafe.study.StudyConfig.supervisor_update_every` for the measurements).
+SUPERVISED_UPDATE_EVERY = 4
 
 
 def select_every(steps: int, rounds: int) -> int:
@@ -145,6 +149,10 @@ class TrainConfig:
     updates (the paper's on-car schedule)."""
     car_period: int = 20
     """Steps collected (and updates run) per round of the ``"car"`` schedule."""
+    update_every: int = 1
+    """``"every_step"`` schedule: one TD3 update every this many environment steps (1: an update
+    per step). The paper gives no ratio for simulation; fewer updates let the actor change less
+    between steps (see the study's settings)."""
     kernel_profile: str = "robust"
     """Viability-kernel profile of the supervisor: ``"robust"`` (sound) or ``"paper"``."""
     kernel_cache_dir: Optional[str] = None
@@ -191,7 +199,7 @@ class TrainConfig:
         if self.kernel_profile not in ("robust", "paper"):
             raise SupsafeError(f"unknown kernel profile '{self.kernel_profile}' (expected robust or paper)")
         for name in ("steps", "car_period", "baseline_max_episode_steps", "eval_laps", "checkpoint_every",
-                     "select_laps"):
+                     "select_laps", "update_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v <= 0:
                 raise SupsafeError(f"{name} must be a positive integer, got {v!r}")
@@ -199,6 +207,9 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
                 raise SupsafeError(f"{name} must be a non-negative integer, got {v!r}")
+        if self.schedule == "car" and self.update_every != 1:
+            raise SupsafeError("update_every applies to the every_step schedule (the car schedule runs car_period "
+                               "updates every car_period steps)")
         if self.exploration_noise_final is not None and not (
             isinstance(self.exploration_noise_final, (int, float)) and not isinstance(self.exploration_noise_final, bool)
             and math.isfinite(self.exploration_noise_final) and self.exploration_noise_final >= 0
@@ -467,7 +478,7 @@ def _prepare_out_dir(config: TrainConfig, resume: bool, force: bool) -> Optional
         saved = load_run_config(out)
         for name in ("map", "method", "seed", "schedule", "car_period", "kernel_profile", "log_format",
                      "baseline_max_episode_steps", "select_every", "select_laps", "select_lap_fraction",
-                     "select_with_supervisor", "exploration_noise_final"):
+                     "select_with_supervisor", "exploration_noise_final", "update_every"):
             if getattr(saved, name) != getattr(config, name):
                 raise SupsafeError(
                     f"{out}: cannot resume: the run was started with {name}={getattr(saved, name)!r}, "
@@ -769,8 +780,11 @@ def train(
             counters.step = t + 1
             if t + 1 > learning_starts:
                 if not car:
-                    stats = agent.update(buffer, 1)
-                    counters.updates += 1
+                    if (t + 1) % config.update_every == 0:
+                        stats = agent.update(buffer, 1)
+                        counters.updates += 1
+                    else:
+                        stats = None
                 elif (t + 1) % period == 0:
                     stats = agent.update(buffer, period)
                     counters.updates += period

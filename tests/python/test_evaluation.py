@@ -105,6 +105,17 @@ def test_evaluate_run_errors(tmp_path):
         evaluate_run(tmp_path / "empty")
 
 
+def test_evaluating_the_last_agent_of_a_run_without_selection_is_a_clear_error(tmp_path):
+    from supsafe.training import TrainConfig, train
+    from supsafe.wrappers import SupervisorWrapper
+
+    cfg = TrainConfig(steps=60, out_dir=str(tmp_path / "run"), progress=False, tensorboard=False,
+                      td3=TD3Config(hidden_sizes=(8, 8), learning_starts=20))
+    train(cfg, env=SupervisorWrapper(FakeCorridorEnv(), FakeSupervisor()))
+    with pytest.raises(SupsafeError, match="no agent_last.pt: the run had no agent selection"):
+        evaluate_run(tmp_path / "run", last=True)
+
+
 def test_a_checkpoint_of_another_observation_size_is_a_clear_error(tmp_path):
     pytest.importorskip("supsafe.env")
     agent = TD3(7, 1, TD3Config(hidden_sizes=(8, 8)))
@@ -151,6 +162,14 @@ def test_cli_evaluate_a_trained_run(tmp_path, capsys, monkeypatch):
     summary = json.loads(out.strip().splitlines()[-1])
     assert set(summary) >= {"steps", "training_crashes", "interventions", "wall_s"}
     assert summary["steps"] == 150 and summary["training_crashes"] == 0
+    from supsafe.training import load_run_config
+
+    saved = load_run_config(run)  # the CLI's defaults: the study's protocol
+    assert (saved.update_every, saved.select_every) == (4, 13)
+    assert summary["selection"]["rounds"] >= 1 and (run / "agent_last.pt").is_file()
+    rc = main(["evaluate", str(run), "--laps", "1", "--last", "--json"])
+    assert rc == 0 and (run / "eval-last.json").is_file()
+    capsys.readouterr()
     rc = main(["evaluate", str(run), "--laps", "2", "--json"])
     out = capsys.readouterr().out
     assert rc == 0
@@ -168,6 +187,8 @@ def test_cli_evaluate_a_trained_run(tmp_path, capsys, monkeypatch):
     assert rc != 0 and "give --map" in capsys.readouterr().err
     rc = main(["evaluate", str(run / "agent.pt"), "--map", "lab17", "--laps", "1", "--json"])
     assert rc == 0 and json.loads(capsys.readouterr().out.strip().splitlines()[-1])["laps"] == 1
+    rc = main(["evaluate", str(run / "agent.pt"), "--map", "lab17", "--last"])
+    assert rc != 0 and "needs a run directory" in capsys.readouterr().err
 
 
 # ---- validation laps (agent selection during training)

@@ -77,12 +77,13 @@ def test_figures_and_report_from_runs(tmp_path):
     sel = results[-1]["train"]["selection"]
     assert f"{sel['step']} {sel['actor']}" in text  # the selected snapshot of each run
     assert "## Test laps of the agents trained last (no selection)" in text
-    assert "linearly down to 0 at the last" in text
+    assert "constant N(0, 0.1) (the paper)" in text
+    assert "one every 4 step(s) in supervised runs, one every 1 step(s) in baseline runs" in text
     json.dumps(results, default=str)
-    plain = write_report(StudyConfig(maps=("lab17",), seeds=2, select_rounds=0, exploration_noise_final=None), results,
+    plain = write_report(StudyConfig(maps=("lab17",), seeds=2, select_rounds=0, exploration_noise_final=0.0), results,
                          figures, tmp_path / "plain.md", 12.0).read_text()
     assert "No agent selection" in plain and "trained last (no selection)" not in plain
-    assert "constant N(0, 0.1) (the paper)" in plain
+    assert "linearly down to 0 at the last" in plain
 
 
 def test_cli_reproduce_without_shared_maps(tmp_path, capsys):

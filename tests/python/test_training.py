@@ -87,6 +87,15 @@ def test_same_seed_same_result_other_seed_other_result(tmp_path):
     assert not a["agent"].state_dict()["actor"].equal(c["agent"].state_dict()["actor"])
 
 
+def test_update_every_spaces_the_updates(tmp_path):
+    summary = train(_config(tmp_path, steps=250, update_every=4), env=_env())
+    assert summary["updates"] == len([t for t in range(51, 251) if t % 4 == 0])  # after learning_starts (50)
+    with pytest.raises(SupsafeError, match="update_every must be a positive integer"):
+        TrainConfig(update_every=0).validate()
+    with pytest.raises(SupsafeError, match="update_every applies to the every_step schedule"):
+        TrainConfig(schedule="car", update_every=4).validate()
+
+
 def test_car_schedule_updates_in_bursts(tmp_path):
     summary = train(_config(tmp_path, schedule="car", steps=205), env=_env())
     # updates start after learning_starts (50) and come 20 at a time every 20 steps

@@ -3,7 +3,7 @@
 1. builds the viability kernel of the map (or reuses the cached one),
 2. trains a randomly initialised TD3 agent with the supervisor (the paper's reformulation) — the
    car never crashes,
-   (exploration noise falling from the paper's 0.1 to 0 over the run) and selects the agent: 12
+   (one TD3 update every 4 steps, as in the study) and selects the agent: 12
    times in the run the online and the target actor drive 20 validation laps of a quarter track
    with the supervisor on, and the one with most laps driven without an intervention is kept (such
    a lap is exactly the lap the agent drives alone),
@@ -69,7 +69,8 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     from ..maps import DEFAULT_MAP, load_map
     from ..plots import plot_steering, plot_trajectories, plot_training_rewards
     from ..supervisor import get_kernel, kernel_params, make_supervisor
-    from ..training import DEFAULT_SELECT_ROUNDS, TrainConfig, make_validator, read_log, select_every, train
+    from ..training import (DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig, make_validator, read_log,
+                            select_every, train)
 
     out = Path(out)
     run_dir = out / "run"
@@ -94,7 +95,8 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     config = TrainConfig(map=str(track_map.yaml_path), method="supervisor", steps=steps, seed=seed,
                          out_dir=str(run_dir), kernel_profile=kernel_profile, eval_laps=laps,
                          progress=progress, tensorboard=False,
-                         select_every=select_every(steps, DEFAULT_SELECT_ROUNDS), exploration_noise_final=0.0)
+                         select_every=select_every(steps, DEFAULT_SELECT_ROUNDS),
+                         update_every=SUPERVISED_UPDATE_EVERY)
     say(f"training a random TD3 agent with the supervisor for {steps} steps ({steps / 10:.0f} s of driving)")
     from ..training import make_training_env
 

@@ -10,7 +10,7 @@ import json
 import sys
 
 from ..errors import SupsafeError
-from ..training import DEFAULT_SELECT_ROUNDS, select_every
+from ..training import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, select_every
 from .options import int_option as _int
 
 
@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--select-rounds", default=str(DEFAULT_SELECT_ROUNDS),
                    help=f"agent selection: validation rounds over the run (default {DEFAULT_SELECT_ROUNDS}, one every "
                    "steps/rounds steps; 0: the result is the agent trained last, as in the paper)")
+    p.add_argument("--update-every", default=None,
+                   help=f"one TD3 update every N steps (every_step schedule; default {SUPERVISED_UPDATE_EVERY} for the "
+                   "supervisor, 1 for the baseline, as in the study)")
     p.add_argument("--noise-final", default="paper",
                    help="exploration noise std at the last step, linear from 0.1 ('paper', the default: constant 0.1)")
     p.add_argument("--select-laps", default="20",
@@ -92,9 +95,15 @@ def _train(args: argparse.Namespace) -> int:
         map_name = args.map or DEFAULT_MAP
         resolve_map(map_name)  # unknown map: lists the shipped ones
         steps = _int("steps", args.steps) if args.steps is not None else 6000
+        method = args.method or "supervisor"
+        if args.update_every is not None:
+            update_every = _int("update-every", args.update_every)
+        else:
+            update_every = SUPERVISED_UPDATE_EVERY if method == "supervisor" and args.schedule == "every_step" else 1
         config = TrainConfig(
             map=map_name,
-            method=args.method or "supervisor",
+            method=method,
+            update_every=update_every,
             steps=steps,
             select_every=select_every(steps, _int("select-rounds", args.select_rounds, minimum=0)),
             select_laps=_int("select-laps", args.select_laps),
