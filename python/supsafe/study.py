@@ -4,9 +4,10 @@ then figures and a markdown report with the tables beside the paper's values.
 
 Agent selection (the protocol of :mod:`supsafe.training`) runs for both methods alike:
 ``select_rounds`` rounds over each run, where the online and the target actor each drive
-``select_laps`` validation laps (the supervised method with the supervisor on, the baseline without
-it), and the best-ranked candidate is the run's agent. The test laps then test the selected agent
-and, for comparison, the agent trained last (``eval_last.json``); the report gives both.
+``select_laps`` validation laps of ``select_lap_fraction`` of the track (the supervised method with
+the supervisor on, the baseline without it), and the best-ranked candidate is the run's agent. The
+test laps then test the selected agent and, for comparison, the agent trained last
+(``eval_last.json``); the report gives both.
 
 Layout of the output directory::
 
@@ -379,7 +380,8 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
         f"({wall_s / 60:.1f} min) with {config.jobs or os.cpu_count()} worker(s).",
         "",
         (f"Agent selection, both methods: {config.select_rounds} rounds per run; in each, the online and the target "
-         f"actor drive {config.select_laps} validation laps from starts drawn from the seed (supervised runs with the "
+         f"actor drive {config.select_laps} validation laps of {config.select_lap_fraction:g} of the track from starts "
+         "drawn from the seed (supervised runs with the "
          "supervisor on, counting laps driven without an intervention; the baseline without it, counting completed "
          "laps), and the best-ranked candidate is tested. The agent trained last is tested too (last table)."
          if config.select_rounds else "No agent selection: the agent trained last is tested."),

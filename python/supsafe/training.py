@@ -18,8 +18,8 @@ last is the result): TD3's actor changes a lot from one update to the next, and 
 drove well a few hundred steps ago can fail a corner after the next updates (measured on MCO, seed
 2: the last actor completed 0 of 20 test laps, the snapshots taken every 500 steps from step 1500
 to 5500 all completed 20 of 20). Every ``select_every`` steps, and at the end, two candidate
-policies drive ``select_laps`` validation laps (:class:`~supsafe.evaluation.Validator`, starts
-drawn from the seed, not the test laps' starts): the online actor and the target actor (its
+policies drive ``select_laps`` validation laps of ``select_lap_fraction`` of the track
+(:class:`~supsafe.evaluation.Validator`, starts drawn from the seed, not the test laps' starts): the online actor and the target actor (its
 Polyak average, tau = 0.005, i.e. over about the last 200 actor updates). The best-ranked
 candidate of the run is kept: most laps completed alone, then fewest interventions per lap, then
 the longest drive alone, then the latest. The supervised method validates with the supervisor on
@@ -210,16 +210,16 @@ class TrainConfig:
         if self.schedule == "car" and self.update_every != 1:
             raise SupsafeError("update_every applies to the every_step schedule (the car schedule runs car_period "
                                "updates every car_period steps)")
-        if self.exploration_noise_final is not None and not (
-            isinstance(self.exploration_noise_final, (int, float)) and not isinstance(self.exploration_noise_final, bool)
-            and math.isfinite(self.exploration_noise_final) and self.exploration_noise_final >= 0
+        final = self.exploration_noise_final
+        if final is not None and not (
+            isinstance(final, (int, float)) and not isinstance(final, bool) and math.isfinite(final) and final >= 0
         ):
-            raise SupsafeError(
-                f"exploration_noise_final must be None or a non-negative number, got {self.exploration_noise_final!r}")
+            raise SupsafeError(f"exploration_noise_final must be None or a non-negative number, got {final!r}")
         if not (isinstance(self.select_lap_fraction, (int, float)) and 0.0 < self.select_lap_fraction <= 1.0):
             raise SupsafeError(f"select_lap_fraction must be in (0, 1], got {self.select_lap_fraction!r}")
         if self.select_with_supervisor not in (None, True, False):
-            raise SupsafeError(f"select_with_supervisor must be None, True or False, got {self.select_with_supervisor!r}")
+            raise SupsafeError(
+                f"select_with_supervisor must be None, True or False, got {self.select_with_supervisor!r}")
         if self.eval_time_limit_s is not None and not (
             isinstance(self.eval_time_limit_s, (int, float)) and math.isfinite(self.eval_time_limit_s)
             and self.eval_time_limit_s > 0
