@@ -11,6 +11,8 @@
 #include <cstdlib>
 #include <exception>
 #include <limits>
+#include <memory>
+#include <new>
 #include <stdexcept>
 #include <thread>
 #include <utility>
@@ -66,6 +68,62 @@ int cells_covering(double extent, double cpm) {
                                                           std::to_string(n) + " cells along an axis");
   return static_cast<int>(n);
 }
+
+/// Footprint-check masks remembered per (word, sub-cell, mode): the checks are static, so what a
+/// mode's checks passed once they pass for good. Singly linked lists, one per (word, sub-cell),
+/// whose nodes live in blocks that never move: the thread evaluating a word may prepend to its
+/// list while other threads read lists built in earlier sweeps. Each thread allocates from its
+/// own share of blocks; when that is used up, push() fails and the caller reads the checks again.
+class MaskPool {
+ public:
+  explicit MaskPool(int threads) : blocks_(kMaxBlocks), threads_(threads) {
+    const int share = kMaxBlocks / std::max(1, threads);
+    for (int t = 0; t < threads; ++t) threads_[t] = Share{t * share, (t + 1) * share, kBlockSize};
+  }
+
+  /// Prepends (mode, mask) to the list whose head is `head` (0: empty), on thread t.
+  bool push(int t, std::uint32_t& head, int mode, std::uint64_t mask) noexcept {
+    Share& sh = threads_[t];
+    if (sh.used == kBlockSize) {
+      if (sh.next == sh.end) return false;
+      Node* b = new (std::nothrow) Node[kBlockSize];
+      if (!b) return false;
+      blocks_[sh.next++].reset(b);
+      sh.used = 0;
+    }
+    const std::uint32_t id = static_cast<std::uint32_t>(sh.next - 1) * kBlockSize + sh.used++;
+    blocks_[id / kBlockSize][id % kBlockSize] = Node{mask, head, static_cast<std::uint32_t>(mode)};
+    head = id + 1;
+    return true;
+  }
+
+  /// The mask stored for `mode` in the list at `head`, or nullptr.
+  const std::uint64_t* find(std::uint32_t head, int mode) const noexcept {
+    for (std::uint32_t id = head; id != 0;) {
+      const Node& n = blocks_[(id - 1) / kBlockSize][(id - 1) % kBlockSize];
+      if (static_cast<int>(n.mode) == mode) return &n.mask;
+      id = n.next;
+    }
+    return nullptr;
+  }
+
+ private:
+  struct Node {
+    std::uint64_t mask;
+    std::uint32_t next;  // id + 1 of the next node, 0 at the end
+    std::uint32_t mode;
+  };
+  static constexpr std::uint32_t kBlockSize = 1u << 16;
+  static constexpr int kMaxBlocks = 1 << 15;  // ids (and ids + 1) fit in 32 bits
+  /// A thread's blocks [first, end): the next to allocate and the nodes used in the current one.
+  /// One cache line each: every push writes it.
+  struct alignas(64) Share {
+    int next = 0, end = 0;
+    std::uint32_t used = kBlockSize;
+  };
+  std::vector<std::unique_ptr<Node[]>> blocks_;
+  std::vector<Share> threads_;
+};
 
 }  // namespace
 
@@ -292,6 +350,13 @@ struct KernelBuilder {
            ((__atomic_load_n(at + t.off + 1, __ATOMIC_RELAXED) << 1) << (63 - t.sh));
   }
 
+  /// x AND the taps [q, end) read relative to `at`, stopping once x is 0. Pointers passed by value
+  /// so they stay in registers (the atomic loads would otherwise force reloading them from memory).
+  static std::uint64_t and_taps(std::uint64_t x, const std::uint64_t* at, const Tap* q, const Tap* end) noexcept {
+    for (; x && q != end; ++q) x &= fetch(at, *q);
+    return x;
+  }
+
   /// Side of the square erosion E of K the endpoint taps read (endpoint blobs are a few cells
   /// across: 4×4 blocks cover them with about a quarter fewer reads than 3×3 ones).
   static constexpr int kE = 4;
@@ -515,15 +580,30 @@ struct KernelBuilder {
         return std::abs(p.mode_steer(x) - ref) < std::abs(p.mode_steer(y) - ref);
       });
     }
-    // Predecessors: which (class, dj) rows read class c2 — those must be re-evaluated when it changes.
-    std::vector<std::vector<std::pair<int, int>>> rev(nc);
-    for (int e = 0; e < entries; ++e) {
-      const int c = e / (nu * nm);
-      for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it) rev[it->h * ns + it->s].emplace_back(c, it->dj);
-    }
-    for (auto& r : rev) {
-      std::sort(r.begin(), r.end());
-      r.erase(std::unique(r.begin(), r.end()), r.end());
+    // Predecessors: a change in row j2 of class c2 (and so in rows j2 - kE + 1 .. j2 of E) must
+    // re-evaluate rows j2 - hi .. j2 - lo of each reader class c: the row offsets its endpoints
+    // read in c2, widened by the rows an E word covers, merged into intervals. Sorted by c.
+    struct Readers {
+      int c, lo, hi;
+    };
+    std::vector<std::vector<Readers>> rev(nc);
+    {
+      std::vector<std::vector<std::pair<int, int>>> reads(nc);
+      for (int e = 0; e < entries; ++e) {
+        const int c = e / (nu * nm);
+        for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it) reads[it->h * ns + it->s].emplace_back(c, it->dj);
+      }
+      const int widen = use_e ? kE - 1 : 0;
+      for (int c2 = 0; c2 < nc; ++c2) {
+        auto& r = reads[c2];
+        std::sort(r.begin(), r.end());
+        r.erase(std::unique(r.begin(), r.end()), r.end());
+        for (const auto& [c, dj] : r)
+          if (!rev[c2].empty() && rev[c2].back().c == c && dj <= rev[c2].back().hi + 1)
+            rev[c2].back().hi = std::max(rev[c2].back().hi, dj + widen);
+          else
+            rev[c2].push_back(Readers{c, dj, dj + widen});
+      }
     }
 
     // Dirty rows: one bit per group of `group` words; the row (c, j) is row id c * bh + j.
@@ -548,8 +628,13 @@ struct KernelBuilder {
       std::int64_t evals = 0;
     };
     std::vector<ThreadOut> out(threads);
-    std::vector<std::size_t> todo;
+    struct Todo {
+      std::size_t row;
+      std::uint64_t groups;
+    };
+    std::vector<Todo> todo;
     todo.reserve(nrows);
+
 
     const std::uint64_t* base[kKinds] = {K.data(), E.data(), F0.data()};
     for (std::size_t q = 0; q < static_shapes.size(); ++q) base[3 + q] = FE[q].data();
@@ -566,17 +651,20 @@ struct KernelBuilder {
       for (int j = 0; j < bh; ++j)
         for (int w = 0; w < words; ++w)
           if (K0[L.word_index(h, j, w)]) slot[(static_cast<std::size_t>(h) * bh + j) * words + w] = static_cast<std::int32_t>(nslots++);
-    // What the sweeps learn per (word, sub-cell), one 16-bit field per fact, bit m for mode m:
+    // What the sweeps learn per (word, sub-cell), bit m for mode m:
     //  - live: m may still keep some bit of the word. K only shrinks, so a mode that keeps none of
     //    the word's bits now never will again: dropping it is exact.
     //  - support: m kept some bit at the word's last evaluation (none: never evaluated).
     //  - clear: m's footprint checks passed for every bit the word still had when they were first
     //    read. They are static and the word only loses bits, so they never need reading again.
-    //  - blocked: those checks were read once and failed some bit (read them again, on fewer bits).
-    constexpr int kLive = 0, kSupport = 16, kClear = 32, kBlocked = 48;
-    const std::uint64_t all_modes = (std::uint64_t{1} << nm) - 1;
-    std::vector<std::uint64_t> memo(nslots * ns * nu, all_modes << kLive);
-    auto field = [](std::uint64_t v, int f) { return static_cast<std::uint32_t>((v >> f) & 0xffffu); };
+    //  - blocked: those checks were read once and failed some bit; what they passed is in the
+    //    mask pool (list `masks`), or, once the pool is full, they are read again.
+    struct Memo {
+      std::uint32_t live, support, clear, blocked, masks;
+    };
+    const std::uint32_t all_modes = nm >= 32 ? ~std::uint32_t{0} : (std::uint32_t{1} << nm) - 1;
+    std::vector<Memo> memo(nslots * ns * nu, Memo{all_modes, 0, 0, 0, 0});
+    MaskPool pool(threads);
     // Words of K and of E that changed in the previous sweep, one bit per word of K's index space.
     std::vector<std::uint64_t> changed_k((K.size() + 63) / 64, 0), changed_e(use_e ? changed_k.size() : 0, 0);
     auto bit_of = [](const std::vector<std::uint64_t>& bits, std::size_t i) { return (bits[i >> 6] >> (i & 63)) & 1u; };
@@ -588,9 +676,9 @@ struct KernelBuilder {
     // A word keeps its value when none of the K or E words its supporting modes read has changed:
     // each of its bits is still kept by the mode that kept it, and no bit can come back.
     auto support_unchanged = [&](int c, int j, int w, std::size_t idx) -> bool {
-      const std::uint64_t* mv = memo_of(c, j, w);
+      const Memo* mv = memo_of(c, j, w);
       for (int u = 0; u < nu; ++u) {
-        std::uint32_t sup = field(mv[u], kSupport);
+        std::uint32_t sup = mv[u].support;
         if (!sup) return false;
         const int eb = (c * nu + u) * nm;
         while (sup) {
@@ -610,7 +698,7 @@ struct KernelBuilder {
     };
 
     // A bit survives when every sub-cell has some mode whose successors are all still safe.
-    auto eval = [&](int c, int j, int w) -> std::uint64_t {
+    auto eval = [&](int th, int c, int j, int w) -> std::uint64_t {
       const std::size_t idx = L.word_index(c, j, w);
       const std::size_t idx0 = L.word_index(0, j, w);
       std::uint64_t alive = base[0][idx];
@@ -618,43 +706,49 @@ struct KernelBuilder {
       const std::uint64_t* at[kKinds];
       for (int kind = 0; kind < kKinds; ++kind) at[kind] = base[kind] + (kind < 2 ? idx : idx0);
       const int* o = &order[static_cast<std::size_t>(c) * nm];
-      std::uint64_t* mv = memo_of(c, j, w);
+      Memo* mv = memo_of(c, j, w);
       for (int u = 0; u < nu && alive; ++u) {
+        Memo& mu = mv[u];
         std::uint64_t acc = 0;
-        std::uint64_t m_live = field(mv[u], kLive), support = 0;
-        std::uint64_t m_clear = field(mv[u], kClear), m_blocked = field(mv[u], kBlocked);
-        const std::uint32_t prev = field(mv[u], kSupport);
+        std::uint32_t support = 0;
+        const std::uint32_t prev = mu.support;
         const int eb = (c * nu + u) * nm;
         // Modes that kept bits last time first: they most likely keep the word whole again.
         for (int pass = 0; pass < 2 && acc != alive; ++pass)
           for (int mi = 0; mi < nm; ++mi) {
             const int m = o[mi];
-            const std::uint64_t mb = std::uint64_t{1} << m;
-            if (!(m_live & mb) || ((prev >> m) & 1u) != (pass == 0 ? 1u : 0u)) continue;
+            const std::uint32_t mb = std::uint32_t{1} << m;
+            if (!(mu.live & mb) || ((prev >> m) & 1u) != (pass == 0 ? 1u : 0u)) continue;
             const int e = eb + m;
             // Until some mode has kept a bit, x is exactly this mode's survivors: zero proves the
             // mode dead for this word. After that only the bits still uncovered matter.
             std::uint64_t x = alive & ~acc;
             // Successors first (eroded reads: cheap and broad), then the static footprint checks.
-            for (int kind : {1, 0})
-              for (std::uint32_t q = st[kind][e]; x && q < st[kind][e + 1]; ++q) x &= fetch(at[kind], tp[kind][q]);
-            if (x && !(m_clear & mb)) {
-              // Read on every bit still alive (not only x): once they pass all of them, the mode is
-              // clear and they are never read again.
+            for (int kind : {1, 0}) x = and_taps(x, at[kind], tp[kind] + st[kind][e], tp[kind] + st[kind][e + 1]);
+            if (x && !(mu.clear & mb)) {
+              const std::uint64_t* known = (mu.blocked & mb) ? pool.find(mu.masks, m) : nullptr;
               std::uint64_t f = alive;
-              for (int kind : {3, 4, 5, 6, 7, 8, 2})
-                for (std::uint32_t q = st[kind][e]; f && q < st[kind][e + 1]; ++q) f &= fetch(at[kind], tp[kind][q]);
-              if (f == alive) m_clear |= mb;
-              else m_blocked |= mb;
-              if (!f) m_live &= ~mb;  // the checks fail every bit: dead for good
+              if (known) {
+                f &= *known;
+              } else {
+                // Read on every bit still alive (not only x): what they pass now, they pass for
+                // every later (smaller) set of bits.
+                for (int kind : {3, 4, 5, 6, 7, 8, 2}) f = and_taps(f, at[kind], tp[kind] + st[kind][e], tp[kind] + st[kind][e + 1]);
+                if (f != alive && f) {
+                  mu.blocked |= mb;
+                  pool.push(th, mu.masks, m, f);
+                }
+              }
+              if (f == alive) mu.clear |= mb;
+              if (!f) mu.live &= ~mb;  // the checks fail every bit: dead for good
               x &= f;
             }
-            if (!x && !acc) m_live &= ~mb;
+            if (!x && !acc) mu.live &= ~mb;
             if (x) support |= mb;
             acc |= x;
             if (acc == alive) break;
           }
-        mv[u] = (m_live << kLive) | (support << kSupport) | (m_clear << kClear) | (m_blocked << kBlocked);
+        mu.support = support;
         alive = acc;
       }
       return alive;
@@ -698,8 +792,9 @@ struct KernelBuilder {
         for (int j = 0; j < bh; ++j)
           for (int s = 0; s < ns; ++s) {
             const std::size_t r = static_cast<std::size_t>(h * ns + s) * bh + j;
-            if (dirty[r]) todo.push_back(r);
+            if (dirty[r]) todo.push_back(Todo{r, dirty[r]});
           }
+      const auto t_sw = Clock::now();
       std::atomic<std::size_t> next{0};
       constexpr std::size_t kChunk = 64;
       parallel(threads, [&](int th) {
@@ -712,9 +807,9 @@ struct KernelBuilder {
           if (b >= todo.size()) break;
           const std::size_t e = std::min(todo.size(), b + kChunk);
           for (std::size_t q = b; q < e; ++q) {
-            const std::size_t row = todo[q];
+            const std::size_t row = todo[q].row;
             const int c = static_cast<int>(row / bh), j = static_cast<int>(row % bh);
-            std::uint64_t groups = dirty[row], changed = 0;
+            std::uint64_t groups = todo[q].groups, changed = 0;
             while (groups) {
               const int g = __builtin_ctzll(groups);
               groups &= groups - 1;
@@ -724,7 +819,7 @@ struct KernelBuilder {
                 const std::uint64_t cur = base[0][idx];  // only this thread writes this word
                 if (!cur) continue;
                 if (iter > 1 && support_unchanged(c, j, w, idx)) continue;
-                const std::uint64_t nv = eval(c, j, w);
+                const std::uint64_t nv = eval(th, c, j, w);
                 ++o.evals;
                 if (nv != cur) {
                   store_change(idx, nv);
@@ -738,14 +833,16 @@ struct KernelBuilder {
         }
       });
       k.stats_.iterations = iter;
+      const double sweep_s = seconds_since(t_sw);
+      const auto t_mark = Clock::now();
       std::int64_t removed = 0, evals = 0;
       for (const auto& o : out) {
         removed += o.removed;
         evals += o.evals;
       }
       if (debug_)
-        std::fprintf(stderr, "supsafe kernel sweep %d: %zu dirty rows, %lld word evaluations, %lld removed\n", iter,
-                     todo.size(), static_cast<long long>(evals), static_cast<long long>(removed));
+        std::fprintf(stderr, "supsafe kernel sweep %d: %zu dirty rows, %lld word evaluations, %lld removed, %.3f s\n",
+                     iter, todo.size(), static_cast<long long>(evals), static_cast<long long>(removed), sweep_s);
       if (removed == 0) {
         if (progress) progress(iter, 0);
         break;
@@ -755,19 +852,26 @@ struct KernelBuilder {
       std::fill(changed_k_next.begin(), changed_k_next.end(), 0);
       std::fill(changed_e_next.begin(), changed_e_next.end(), 0);
       std::fill(dirty.begin(), dirty.end(), 0);
-      for (const auto& o : out)
-        for (const auto& rc : o.rows) {
-          std::uint64_t dil = 0;
-          for (int sft = -gspan; sft <= gspan; ++sft) dil |= sft >= 0 ? rc.groups << sft : rc.groups >> -sft;
-          dil &= all_groups;
-          const int c2 = static_cast<int>(rc.row / bh), j2 = static_cast<int>(rc.row % bh);
-          // E rows j2 - kE + 1 .. j2 changed too: their readers are the readers of those rows.
-          for (const auto& [c, dj] : rev[c2])
-            for (int dd = -(kE - 1); dd <= 0; ++dd) {
-              const int j = j2 + dd - dj;
-              if (j >= 0 && j < bh) dirty[static_cast<std::size_t>(c) * bh + j] |= dil;
+      // Each thread marks the rows of its own share of reader classes (no two write one row).
+      parallel(threads, [&](int th) {
+        const int c_lo = static_cast<int>(static_cast<long>(nc) * th / threads);
+        const int c_hi = static_cast<int>(static_cast<long>(nc) * (th + 1) / threads);
+        const auto by_class = [](const Readers& r, int c) { return r.c < c; };
+        for (const auto& o : out)
+          for (const auto& rc : o.rows) {
+            std::uint64_t dil = 0;
+            for (int sft = -gspan; sft <= gspan; ++sft) dil |= sft >= 0 ? rc.groups << sft : rc.groups >> -sft;
+            dil &= all_groups;
+            const int c2 = static_cast<int>(rc.row / bh), j2 = static_cast<int>(rc.row % bh);
+            const auto& rv = rev[c2];
+            for (auto it = std::lower_bound(rv.begin(), rv.end(), c_lo, by_class); it != rv.end() && it->c < c_hi; ++it) {
+              std::uint64_t* d = &dirty[static_cast<std::size_t>(it->c) * bh];
+              const int ja = std::max(0, j2 - it->hi), jb = std::min(bh - 1, j2 - it->lo);
+              for (int j = ja; j <= jb; ++j) d[j] |= dil;
             }
-        }
+          }
+      });
+      if (debug_) std::fprintf(stderr, "supsafe kernel marking for sweep %d: %.3f s\n", iter + 1, seconds_since(t_mark));
       if (progress) progress(iter, removed);
     }
   }

@@ -88,8 +88,9 @@ REF_PARAMS = {
 }
 
 
-def _assert_equals_reference(grid, profile: str, nontrivial: bool = True) -> None:
-    k = build_kernel(grid, profile, threads=2, **REF_PARAMS[profile])
+def _assert_equals_reference(grid, profile: str, nontrivial: bool = True, params: dict | None = None) -> None:
+    params = REF_PARAMS[profile] if params is None else params
+    k = build_kernel(grid, profile, threads=2, **params)
     ref, sweeps = reference_kernel(k.drivable_array(), k.footprint_array(), k.successor_table())
     fast = kernel_array(k)
     assert fast.shape == ref.shape == (k.nx, k.ny, k.headings, k.steer_bins)
@@ -99,7 +100,7 @@ def _assert_equals_reference(grid, profile: str, nontrivial: bool = True) -> Non
     assert 1 <= k.stats["iterations"] <= sweeps
     if nontrivial:
         assert 0 < k.stats["safe_states"] < k.stats["drivable_states"]
-    k1 = build_kernel(grid, profile, threads=1, **REF_PARAMS[profile])
+    k1 = build_kernel(grid, profile, threads=1, **params)
     assert np.array_equal(kernel_array(k1), fast)
 
 
@@ -124,6 +125,17 @@ SYNTHETIC = [
 )
 def test_fast_build_equals_reference_on_synthetic_tracks(make, profile, nontrivial):
     _assert_equals_reference(make(), profile, nontrivial)
+
+
+@pytest.mark.parametrize("profile,modes", [("paper", 20), ("robust", 17)])
+def test_fast_build_equals_reference_with_more_than_16_modes(profile, modes):
+    # The builder remembers per word a bit per mode: more than 16 modes must not spill over. (Robust:
+    # 17 steering bins per heading, so fewer headings keep the reference quick; its kernel then
+    # collapses, and the equality covers every sweep of that.)
+    if profile == "paper":
+        _assert_equals_reference(dead_end(), profile, True, dict(REF_PARAMS[profile], modes=modes))
+    else:
+        _assert_equals_reference(open_square(4.0), profile, False, dict(REF_PARAMS[profile], modes=modes, headings=16))
 
 
 @pytest.mark.parametrize("profile", ["robust", "paper"])
