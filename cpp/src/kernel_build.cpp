@@ -78,7 +78,7 @@ class MaskPool {
  public:
   explicit MaskPool(int threads) : blocks_(kMaxBlocks), threads_(threads) {
     const int share = kMaxBlocks / std::max(1, threads);
-    for (int t = 0; t < threads; ++t) threads_[t] = Share{t * share, (t + 1) * share, kBlockSize};
+    for (int t = 0; t < threads; ++t) threads_[t] = Share{t * share, t * share, (t + 1) * share, kBlockSize};
   }
 
   /// Prepends (mode, mask) to the list whose head is `head` (0: empty), on thread t.
@@ -95,6 +95,13 @@ class MaskPool {
     blocks_[id / kBlockSize][id % kBlockSize] = Node{mask, head, static_cast<std::uint32_t>(mode)};
     head = id + 1;
     return true;
+  }
+
+  /// Nodes in use (for the debug output).
+  std::size_t nodes() const noexcept {
+    std::size_t n = 0;
+    for (const Share& sh : threads_) n += sh.used == kBlockSize && sh.next == sh.first ? 0 : static_cast<std::size_t>(sh.next - sh.first - 1) * kBlockSize + sh.used;
+    return n;
   }
 
   /// The mask stored for `mode` in the list at `head`, or nullptr.
@@ -118,7 +125,7 @@ class MaskPool {
   /// A thread's blocks [first, end): the next to allocate and the nodes used in the current one.
   /// One cache line each: every push writes it.
   struct alignas(64) Share {
-    int next = 0, end = 0;
+    int first = 0, next = 0, end = 0;
     std::uint32_t used = kBlockSize;
   };
   std::vector<std::unique_ptr<Node[]>> blocks_;
@@ -455,7 +462,15 @@ struct KernelBuilder {
     return out;
   }
 
+  /// The fixed point, with mode sets held in the narrowest type that fits the modes (the memo has
+  /// four per word and sub-cell).
   void fixed_point(const KernelProgress& progress) {
+    if (p.modes <= 16) fixed_point_with<std::uint16_t>(progress);
+    else fixed_point_with<std::uint32_t>(progress);
+  }
+
+  template <typename ModeSet>
+  void fixed_point_with(const KernelProgress& progress) {
     const KernelLayout& L = k.layout_;
     const int nh = p.headings, ns = k.steer_bins_, nm = p.modes, nc = nh * ns;
     const std::size_t cw = L.class_words();
@@ -660,10 +675,11 @@ struct KernelBuilder {
     //  - blocked: those checks were read once and failed some bit; what they passed is in the
     //    mask pool (list `masks`), or, once the pool is full, they are read again.
     struct Memo {
-      std::uint32_t live, support, clear, blocked, masks;
+      ModeSet live, support, clear, blocked;
+      std::uint32_t masks;
     };
     const std::uint32_t all_modes = nm >= 32 ? ~std::uint32_t{0} : (std::uint32_t{1} << nm) - 1;
-    std::vector<Memo> memo(nslots * ns * nu, Memo{all_modes, 0, 0, 0, 0});
+    std::vector<Memo> memo(nslots * ns * nu, Memo{static_cast<ModeSet>(all_modes), 0, 0, 0, 0});
     MaskPool pool(threads);
     // Words of K and of E that changed in the previous sweep, one bit per word of K's index space.
     std::vector<std::uint64_t> changed_k((K.size() + 63) / 64, 0), changed_e(use_e ? changed_k.size() : 0, 0);
@@ -735,20 +751,20 @@ struct KernelBuilder {
                 // every later (smaller) set of bits.
                 for (int kind : {3, 4, 5, 6, 7, 8, 2}) f = and_taps(f, at[kind], tp[kind] + st[kind][e], tp[kind] + st[kind][e + 1]);
                 if (f != alive && f) {
-                  mu.blocked |= mb;
+                  mu.blocked = static_cast<ModeSet>(mu.blocked | mb);
                   pool.push(th, mu.masks, m, f);
                 }
               }
-              if (f == alive) mu.clear |= mb;
-              if (!f) mu.live &= ~mb;  // the checks fail every bit: dead for good
+              if (f == alive) mu.clear = static_cast<ModeSet>(mu.clear | mb);
+              if (!f) mu.live = static_cast<ModeSet>(mu.live & ~mb);  // the checks fail every bit: dead for good
               x &= f;
             }
-            if (!x && !acc) mu.live &= ~mb;
+            if (!x && !acc) mu.live = static_cast<ModeSet>(mu.live & ~mb);
             if (x) support |= mb;
             acc |= x;
             if (acc == alive) break;
           }
-        mu.support = support;
+        mu.support = static_cast<ModeSet>(support);
         alive = acc;
       }
       return alive;
@@ -871,7 +887,9 @@ struct KernelBuilder {
             }
           }
       });
-      if (debug_) std::fprintf(stderr, "supsafe kernel marking for sweep %d: %.3f s\n", iter + 1, seconds_since(t_mark));
+      if (debug_)
+        std::fprintf(stderr, "supsafe kernel marking for sweep %d: %.3f s; %zu footprint masks kept\n", iter + 1,
+                     seconds_since(t_mark), pool.nodes());
       if (progress) progress(iter, removed);
     }
   }
