@@ -385,21 +385,33 @@ struct KernelBuilder {
 
   /// dst = erosion of src by a w × h rectangle anchored at its lower-left cell: bit (i, j) survives
   /// when bits i..i+w-1 of rows j..j+h-1 are all set (content rows and words; padding stays 0).
+  /// Separable, a class at a time: its rows eroded along x into a buffer, then h buffer rows ANDed
+  /// (w + h reads a word, not w · h).
   void erode_rect(const std::vector<std::uint64_t>& src, std::vector<std::uint64_t>& dst, int classes, int w,
                   int h) const {
     const KernelLayout& L = k.layout_;
     dst.assign(src.size(), 0);
     parallel(threads, [&](int th) {
-      for (int row = th; row < classes * L.bh; row += threads) {
-        const int c = row / L.bh, j = row % L.bh;
-        for (int wd = 0; wd < L.words; ++wd) {
-          const std::size_t idx = L.word_index(c, j, wd);
-          // A rectangle reaching above the bounding box covers rows where nothing is set.
-          std::uint64_t r = j + h <= L.bh ? ~std::uint64_t{0} : 0;
-          for (int dj = 0; dj < h && r; ++dj)
-            for (int di = 0; di < w && r; ++di)
-              r &= fetch(src.data() + idx, Tap{static_cast<std::int32_t>(dj * L.stride), static_cast<std::uint32_t>(di)});
-          dst[idx] = r;
+      std::vector<std::uint64_t> along_x(static_cast<std::size_t>(L.bh) * L.words);
+      for (int c = th; c < classes; c += threads) {
+        for (int j = 0; j < L.bh; ++j) {
+          const std::uint64_t* row = src.data() + L.word_index(c, j, 0);
+          for (int wd = 0; wd < L.words; ++wd) {
+            const std::uint64_t x = row[wd], y = row[wd + 1];
+            std::uint64_t r = x;
+            for (int di = 1; di < w; ++di) r &= (x >> di) | (y << (64 - di));
+            along_x[static_cast<std::size_t>(j) * L.words + wd] = r;
+          }
+        }
+        // A rectangle reaching above the bounding box covers rows where nothing is set.
+        for (int j = 0; j + h <= L.bh; ++j) {
+          std::uint64_t* out = dst.data() + L.word_index(c, j, 0);
+          const std::uint64_t* in = along_x.data() + static_cast<std::size_t>(j) * L.words;
+          for (int wd = 0; wd < L.words; ++wd) {
+            std::uint64_t r = in[wd];
+            for (int dj = 1; dj < h; ++dj) r &= in[static_cast<std::size_t>(dj) * L.words + wd];
+            out[wd] = r;
+          }
         }
       }
     });
@@ -570,6 +582,8 @@ struct KernelBuilder {
         start[kind].push_back(static_cast<std::uint32_t>(taps[kind].size()));
       }
     per_entry = {};
+    const double taps_s = seconds_since(t_taps);
+    const auto t_erode = Clock::now();
     const bool use_e = !taps[1].empty();
     if (use_e) erode_rect(K, E, nc, kE, kE);
     for (std::size_t q = 0; q < static_shapes.size(); ++q)
@@ -577,7 +591,8 @@ struct KernelBuilder {
     if (debug_) {
       std::size_t n[kKinds];
       for (int kind = 0; kind < kKinds; ++kind) n[kind] = taps[kind].size();
-      std::fprintf(stderr, "supsafe kernel taps in %.2fs, per entry: K %.1f E %.1f F0 %.1f", seconds_since(t_taps),
+      std::fprintf(stderr, "supsafe kernel taps in %.2f s, erosions in %.2f s, per entry: K %.1f E %.1f F0 %.1f",
+                   taps_s, seconds_since(t_erode),
                    double(n[0]) / entries, double(n[1]) / entries, double(n[2]) / entries);
       for (std::size_t q = 0; q < static_shapes.size(); ++q)
         std::fprintf(stderr, " F%dx%d %.1f", static_shapes[q].first, static_shapes[q].second, double(n[3 + q]) / entries);
@@ -744,18 +759,28 @@ struct KernelBuilder {
             if (x && !(mu.clear & mb)) {
               const std::uint64_t* known = (mu.blocked & mb) ? pool.find(mu.masks, m) : nullptr;
               std::uint64_t f = alive;
+              bool complete = true;
               if (known) {
                 f &= *known;
               } else {
                 // Read on every bit still alive (not only x): what they pass now, they pass for
-                // every later (smaller) set of bits.
-                for (int kind : {3, 4, 5, 6, 7, 8, 2}) f = and_taps(f, at[kind], tp[kind] + st[kind][e], tp[kind] + st[kind][e + 1]);
-                if (f != alive && f) {
+                // every later (smaller) set of bits. But once they fail every bit of x, this
+                // evaluation is decided: stop, and remember nothing (f is then incomplete).
+                for (int kind : {3, 4, 5, 6, 7, 8, 2}) {
+                  const Tap* q = tp[kind] + st[kind][e];
+                  const Tap* end = tp[kind] + st[kind][e + 1];
+                  for (; q != end && (f & x); ++q) f &= fetch(at[kind], *q);
+                  if (q != end) {
+                    complete = false;
+                    break;
+                  }
+                }
+                if (complete && f != alive && f) {
                   mu.blocked = static_cast<ModeSet>(mu.blocked | mb);
                   pool.push(th, mu.masks, m, f);
                 }
               }
-              if (f == alive) mu.clear = static_cast<ModeSet>(mu.clear | mb);
+              if (complete && f == alive) mu.clear = static_cast<ModeSet>(mu.clear | mb);
               if (!f) mu.live = static_cast<ModeSet>(mu.live & ~mb);  // the checks fail every bit: dead for good
               x &= f;
             }
@@ -800,6 +825,7 @@ struct KernelBuilder {
       }
     };
 
+    if (debug_) std::fprintf(stderr, "supsafe kernel set-up done at %.2f s into the fixed point\n", seconds_since(t_taps));
     for (int iter = 1;; ++iter) {
       // Heading-major, then row, then steering bin: the steering bins of a heading read nearly the
       // same words (successor headings, footprint bins), so they run while those are in cache.
