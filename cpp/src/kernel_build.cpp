@@ -1,7 +1,7 @@
 // Viability kernel construction: K⁰ from the map, then the greatest fixed point over bit-packed
 // rows (shift-and-AND over 64-bit words), multi-threaded and in place (Gauss–Seidel), re-evaluating
 // only words whose supporting successors changed in the previous sweep, and remembering per word
-// which modes are dead and which footprint checks already passed.
+// which modes are dead, which footprint checks already passed and what the others passed.
 #include <algorithm>
 #include <array>
 #include <atomic>
@@ -100,7 +100,8 @@ class MaskPool {
   /// Nodes in use (for the debug output).
   std::size_t nodes() const noexcept {
     std::size_t n = 0;
-    for (const Share& sh : threads_) n += sh.used == kBlockSize && sh.next == sh.first ? 0 : static_cast<std::size_t>(sh.next - sh.first - 1) * kBlockSize + sh.used;
+    for (const Share& sh : threads_)
+      if (sh.next > sh.first) n += static_cast<std::size_t>(sh.next - sh.first - 1) * kBlockSize + sh.used;
     return n;
   }
 
@@ -658,13 +659,8 @@ struct KernelBuilder {
       std::int64_t evals = 0;
     };
     std::vector<ThreadOut> out(threads);
-    struct Todo {
-      std::size_t row;
-      std::uint64_t groups;
-    };
-    std::vector<Todo> todo;
+    std::vector<std::size_t> todo;
     todo.reserve(nrows);
-
 
     const std::uint64_t* base[kKinds] = {K.data(), E.data(), F0.data()};
     for (std::size_t q = 0; q < static_shapes.size(); ++q) base[3 + q] = FE[q].data();
@@ -688,7 +684,8 @@ struct KernelBuilder {
     //  - clear: m's footprint checks passed for every bit the word still had when they were first
     //    read. They are static and the word only loses bits, so they never need reading again.
     //  - blocked: those checks were read once and failed some bit; what they passed is in the
-    //    mask pool (list `masks`), or, once the pool is full, they are read again.
+    //    mask pool (list `masks`), or, once the pool is full, they are read again. (A read cut
+    //    short — the checks had failed every bit the successors left — sets neither.)
     struct Memo {
       ModeSet live, support, clear, blocked;
       std::uint32_t masks;
@@ -834,7 +831,7 @@ struct KernelBuilder {
         for (int j = 0; j < bh; ++j)
           for (int s = 0; s < ns; ++s) {
             const std::size_t r = static_cast<std::size_t>(h * ns + s) * bh + j;
-            if (dirty[r]) todo.push_back(Todo{r, dirty[r]});
+            if (dirty[r]) todo.push_back(r);
           }
       const auto t_sw = Clock::now();
       std::atomic<std::size_t> next{0};
@@ -849,9 +846,9 @@ struct KernelBuilder {
           if (b >= todo.size()) break;
           const std::size_t e = std::min(todo.size(), b + kChunk);
           for (std::size_t q = b; q < e; ++q) {
-            const std::size_t row = todo[q].row;
+            const std::size_t row = todo[q];
             const int c = static_cast<int>(row / bh), j = static_cast<int>(row % bh);
-            std::uint64_t groups = todo[q].groups, changed = 0;
+            std::uint64_t groups = dirty[row], changed = 0;
             while (groups) {
               const int g = __builtin_ctzll(groups);
               groups &= groups - 1;
