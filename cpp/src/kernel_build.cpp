@@ -360,8 +360,11 @@ struct KernelBuilder {
 
   /// x AND the taps [q, end) read relative to `at`, stopping once x is 0. Pointers passed by value
   /// so they stay in registers (the atomic loads would otherwise force reloading them from memory).
-  static std::uint64_t and_taps(std::uint64_t x, const std::uint64_t* at, const Tap* q, const Tap* end) noexcept {
+  static std::uint64_t and_taps(std::uint64_t x, const std::uint64_t* at, const Tap* q, const Tap* end,
+                                std::int64_t& reads) noexcept {
+    const Tap* const first = q;
     for (; x && q != end; ++q) x &= fetch(at, *q);
+    reads += q - first;
     return x;
   }
 
@@ -653,10 +656,11 @@ struct KernelBuilder {
       std::size_t row;
       std::uint64_t groups;
     };
-    struct ThreadOut {
+    // Per thread and sweep: changed rows, removed states, and what the evaluations cost (words
+    // evaluated, modes tried, endpoint words read, footprint checks evaluated and words read).
+    struct alignas(64) ThreadOut {  // a cache line of its own: each thread writes its own often
       std::vector<RowChange> rows;
-      std::int64_t removed = 0;
-      std::int64_t evals = 0;
+      std::int64_t removed = 0, evals = 0, modes = 0, endpoint_reads = 0, footprint_evals = 0, footprint_reads = 0;
     };
     std::vector<ThreadOut> out(threads);
     std::vector<std::size_t> todo;
@@ -726,7 +730,7 @@ struct KernelBuilder {
     };
 
     // A bit survives when every sub-cell has some mode whose successors are all still safe.
-    auto eval = [&](int th, int c, int j, int w) -> std::uint64_t {
+    auto eval = [&](int th, ThreadOut& cost, int c, int j, int w) -> std::uint64_t {
       const std::size_t idx = L.word_index(c, j, w);
       const std::size_t idx0 = L.word_index(0, j, w);
       std::uint64_t alive = base[0][idx];
@@ -735,6 +739,8 @@ struct KernelBuilder {
       for (int kind = 0; kind < kKinds; ++kind) at[kind] = base[kind] + (kind < 2 ? idx : idx0);
       const int* o = &order[static_cast<std::size_t>(c) * nm];
       Memo* mv = memo_of(c, j, w);
+      // Counted in locals (registers), added to the thread's totals once.
+      std::int64_t modes = 0, endpoint_reads = 0, footprint_evals = 0, footprint_reads = 0;
       for (int u = 0; u < nu && alive; ++u) {
         Memo& mu = mv[u];
         std::uint64_t acc = 0;
@@ -751,8 +757,10 @@ struct KernelBuilder {
             // Until some mode has kept a bit, x is exactly this mode's survivors: zero proves the
             // mode dead for this word. After that only the bits still uncovered matter.
             std::uint64_t x = alive & ~acc;
+            ++modes;
             // Successors first (eroded reads: cheap and broad), then the static footprint checks.
-            for (int kind : {1, 0}) x = and_taps(x, at[kind], tp[kind] + st[kind][e], tp[kind] + st[kind][e + 1]);
+            for (int kind : {1, 0})
+              x = and_taps(x, at[kind], tp[kind] + st[kind][e], tp[kind] + st[kind][e + 1], endpoint_reads);
             if (x && !(mu.clear & mb)) {
               const std::uint64_t* known = (mu.blocked & mb) ? pool.find(mu.masks, m) : nullptr;
               std::uint64_t f = alive;
@@ -763,10 +771,13 @@ struct KernelBuilder {
                 // Read on every bit still alive (not only x): what they pass now, they pass for
                 // every later (smaller) set of bits. But once they fail every bit of x, this
                 // evaluation is decided: stop, and remember nothing (f is then incomplete).
+                ++footprint_evals;
                 for (int kind : {3, 4, 5, 6, 7, 8, 2}) {
                   const Tap* q = tp[kind] + st[kind][e];
                   const Tap* end = tp[kind] + st[kind][e + 1];
+                  const Tap* const first = q;
                   for (; q != end && (f & x); ++q) f &= fetch(at[kind], *q);
+                  footprint_reads += q - first;
                   if (q != end) {
                     complete = false;
                     break;
@@ -789,6 +800,10 @@ struct KernelBuilder {
         mu.support = static_cast<ModeSet>(support);
         alive = acc;
       }
+      cost.modes += modes;
+      cost.endpoint_reads += endpoint_reads;
+      cost.footprint_evals += footprint_evals;
+      cost.footprint_reads += footprint_reads;
       return alive;
     };
 
@@ -839,8 +854,7 @@ struct KernelBuilder {
       parallel(threads, [&](int th) {
         ThreadOut& o = out[th];
         o.rows.clear();
-        o.removed = 0;
-        o.evals = 0;
+        o.removed = o.evals = o.modes = o.endpoint_reads = o.footprint_evals = o.footprint_reads = 0;
         for (;;) {
           const std::size_t b = next.fetch_add(kChunk);
           if (b >= todo.size()) break;
@@ -858,7 +872,7 @@ struct KernelBuilder {
                 const std::uint64_t cur = base[0][idx];  // only this thread writes this word
                 if (!cur) continue;
                 if (iter > 1 && support_unchanged(c, j, w, idx)) continue;
-                const std::uint64_t nv = eval(th, c, j, w);
+                const std::uint64_t nv = eval(th, o, c, j, w);
                 ++o.evals;
                 if (nv != cur) {
                   store_change(idx, nv);
@@ -874,14 +888,23 @@ struct KernelBuilder {
       k.stats_.iterations = iter;
       const double sweep_s = seconds_since(t_sw);
       const auto t_mark = Clock::now();
-      std::int64_t removed = 0, evals = 0;
+      ThreadOut sum;
       for (const auto& o : out) {
-        removed += o.removed;
-        evals += o.evals;
+        sum.removed += o.removed;
+        sum.evals += o.evals;
+        sum.modes += o.modes;
+        sum.endpoint_reads += o.endpoint_reads;
+        sum.footprint_evals += o.footprint_evals;
+        sum.footprint_reads += o.footprint_reads;
       }
+      const std::int64_t removed = sum.removed;
       if (debug_)
-        std::fprintf(stderr, "supsafe kernel sweep %d: %zu dirty rows, %lld word evaluations, %lld removed, %.3f s\n",
-                     iter, todo.size(), static_cast<long long>(evals), static_cast<long long>(removed), sweep_s);
+        std::fprintf(stderr,
+                     "supsafe kernel sweep %d: %zu dirty rows, %lld word evaluations, %lld removed, %.3f s; "
+                     "%lld modes tried, %lld endpoint reads, %lld footprint evaluations, %lld footprint reads\n",
+                     iter, todo.size(), static_cast<long long>(sum.evals), static_cast<long long>(removed), sweep_s,
+                     static_cast<long long>(sum.modes), static_cast<long long>(sum.endpoint_reads),
+                     static_cast<long long>(sum.footprint_evals), static_cast<long long>(sum.footprint_reads));
       if (removed == 0) {
         if (progress) progress(iter, 0);
         break;
