@@ -661,6 +661,14 @@ struct KernelBuilder {
     struct alignas(64) ThreadOut {  // a cache line of its own: each thread writes its own often
       std::vector<RowChange> rows;
       std::int64_t removed = 0, evals = 0, modes = 0, endpoint_reads = 0, footprint_evals = 0, footprint_reads = 0;
+      void add_counts(const ThreadOut& o) {
+        removed += o.removed;
+        evals += o.evals;
+        modes += o.modes;
+        endpoint_reads += o.endpoint_reads;
+        footprint_evals += o.footprint_evals;
+        footprint_reads += o.footprint_reads;
+      }
     };
     std::vector<ThreadOut> out(threads);
     std::vector<std::size_t> todo;
@@ -853,8 +861,7 @@ struct KernelBuilder {
       constexpr std::size_t kChunk = 64;
       parallel(threads, [&](int th) {
         ThreadOut& o = out[th];
-        o.rows.clear();
-        o.removed = o.evals = o.modes = o.endpoint_reads = o.footprint_evals = o.footprint_reads = 0;
+        o = ThreadOut{};
         for (;;) {
           const std::size_t b = next.fetch_add(kChunk);
           if (b >= todo.size()) break;
@@ -889,14 +896,7 @@ struct KernelBuilder {
       const double sweep_s = seconds_since(t_sw);
       const auto t_mark = Clock::now();
       ThreadOut sum;
-      for (const auto& o : out) {
-        sum.removed += o.removed;
-        sum.evals += o.evals;
-        sum.modes += o.modes;
-        sum.endpoint_reads += o.endpoint_reads;
-        sum.footprint_evals += o.footprint_evals;
-        sum.footprint_reads += o.footprint_reads;
-      }
+      for (const auto& o : out) sum.add_counts(o);
       const std::int64_t removed = sum.removed;
       if (debug_)
         std::fprintf(stderr,
