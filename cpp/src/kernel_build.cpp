@@ -844,7 +844,12 @@ struct KernelBuilder {
           const long wr = static_cast<long>(wpos) - L.pad_left + dw;
           if (wr < 0 || wr >= words) continue;
           const std::size_t ei = idx + static_cast<std::ptrdiff_t>(dj) * L.stride + dw;
+          // E only shrinks: when the word (or a stale, larger value of it) already lies inside
+          // ev, the atomic AND would change nothing, so it is skipped.
+          if (!__atomic_load_n(&E[ei], __ATOMIC_RELAXED)) continue;
           const std::uint64_t ev = erode_e_word(K.data() + ei, L.stride, bh - static_cast<int>(jr));
+          const std::uint64_t seen = __atomic_load_n(&E[ei], __ATOMIC_RELAXED);
+          if ((seen & ev) == seen) continue;
           const std::uint64_t old = __atomic_fetch_and(&E[ei], ev, __ATOMIC_SEQ_CST);
           if ((old & ev) != old) mark(changed_e_next, ei);
         }
