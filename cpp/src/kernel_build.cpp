@@ -357,7 +357,8 @@ struct KernelBuilder {
     const std::uint64_t hi = __atomic_load_n(at + t.off + 1, __ATOMIC_RELAXED);
 #if defined(__SIZEOF_INT128__)
     // One double-width shift (x86: shrd), a tenth off the whole build: this is its hottest line.
-    return static_cast<std::uint64_t>(((static_cast<unsigned __int128>(hi) << 64) | lo) >> (t.sh & 63));
+    __extension__ using Pair = unsigned __int128;
+    return static_cast<std::uint64_t>(((static_cast<Pair>(hi) << 64) | lo) >> (t.sh & 63));
 #else
     // (hi << 1) << (63 - sh) is hi << (64 - sh) without the undefined shift by 64 when sh == 0.
     return (lo >> t.sh) | ((hi << 1) << (63 - t.sh));
@@ -664,8 +665,12 @@ struct KernelBuilder {
     };
     // Per thread and sweep: changed rows, removed states, and what the evaluations cost (words
     // evaluated, modes tried, endpoint words read, footprint checks evaluated and words read).
+    constexpr int kHinted = 16;
     struct alignas(64) ThreadOut {  // a cache line of its own: each thread writes its own often
       std::vector<RowChange> rows;
+      // Per sub-cell, the modes that kept the thread's last word of the current row: the first
+      // tried on a word never evaluated (neighbours along a row are mostly kept by the same modes).
+      std::uint32_t hint[kHinted] = {};
       std::int64_t removed = 0, evals = 0, modes = 0, endpoint_reads = 0, footprint_evals = 0, footprint_reads = 0;
       void add_counts(const ThreadOut& o) {
         removed += o.removed;
@@ -759,7 +764,7 @@ struct KernelBuilder {
         Memo& mu = mv[u];
         std::uint64_t acc = 0;
         std::uint32_t support = 0;
-        const std::uint32_t prev = mu.support;
+        const std::uint32_t prev = mu.support ? mu.support : (u < kHinted ? cost.hint[u] : 0u);
         const int eb = (c * nu + u) * nm;
         // Modes that kept bits last time first: they most likely keep the word whole again.
         for (int pass = 0; pass < 2 && acc != alive; ++pass)
@@ -812,6 +817,7 @@ struct KernelBuilder {
             if (acc == alive) break;
           }
         mu.support = static_cast<ModeSet>(support);
+        if (u < kHinted) cost.hint[u] = support;
         alive = acc;
       }
       cost.modes += modes;
@@ -881,6 +887,7 @@ struct KernelBuilder {
             const std::size_t row = todo[q];
             const int c = static_cast<int>(row / bh), j = static_cast<int>(row % bh);
             std::uint64_t groups = dirty[row], changed = 0;
+            for (auto& hnt : o.hint) hnt = 0;
             while (groups) {
               const int g = __builtin_ctzll(groups);
               groups &= groups - 1;
