@@ -9,9 +9,7 @@ import pytest
 from supsafe import _core
 from supsafe.env import F1TenthEnv
 from supsafe.errors import SupsafeError
-from supsafe.maps import load_map
 from supsafe.online import OnlineConfig, OnlineTrainer, StateEstimator, make_trainer
-from supsafe.supervisor import kernel_params
 from supsafe.td3 import TD3, TD3Config
 
 
@@ -23,14 +21,14 @@ class FakeClock:
         return self.t
 
 
-@pytest.fixture(scope="module")
-def track():
-    return load_map("lab17")
+@pytest.fixture
+def track(lab17_track):
+    return lab17_track
 
 
-@pytest.fixture(scope="module")
-def kernel(track):
-    return _core.ViabilityKernel.build(track.grid, kernel_params("paper"))
+@pytest.fixture
+def kernel(lab17_paper_kernel):
+    return lab17_paper_kernel
 
 
 def supervisor_of(kernel, track):

@@ -11,24 +11,22 @@ import pytest
 
 from supsafe import _core
 from supsafe.errors import SupsafeError
-from supsafe.maps import load_map
 from supsafe.online import OnlineConfig, OnlineTrainer
 from supsafe.reality import RealityEnv, RealityProfile
 from supsafe.realtime import (LATE_CAUSES, TIMING_COLUMNS, LoopTuning, RealtimeDriver, SimulatedClock, _Tuned,
                               lateness)
 from supsafe.ros2.bridge import MessageBridge
-from supsafe.supervisor import kernel_params
 from supsafe.td3 import TD3, TD3Config
 
 
-@pytest.fixture(scope="module")
-def track():
-    return load_map("lab17")
+@pytest.fixture
+def track(lab17_track):
+    return lab17_track
 
 
-@pytest.fixture(scope="module")
-def kernel(track):
-    return _core.ViabilityKernel.build(track.grid, kernel_params("paper"))
+@pytest.fixture
+def kernel(lab17_paper_kernel):
+    return lab17_paper_kernel
 
 
 def make_driver(kernel, track, mode="interleaved", tuning=None, **cfg):
