@@ -17,7 +17,7 @@ def _cli(capsys, *argv):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--steps", "0"], "--steps must be >= 1"),
+        (["--steps", "0"], "--steps must be a positive integer"),
         (["--laps", "none"], "--laps must be an integer"),
         (["--map", "atlantis"], "unknown map 'atlantis'"),
         (["--kernel-profile", "magic"], "unknown kernel profile"),

@@ -207,8 +207,8 @@ def _cli(capsys, *argv):
     [
         (["--map", "nowhere"], "unknown map 'nowhere'"),
         (["--method", "ppo"], "unknown method 'ppo'"),
-        (["--steps", "0"], "--steps must be >= 1"),
-        (["--steps", "-3"], "--steps must be >= 1"),
+        (["--steps", "0"], "--steps must be a positive integer"),
+        (["--steps", "-3"], "--steps must be a positive integer"),
         (["--steps", "many"], "--steps must be an integer"),
         (["--resume", "--force"], "either --resume or --force"),
     ],

@@ -12,5 +12,11 @@ def int_option(name: str, text, minimum: int = 1) -> int:
     except (TypeError, ValueError):
         raise SupsafeError(f"--{name} must be an integer, got {text!r}") from None
     if value < minimum:
-        raise SupsafeError(f"--{name} must be >= {minimum}, got {value}")
+        wanted = {1: "a positive integer", 0: "a non-negative integer"}.get(minimum, f">= {minimum}")
+        raise SupsafeError(f"--{name} must be {wanted}, got {value}")
     return value
+
+
+def optional_int_option(name: str, text, minimum: int = 1) -> int | None:
+    """int_option, or None when the option was not given."""
+    return None if text is None else int_option(name, text, minimum)

@@ -7,7 +7,7 @@ import argparse
 import json
 import sys
 
-from ..errors import SupsafeError
+from .options import optional_int_option as _int
 
 
 def _add_sim(sub: argparse._SubParsersAction) -> None:
@@ -47,18 +47,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     targets.required = True
     for add in _TARGETS.values():
         add(targets)
-
-
-def _int(name: str, text, minimum: int = 1) -> int | None:
-    if text is None:
-        return None
-    try:
-        value = int(text)
-    except (TypeError, ValueError):
-        raise SupsafeError(f"--{name} must be an integer, got {text!r}") from None
-    if value < minimum:
-        raise SupsafeError(f"--{name} must be a {'positive' if minimum == 1 else 'non-negative'} integer, got {value}")
-    return value
 
 
 def _sim(args: argparse.Namespace) -> int:
