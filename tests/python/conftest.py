@@ -19,20 +19,3 @@ def shared_dir() -> Path:
 @pytest.fixture(scope="session")
 def repo_dir() -> Path:
     return REPO
-
-
-@pytest.fixture(scope="session")
-def lab17_track():
-    """The small shipped loop, as the online-trainer and real-time tests drive it."""
-    from supsafe.maps import load_map
-
-    return load_map("lab17")
-
-
-@pytest.fixture(scope="session")
-def lab17_paper_kernel(lab17_track):
-    """lab17's paper-profile kernel (fast to build), built once per test session."""
-    from supsafe import _core
-    from supsafe.supervisor import kernel_params
-
-    return _core.ViabilityKernel.build(lab17_track.grid, kernel_params("paper"))

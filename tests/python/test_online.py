@@ -12,6 +12,8 @@ from supsafe.errors import SupsafeError
 from supsafe.online import OnlineConfig, OnlineTrainer, StateEstimator, make_trainer
 from supsafe.td3 import TD3, TD3Config
 
+from lab17_fixtures import lab17_paper_kernel, lab17_track  # noqa: F401 (fixtures: kernel, track)
+
 
 class FakeClock:
     def __init__(self, t=0.0):
@@ -19,16 +21,6 @@ class FakeClock:
 
     def __call__(self):
         return self.t
-
-
-@pytest.fixture
-def track(lab17_track):
-    return lab17_track
-
-
-@pytest.fixture
-def kernel(lab17_paper_kernel):
-    return lab17_paper_kernel
 
 
 def supervisor_of(kernel, track):

@@ -18,15 +18,7 @@ from supsafe.realtime import (LATE_CAUSES, TIMING_COLUMNS, LoopTuning, RealtimeD
 from supsafe.ros2.bridge import MessageBridge
 from supsafe.td3 import TD3, TD3Config
 
-
-@pytest.fixture
-def track(lab17_track):
-    return lab17_track
-
-
-@pytest.fixture
-def kernel(lab17_paper_kernel):
-    return lab17_paper_kernel
+from lab17_fixtures import lab17_paper_kernel, lab17_track  # noqa: F401 (fixtures: kernel, track)
 
 
 def make_driver(kernel, track, mode="interleaved", tuning=None, **cfg):
