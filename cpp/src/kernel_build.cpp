@@ -724,6 +724,26 @@ struct KernelBuilder {
       return &memo[(static_cast<std::size_t>(slot[(static_cast<std::size_t>(h) * bh + j) * words + w]) * ns + s) * nu];
     };
 
+    // Per entry, the K and the E words its endpoint taps read, each once (neighbouring taps
+    // mostly read the same words), as offsets like the taps'.
+    std::array<std::vector<std::int32_t>, 2> watched;
+    std::array<std::vector<std::uint32_t>, 2> watched_start;
+    for (int kind = 0; kind < 2; ++kind) {
+      std::vector<std::int32_t> offs;
+      watched_start[kind].assign(1, 0);
+      for (int e = 0; e < entries; ++e) {
+        offs.clear();
+        for (std::uint32_t q = st[kind][e]; q < st[kind][e + 1]; ++q) {
+          offs.push_back(tp[kind][q].off);
+          if (tp[kind][q].sh) offs.push_back(tp[kind][q].off + 1);
+        }
+        std::sort(offs.begin(), offs.end());
+        offs.erase(std::unique(offs.begin(), offs.end()), offs.end());
+        watched[kind].insert(watched[kind].end(), offs.begin(), offs.end());
+        watched_start[kind].push_back(static_cast<std::uint32_t>(watched[kind].size()));
+      }
+    }
+
     // A word keeps its value when none of the K or E words its supporting modes read has changed:
     // each of its bits is still kept by the mode that kept it, and no bit can come back.
     auto support_unchanged = [&](int c, int j, int w, std::size_t idx) -> bool {
@@ -737,11 +757,10 @@ struct KernelBuilder {
           sup &= sup - 1;
           for (int kind = 0; kind < 2; ++kind) {
             const auto& bits = kind == 0 ? changed_k : changed_e;
-            for (std::uint32_t q = st[kind][e]; q < st[kind][e + 1]; ++q) {
-              const Tap& t = tp[kind][q];
-              const std::size_t at = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(idx) + t.off);
-              if (bit_of(bits, at) || (t.sh && bit_of(bits, at + 1))) return false;
-            }
+            const std::int32_t* q = watched[kind].data() + watched_start[kind][e];
+            const std::int32_t* const end = watched[kind].data() + watched_start[kind][e + 1];
+            for (; q != end; ++q)
+              if (bit_of(bits, static_cast<std::size_t>(static_cast<std::ptrdiff_t>(idx) + *q))) return false;
           }
         }
       }
