@@ -744,31 +744,37 @@ struct KernelBuilder {
       }
     }
 
-    // A word keeps its value when none of the K or E words its supporting modes read has changed:
-    // each of its bits is still kept by the mode that kept it, and no bit can come back.
-    auto support_unchanged = [&](int c, int j, int w, std::size_t idx) -> bool {
-      const Memo* mv = memo_of(c, j, w);
-      for (int u = 0; u < nu; ++u) {
-        std::uint32_t sup = mv[u].support;
-        if (!sup) return false;
-        const int eb = (c * nu + u) * nm;
-        while (sup) {
-          const int e = eb + __builtin_ctz(sup);
-          sup &= sup - 1;
-          for (int kind = 0; kind < 2; ++kind) {
-            const auto& bits = kind == 0 ? changed_k : changed_e;
-            const std::int32_t* q = watched[kind].data() + watched_start[kind][e];
-            const std::int32_t* const end = watched[kind].data() + watched_start[kind][e + 1];
-            for (; q != end; ++q)
-              if (bit_of(bits, static_cast<std::size_t>(static_cast<std::ptrdiff_t>(idx) + *q))) return false;
-          }
+    // A sub-cell of a word still keeps every bit of the word when none of the K or E words its
+    // supporting modes read has changed: each bit is still kept by the mode that kept it, and
+    // no bit can come back. (No support: never evaluated.)
+    auto subcell_unchanged = [&](int c, int u, std::size_t idx, const Memo& mu) -> bool {
+      std::uint32_t sup = mu.support;
+      if (!sup) return false;
+      const int eb = (c * nu + u) * nm;
+      while (sup) {
+        const int e = eb + __builtin_ctz(sup);
+        sup &= sup - 1;
+        for (int kind = 0; kind < 2; ++kind) {
+          const auto& bits = kind == 0 ? changed_k : changed_e;
+          const std::int32_t* q = watched[kind].data() + watched_start[kind][e];
+          const std::int32_t* const end = watched[kind].data() + watched_start[kind][e + 1];
+          for (; q != end; ++q)
+            if (bit_of(bits, static_cast<std::size_t>(static_cast<std::ptrdiff_t>(idx) + *q))) return false;
         }
       }
       return true;
     };
+    // The first sub-cell of the word that may have lost a bit (nu: none, the word keeps its value).
+    auto first_changed_subcell = [&](int c, int j, int w, std::size_t idx) -> int {
+      const Memo* mv = memo_of(c, j, w);
+      int u = 0;
+      while (u < nu && subcell_unchanged(c, u, idx, mv[u])) ++u;
+      return u;
+    };
 
     // A bit survives when every sub-cell has some mode whose successors are all still safe.
-    auto eval = [&](int th, ThreadOut& cost, int c, int j, int w) -> std::uint64_t {
+    // Sub-cells before `first` are known unchanged (first_changed_subcell); later ones are tested.
+    auto eval = [&](int th, ThreadOut& cost, int c, int j, int w, int first) -> std::uint64_t {
       const std::size_t idx = L.word_index(c, j, w);
       const std::size_t idx0 = L.word_index(0, j, w);
       std::uint64_t alive = base[0][idx];
@@ -781,6 +787,7 @@ struct KernelBuilder {
       std::int64_t modes = 0, endpoint_reads = 0, footprint_evals = 0, footprint_reads = 0;
       for (int u = 0; u < nu && alive; ++u) {
         Memo& mu = mv[u];
+        if (u < first || (u > first && subcell_unchanged(c, u, idx, mu))) continue;  // keeps every bit
         std::uint64_t acc = 0;
         std::uint32_t support = 0;
         const std::uint32_t prev = mu.support ? mu.support : (u < kHinted ? cost.hint[u] : 0u);
@@ -915,8 +922,9 @@ struct KernelBuilder {
                 const std::size_t idx = L.word_index(c, j, w);
                 const std::uint64_t cur = base[0][idx];  // only this thread writes this word
                 if (!cur) continue;
-                if (iter > 1 && support_unchanged(c, j, w, idx)) continue;
-                const std::uint64_t nv = eval(th, o, c, j, w);
+                const int first = iter > 1 ? first_changed_subcell(c, j, w, idx) : 0;
+                if (first == nu) continue;
+                const std::uint64_t nv = eval(th, o, c, j, w, first);
                 ++o.evals;
                 if (nv != cur) {
                   store_change(idx, nv);
