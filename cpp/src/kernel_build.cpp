@@ -703,7 +703,7 @@ struct KernelBuilder {
     // What the sweeps learn per (word, sub-cell), bit m for mode m:
     //  - live: m may still keep some bit of the word. K only shrinks, so a mode that keeps none of
     //    the word's bits now never will again: dropping it is exact.
-    //  - support: m kept some bit at the word's last evaluation (none: never evaluated).
+    //  - support: m kept some bit at the sub-cell's last evaluation (none: never evaluated).
     //  - clear: m's footprint checks passed for every bit the word still had when they were first
     //    read. They are static and the word only loses bits, so they never need reading again.
     //  - blocked: those checks were read once and failed some bit; what they passed is in the
@@ -876,11 +876,11 @@ struct KernelBuilder {
           const long wr = static_cast<long>(wpos) - L.pad_left + dw;
           if (wr < 0 || wr >= words) continue;
           const std::size_t ei = idx + static_cast<std::ptrdiff_t>(dj) * L.stride + dw;
-          // E only shrinks: when the word (or a stale, larger value of it) already lies inside
-          // ev, the atomic AND would change nothing, so it is skipped.
-          if (!__atomic_load_n(&E[ei], __ATOMIC_RELAXED)) continue;
-          const std::uint64_t ev = erode_e_word(K.data() + ei, L.stride, bh - static_cast<int>(jr));
+          // E only shrinks, so the word now lies inside any value read of it: when that already
+          // lies inside ev (or is 0), the atomic AND would change nothing and is skipped.
           const std::uint64_t seen = __atomic_load_n(&E[ei], __ATOMIC_RELAXED);
+          if (!seen) continue;
+          const std::uint64_t ev = erode_e_word(K.data() + ei, L.stride, bh - static_cast<int>(jr));
           if ((seen & ev) == seen) continue;
           const std::uint64_t old = __atomic_fetch_and(&E[ei], ev, __ATOMIC_SEQ_CST);
           if ((old & ev) != old) mark(changed_e_next, ei);
