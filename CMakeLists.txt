@@ -55,7 +55,7 @@ if(SUPSAFE_BUILD_PYTHON)
   target_link_libraries(_core PRIVATE supsafe)
   if(SKBUILD)
     install(TARGETS _core LIBRARY DESTINATION supsafe COMPONENT python)
-    # Shipped maps: supsafe.maps.shipped_maps() finds them at <site-packages>/supsafe/maps.
+    # Shipped maps: supsafe.track.maps.shipped_maps() finds them at <site-packages>/supsafe/maps.
     install(DIRECTORY maps/ DESTINATION supsafe/maps COMPONENT python)
   else()
     # Build tree: python/supsafe/__init__.py extends its __path__ to ${build}/python/supsafe.

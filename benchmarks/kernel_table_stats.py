@@ -15,8 +15,8 @@ import json
 
 import numpy as np
 
-from supsafe.maps import load_map
-from supsafe.supervisor import get_kernel
+from supsafe.track.maps import load_map
+from supsafe.safety.supervisor import get_kernel
 
 
 def table_stats(profile: str) -> dict:

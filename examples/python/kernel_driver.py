@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from supsafe import _core
-from supsafe.maps import load_map
-from supsafe.realtime import load_recording
-from supsafe.supervisor import kernel_params
+from supsafe.track.maps import load_map
+from supsafe.online.driver import load_recording
+from supsafe.safety.supervisor import kernel_params
 
 
 def gap_steer(obs: np.ndarray) -> float:

@@ -13,12 +13,12 @@ driver that loads the same map and kernel reproduces every decision.
 import argparse
 
 from supsafe import _core
-from supsafe.env import F1TenthEnv
-from supsafe.maps import load_map
-from supsafe.online import OnlineConfig, OnlineTrainer
-from supsafe.realtime import SimulatedClock, export_driver_bundle
-from supsafe.supervisor import kernel_params
-from supsafe.td3 import TD3, TD3Config
+from supsafe.sim.env import F1TenthEnv
+from supsafe.track.maps import load_map
+from supsafe.online.trainer import OnlineConfig, OnlineTrainer
+from supsafe.online.driver import SimulatedClock, export_driver_bundle
+from supsafe.safety.supervisor import kernel_params
+from supsafe.rl.td3 import TD3, TD3Config
 
 
 def main() -> None:

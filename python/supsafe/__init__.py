@@ -9,12 +9,12 @@ __version__ = _core.__version__
 __all__ = ["__version__"]
 
 # gymnasium environments: gymnasium.make("supsafe/F1Tenth-v0") and make_vec(...) after `import supsafe`.
-from . import env  # noqa: E402,F401
+from .sim import env  # noqa: E402,F401
 import gymnasium as _gym  # noqa: E402
 
 if "supsafe/F1Tenth-v0" not in _gym.registry:
     _gym.register(
         id="supsafe/F1Tenth-v0",
-        entry_point="supsafe.env:F1TenthEnv",
-        vector_entry_point="supsafe.vector_env:F1TenthVectorEnv",
+        entry_point="supsafe.sim.env:F1TenthEnv",
+        vector_entry_point="supsafe.sim.vector_env:F1TenthVectorEnv",
     )

@@ -5,8 +5,8 @@ receive `track` (lab17) and `kernel` (its paper-profile kernel, fast to build), 
 import pytest
 
 from supsafe import _core
-from supsafe.maps import load_map
-from supsafe.supervisor import kernel_params
+from supsafe.track.maps import load_map
+from supsafe.safety.supervisor import kernel_params
 
 
 @pytest.fixture(scope="module", name="track")

@@ -40,7 +40,7 @@ def test_demo_refuses_a_directory_it_did_not_write(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_demo_end_to_end_short(tmp_path, capsys, monkeypatch):
-    pytest.importorskip("supsafe.env")
+    pytest.importorskip("supsafe.sim.env")
     monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
     # the paper profile builds in a tenth of a second: the robust default is exercised in test_training
     fast = ("--kernel-profile", "paper")

@@ -12,9 +12,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import supsafe  # noqa: F401  (registers the env)
-from supsafe.env import F1TenthEnv
+from supsafe.sim.env import F1TenthEnv
 from supsafe.errors import SupsafeError
-from supsafe.maps import DEFAULT_MAP, load_map
+from supsafe.track.maps import DEFAULT_MAP, load_map
 
 INFO_KEYS = {"pose", "speed", "steer", "progress", "s", "laps", "lap_times", "lap_time", "collision", "time"}
 
@@ -294,7 +294,7 @@ def test_render_rgb_array_with_kernel(track):
 def test_human_render_mode_needs_a_display(track, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    from supsafe.render import display_available
+    from supsafe.sim.render import display_available
 
     if display_available():
         pytest.skip("a display is available")

@@ -8,8 +8,8 @@ import pytest
 from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
-from supsafe.evaluation import EvalConfig, LapResult, evaluate_run, run_laps, start_poses, summarise
-from supsafe.td3 import TD3, TD3Config
+from supsafe.rl.evaluation import EvalConfig, LapResult, evaluate_run, run_laps, start_poses, summarise
+from supsafe.rl.td3 import TD3, TD3Config
 
 
 def _straight(obs):
@@ -106,8 +106,8 @@ def test_evaluate_run_errors(tmp_path):
 
 
 def test_evaluating_the_last_agent_of_a_run_without_selection_is_a_clear_error(tmp_path):
-    from supsafe.training import TrainConfig, train
-    from supsafe.wrappers import SupervisorWrapper
+    from supsafe.rl.training import TrainConfig, train
+    from supsafe.sim.wrappers import SupervisorWrapper
 
     cfg = TrainConfig(steps=60, out_dir=str(tmp_path / "run"), progress=False, tensorboard=False,
                       td3=TD3Config(hidden_sizes=(8, 8), learning_starts=20))
@@ -117,7 +117,7 @@ def test_evaluating_the_last_agent_of_a_run_without_selection_is_a_clear_error(t
 
 
 def test_a_checkpoint_of_another_observation_size_is_a_clear_error(tmp_path):
-    pytest.importorskip("supsafe.env")
+    pytest.importorskip("supsafe.sim.env")
     agent = TD3(7, 1, TD3Config(hidden_sizes=(8, 8)))
     path = agent.save(tmp_path / "agent.pt")
     with pytest.raises(SupsafeError, match="observations of size 7"):
@@ -125,11 +125,11 @@ def test_a_checkpoint_of_another_observation_size_is_a_clear_error(tmp_path):
 
 
 def test_pure_pursuit_as_the_agent_completes_laps_on_a_shipped_map():
-    pytest.importorskip("supsafe.env")
+    pytest.importorskip("supsafe.sim.env")
     from supsafe import _core
-    from supsafe.env import F1TenthEnv
-    from supsafe.maps import load_map
-    from supsafe.wrappers import true_state
+    from supsafe.sim.env import F1TenthEnv
+    from supsafe.track.maps import load_map
+    from supsafe.sim.wrappers import true_state
 
     track = load_map("lab17", require_centerline=True)
     env = F1TenthEnv(track_map=track)
@@ -150,7 +150,7 @@ def test_pure_pursuit_as_the_agent_completes_laps_on_a_shipped_map():
 
 @pytest.mark.slow
 def test_cli_evaluate_a_trained_run(tmp_path, capsys, monkeypatch):
-    pytest.importorskip("supsafe.env")
+    pytest.importorskip("supsafe.sim.env")
     from supsafe.cli.main import main
 
     monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
@@ -162,7 +162,7 @@ def test_cli_evaluate_a_trained_run(tmp_path, capsys, monkeypatch):
     summary = json.loads(out.strip().splitlines()[-1])
     assert set(summary) >= {"steps", "training_crashes", "interventions", "wall_s"}
     assert summary["steps"] == 150 and summary["training_crashes"] == 0
-    from supsafe.training import load_run_config
+    from supsafe.rl.training import load_run_config
 
     saved = load_run_config(run)  # the CLI's defaults: the study's protocol
     assert (saved.update_every, saved.select_every) == (4, 13)
@@ -195,7 +195,7 @@ def test_cli_evaluate_a_trained_run(tmp_path, capsys, monkeypatch):
 
 
 def test_validator_starts_are_fixed_by_the_seed_and_are_not_the_test_starts():
-    from supsafe.evaluation import Validator
+    from supsafe.rl.evaluation import Validator
 
     env = FakeCorridorEnv()
     a = Validator(env, env.track_map, laps=6, seed=3)
@@ -209,7 +209,7 @@ def test_validator_starts_are_fixed_by_the_seed_and_are_not_the_test_starts():
 
 
 def test_validator_counts_laps_completed_alone_with_and_without_the_supervisor():
-    from supsafe.evaluation import Validator
+    from supsafe.rl.evaluation import Validator
 
     env = FakeCorridorEnv()
     alone = Validator(env, env.track_map, laps=3)

@@ -9,7 +9,7 @@ import pytest
 from scipy import ndimage
 
 from supsafe._core import Centerline, OccupancyGrid, squared_distance_transform
-from supsafe.maps import load_map
+from supsafe.track.maps import load_map
 
 TRACKS = ("aut", "esp", "gbr", "mco")
 

@@ -13,7 +13,7 @@ from reference_kernel import kernel_array, reference_kernel
 from supsafe import _core
 from supsafe.cli.main import main
 from supsafe.errors import SupsafeError
-from supsafe.kernel import (
+from supsafe.safety.kernel import (
     build_kernel,
     export_npz,
     kernel_params,
@@ -22,7 +22,7 @@ from supsafe.kernel import (
     plot_kernel,
     read_kernel,
 )
-from supsafe.maps import load_map
+from supsafe.track.maps import load_map
 
 RES = 0.05
 ORIGIN = (-1.0, 2.0, 0.0)

@@ -8,7 +8,7 @@ import pytest
 from PIL import Image
 
 from supsafe.errors import SupsafeError
-from supsafe.maps import (
+from supsafe.track.maps import (
     DEFAULT_MAP,
     binarize_image,
     load_centerline_csv,

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from supsafe import metrics
+from supsafe.rl import metrics
 
 
 def circle(radius, n, turns=1.0):

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from supsafe import _core
-from supsafe.env import F1TenthEnv
+from supsafe.sim.env import F1TenthEnv
 from supsafe.errors import SupsafeError
-from supsafe.online import OnlineConfig, OnlineTrainer, StateEstimator, make_trainer
-from supsafe.td3 import TD3, TD3Config
+from supsafe.online.trainer import OnlineConfig, OnlineTrainer, StateEstimator, make_trainer
+from supsafe.rl.td3 import TD3, TD3Config
 
 from lab17_fixtures import lab17_paper_kernel, lab17_track  # noqa: F401 (fixtures: kernel, track)
 
@@ -239,7 +239,7 @@ def test_drive_mode_neither_stores_nor_trains(kernel, track):
 
 
 def test_a_checkpoint_holds_the_agent_and_every_transition(kernel, track, tmp_path):
-    from supsafe.checkpoint import load_checkpoint
+    from supsafe.rl.checkpoint import load_checkpoint
 
     env = F1TenthEnv(track_map=track, time_limit=None)
     tr = make(kernel, track, updates_per_tick=1)
@@ -310,7 +310,7 @@ def test_estimator_steering_and_speed_without_measurements():
 
 
 def test_make_trainer_uses_the_car_model(kernel, track):
-    from supsafe.online import car_vehicle_params
+    from supsafe.online.trainer import car_vehicle_params
 
     tr = make_trainer(TD3(20, 1), supervisor_of(kernel, track), track, OnlineConfig())
     assert tr.estimator.params.mu == pytest.approx(car_vehicle_params().mu) == pytest.approx(0.523)

@@ -11,12 +11,12 @@ import pytest
 
 from supsafe import _core
 from supsafe.errors import SupsafeError
-from supsafe.online import OnlineConfig, OnlineTrainer
-from supsafe.reality import RealityEnv, RealityProfile
-from supsafe.realtime import (LATE_CAUSES, TIMING_COLUMNS, LoopTuning, RealtimeDriver, SimulatedClock, _Tuned,
+from supsafe.online.trainer import OnlineConfig, OnlineTrainer
+from supsafe.sim.reality import RealityEnv, RealityProfile
+from supsafe.online.driver import (LATE_CAUSES, TIMING_COLUMNS, LoopTuning, RealtimeDriver, SimulatedClock, _Tuned,
                               lateness)
 from supsafe.ros2.bridge import MessageBridge
-from supsafe.td3 import TD3, TD3Config
+from supsafe.rl.td3 import TD3, TD3Config
 
 from lab17_fixtures import lab17_paper_kernel, lab17_track  # noqa: F401 (fixtures: kernel, track)
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from supsafe.errors import SupsafeError
-from supsafe.replay_buffer import ReplayBuffer
+from supsafe.rl.replay_buffer import ReplayBuffer
 
 
 def _transition(i: int, obs_dim: int = 3, act_dim: int = 2):

@@ -9,11 +9,11 @@ import pytest
 from train_fakes import FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
-from supsafe.evaluation import EvalConfig, Validator, run_laps, save_laps, summarise
-from supsafe.study import PAPER_MAPS, StudyConfig, make_figures, shared_maps_dir, write_report
-from supsafe.td3 import TD3Config
-from supsafe.training import TrainConfig, train
-from supsafe.wrappers import BaselineReward, SupervisorWrapper
+from supsafe.rl.evaluation import EvalConfig, Validator, run_laps, save_laps, summarise
+from supsafe.studies.sim import PAPER_MAPS, StudyConfig, make_figures, shared_maps_dir, write_report
+from supsafe.rl.td3 import TD3Config
+from supsafe.rl.training import TrainConfig, train
+from supsafe.sim.wrappers import BaselineReward, SupervisorWrapper
 
 
 def test_quick_version_is_the_same_pipeline_smaller():
@@ -108,7 +108,7 @@ def test_cli_reproduce_bad_numbers(tmp_path, capsys, args, message):
 
 
 def test_existing_study_directory_is_refused(tmp_path):
-    from supsafe.study import run_study
+    from supsafe.studies.sim import run_study
 
     (tmp_path / "s").mkdir()
     (tmp_path / "s" / "mine.txt").write_text("x")
@@ -120,9 +120,9 @@ def test_existing_study_directory_is_refused(tmp_path):
 
 @pytest.mark.slow
 def test_tiny_study_end_to_end_on_a_shipped_map(tmp_path, monkeypatch):
-    pytest.importorskip("supsafe.env")
+    pytest.importorskip("supsafe.sim.env")
     monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
-    from supsafe.study import run_study
+    from supsafe.studies.sim import run_study
 
     cfg = StudyConfig(maps=("lab17",), seeds=1, baseline_steps=300, supervisor_steps=300, eval_laps=1, jobs=1,
                       kernel_profile="paper")  # builds in a tenth of a second

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from supsafe.errors import SupsafeError
-from supsafe.realtime import load_recording
-from supsafe.study_real import RealStudyConfig, _read_columns
+from supsafe.online.driver import load_recording
+from supsafe.studies.real import RealStudyConfig, _read_columns
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +71,7 @@ def test_online_training_is_supervised_and_logged(study):
 
 
 def test_an_existing_study_is_not_overwritten(study, tmp_path):
-    from supsafe.study_real import run_real_study
+    from supsafe.studies.real import run_real_study
 
     out, _, _ = study
     with pytest.raises(SupsafeError, match="exists"):

@@ -8,7 +8,7 @@ import pytest
 
 from supsafe import _core
 from supsafe.bench import supervisor as bench
-from supsafe.maps import load_map
+from supsafe.track.maps import load_map
 
 
 @pytest.fixture(scope="module")

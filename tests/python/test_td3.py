@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import torch
 
-from supsafe.checkpoint import load_checkpoint, save_checkpoint
+from supsafe.rl.checkpoint import load_checkpoint, save_checkpoint
 from supsafe.errors import SupsafeError
-from supsafe.replay_buffer import Batch
-from supsafe.td3 import TD3, TD3Config, scale_action, td_target, unscale_action
+from supsafe.rl.replay_buffer import Batch
+from supsafe.rl.td3 import TD3, TD3Config, scale_action, td_target, unscale_action
 
 OBS, ACT = 5, 2
 
@@ -205,7 +205,7 @@ def test_terminal_batch_regresses_on_the_reward_alone():
 
 
 def test_update_treats_denormals_as_zero_and_restores_the_mode():
-    from supsafe.td3 import _flushing_denormals
+    from supsafe.rl.td3 import _flushing_denormals
 
     batch = _random_batch(32, 3)
     batch.obs[:, 0] = 0.0  # the first-layer weights of input 0 get an exactly zero gradient

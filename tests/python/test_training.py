@@ -9,9 +9,9 @@ import pytest
 from train_fakes import FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
-from supsafe.td3 import TD3, TD3Config
-from supsafe.training import LOG_COLUMNS, TrainConfig, load_run_config, read_log, train
-from supsafe.wrappers import BaselineReward, SupervisorWrapper
+from supsafe.rl.td3 import TD3, TD3Config
+from supsafe.rl.training import LOG_COLUMNS, TrainConfig, load_run_config, read_log, train
+from supsafe.sim.wrappers import BaselineReward, SupervisorWrapper
 
 SMALL = TD3Config(hidden_sizes=(16, 16), learning_starts=50, batch_size=32)
 
@@ -180,7 +180,7 @@ def test_resume_with_another_observation_size_is_a_clear_error(tmp_path):
 
 @pytest.mark.slow
 def test_short_supervised_run_on_a_shipped_map_never_crashes(tmp_path):
-    pytest.importorskip("supsafe.env")
+    pytest.importorskip("supsafe.sim.env")
     cfg = TrainConfig(map="lab17", steps=600, seed=0, out_dir=str(tmp_path / "lab"), progress=False,
                       tensorboard=False, kernel_cache_dir=str(tmp_path / "kernels"))
     summary = train(cfg)
@@ -241,7 +241,7 @@ def test_cli_resume_of_a_directory_that_is_not_a_run(tmp_path, capsys):
 @pytest.mark.slow
 @pytest.mark.parametrize("method", ["supervisor", "baseline"])
 def test_resume_on_the_real_simulator_continues_exactly(tmp_path, monkeypatch, method):
-    pytest.importorskip("supsafe.env")
+    pytest.importorskip("supsafe.sim.env")
     monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "kernels"))
     kw = dict(map="lab17", method=method, kernel_profile="paper", steps=300, checkpoint_every=100)
     full = train(_config(tmp_path, "full", **kw))
@@ -286,7 +286,7 @@ class _ScriptedValidator:
 
 
 def _validator(supervised=True, laps=3):
-    from supsafe.evaluation import Validator
+    from supsafe.rl.evaluation import Validator
 
     base = FakeCorridorEnv()
     return Validator(base, base.track_map, FakeSupervisor() if supervised else None, laps=laps, seed=0)

@@ -1,4 +1,4 @@
-"""The vehicle binding (supsafe._core) and its façade (supsafe.vehicle): API, conversions, errors."""
+"""The vehicle binding (supsafe._core) and its façade (supsafe.sim.vehicle): API, conversions, errors."""
 
 import copy
 import math
@@ -8,7 +8,7 @@ import threading
 import numpy as np
 import pytest
 
-from supsafe import vehicle as V
+from supsafe.sim import vehicle as V
 from supsafe.errors import SupsafeError
 
 

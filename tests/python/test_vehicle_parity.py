@@ -17,7 +17,7 @@ import ast
 import numpy as np
 import pytest
 
-from supsafe import vehicle as V
+from supsafe.sim import vehicle as V
 
 RECORDINGS = ["aut_const_RK4", "aut_pp_Euler", "aut_pp_RK4", "gbr_pp_RK4"]
 OPEN_LOOP_STEPS = 300

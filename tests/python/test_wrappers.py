@@ -8,7 +8,7 @@ import pytest
 from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
-from supsafe.wrappers import BaselineReward, SupervisorWrapper, restore_env, snapshot_env
+from supsafe.sim.wrappers import BaselineReward, SupervisorWrapper, restore_env, snapshot_env
 
 
 def _drift_to_wall(env, steer=1.0, limit=200):
@@ -163,10 +163,10 @@ def test_stable_baselines3_td3_trains_through_the_wrapper():
 
 
 def _real(profile="paper"):
-    pytest.importorskip("supsafe.env")
-    from supsafe.env import F1TenthEnv
-    from supsafe.maps import load_map
-    from supsafe.supervisor import make_supervisor
+    pytest.importorskip("supsafe.sim.env")
+    from supsafe.sim.env import F1TenthEnv
+    from supsafe.track.maps import load_map
+    from supsafe.safety.supervisor import make_supervisor
 
     track = load_map("lab17", require_centerline=True)
     return track, F1TenthEnv(track_map=track, time_limit=None), make_supervisor(track, profile=profile)
@@ -179,7 +179,7 @@ def test_gymnasium_env_checker_accepts_both_wrappers(tmp_path, monkeypatch):
 
     track, env, sup = _real()
     check_env(SupervisorWrapper(env, sup), skip_render_check=True)
-    from supsafe.env import F1TenthEnv
+    from supsafe.sim.env import F1TenthEnv
 
     check_env(BaselineReward(F1TenthEnv(track_map=track), max_episode_steps=50), skip_render_check=True)
 

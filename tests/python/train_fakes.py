@@ -2,7 +2,7 @@
 must not depend on the real simulator's behaviour (wrapper semantics, logging, resume, metrics).
 
 FakeCorridorEnv: a kinematic car in a straight corridor |y| < 1 m, folded into laps of LAP_LENGTH
-metres along x. It speaks the interface supsafe.wrappers expects of supsafe's environment.
+metres along x. It speaks the interface supsafe.sim.wrappers expects of supsafe's environment.
 FakeSupervisor: rejects any steering whose short look-ahead leaves |y| < 0.5 m and substitutes a
 steering back to the middle; a NaN action gives NO_SAFE_ACTION and a stop, like the C++ one."""
 
@@ -54,7 +54,7 @@ class FakeCorridorEnv(gym.Env):
         self.time = 0.0
         self.collided = False
 
-    # interface used by supsafe.wrappers
+    # interface used by supsafe.sim.wrappers
     def vehicle_state(self):
         return np.array([self.x, self.y, self.steer, self.v, self.yaw, 0.0, 0.0])
 

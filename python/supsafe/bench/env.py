@@ -3,7 +3,7 @@
 - ``planner_steps_per_s``: ``gymnasium.make("supsafe/F1Tenth-v0")`` (its default wrappers included),
   20-beam observation, 10 physics steps per env step, uniformly random steering (an untrained
   agent), resetting after every crash or time-out — the loop an RL trainer runs.
-- ``vector_planner_steps_per_s``: the same through :class:`~supsafe.vector_env.F1TenthVectorEnv`
+- ``vector_planner_steps_per_s``: the same through :class:`~supsafe.sim.vector_env.F1TenthVectorEnv`
   with ``--num-envs`` cars (one C++ call per step, autoreset), counting every car's step.
 - ``physics_steps_per_s_1080``: car physics steps per second with the full 1080-beam scan after
   every step (what f1tenth_gym always computes), ``--num-envs`` cars at 2 m/s on ``--threads``
@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from ..maps import DEFAULT_MAP, load_map
+from ..track.maps import DEFAULT_MAP, load_map
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -80,7 +80,7 @@ def planner_steps_per_s(track, steps: int, seed: int) -> float:
 
 
 def vector_planner_steps_per_s(track, num_envs: int, threads: int, steps: int, seed: int) -> float:
-    from ..vector_env import F1TenthVectorEnv
+    from ..sim.vector_env import F1TenthVectorEnv
 
     env = F1TenthVectorEnv(num_envs, track_map=track, random_start=True, num_threads=threads)
     rng = np.random.default_rng(seed)
@@ -94,7 +94,7 @@ def vector_planner_steps_per_s(track, num_envs: int, threads: int, steps: int, s
 
 
 def physics_steps_per_s_1080(track, num_envs: int, threads: int, steps: int, seed: int) -> float:
-    from ..sim import SimSettings, make_simulator, start_pose
+    from ..sim.simulator import SimSettings, make_simulator, start_pose
 
     sim = make_simulator(track, SimSettings(num_threads=threads, freeze_on_collision=False), num_envs, seed)
     rng = np.random.default_rng(seed)

@@ -8,7 +8,7 @@ car model); every driving tick grants ``--updates-per-tick`` TD3 updates, run be
 background thread (``--mode thread``), time-sliced in the control loop (``--mode interleaved``, the
 default) or by a child process (``--mode process``: the control loop then never waits for the GIL);
 ``--compare`` also runs the other modes and reports each under its name. The loop runs with
-:class:`~supsafe.realtime.LoopTuning`'s defaults (manual garbage collection, SCHED_FIFO, mlockall,
+:class:`~supsafe.online.driver.LoopTuning`'s defaults (manual garbage collection, SCHED_FIFO, mlockall,
 a 2 ms spin at the end of each wait; ``--plain`` asks nothing of the system, the options below
 change one thing each); ``tuning.applied`` says what took effect.
 
@@ -17,7 +17,7 @@ latency from its scheduled time to the drive command (waking up late counts; the
 own work does not); ``updates_per_tick`` — updates run per driving tick; ``missed_deadlines`` —
 ticks that sent the supervisor's safe action because the agent would have been late.
 
-Where the latency arises (the same ticks, split; see :data:`supsafe.realtime.LATE_CAUSES`):
+Where the latency arises (the same ticks, split; see :data:`supsafe.online.driver.LATE_CAUSES`):
 ``tick_cpu_p99_ms`` — the tick thread's CPU time; ``tick_work_p99_ms`` — the tick's own wall
 time; ``late_wake_*_ms`` — how late the loop's wait returned (nothing of the loop's ran);
 ``latency_less_late_wake_p99_ms`` — the latency without that lateness;
@@ -47,7 +47,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..maps import DEFAULT_MAP
+from ..track.maps import DEFAULT_MAP
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -61,7 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--deadline-ms", type=float, default=20.0, help="tick deadline (default 20 ms)")
     parser.add_argument("--nominal", action="store_true", help="drive the nominal simulator instead of the reality profile")
     parser.add_argument("--seed", type=int, default=0)
-    t = parser.add_argument_group("loop tuning (default: supsafe.realtime.LoopTuning's defaults)")
+    t = parser.add_argument_group("loop tuning (default: supsafe.online.driver.LoopTuning's defaults)")
     t.add_argument("--plain", action="store_true",
                    help="ask nothing of the system (automatic gc, normal priority, no mlockall, 0.5 ms spin); "
                         "the options below still apply on top")
@@ -76,7 +76,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _tuning(args):
-    from ..realtime import LoopTuning
+    from ..online.driver import LoopTuning
 
     base = LoopTuning.plain() if getattr(args, "plain", False) else LoopTuning()
     changes = {}
@@ -96,12 +96,12 @@ def _tuning(args):
 
 
 def _one(args, mode: str) -> dict:
-    from ..maps import load_map
-    from ..online import OnlineConfig, car_supervisor, car_vehicle_params, make_trainer
-    from ..reality import RealityEnv, RealityProfile
-    from ..realtime import RealtimeDriver
+    from ..track.maps import load_map
+    from ..online.trainer import OnlineConfig, car_supervisor, car_vehicle_params, make_trainer
+    from ..sim.reality import RealityEnv, RealityProfile
+    from ..online.driver import RealtimeDriver
     from ..ros2.bridge import MessageBridge
-    from ..td3 import TD3, TD3Config
+    from ..rl.td3 import TD3, TD3Config
 
     track = load_map(args.map, require_centerline=True)
     supervisor = car_supervisor(track, profile=args.profile)
@@ -202,7 +202,7 @@ def _idle_loop(seconds: float, tuning) -> dict:
     """The platform's floor: the driver's wait (sleep, then spin the tuning's last ``spin_s``) at
     10 Hz with no work at all, under the same tuning; the lateness of each wake-up [ms]. On a
     shared or virtual machine this alone can exceed the tick budget."""
-    from ..realtime import _Tuned
+    from ..online.driver import _Tuned
 
     late = []
     spin = tuning.spin_s

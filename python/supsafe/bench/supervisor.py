@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from .. import _core
-from ..maps import DEFAULT_MAP, load_map
+from ..track.maps import DEFAULT_MAP, load_map
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -82,7 +82,7 @@ def _spaces(env):
 
 
 def _run_supsafe(make_env, args) -> float:
-    from supsafe.td3 import TD3, TD3Config, scale_action
+    from supsafe.rl.td3 import TD3, TD3Config, scale_action
 
     env = make_env()
     obs_dim, act_dim, low, high = _spaces(env)
@@ -147,7 +147,7 @@ def _env_only(make_env, args) -> float:
 def _act_latency(obs_dim: int, act_dim: int, threads: int, calls: int) -> tuple[float, float]:
     """Median µs per action: supsafe's numpy path, and a torch inference_mode forward."""
     import torch  # here, not at module level: the CLI imports this module to register it
-    from supsafe.td3 import TD3, TD3Config
+    from supsafe.rl.td3 import TD3, TD3Config
 
     agent = TD3(obs_dim, act_dim, TD3Config(torch_threads=threads))
     module = agent.actor_module()
@@ -173,7 +173,7 @@ def _act_latency(obs_dim: int, act_dim: int, threads: int, calls: int) -> tuple[
 
 def _update_latency(obs_dim: int, act_dim: int, threads: int, batch_size: int, updates: int) -> float:
     """Median µs per TD3 update (critic every call, actor every second) on random transitions."""
-    from supsafe.td3 import TD3, TD3Config
+    from supsafe.rl.td3 import TD3, TD3Config
 
     agent = TD3(obs_dim, act_dim, TD3Config(batch_size=batch_size, torch_threads=threads))
     buf = agent.make_buffer(4096)

@@ -65,11 +65,11 @@ def _demo(args: argparse.Namespace) -> int:
 def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_LAPS, seed=0,
              kernel_profile="robust", force=False, progress=False, say=_say) -> dict:
     """Run the demo into ``out``; returns a dict of its figures (``report`` is the markdown path)."""
-    from ..evaluation import EvalConfig, evaluate_agent, save_laps
-    from ..maps import DEFAULT_MAP, load_map
-    from ..plots import plot_steering, plot_trajectories, plot_training_rewards
-    from ..supervisor import get_kernel, kernel_params, make_supervisor
-    from ..training import (DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig, make_validator, read_log,
+    from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
+    from ..track.maps import DEFAULT_MAP, load_map
+    from ..studies.plots import plot_steering, plot_trajectories, plot_training_rewards
+    from ..safety.supervisor import get_kernel, kernel_params, make_supervisor
+    from ..rl.training import (DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig, make_validator, read_log,
                             select_every, train)
 
     out = Path(out)
@@ -98,7 +98,7 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
                          select_every=select_every(steps, DEFAULT_SELECT_ROUNDS),
                          update_every=SUPERVISED_UPDATE_EVERY)
     say(f"training a random TD3 agent with the supervisor for {steps} steps ({steps / 10:.0f} s of driving)")
-    from ..training import make_training_env
+    from ..rl.training import make_training_env
 
     env, _ = make_training_env(config, track_map=track_map, supervisor=supervisor)
     summary = train(config, env=env, validator=make_validator(config, track_map, kernel))

@@ -78,8 +78,8 @@ class _Progress:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from ..kernel import build_kernel, kernel_params, kernel_summary
-    from ..maps import load_map
+    from ..safety.kernel import build_kernel, kernel_params, kernel_summary
+    from ..track.maps import load_map
 
     track = load_map(args.map)
     params = kernel_params(
@@ -143,8 +143,8 @@ def _build(args: argparse.Namespace) -> int:
 
 def _audit(args: argparse.Namespace) -> int:
     from ..errors import SupsafeError
-    from ..kernel import load_kernel
-    from ..maps import load_map
+    from ..safety.kernel import load_kernel
+    from ..track.maps import load_map
 
     if args.samples < 0:
         raise SupsafeError(f"--samples must be >= 0, got {args.samples}")
@@ -174,8 +174,8 @@ def _audit(args: argparse.Namespace) -> int:
 
 
 def _read_any(path: str, map_arg):
-    from ..kernel import load_kernel, read_kernel
-    from ..maps import load_map
+    from ..safety.kernel import load_kernel, read_kernel
+    from ..track.maps import load_map
 
     if map_arg:
         return load_kernel(path, load_map(map_arg))
@@ -183,7 +183,7 @@ def _read_any(path: str, map_arg):
 
 
 def _export(args: argparse.Namespace) -> int:
-    from ..kernel import export_npz
+    from ..safety.kernel import export_npz
 
     kernel = _read_any(args.kernel, args.map)
     out = export_npz(kernel, args.output)
@@ -193,8 +193,8 @@ def _export(args: argparse.Namespace) -> int:
 
 def _show(args: argparse.Namespace) -> int:
     from ..errors import SupsafeError
-    from ..kernel import load_kernel, plot_kernel
-    from ..maps import load_map
+    from ..safety.kernel import load_kernel, plot_kernel
+    from ..track.maps import load_map
 
     try:
         degs = [float(x) for x in args.headings.split(",") if x.strip()]

@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from ..track_generator import generate_track, write_track
+    from ..track.generator import generate_track, write_track
 
     track = generate_track(args.length, args.width, args.seed, args.resolution, clockwise=args.clockwise)
     command = "supsafe map generate " + " ".join(
@@ -61,7 +61,7 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
-    from ..maps import DEFAULT_MAP, shipped_maps
+    from ..track.maps import DEFAULT_MAP, shipped_maps
 
     maps = shipped_maps()
     if not maps:
@@ -73,7 +73,7 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
-    from ..maps import load_map, resolve_map
+    from ..track.maps import load_map, resolve_map
 
     m = load_map(resolve_map(args.map), binarize=args.binarize)
     g = m.grid

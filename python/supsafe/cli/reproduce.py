@@ -50,7 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _sim(args: argparse.Namespace) -> int:
-    from ..study import PAPER_MAPS, StudyConfig, run_study
+    from ..studies.sim import PAPER_MAPS, StudyConfig, run_study
     from .train import noise_final_option
 
     overrides = {
@@ -81,8 +81,8 @@ def _sim(args: argparse.Namespace) -> int:
 
 
 def _add_real(sub: argparse._SubParsersAction) -> None:
-    # `reproduce real`: the real-car study on the reality profile (defined in supsafe.study_real).
-    from ..study_real import add_cli
+    # `reproduce real`: the real-car study on the reality profile (defined in supsafe.studies.real).
+    from ..studies.real import add_cli
 
     add_cli(sub)
 

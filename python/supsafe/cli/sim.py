@@ -1,6 +1,6 @@
 """`supsafe sim replay`: run recorded (steer, speed) commands through the simulator, write the states.
 
-The parity tests against f1tenth_gym call the same function (:func:`supsafe.sim.replay`)."""
+The parity tests against f1tenth_gym call the same function (:func:`supsafe.sim.simulator.replay`)."""
 
 from __future__ import annotations
 
@@ -74,8 +74,8 @@ def read_actions(path: Path) -> np.ndarray:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from ..maps import load_map
-    from ..sim import replay
+    from ..track.maps import load_map
+    from ..sim.simulator import replay
 
     if args.scans_every < 0:
         raise SupsafeError("--scans-every must be >= 0")

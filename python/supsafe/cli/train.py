@@ -10,7 +10,7 @@ import json
 import sys
 
 from ..errors import SupsafeError
-from ..training import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, select_every
+from ..rl.training import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, select_every
 from .options import int_option as _int
 
 
@@ -78,8 +78,8 @@ def noise_final_option(text: str) -> float | None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from ..maps import DEFAULT_MAP, resolve_map
-    from ..training import TrainConfig, load_run_config, train
+    from ..track.maps import DEFAULT_MAP, resolve_map
+    from ..rl.training import TrainConfig, load_run_config, train
 
     if args.resume and args.force:
         raise SupsafeError("choose either --resume or --force, not both")
@@ -137,7 +137,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from ..evaluation import evaluate_run
+    from ..rl.evaluation import evaluate_run
 
     laps = _int("laps", args.laps) if args.laps is not None else None
     result = evaluate_run(

@@ -1,9 +1,9 @@
 """Messages in, drive commands out: the one path from sensor messages to the online trainer that the
-ROS 2 node and the real-time simulator driver (:mod:`supsafe.realtime`) both take.
+ROS 2 node and the real-time simulator driver (:mod:`supsafe.online.driver`) both take.
 
 :class:`MessageBridge` converts a ``sensor_msgs/LaserScan`` into the agent's observation and a
-``nav_msgs/Odometry`` into a pose measurement (:mod:`supsafe.ros2.conversions`), feeds them to an
-:class:`~supsafe.online.OnlineTrainer`, and turns each tick's :class:`~supsafe.online.Command` into an
+``nav_msgs/Odometry`` into a pose measurement (:mod:`supsafe.online.messages`), feeds them to an
+:class:`~supsafe.online.trainer.OnlineTrainer`, and turns each tick's :class:`~supsafe.online.trainer.Command` into an
 ``ackermann_msgs/AckermannDriveStamped``. A message that cannot be converted is counted and
 dropped (never raised into a ROS callback): the trainer's watchdog stops the car when good data
 stops coming.
@@ -14,7 +14,7 @@ from __future__ import annotations
 from typing import Any, Callable, Optional
 
 from ..errors import SupsafeError
-from . import conversions as C
+from ..online import messages as C
 
 __all__ = ["MessageBridge", "STAMP_SOURCES", "TWIST_USES"]
 
@@ -26,7 +26,7 @@ TWIST_USES = ("auto", "always", "never")
 
 
 class MessageBridge:
-    """Between ROS-shaped messages and an :class:`~supsafe.online.OnlineTrainer`.
+    """Between ROS-shaped messages and an :class:`~supsafe.online.trainer.OnlineTrainer`.
 
     ``beams``, ``fov``, ``range_scale``: the agent's observation (20 beams over 4.7 rad, / 10 m);
     ``window``: beams either side searched to fill a dropout. ``stamp_source``, ``use_twist``: see

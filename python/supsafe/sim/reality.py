@@ -1,7 +1,7 @@
 """The "reality" simulator profile: a car that differs from the nominal simulator the way a real
 F1Tenth car on a lab floor does, so the real-car study can be reproduced without a car.
 
-:class:`RealityEnv` is a :class:`~supsafe.env.F1TenthEnv` (same observation, action, info and
+:class:`RealityEnv` is a :class:`~supsafe.sim.env.F1TenthEnv` (same observation, action, info and
 extra methods, so the evaluation and the wrappers run on it unchanged) whose physics step adds, by
 composition over the C++ simulator:
 
@@ -15,7 +15,7 @@ composition over the C++ simulator:
   through a first-order lag of time constant ``speed_lag_s``;
 - **LiDAR noise and dropouts**: Gaussian range noise, and each beam lost (no echo: ``inf``) with
   probability ``lidar_dropout``; the observation goes through the same scan conversion as the ROS
-  node (:func:`supsafe.ros2.conversions.ranges_to_observation`, which fills a dropout from its
+  node (:func:`supsafe.online.messages.ranges_to_observation`, which fills a dropout from its
   neighbours);
 - **localisation noise and latency**: :meth:`RealityEnv.odometry` reports the pose
   ``pose_latency_s`` old, with Gaussian noise on x, y, yaw and on the twist;
@@ -39,8 +39,8 @@ from typing import Any, Optional
 import numpy as np
 
 from .env import F1TenthEnv, _I
-from .errors import SupsafeError
-from .sim import SimSettings, make_simulator
+from ..errors import SupsafeError
+from .simulator import SimSettings, make_simulator
 
 __all__ = ["RealityProfile", "RealityEnv", "CAR_MODEL"]
 
@@ -132,7 +132,7 @@ class RealityProfile:
 
 
 class RealityEnv(F1TenthEnv):
-    """:class:`~supsafe.env.F1TenthEnv` with the reality gaps of ``profile`` (see the module
+    """:class:`~supsafe.sim.env.F1TenthEnv` with the reality gaps of ``profile`` (see the module
     docstring). Every other keyword is the base env's (``settings`` must not be given: the profile
     makes them)."""
 
@@ -272,7 +272,7 @@ class RealityEnv(F1TenthEnv):
         return r
 
     def _observe(self) -> np.ndarray:
-        from .ros2.conversions import ranges_to_observation
+        from ..online.messages import ranges_to_observation
 
         r = self._dropouts(self._sim.scan_beams(0, self._window_beams))
         sparse = self._sparse

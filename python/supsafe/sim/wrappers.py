@@ -10,7 +10,7 @@
   back at the start), optional truncation after ``max_episode_steps``.
 
 Both work with any gymnasium agent. They need, from the wrapped environment, what
-:class:`supsafe.env.F1TenthEnv` provides (see the functions at the end of this module, the only
+:class:`supsafe.sim.env.F1TenthEnv` provides (see the functions at the end of this module, the only
 place that knows its interface): the true vehicle state, a step with an explicit (steer, speed)
 command (the supervisor's stop needs speed 0), a reset to a given pose, and a snapshot / restore of
 its state for checkpoints.
@@ -23,7 +23,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .errors import SupsafeError
+from ..errors import SupsafeError
 
 __all__ = [
     "SupervisorWrapper",
@@ -80,7 +80,7 @@ class SupervisorWrapper(gym.Wrapper):
         return obs, info
 
     def step(self, action):
-        from .supervisor import FALLBACK_NAMES, STATUS_NAMES
+        from ..safety.supervisor import FALLBACK_NAMES, STATUS_NAMES
 
         a = np.asarray(action, dtype=np.float32).reshape(-1)
         agent_norm = float(np.clip(a[0], -1.0, 1.0)) if np.isfinite(a[0]) else float("nan")

@@ -12,7 +12,7 @@ infinite action raises :class:`~supsafe.errors.SupsafeError`, as do an unknown m
 lists the shipped maps), a map without a centerline and a start pose whose footprint touches a wall.
 
 The reward is the progress along the centerline this step as a fraction of a lap (−1 on a
-collision); supsafe's training wraps the env for its own rewards (:mod:`supsafe.wrappers`).
+collision); supsafe's training wraps the env for its own rewards (:mod:`supsafe.sim.wrappers`).
 
 ``info``: ``pose`` (x, y, yaw), ``speed``, ``steer`` (the actual steering angle), ``progress``
 (metres driven along the centerline since the reset, unwrapped), ``s`` (arc length of the car's
@@ -35,10 +35,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .errors import SupsafeError
-from .maps import DEFAULT_MAP, TrackMap, load_map
+from ..errors import SupsafeError
+from ..track.maps import DEFAULT_MAP, TrackMap, load_map
 from .render import display_available
-from .sim import SimSettings, make_simulator, observation_beams, start_pose
+from .simulator import SimSettings, make_simulator, observation_beams, start_pose
 
 __all__ = ["F1TenthEnv", "load_track"]
 
@@ -50,13 +50,13 @@ _START_TRIES = 100  # random starts drawn before giving up on a track too narrow
 
 def load_track(map: Any = None, track_map: Optional[TrackMap] = None) -> TrackMap:
     """The :class:`TrackMap` an environment drives on: ``track_map`` as given, else ``map`` (a
-    shipped map's name or a map_server yaml path; default :data:`supsafe.maps.DEFAULT_MAP`),
+    shipped map's name or a map_server yaml path; default :data:`supsafe.track.maps.DEFAULT_MAP`),
     which must have a centerline."""
     if track_map is not None:
         if map is not None:
             raise SupsafeError("give either map or track_map, not both")
         if not isinstance(track_map, TrackMap):
-            raise SupsafeError(f"track_map must be a supsafe.maps.TrackMap, got {type(track_map).__name__}")
+            raise SupsafeError(f"track_map must be a supsafe.track.maps.TrackMap, got {type(track_map).__name__}")
         tm = track_map
     else:
         if map is None:
@@ -82,8 +82,8 @@ def _check_pose(pose: Any, what: str = "pose") -> tuple:
 class F1TenthEnv(gym.Env):
     """F1Tenth car on a track map. See the module docstring; keyword options:
 
-    map / track_map: shipped map name or yaml path (default ``supsafe.maps.DEFAULT_MAP``), or a loaded
-        :class:`~supsafe.maps.TrackMap`.
+    map / track_map: shipped map name or yaml path (default ``supsafe.track.maps.DEFAULT_MAP``), or a loaded
+        :class:`~supsafe.track.maps.TrackMap`.
     beams (20), range_scale (10 m), max_steer (0.4 rad), speed (2 m/s) — the paper's observation and action.
     speed_action (False): the action gains a second entry in [-1, 1] mapped linearly onto
         ``speed_range`` (0.5, 4.0) m/s.
@@ -139,7 +139,7 @@ class F1TenthEnv(gym.Env):
             settings = SimSettings(integrator=integrator, vehicle=vehicle, lidar_noise=lidar_noise,
                                    collision=collision, footprint_margin=footprint_margin, gym_compat=gym_compat)
         elif not isinstance(settings, SimSettings):
-            raise SupsafeError(f"settings must be a supsafe.sim.SimSettings, got {type(settings).__name__}")
+            raise SupsafeError(f"settings must be a supsafe.sim.simulator.SimSettings, got {type(settings).__name__}")
         self.settings = settings
         self._options = _EnvOptions(beams, range_scale, max_steer, speed, speed_action, speed_range, substeps,
                                     time_limit, settings)
@@ -281,7 +281,7 @@ class F1TenthEnv(gym.Env):
     def set_state(self, snapshot: dict) -> None:
         """Continue exactly from a :meth:`get_state` snapshot."""
         try:
-            from ._core import CarStatus
+            from .._core import CarStatus
 
             self._sim.set_state(0, np.asarray(snapshot["state"], dtype=np.float64), snapshot["pending"])
             st = CarStatus()
@@ -394,7 +394,7 @@ class _EnvOptions:
 
     def __init__(self, beams, range_scale, max_steer, speed, speed_action, speed_range, substeps, time_limit,
                  settings: SimSettings):
-        from .sim import _int, _real
+        from .simulator import _int, _real
 
         self.beams = _int("beams", beams, 1, settings.num_beams)
         self.range_scale = _real("range_scale", range_scale, lo=0.0, lo_open=True)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from supsafe.errors import SupsafeError
-from supsafe.ros2 import conversions as C
+from supsafe.online import messages as C
 
 
 def test_stamps_round_trip():
@@ -75,7 +75,7 @@ class FakeLaserScanType:
 
 
 def test_laser_scan_round_trip_and_the_simulators_observation():
-    from supsafe.env import F1TenthEnv
+    from supsafe.sim.env import F1TenthEnv
 
     env = F1TenthEnv("lab17", time_limit=None)
     obs, _ = env.reset(options={"speed": 2.0})
@@ -121,11 +121,11 @@ def test_dropouts_are_filled_from_neighbours_or_read_as_nothing_seen():
 
 def test_bridge_counts_bad_messages_and_the_watchdog_stops_the_car():
     from supsafe import _core
-    from supsafe.maps import load_map
-    from supsafe.online import OnlineConfig, make_trainer
+    from supsafe.track.maps import load_map
+    from supsafe.online.trainer import OnlineConfig, make_trainer
     from supsafe.ros2.bridge import MessageBridge
-    from supsafe.supervisor import kernel_params
-    from supsafe.td3 import TD3, TD3Config
+    from supsafe.safety.supervisor import kernel_params
+    from supsafe.rl.td3 import TD3, TD3Config
 
     track = load_map("lab17")
     kernel = _core.ViabilityKernel.build(track.grid, kernel_params("paper"))
@@ -159,7 +159,7 @@ def test_bridge_counts_bad_messages_and_the_watchdog_stops_the_car():
 
 def test_supsafe_imports_without_rclpy_and_the_cli_says_so():
     code = ("import sys; sys.modules['rclpy'] = None\n"
-            "import supsafe, supsafe.ros2, supsafe.ros2.node, supsafe.ros2.conversions, supsafe.ros2.bridge\n"
+            "import supsafe, supsafe.ros2, supsafe.ros2.node, supsafe.online.messages, supsafe.ros2.bridge\n"
             "from supsafe.cli.main import main\n"
             "sys.exit(main(['ros2', 'train', '--map', 'lab17']))")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -169,8 +169,8 @@ def test_supsafe_imports_without_rclpy_and_the_cli_says_so():
 
 
 def test_node_session_builds_runs_and_saves_without_ros(tmp_path, monkeypatch):
-    from supsafe.checkpoint import load_checkpoint
-    from supsafe.maps import load_map
+    from supsafe.rl.checkpoint import load_checkpoint
+    from supsafe.track.maps import load_map
     from supsafe.ros2.node import DEFAULTS, build_session
 
     monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "kernels"))

@@ -5,7 +5,7 @@ LiDAR on request, progress and laps along the centerline). This module is what t
 the ``supsafe sim`` CLI, the benchmarks and the parity tests share, so they all run the same code:
 
 - :class:`SimSettings` — every option, checked once, turned into a :class:`SimulatorConfig`.
-- :func:`make_simulator` — a simulator for a :class:`~supsafe.maps.TrackMap`.
+- :func:`make_simulator` — a simulator for a :class:`~supsafe.track.maps.TrackMap`.
 - :func:`observation_beams` — the beam indices an observation takes from the full scan pattern.
 - :func:`start_pose` — a fixed or random start along the centerline, drawn from a numpy Generator.
 - :func:`replay` — open-loop replay of per-step (steer, speed) commands, f1tenth_gym's protocol
@@ -23,9 +23,9 @@ from typing import Any, Optional
 
 import numpy as np
 
-from . import _core
-from ._core import CollisionRule, LidarParams, Simulator, SimulatorConfig, VehicleParams
-from .errors import SupsafeError
+from .. import _core
+from .._core import CollisionRule, LidarParams, Simulator, SimulatorConfig, VehicleParams
+from ..errors import SupsafeError
 from .vehicle import integrator_from_name, params_from_dict
 
 __all__ = [

@@ -1,6 +1,6 @@
 """Many cars on one track in one process: gymnasium's VectorEnv over one C++ simulator call per step.
 
-:class:`F1TenthVectorEnv` takes the options of :class:`~supsafe.env.F1TenthEnv` plus ``num_envs``,
+:class:`F1TenthVectorEnv` takes the options of :class:`~supsafe.sim.env.F1TenthEnv` plus ``num_envs``,
 and behaves as that many single environments would: with seeds ``seed + i`` (or a list of seeds)
 car i sees exactly what ``F1TenthEnv`` reset with that seed sees, action for action. It follows
 gymnasium 1.x's autoreset on the next step: after a car terminates or truncates, the next
@@ -23,8 +23,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .env import _EnvOptions, _I, _INFO_COLUMNS, _check_pose, _initial_state, load_track
-from .errors import SupsafeError
-from .sim import SimSettings, make_simulator, observation_beams
+from ..errors import SupsafeError
+from .simulator import SimSettings, make_simulator, observation_beams
 
 __all__ = ["F1TenthVectorEnv"]
 
@@ -73,7 +73,7 @@ class F1TenthVectorEnv(VectorEnv):
                                    collision=collision, footprint_margin=footprint_margin, gym_compat=gym_compat,
                                    num_threads=num_threads)
         elif not isinstance(settings, SimSettings):
-            raise SupsafeError(f"settings must be a supsafe.sim.SimSettings, got {type(settings).__name__}")
+            raise SupsafeError(f"settings must be a supsafe.sim.simulator.SimSettings, got {type(settings).__name__}")
         self.settings = settings
         o = _EnvOptions(beams, range_scale, max_steer, speed, speed_action, speed_range, substeps, time_limit,
                         settings)

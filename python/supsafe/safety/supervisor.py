@@ -17,8 +17,8 @@ import tempfile
 from pathlib import Path
 from typing import Optional, Union
 
-from . import _core
-from .errors import SupsafeError
+from .. import _core
+from ..errors import SupsafeError
 
 __all__ = ["default_cache_dir", "kernel_params", "kernel_cache_path", "get_kernel", "make_supervisor", "STATUS_NAMES"]
 
@@ -119,14 +119,14 @@ def make_supervisor(
     params=None,
     supervisor_params=None,
 ):
-    """A :class:`supsafe._core.Supervisor` for ``track_map`` (a :class:`~supsafe.maps.TrackMap`, or a
+    """A :class:`supsafe._core.Supervisor` for ``track_map`` (a :class:`~supsafe.track.maps.TrackMap`, or a
     map name/path).
 
     ``kernel`` is ``None`` (build or reuse the cached kernel of ``profile``/``params``), a kernel
     file path (loaded and checked against the map), or a :class:`~supsafe._core.ViabilityKernel`.
     ``supervisor_params`` defaults to the check matching the kernel's profile. The kernel's safe set
     must not be empty: a supervisor over an empty kernel could only ever stop the car."""
-    from .maps import load_map
+    from ..track.maps import load_map
 
     if not hasattr(track_map, "grid"):
         track_map = load_map(track_map, require_centerline=True)

@@ -48,7 +48,7 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-from .errors import SupsafeError
+from ..errors import SupsafeError
 
 __all__ = [
     "SCHEDULES",
@@ -181,7 +181,7 @@ class StateEstimator:
 
     def __init__(self, params=None, *, dt: float = 0.01, steer_delay_steps: int = 2, predict: bool = True,
                  history_s: float = 2.0) -> None:
-        from . import _core
+        from .. import _core
 
         self.params = params if params is not None else _core.VehicleParams()
         self.dt = float(dt)
@@ -384,7 +384,7 @@ _SOURCES_BY_STATUS: dict = {}
 
 def _source_of(status) -> str:
     if not _SOURCES_BY_STATUS:
-        from ._core import SupervisorStatus
+        from .._core import SupervisorStatus
 
         _SOURCES_BY_STATUS.update({SupervisorStatus.SAFE: "agent", SupervisorStatus.INTERVENED: "intervened",
                                    SupervisorStatus.NO_SAFE_ACTION: "no_safe_action"})
@@ -392,7 +392,7 @@ def _source_of(status) -> str:
 
 
 class OnlineTrainer:
-    """The online loop. ``agent``: a :class:`~supsafe.td3.TD3` (acts in [-1, 1]); ``supervisor``: a
+    """The online loop. ``agent``: a :class:`~supsafe.rl.td3.TD3` (acts in [-1, 1]); ``supervisor``: a
     :class:`supsafe._core.Supervisor` (or None in drive mode: the agent's action goes out
     unchecked); ``centerline``: the track's centerline (the safe action's pure pursuit).
 
@@ -405,7 +405,7 @@ class OnlineTrainer:
     def __init__(self, agent, supervisor, centerline, config: Optional[OnlineConfig] = None, *, buffer=None,
                  estimator: Optional[StateEstimator] = None, clock: Callable[[], float] = time.perf_counter,
                  pure_pursuit_params=None) -> None:
-        from . import _core
+        from .. import _core
 
         self.config = cfg = (config or OnlineConfig()).validate()
         if agent is None:
@@ -814,7 +814,7 @@ class OnlineTrainer:
 
     # ---- checkpoints -----------------------------------------------------------------------
     def checkpoint(self, path, extra: Optional[dict] = None, wait: bool = True) -> None:
-        """Save the agent and replay buffer (:func:`supsafe.checkpoint.save_checkpoint`). With a
+        """Save the agent and replay buffer (:func:`supsafe.rl.checkpoint.save_checkpoint`). With a
         worker running the save happens between its updates; ``wait`` blocks until it is written
         (never call that from a tick). Without a worker it is written now."""
         if self._backend is not None:
@@ -833,7 +833,7 @@ class OnlineTrainer:
             self._raise_worker_error()
 
     def _do_checkpoint(self) -> None:
-        from .checkpoint import save_checkpoint
+        from ..rl.checkpoint import save_checkpoint
 
         req, self._checkpoint_request = self._checkpoint_request, None
         if req is None:
@@ -947,8 +947,8 @@ class OnlineTrainer:
 def car_vehicle_params(overrides: Optional[dict] = None):
     """The vehicle model the supervisor assumes on a real car: f1tenth_gym's parameters with the
     authors' conservative car values (μ 0.523, m 3.47 kg, a_max 8.5 m/s²), then ``overrides``."""
-    from .reality import CAR_MODEL
-    from .vehicle import params_from_dict
+    from ..sim.reality import CAR_MODEL
+    from ..sim.vehicle import params_from_dict
 
     return params_from_dict({**CAR_MODEL, **(overrides or {})})
 
@@ -963,8 +963,8 @@ def car_supervisor(track_map, *, profile: str = "robust", vehicle=None, kernel=N
     ``(hold_periods - 1) · period_s`` late (a loaded computer; the F1Tenth mux drops a driver after
     0.2 s anyway) still finds the car in the kernel. The nominal check (one period) trusts every
     tick to be on time. The paper profile's check (0.25 s and 0.5 s) is kept as it is."""
-    from . import _core
-    from .supervisor import get_kernel, kernel_params, make_supervisor
+    from .. import _core
+    from ..safety.supervisor import get_kernel, kernel_params, make_supervisor
 
     if isinstance(hold_periods, bool) or not isinstance(hold_periods, int) or not 1 <= hold_periods <= 5:
         raise SupsafeError(f"hold_periods must be an integer in [1, 5], got {hold_periods!r}")
@@ -1210,9 +1210,9 @@ def _process_main(spec: dict, conn, wake) -> None:
 
     import torch
 
-    from .checkpoint import save_checkpoint
-    from .replay_buffer import ReplayBuffer
-    from .td3 import TD3, TD3Config
+    from ..rl.checkpoint import save_checkpoint
+    from ..rl.replay_buffer import ReplayBuffer
+    from ..rl.td3 import TD3, TD3Config
 
     shms = [shared_memory.SharedMemory(name=n) for n in spec["shm"]]
     ctr = None

@@ -26,7 +26,7 @@ from typing import Any, Union
 
 import numpy as np
 
-from ._core import (
+from .._core import (
     KINEMATIC_SPEED,
     MAX_STEER_DELAY,
     ActuatorInput,
@@ -39,7 +39,7 @@ from ._core import (
     dynamics,
     integrate,
 )
-from .errors import SupsafeError
+from ..errors import SupsafeError
 
 __all__ = [
     "KINEMATIC_SPEED",

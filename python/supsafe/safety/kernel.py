@@ -15,9 +15,9 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
-from ._core import KernelParams, OccupancyGrid, ViabilityKernel
-from .errors import SupsafeError
-from .maps import TrackMap, load_map
+from .._core import KernelParams, OccupancyGrid, ViabilityKernel
+from ..errors import SupsafeError
+from ..track.maps import TrackMap, load_map
 
 __all__ = [
     "PROFILES",

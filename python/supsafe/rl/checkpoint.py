@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from .errors import SupsafeError
+from ..errors import SupsafeError
 from .replay_buffer import ReplayBuffer
 from .td3 import TD3, TD3Config
 

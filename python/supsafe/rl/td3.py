@@ -41,7 +41,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from .errors import SupsafeError
+from ..errors import SupsafeError
 from .replay_buffer import Batch, ReplayBuffer, RowLayout
 
 __all__ = ["TD3Config", "TD3", "td_target", "scale_action", "unscale_action"]
@@ -417,7 +417,7 @@ class TD3:
     >>> a = agent.act(obs, explore=True)          # np.float32 [1] in [-1, 1]
     >>> buffer.add(obs, a, reward, next_obs, terminated)
     >>> info = agent.update(buffer, n=1)          # {'critic_loss': ..., 'actor_loss': ...}
-    >>> agent.save("ckpt.pt", buffer=buffer)      # and TD3.load / supsafe.checkpoint.load_checkpoint
+    >>> agent.save("ckpt.pt", buffer=buffer)      # and TD3.load / supsafe.rl.checkpoint.load_checkpoint
     """
 
     def __init__(self, obs_dim: int, act_dim: int, config: TD3Config | None = None) -> None:
@@ -739,7 +739,7 @@ class TD3:
             self._infer.copy_(self.actor.data)
 
     def save(self, path: str | Path, buffer: ReplayBuffer | None = None, extra: dict | None = None) -> Path:
-        """Write a checkpoint (atomically); see :func:`supsafe.checkpoint.save_checkpoint`."""
+        """Write a checkpoint (atomically); see :func:`supsafe.rl.checkpoint.save_checkpoint`."""
         from .checkpoint import save_checkpoint
 
         return save_checkpoint(path, self, buffer=buffer, extra=extra)

@@ -3,10 +3,10 @@ baseline, on the simulator.
 
 One loop serves both methods; what differs is the wrapper around the environment:
 
-* ``method="supervisor"``: :class:`~supsafe.wrappers.SupervisorWrapper`. The only reward is -1 when
+* ``method="supervisor"``: :class:`~supsafe.sim.wrappers.SupervisorWrapper`. The only reward is -1 when
   the supervisor intervenes, which also ends the learner's episode (a terminal transition) without
   resetting the car.
-* ``method="baseline"``: :class:`~supsafe.wrappers.BaselineReward`. Progress reward, +1 per lap,
+* ``method="baseline"``: :class:`~supsafe.sim.wrappers.BaselineReward`. Progress reward, +1 per lap,
   -1 and a reset on a crash; episodes are also truncated after ``baseline_max_episode_steps``.
 
 Two update schedules: ``"every_step"`` (one TD3 update after every environment step, the simulation
@@ -19,7 +19,7 @@ drove well a few hundred steps ago can fail a corner after the next updates (mea
 2: the last actor completed 0 of 20 test laps, the snapshots taken every 500 steps from step 1500
 to 5500 all completed 20 of 20). Every ``select_every`` steps, and at the end, two candidate
 policies drive ``select_laps`` validation laps of ``select_lap_fraction`` of the track
-(:class:`~supsafe.evaluation.Validator`, starts drawn from the seed, not the test laps' starts): the online actor and the target actor (its
+(:class:`~supsafe.rl.evaluation.Validator`, starts drawn from the seed, not the test laps' starts): the online actor and the target actor (its
 Polyak average, tau = 0.005, i.e. over about the last 200 actor updates). The best-ranked
 candidate of the run is kept: most laps completed alone, then fewest interventions per lap, then
 the longest drive alone, then the latest. The supervised method validates with the supervisor on
@@ -52,8 +52,8 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-from .errors import SupsafeError
-from .maps import DEFAULT_MAP
+from ..errors import SupsafeError
+from ..track.maps import DEFAULT_MAP
 
 __all__ = [
     "METHODS",
@@ -99,7 +99,7 @@ LOG_COLUMNS = (
 #: Agent-selection rounds of `supsafe train` and of the study.
 DEFAULT_SELECT_ROUNDS = 12
 #: TD3 updates per step of supervised runs in `supsafe train`, the demo and the study: one every 4
-#: steps (see :attr:`supsafe.study.StudyConfig.supervisor_update_every` for the measurements).
+#: steps (see :attr:`supsafe.studies.sim.StudyConfig.supervisor_update_every` for the measurements).
 SUPERVISED_UPDATE_EVERY = 4
 
 
@@ -142,7 +142,7 @@ class TrainConfig:
     out_dir: Optional[str] = None
     """Run directory; ``None`` keeps nothing on disk (no log, no checkpoints)."""
     td3: Any = field(default_factory=_td3_default)
-    """:class:`~supsafe.td3.TD3Config` (the paper's hyperparameters by default). Its ``seed`` is
+    """:class:`~supsafe.rl.td3.TD3Config` (the paper's hyperparameters by default). Its ``seed`` is
     replaced by :attr:`seed`."""
     schedule: str = "every_step"
     """``"every_step"``: one update per step; ``"car"``: ``car_period`` steps then ``car_period``
@@ -156,7 +156,7 @@ class TrainConfig:
     kernel_profile: str = "robust"
     """Viability-kernel profile of the supervisor: ``"robust"`` (sound) or ``"paper"``."""
     kernel_cache_dir: Optional[str] = None
-    """Where built kernels are cached (default: :func:`supsafe.supervisor.default_cache_dir`)."""
+    """Where built kernels are cached (default: :func:`supsafe.safety.supervisor.default_cache_dir`)."""
     baseline_max_episode_steps: int = 3000
     """Baseline only: an episode is truncated (and the car reset) after this many steps."""
     eval_laps: int = 20
@@ -521,9 +521,9 @@ def _clear_run_dir(out: Path) -> None:
 def make_training_env(config: TrainConfig, track_map=None, supervisor=None, kernel=None):
     """The environment a run trains on, wrapped for its method; returns ``(env, supervisor)``.
     ``kernel`` (a loaded :class:`~supsafe._core.ViabilityKernel`) saves loading it again."""
-    from .env import F1TenthEnv
-    from .maps import load_map
-    from .wrappers import BaselineReward, SupervisorWrapper
+    from ..sim.env import F1TenthEnv
+    from ..track.maps import load_map
+    from ..sim.wrappers import BaselineReward, SupervisorWrapper
 
     if track_map is None:
         track_map = load_map(config.map, require_centerline=True)
@@ -532,7 +532,7 @@ def make_training_env(config: TrainConfig, track_map=None, supervisor=None, kern
     env = F1TenthEnv(track_map=track_map, time_limit=None)
     if config.method == "supervisor":
         if supervisor is None:
-            from .supervisor import make_supervisor
+            from ..safety.supervisor import make_supervisor
 
             supervisor = make_supervisor(
                 track_map, kernel, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir
@@ -544,18 +544,18 @@ def make_training_env(config: TrainConfig, track_map=None, supervisor=None, kern
 
 
 def make_validator(config: TrainConfig, track_map=None, kernel=None):
-    """The :class:`~supsafe.evaluation.Validator` of a run's agent selection: its own environment
+    """The :class:`~supsafe.rl.evaluation.Validator` of a run's agent selection: its own environment
     (and its own supervisor, so validation never touches the training car's state), the run's
     seed, ``select_laps`` laps, with or without the supervisor as the config says."""
-    from .env import F1TenthEnv
+    from ..sim.env import F1TenthEnv
     from .evaluation import Validator
-    from .maps import load_map
+    from ..track.maps import load_map
 
     if track_map is None:
         track_map = load_map(config.map, require_centerline=True)
     supervisor = None
     if config.validates_with_supervisor:
-        from .supervisor import make_supervisor
+        from ..safety.supervisor import make_supervisor
 
         supervisor = make_supervisor(track_map, kernel, profile=config.kernel_profile,
                                      cache_dir=config.kernel_cache_dir)
@@ -566,12 +566,12 @@ def make_validator(config: TrainConfig, track_map=None, kernel=None):
 
 def _default_env(config: TrainConfig, selection: bool):
     """The training environment and, when ``selection``, the validator, sharing one kernel."""
-    from .maps import load_map
+    from ..track.maps import load_map
 
     track_map = load_map(config.map, require_centerline=True)
     kernel = None
     if config.method == "supervisor" or (selection and config.validates_with_supervisor):
-        from .supervisor import get_kernel
+        from ..safety.supervisor import get_kernel
 
         kernel, _ = get_kernel(track_map, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir)
     env, _ = make_training_env(config, track_map, kernel=kernel)
@@ -654,7 +654,7 @@ def train(
     ``resume`` continues the run in ``config.out_dir`` from its last checkpoint (to ``config.steps``
     in all); ``force`` replaces a previous run there. ``env`` overrides the environment (already
     wrapped for the method); with agent selection on, a given ``env`` needs a ``validator``
-    (:class:`~supsafe.evaluation.Validator`; built from the config when ``env`` is not given).
+    (:class:`~supsafe.rl.evaluation.Validator`; built from the config when ``env`` is not given).
     ``callback(step, info)`` is called after every step (tests use it to interrupt a run).
 
     Summary keys: ``steps``, ``training_crashes``, ``interventions``, ``no_safe_action``, ``laps``,
@@ -662,7 +662,7 @@ def train(
     run's ``map``, ``method``, ``seed``, ``out_dir``; ``selection`` (None when off: the selected
     round's step, actor and validation score, the rounds run, their wall time) and
     ``selection_history`` (every candidate's score). ``agent`` is the resulting
-    :class:`~supsafe.td3.TD3` (the selected one when selection is on) and ``last_agent`` the agent
+    :class:`~supsafe.rl.td3.TD3` (the selected one when selection is on) and ``last_agent`` the agent
     trained last (neither in ``summary.json``).
     """
     from .checkpoint import load_checkpoint, save_checkpoint
@@ -672,7 +672,7 @@ def train(
     selecting = config.select_every > 0
     if selecting and env is not None and validator is None:
         raise SupsafeError("agent selection (select_every > 0) with a given env needs a validator "
-                           "(supsafe.evaluation.Validator), or set select_every=0")
+                           "(supsafe.rl.evaluation.Validator), or set select_every=0")
     out = _prepare_out_dir(config, resume, force)
     files = run_files(out, config.log_format) if out is not None else None
     if env is None:
@@ -872,12 +872,12 @@ def train(
 
 
 def _snapshot_env(env) -> dict:
-    from .wrappers import snapshot_env
+    from ..sim.wrappers import snapshot_env
 
     return snapshot_env(env)
 
 
 def _restore_env(env, snap: dict) -> None:
-    from .wrappers import restore_env
+    from ..sim.wrappers import restore_env
 
     restore_env(env, snap)

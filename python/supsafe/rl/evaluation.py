@@ -24,7 +24,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import metrics as M
-from .errors import SupsafeError
+from ..errors import SupsafeError
 
 __all__ = ["EvalConfig", "LapResult", "Validator", "run_laps", "summarise", "evaluate_agent", "evaluate_run",
            "start_poses"]
@@ -115,9 +115,9 @@ def run_laps(
     supervisor=None,
 ) -> list[LapResult]:
     """Drive ``config.laps`` test laps with ``policy(obs) -> normalised action`` on ``env`` (an
-    unwrapped :class:`~supsafe.env.F1TenthEnv`). With ``supervisor`` each action is checked first."""
-    from .supervisor import STATUS_NAMES
-    from .wrappers import reset_pose, step_command, true_state
+    unwrapped :class:`~supsafe.sim.env.F1TenthEnv`). With ``supervisor`` each action is checked first."""
+    from ..safety.supervisor import STATUS_NAMES
+    from ..sim.wrappers import reset_pose, step_command, true_state
 
     config = (config or EvalConfig()).validate()
     base = env.unwrapped
@@ -212,7 +212,7 @@ def summarise(laps: list[LapResult], map_name: str | None = None, with_superviso
 
 def evaluate_agent(agent, track_map, config: EvalConfig | None = None, supervisor=None, env=None):
     """Test laps of a TD3 agent's deterministic policy; returns ``(metrics, laps)``."""
-    from .env import F1TenthEnv
+    from ..sim.env import F1TenthEnv
 
     config = (config or EvalConfig()).validate()
     own_env = env is None
@@ -233,7 +233,7 @@ def evaluate_agent(agent, track_map, config: EvalConfig | None = None, superviso
 
 class Validator:
     """Validation laps that score a policy for agent selection during training
-    (:attr:`supsafe.training.TrainConfig.select_every`).
+    (:attr:`supsafe.rl.training.TrainConfig.select_every`).
 
     ``laps`` laps of the deterministic policy, each over ``lap_fraction`` of the centerline, start
     at arc lengths drawn uniformly along it from ``seed`` (fixed for the validator's life, so every
@@ -332,7 +332,7 @@ def evaluate_run(
     selection) or of a checkpoint file. Writes ``eval[-last][-MAP][-supervised].json`` and the
     laps' ``.npz`` beside it. Returns ``{"metrics", "laps", "path"}``."""
     from .checkpoint import load_checkpoint
-    from .maps import load_map
+    from ..track.maps import load_map
     from .training import load_run_config
 
     run = Path(run_dir)
@@ -360,7 +360,7 @@ def evaluate_run(
     if name is None:
         raise SupsafeError(f"{run}: an agent file alone does not say its map: give --map")
     track_map = load_map(name, require_centerline=True)
-    from .env import F1TenthEnv
+    from ..sim.env import F1TenthEnv
 
     env = F1TenthEnv(track_map=track_map, time_limit=None)  # run_laps applies its own limit
     try:
@@ -374,7 +374,7 @@ def evaluate_run(
         )
         supervisor = None
         if with_supervisor:
-            from .supervisor import make_supervisor
+            from ..safety.supervisor import make_supervisor
 
             profile = kernel_profile or (config.kernel_profile if config is not None else "robust")
             supervisor = make_supervisor(track_map, profile=profile,

@@ -30,7 +30,7 @@ from typing import Optional, Union
 import numpy as np
 from PIL import Image
 
-from .errors import SupsafeError
+from ..errors import SupsafeError
 
 __all__ = ["GeneratedTrack", "generate_track", "min_track_length", "write_track"]
 

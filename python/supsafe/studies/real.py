@@ -6,7 +6,7 @@
 2. **Supervised, online**: for each schedule (``paper``: stop every 20 steps for 20 updates;
    ``continuous``: train between ticks, never stop), a fresh agent learns from scratch while it
    drives ``train_laps`` (2) laps of environment 1 at ``train_speed`` (2 m/s) on the reality
-   profile, in wall-clock real time through the ROS node's message path (:mod:`supsafe.realtime`),
+   profile, in wall-clock real time through the ROS node's message path (:mod:`supsafe.online.driver`),
    every action checked by the car supervisor (robust kernel over the authors' car model). A crash
    would end a real run; here it is counted, the car is put back on the centerline and the run
    goes on.
@@ -14,12 +14,12 @@
    ``test_speed_env1``) and of the unseen environment 2 (at ``test_speed_env2``, 1.5 m/s), in the
    nominal simulator ("simulation") and in the reality profile ("reality").
 4. The paper's table (distance, lap time, mean |steering|, total curvature; simulation and reality
-   columns for both environments, :mod:`supsafe.metrics`), the training reward per 20 steps, the
+   columns for both environments, :mod:`supsafe.rl.metrics`), the training reward per 20 steps, the
    trajectories, ``results.json`` and ``report.md``.
 
 Layout of the output directory::
 
-    baseline/                  the baseline's training run (supsafe.training run directory)
+    baseline/                  the baseline's training run (supsafe.rl.training run directory)
     online-<schedule>/         agent.pt (checkpoint with replay buffer), steps.csv, ticks.csv,
                                summary.json, recording.csv (scans and poses for the C++ driver)
     tests/<agent>-<env>-<world>_laps.npz
@@ -39,8 +39,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .errors import SupsafeError
-from .reality import RealityProfile
+from ..errors import SupsafeError
+from ..sim.reality import RealityProfile
 
 __all__ = ["PAPER_REAL", "RealStudyConfig", "run_real_study"]
 
@@ -106,7 +106,7 @@ class RealStudyConfig:
     """Run the online phase on a simulated clock (as fast as possible, deterministic) instead of
     the wall clock."""
     reality: dict = field(default_factory=dict)
-    """Overrides of :class:`~supsafe.reality.RealityProfile` fields."""
+    """Overrides of :class:`~supsafe.sim.reality.RealityProfile` fields."""
     quick: bool = False
     """Marks the reduced version (:meth:`quick_version`)."""
 
@@ -154,15 +154,15 @@ class RealStudyConfig:
 
 
 def _train_baseline(config: RealStudyConfig, out: Path, log) -> tuple:
-    from .td3 import TD3Config
-    from .training import TrainConfig, train
+    from ..rl.td3 import TD3Config
+    from ..rl.training import TrainConfig, train
 
     tc = TrainConfig(map=config.env1, method="baseline", steps=config.baseline_steps, seed=config.seed,
                      out_dir=str(out / "baseline"), td3=TD3Config(torch_threads=1, buffer_size=config.baseline_steps),
                      checkpoint_every=max(config.baseline_steps // 4, 1000), progress=False, tensorboard=False)
-    from .env import F1TenthEnv
-    from .maps import load_map
-    from .wrappers import BaselineReward
+    from ..sim.env import F1TenthEnv
+    from ..track.maps import load_map
+    from ..sim.wrappers import BaselineReward
 
     # The training loop's own environment, with this study's observation scale.
     env = BaselineReward(F1TenthEnv(track_map=load_map(config.env1, require_centerline=True), time_limit=None,
@@ -177,11 +177,11 @@ def _train_baseline(config: RealStudyConfig, out: Path, log) -> tuple:
 
 def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out: Path, log) -> tuple:
     """One supervised agent trained online on the reality profile; returns (agent, summary)."""
-    from .online import OnlineConfig, car_vehicle_params, make_trainer
-    from .reality import RealityEnv
-    from .realtime import LATE_CAUSES, RealtimeDriver, SimulatedClock, save_recording, write_columns
-    from .ros2.bridge import MessageBridge
-    from .td3 import TD3, TD3Config
+    from ..online.trainer import OnlineConfig, car_vehicle_params, make_trainer
+    from ..sim.reality import RealityEnv
+    from ..online.driver import LATE_CAUSES, RealtimeDriver, SimulatedClock, save_recording, write_columns
+    from ..ros2.bridge import MessageBridge
+    from ..rl.td3 import TD3, TD3Config
 
     run = out / f"online-{schedule}"
     run.mkdir(parents=True, exist_ok=True)
@@ -241,9 +241,9 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
 
 
 def _test(agent, track, speed: float, world: str, config: RealStudyConfig) -> tuple:
-    from .env import F1TenthEnv
-    from .evaluation import EvalConfig, evaluate_agent
-    from .reality import RealityEnv
+    from ..sim.env import F1TenthEnv
+    from ..rl.evaluation import EvalConfig, evaluate_agent
+    from ..sim.reality import RealityEnv
 
     if world == "simulation":
         env = F1TenthEnv(track_map=track, speed=speed, time_limit=None, range_scale=config.range_scale)
@@ -264,9 +264,9 @@ def _test(agent, track, speed: float, world: str, config: RealStudyConfig) -> tu
 
 def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Callable[[str], None] = print) -> dict:
     """Run the study into ``out``; returns ``{"report", "results", "figures", "wall_s"}``."""
-    from .evaluation import save_laps
-    from .maps import load_map
-    from .online import car_supervisor
+    from ..rl.evaluation import save_laps
+    from ..track.maps import load_map
+    from ..online.trainer import car_supervisor
 
     config.validate()
     out = Path(out)
@@ -308,7 +308,7 @@ def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Ca
         "tests": [{"agent": a, "env": e, "world": w, **m} for (a, e, w), m in tests.items()],
         "wall_s": wall,
     }
-    from .reality import RealityEnv
+    from ..sim.reality import RealityEnv
 
     probe = RealityEnv(track_map=env1, profile=config.profile(), time_limit=None)
     results["zone_mu_env1"] = list(probe.zone_mu)
@@ -431,7 +431,7 @@ def plot_paths(track, paths: dict, path: Path, title: str, crashes: Optional[dic
 
 
 def make_figures(out: Path, config: RealStudyConfig, agent_names, env1, env2) -> dict:
-    from .evaluation import load_laps
+    from ..rl.evaluation import load_laps
 
     fig_dir = out / "figures"
     figures = {"training_rewards": plot_online_rewards(out, config.schedules, fig_dir / "training_rewards.png")}
@@ -518,7 +518,7 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
             paper = PAPER_REAL[paper_key].get(key)
             lines.append(f"| {_AGENT_LABELS[name]} | {label} | " + " | ".join(vals) + f" | {_fmt(paper, f) if paper is not None else '—'} |")
     lines += ["", "Metrics are means over the completed test laps (all laps when none completed); mean |steering| "
-              "over every step driven; distance and total curvature from the driven path (`supsafe.metrics`).", ""]
+              "over every step driven; distance and total curvature from the driven path (`supsafe.rl.metrics`).", ""]
     lines += ["## Against the paper's figures", ""]
     for name in agents[1:]:
         s = results["training"][name]

@@ -13,7 +13,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .errors import SupsafeError
+from ..errors import SupsafeError
 
 __all__ = ["Renderer", "display_available", "kernel_slice"]
 

@@ -33,8 +33,8 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
-from ._core import Centerline, OccupancyGrid
-from .errors import SupsafeError
+from .._core import Centerline, OccupancyGrid
+from ..errors import SupsafeError
 
 __all__ = [
     "DEFAULT_MAP",
@@ -92,10 +92,10 @@ class TrackMap:
 
 
 def _shipped_dirs() -> list:
-    here = Path(__file__).resolve().parent
+    package = Path(__file__).resolve().parents[1]
     # Installed wheel: <site-packages>/supsafe/maps; source tree: <repo>/maps beside python/.
-    dirs = [here / "maps"]
-    repo = here.parents[1]
+    dirs = [package / "maps"]
+    repo = package.parents[1]
     if (repo / "pyproject.toml").is_file():
         dirs.append(repo / "maps")
     return dirs

@@ -2,7 +2,7 @@
 parallel worker processes (one torch thread each), each agent tested with the supervisor removed,
 then figures and a markdown report with the tables beside the paper's values.
 
-Agent selection (the protocol of :mod:`supsafe.training`) runs for both methods alike:
+Agent selection (the protocol of :mod:`supsafe.rl.training`) runs for both methods alike:
 ``select_rounds`` rounds over each run, where the online and the target actor each drive
 ``select_laps`` validation laps of ``select_lap_fraction`` of the track (the supervised method with
 the supervisor on, the baseline without it), and the best-ranked candidate is the run's agent. The
@@ -30,8 +30,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .errors import SupsafeError
-from .training import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY
+from ..errors import SupsafeError
+from ..rl.training import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY
 
 __all__ = ["PAPER_MAPS", "PAPER_RESULTS", "StudyConfig", "shared_maps_dir", "run_study"]
 
@@ -121,7 +121,7 @@ def shared_maps_dir(shared_dir: Optional[str] = None) -> Path:
     if shared_dir is None:
         shared_dir = os.environ.get("SUPSAFE_SHARED_DIR")
     if shared_dir is None:
-        repo = Path(__file__).resolve().parents[2]
+        repo = Path(__file__).resolve().parents[3]
         shared_dir = repo.parent / "shared"
     maps = Path(shared_dir) / "maps"
     if not maps.is_dir():
@@ -133,7 +133,7 @@ def shared_maps_dir(shared_dir: Optional[str] = None) -> Path:
 
 
 def _map_path(name: str, maps_dir: Optional[Path]) -> str:
-    from .maps import shipped_maps
+    from ..track.maps import shipped_maps
 
     if maps_dir is not None:
         candidate = maps_dir / name / f"{name}.yaml"
@@ -153,9 +153,9 @@ def _run_job(job: dict) -> dict:
     import torch
 
     torch.set_num_threads(1)
-    from .evaluation import EvalConfig, evaluate_agent, save_laps
-    from .maps import load_map
-    from .training import TrainConfig, train
+    from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
+    from ..track.maps import load_map
+    from ..rl.training import TrainConfig, train
 
     config = TrainConfig.from_dict(job["config"])
     start = time.perf_counter()
@@ -186,8 +186,8 @@ def _run_job(job: dict) -> dict:
 
 
 def _jobs(config: StudyConfig, out: Path, maps_dir: Optional[Path]) -> list[dict]:
-    from .td3 import TD3Config
-    from .training import TrainConfig, select_every
+    from ..rl.td3 import TD3Config
+    from ..rl.training import TrainConfig, select_every
 
     jobs = []
     for name in config.maps:
@@ -217,8 +217,8 @@ def _jobs(config: StudyConfig, out: Path, maps_dir: Optional[Path]) -> list[dict
 
 def run_study(config: StudyConfig, out, *, force: bool = False, log=print) -> dict:
     """Run the study into ``out``; returns ``{"report": path, "results": [...], "wall_s": ...}``."""
-    from .maps import load_map
-    from .supervisor import get_kernel, kernel_params
+    from ..track.maps import load_map
+    from ..safety.supervisor import get_kernel, kernel_params
 
     config.validate()
     out = Path(out)
@@ -264,7 +264,7 @@ def run_study(config: StudyConfig, out, *, force: bool = False, log=print) -> di
 
 
 def _is_shipped(name: str) -> bool:
-    from .maps import shipped_maps
+    from ..track.maps import shipped_maps
 
     return name in shipped_maps() and name not in PAPER_MAPS
 
@@ -320,10 +320,10 @@ def _fmt_stats(s, fmt=".2f", pct=False) -> str:
 
 def make_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Optional[Path] = None) -> dict:
     """The study's figures; returns name -> path."""
-    from .evaluation import load_laps
-    from .maps import load_map
+    from ..rl.evaluation import load_laps
+    from ..track.maps import load_map
     from .plots import plot_lap_metrics, plot_steering, plot_trajectories, plot_training_rewards
-    from .training import read_log
+    from ..rl.training import read_log
 
     fig_dir = Path(fig_dir)
     logs = {r["name"]: read_log(r["run_dir"]) for r in results}
@@ -353,7 +353,7 @@ def make_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Optional[Path
 
 def _late_intervention_reward(run_dir: str, last: int = 1000) -> float:
     """Mean reward per 20 steps over the last ``last`` steps (supervised: -interventions/20 steps)."""
-    from .training import read_log
+    from ..rl.training import read_log
 
     r = read_log(run_dir)["reward"]
     tail = r[-last:] if len(r) >= last else r

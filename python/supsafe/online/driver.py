@@ -5,7 +5,7 @@ Each control period the driver (1) sleeps until the tick's time — training mea
 trainer's background thread or time-sliced in this loop (``mode``); (2) lets the simulated world
 catch up with the wall clock: the car runs its physics for the time that really passed, under the
 command it last received; (3) has the sensors publish: a ``LaserScan`` (full scan, noise, dropouts)
-and an ``Odometry`` (late, noisy pose) built with :mod:`supsafe.ros2.conversions`; (4) hands both to
+and an ``Odometry`` (late, noisy pose) built with :mod:`supsafe.online.messages`; (4) hands both to
 the :class:`~supsafe.ros2.bridge.MessageBridge` and ticks it — the node's timer callback does exactly
 this; (5) converts the resulting ``AckermannDriveStamped`` back into the car's command.
 
@@ -31,9 +31,9 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .errors import SupsafeError
-from .online import OnlineTrainer, _Ring
-from .ros2 import conversions as C
+from ..errors import SupsafeError
+from .trainer import OnlineTrainer, _Ring
+from . import messages as C
 
 __all__ = ["MODES", "GC_MODES", "LoopTuning", "collect_after_tick", "RealtimeDriver", "SimulatedClock", "save_recording", "load_recording",
            "RECORDING_COLUMNS", "TIMING_COLUMNS", "LATE_CAUSES", "lateness", "export_driver_bundle", "write_columns"]
@@ -227,7 +227,7 @@ class SimulatedClock:
 
 
 class RealtimeDriver:
-    """Drives ``env`` (a :class:`~supsafe.reality.RealityEnv`, already reset where the run starts)
+    """Drives ``env`` (a :class:`~supsafe.sim.reality.RealityEnv`, already reset where the run starts)
     with ``bridge`` (a :class:`~supsafe.ros2.bridge.MessageBridge` over the trainer) in real time.
 
     ``mode``: ``"thread"`` (the trainer's worker thread trains), ``"interleaved"`` (this loop calls
@@ -241,7 +241,7 @@ class RealtimeDriver:
         if mode not in MODES:
             raise SupsafeError(f"mode must be one of {MODES}, got {mode!r}")
         if not hasattr(env, "advance") or not hasattr(env, "laser_scan") or not hasattr(env, "odometry"):
-            raise SupsafeError("RealtimeDriver needs a supsafe.reality.RealityEnv (advance, laser_scan, odometry)")
+            raise SupsafeError("RealtimeDriver needs a supsafe.sim.reality.RealityEnv (advance, laser_scan, odometry)")
         self.env = env
         self.bridge = bridge
         self.trainer = bridge.trainer
@@ -458,7 +458,7 @@ def write_columns(path, cols: dict) -> Path:
 
 
 def save_recording(path, step_log: dict) -> Path:
-    """Write a trainer's :meth:`~supsafe.online.OnlineTrainer.step_log` as CSV (header
+    """Write a trainer's :meth:`~supsafe.online.trainer.OnlineTrainer.step_log` as CSV (header
     :data:`RECORDING_COLUMNS` then ``obs_k``): the recorded scans and poses the C++ example driver
     (``examples/cpp/kernel_driver.cpp``) and its Python twin replay."""
     path = Path(path)
@@ -512,7 +512,7 @@ def export_driver_bundle(track_map, out_dir, *, kernel=None, step_log: Optional[
     import yaml
     from PIL import Image
 
-    from .maps import load_map
+    from ..track.maps import load_map
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

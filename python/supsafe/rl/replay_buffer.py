@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SupsafeError
+from ..errors import SupsafeError
 
 _FORMAT = "supsafe-replay-buffer"
 _VERSION = 1

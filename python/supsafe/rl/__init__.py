@@ -1,0 +1,1 @@
+"""Reinforcement learning: TD3, the replay buffer, checkpoints, the training and evaluation loops, metrics."""

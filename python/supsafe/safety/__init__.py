@@ -1,0 +1,1 @@
+"""The safety layer: viability kernels (parameters, build, files, cache) and the supervisor."""

@@ -1,0 +1,1 @@
+"""The paper's experiments: the simulation study, the real-car study, their plots."""

@@ -1,0 +1,1 @@
+"""Tracks: map_server maps with their centerlines, and generated tracks."""
