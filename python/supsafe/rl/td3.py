@@ -43,12 +43,19 @@ import torch
 
 from ..errors import SupsafeError
 from .replay_buffer import Batch, ReplayBuffer, RowLayout
+from .serialization import load_state, save_state, to_storable
 
-__all__ = ["TD3Config", "TD3", "td_target", "scale_action", "unscale_action"]
+__all__ = ["TD3Config", "TD3", "td_target", "scale_action", "unscale_action", "CHECKPOINT_FORMAT",
+           "CHECKPOINT_VERSION"]
 
 _FORMAT = "supsafe-td3"
 _VERSION = 1
 _TWIN = 2  # number of critics
+
+#: The file of :meth:`TD3.save`: the agent's state, optionally its replay buffer, and the caller's
+#: ``extra`` values (read back by :func:`supsafe.rl.checkpoint.load_checkpoint`).
+CHECKPOINT_FORMAT = "supsafe-checkpoint"
+CHECKPOINT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -739,18 +746,49 @@ class TD3:
             self._infer.copy_(self.actor.data)
 
     def save(self, path: str | Path, buffer: ReplayBuffer | None = None, extra: dict | None = None) -> Path:
-        """Write a checkpoint (atomically); see :func:`supsafe.rl.checkpoint.save_checkpoint`."""
-        from .checkpoint import save_checkpoint
-
-        return save_checkpoint(path, self, buffer=buffer, extra=extra)
+        """Write a checkpoint atomically: this agent, optionally its replay ``buffer``, and ``extra``
+        (plain values: numbers, strings, lists, dicts, numpy arrays, tensors; e.g. a training loop's
+        counters). Read it with :meth:`load` or :func:`supsafe.rl.checkpoint.load_checkpoint`."""
+        if buffer is not None and (buffer.obs_dim, buffer.act_dim) != (self.obs_dim, self.act_dim):
+            raise SupsafeError(
+                f"checkpoint: buffer sizes obs {buffer.obs_dim} / action {buffer.act_dim} do not match the "
+                f"agent's {self.obs_dim} / {self.act_dim}"
+            )
+        payload = {
+            "agent": self.state_dict(),
+            "buffer": None if buffer is None else to_storable(buffer.state_dict()),
+            "extra": to_storable(dict(extra or {})),
+        }
+        return save_state(path, payload, kind=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION)
 
     @classmethod
     def load(cls, path: str | Path, obs_dim: int | None = None, act_dim: int | None = None, **overrides) -> "TD3":
         """The agent of a checkpoint; ``obs_dim``/``act_dim`` given are checked against it.
         ``overrides`` replace run-time config fields (``device``, ``torch_threads``)."""
-        from .checkpoint import load_checkpoint
+        payload = load_state(path, kind=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION, what="checkpoint")
+        return cls.from_state_dict(payload["agent"], obs_dim, act_dim, source=path, **overrides)
 
-        return load_checkpoint(path, obs_dim=obs_dim, act_dim=act_dim, **overrides).agent
+    @classmethod
+    def from_state_dict(cls, state: dict, obs_dim: int | None = None, act_dim: int | None = None, *,
+                        source: str | Path = "the state", **overrides: Any) -> "TD3":
+        """A new agent restored from :meth:`state_dict`. ``obs_dim``/``act_dim``, when given (the
+        environment's sizes), must match the state's, else :class:`SupsafeError` says which differs
+        (naming ``source``, e.g. the checkpoint's path). ``overrides`` replace config fields that do
+        not change the learned function (``device``, ``torch_threads``)."""
+        for name, want in (("obs_dim", obs_dim), ("act_dim", act_dim)):
+            if want is not None and state.get(name) != want:
+                what = "observations" if name == "obs_dim" else "actions"
+                raise SupsafeError(
+                    f"checkpoint: {source} was made for {what} of size {state.get(name)}, "
+                    f"but the environment has {want}"
+                )
+        allowed = {"device", "torch_threads"}
+        if set(overrides) - allowed:
+            raise SupsafeError(f"checkpoint: only {sorted(allowed)} can be overridden, got {sorted(overrides)}")
+        config = TD3Config.from_dict({**state["config"], **overrides})
+        agent = cls(state["obs_dim"], state["act_dim"], config)
+        agent.load_state_dict(state)
+        return agent
 
 
 _DENORMAL, _ONE = np.float32(1e-40), np.float32(1.0)
