@@ -116,7 +116,7 @@ def run_laps(
 ) -> list[LapResult]:
     """Drive ``config.laps`` test laps with ``policy(obs) -> normalised action`` on ``env`` (an
     unwrapped :class:`~supsafe.sim.env.F1TenthEnv`). With ``supervisor`` each action is checked first."""
-    from ..safety.supervisor import STATUS_NAMES
+    from ..safety.supervised_action import STATUS_NAMES
     from ..sim.wrappers import reset_pose, step_command, true_state
 
     config = (config or EvalConfig()).validate()

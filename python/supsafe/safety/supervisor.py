@@ -20,24 +20,9 @@ from typing import Optional, Union
 from .. import _core
 from ..errors import SupsafeError
 
-__all__ = ["default_cache_dir", "kernel_params", "kernel_cache_path", "get_kernel", "make_supervisor", "STATUS_NAMES"]
+__all__ = ["default_cache_dir", "kernel_params", "kernel_cache_path", "get_kernel", "make_supervisor"]
 
 PathLike = Union[str, "os.PathLike[str]"]
-
-#: Supervisor status -> the name used in logs and ``info`` dicts.
-STATUS_NAMES = {
-    _core.SupervisorStatus.SAFE: "safe",
-    _core.SupervisorStatus.INTERVENED: "intervened",
-    _core.SupervisorStatus.NO_SAFE_ACTION: "no_safe_action",
-}
-FALLBACK_NAMES = {
-    _core.Fallback.NONE: "none",
-    _core.Fallback.PURE_PURSUIT: "pure_pursuit",
-    _core.Fallback.NEAREST_MODE: "nearest_mode",
-    _core.Fallback.CONTINUE: "continue",
-    _core.Fallback.STOP: "stop",
-}
-
 
 def default_cache_dir() -> Path:
     """``$SUPSAFE_CACHE_DIR``, else ``$XDG_CACHE_HOME/supsafe/kernels``, else ``~/.cache/supsafe/kernels``."""

@@ -24,6 +24,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..errors import SupsafeError
+from ..safety.supervised_action import supervise_action
 
 __all__ = [
     "SupervisorWrapper",
@@ -80,30 +81,26 @@ class SupervisorWrapper(gym.Wrapper):
         return obs, info
 
     def step(self, action):
-        from ..safety.supervisor import FALLBACK_NAMES, STATUS_NAMES
-
-        a = np.asarray(action, dtype=np.float32).reshape(-1)
-        agent_norm = float(np.clip(a[0], -1.0, 1.0)) if np.isfinite(a[0]) else float("nan")
-        decision = self.supervisor.supervise(true_state(self.env), agent_norm * self._max_steer, self._speed)
-        obs, _, terminated, truncated, info = step_command(self.env, decision.steer, decision.speed)
-        status = STATUS_NAMES[decision.status]
-        intervened = bool(decision.intervened)
+        # float32: the action space's type, whatever the agent hands in
+        act = supervise_action(self.supervisor, true_state(self.env), np.asarray(action, dtype=np.float32),
+                               max_steer=self._max_steer, speed=self._speed)
+        obs, _, terminated, truncated, info = step_command(self.env, act.steer, act.speed)
         # The environment terminates only on a collision (sticky within a step: a crash in any
         # physics step of the period counts even if the last one is clear).
         collision = bool(info.get("collision", False) or terminated)
         info["collision"] = collision
         self.steps += 1
-        self.interventions += intervened
-        self.no_safe_action += status == "no_safe_action"
+        self.interventions += act.intervened
+        self.no_safe_action += act.status == "no_safe_action"
         self.crashes += collision
-        reward = -1.0 if (intervened or collision) else 0.0
+        reward = -1.0 if (act.intervened or collision) else 0.0
         laps = int(info.get("laps", 0))
-        info["agent_action"] = np.array([agent_norm], dtype=np.float32)
-        info["applied_action"] = np.array([decision.steer / self._max_steer], dtype=np.float32)
-        info["applied_speed"] = float(decision.speed)
-        info["intervened"] = intervened
-        info["supervisor_status"] = status
-        info["fallback"] = FALLBACK_NAMES[decision.fallback]
+        info["agent_action"] = np.array([act.agent_steer], dtype=np.float32)
+        info["applied_action"] = np.array([act.steer / self._max_steer], dtype=np.float32)
+        info["applied_speed"] = act.speed
+        info["intervened"] = act.intervened
+        info["supervisor_status"] = act.status
+        info["fallback"] = act.fallback
         info["lap_completed"] = laps > self._last_laps
         self._last_laps = laps
         self._last_obs = np.array(obs, copy=True)
@@ -111,7 +108,7 @@ class SupervisorWrapper(gym.Wrapper):
             # The environment ended the car's episode (a crash, a time limit): reset it for real.
             self._continue = False
             terminated = bool(terminated or collision)
-        elif intervened:
+        elif act.intervened:
             self._continue = True
             terminated = True
         return obs, reward, terminated, truncated, info
