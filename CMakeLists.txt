@@ -11,6 +11,8 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 option(SUPSAFE_BUILD_PYTHON "Build the pybind11 module supsafe._core" ON)
 option(SUPSAFE_BUILD_TESTS "Build the C++ tests and register the Python tests with ctest" ON)
+# SUPSAFE_SANITIZE (address,undefined | thread) and SUPSAFE_BUILD_FUZZERS: see the file.
+include(cmake/Sanitizers.cmake)
 
 # Eigen: a system install (libeigen3-dev) or the cmeel-eigen wheel, whose config lives under
 # site-packages/cmeel.prefix. Ask the Python that builds us where that is.
@@ -87,4 +89,7 @@ endif()
 if(SUPSAFE_BUILD_TESTS AND NOT SKBUILD)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(SUPSAFE_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()
