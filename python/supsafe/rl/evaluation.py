@@ -23,8 +23,15 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from . import metrics as M
 from ..errors import SupsafeError
+from ..safety.supervised_action import normalised_steer, supervise_action
+from ..safety.supervisor import make_supervisor
+from ..sim.env import F1TenthEnv
+from ..sim.wrappers import reset_pose, step_command, true_state
+from ..track.maps import load_map
+from . import metrics as M
+from .checkpoint import load_checkpoint
+from .run_dir import AGENT_FILE, CHECKPOINT_FILE, LAST_AGENT_FILE, load_run_config
 
 __all__ = ["EvalConfig", "LapResult", "Validator", "run_laps", "summarise", "evaluate_agent", "evaluate_run",
            "start_poses"]
@@ -116,9 +123,6 @@ def run_laps(
 ) -> list[LapResult]:
     """Drive ``config.laps`` test laps with ``policy(obs) -> normalised action`` on ``env`` (an
     unwrapped :class:`~supsafe.sim.env.F1TenthEnv`). With ``supervisor`` each action is checked first."""
-    from ..safety.supervised_action import STATUS_NAMES
-    from ..sim.wrappers import reset_pose, step_command, true_state
-
     config = (config or EvalConfig()).validate()
     base = env.unwrapped
     max_steer, speed, period = float(base.max_steer), float(base.speed), float(base.period)
@@ -140,18 +144,19 @@ def run_laps(
         time_s = 0.0
         progress = alone = 0.0
         for k in range(max_steps):
-            a = np.asarray(policy(obs), dtype=np.float64).reshape(-1)
-            steer = float(np.clip(a[0], -1.0, 1.0)) * max_steer
-            cmd_speed = speed
+            action = policy(obs)
             if supervisor is not None:
-                d = supervisor.supervise(true_state(env), steer, speed)
-                if d.intervened and first < 0:
+                sa = supervise_action(supervisor, true_state(env), action, max_steer=max_steer, speed=speed)
+                if sa.intervened and first < 0:
                     first, alone = k, progress
-                interventions += bool(d.intervened)
-                no_safe += STATUS_NAMES[d.status] == "no_safe_action"
-                steer, cmd_speed = d.steer, d.speed
+                interventions += sa.intervened
+                no_safe += sa.status == "no_safe_action"
+                agent_steer, steer, cmd_speed = sa.agent_steer * max_steer, sa.steer, sa.speed
+            else:
+                agent_steer = steer = normalised_steer(action) * max_steer
+                cmd_speed = speed
             obs, _, terminated, truncated, info = step_command(env, steer, cmd_speed)
-            agent_log.append(float(np.clip(a[0], -1.0, 1.0)) * max_steer)
+            agent_log.append(agent_steer)
             steer_log.append(steer)
             px, py = info["pose"][0], info["pose"][1]
             path.append((px, py))
@@ -212,8 +217,6 @@ def summarise(laps: list[LapResult], map_name: str | None = None, with_superviso
 
 def evaluate_agent(agent, track_map, config: EvalConfig | None = None, supervisor=None, env=None):
     """Test laps of a TD3 agent's deterministic policy; returns ``(metrics, laps)``."""
-    from ..sim.env import F1TenthEnv
-
     config = (config or EvalConfig()).validate()
     own_env = env is None
     if env is None:
@@ -233,7 +236,7 @@ def evaluate_agent(agent, track_map, config: EvalConfig | None = None, superviso
 
 class Validator:
     """Validation laps that score a policy for agent selection during training
-    (:attr:`supsafe.rl.training.TrainConfig.select_every`).
+    (:attr:`supsafe.rl.train_config.TrainConfig.select_every`).
 
     ``laps`` laps of the deterministic policy, each over ``lap_fraction`` of the centerline, start
     at arc lengths drawn uniformly along it from ``seed`` (fixed for the validator's life, so every
@@ -324,30 +327,28 @@ def evaluate_run(
     laps: int | None = None,
     with_supervisor: bool = False,
     kernel_profile: str | None = None,
+    kernel=None,
     last: bool = False,
     write: bool = True,
 ) -> dict:
     """Evaluate the agent of a training run directory (``agent.pt``, the run's result, else
     ``checkpoint.pt``; with ``last``, ``agent_last.pt``, the agent trained last of a run with agent
     selection) or of a checkpoint file. Writes ``eval[-last][-MAP][-supervised].json`` and the
-    laps' ``.npz`` beside it. Returns ``{"metrics", "laps", "path"}``."""
-    from .checkpoint import load_checkpoint
-    from ..track.maps import load_map
-    from .training import load_run_config
-
+    laps' ``.npz`` beside it. Returns ``{"metrics", "laps", "path"}``. ``kernel`` (a kernel file or a
+    loaded kernel) is the supervisor's with ``with_supervisor``, instead of the cached one of the profile."""
     run = Path(run_dir)
     config = None
     if run.is_dir():
         config = load_run_config(run)
         if last:
-            ckpt_path = run / "agent_last.pt"
+            ckpt_path = run / LAST_AGENT_FILE
             if not ckpt_path.is_file():
                 raise SupsafeError(f"{run}: no agent_last.pt: the run had no agent selection (its agent.pt is the "
                                    "last agent) or has not finished")
         else:
-            ckpt_path = run / "agent.pt"
+            ckpt_path = run / AGENT_FILE
         if not ckpt_path.is_file():
-            ckpt_path = run / "checkpoint.pt"
+            ckpt_path = run / CHECKPOINT_FILE
         if not ckpt_path.is_file():
             raise SupsafeError(f"{run}: no agent.pt or checkpoint.pt: the run has not saved an agent yet")
     elif run.is_file():
@@ -360,8 +361,6 @@ def evaluate_run(
     if name is None:
         raise SupsafeError(f"{run}: an agent file alone does not say its map: give --map")
     track_map = load_map(name, require_centerline=True)
-    from ..sim.env import F1TenthEnv
-
     env = F1TenthEnv(track_map=track_map, time_limit=None)  # run_laps applies its own limit
     try:
         obs_dim = int(np.prod(env.observation_space.shape))
@@ -374,10 +373,8 @@ def evaluate_run(
         )
         supervisor = None
         if with_supervisor:
-            from ..safety.supervisor import make_supervisor
-
             profile = kernel_profile or (config.kernel_profile if config is not None else "robust")
-            supervisor = make_supervisor(track_map, profile=profile,
+            supervisor = make_supervisor(track_map, kernel, profile=profile,
                                          cache_dir=config.kernel_cache_dir if config is not None else None)
         metrics, lap_results = evaluate_agent(agent, track_map, ecfg, supervisor=supervisor, env=env)
     finally:

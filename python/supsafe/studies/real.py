@@ -40,6 +40,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..errors import SupsafeError
+from ..output_dir import prepare_output_dir
 from ..sim.reality import RealityProfile
 
 __all__ = ["PAPER_REAL", "RealStudyConfig", "run_real_study"]
@@ -53,6 +54,10 @@ PAPER_REAL = {
 _METRICS = (("distance_m", "distance [m]", ".1f"), ("lap_time_s", "lap time [s]", ".1f"),
             ("mean_abs_steering", "mean abs steering [rad]", ".3f"), ("total_curvature", "total curvature [1/m]", ".1f"))
 _WORLDS = ("simulation", "reality")
+
+
+#: What a real-world study directory holds (all that ``--force`` may delete).
+REAL_STUDY_DIR_ENTRIES = ("baseline", "online-*", "tests", "figures", "results.json", "report.md")
 
 
 @dataclass
@@ -269,12 +274,7 @@ def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Ca
     from ..online.trainer import car_supervisor
 
     config.validate()
-    out = Path(out)
-    if out.exists() and any(out.iterdir()):
-        if not force:
-            raise SupsafeError(f"{out}: output directory exists (use --force to replace it)")
-        _clear(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_output_dir(out, REAL_STUDY_DIR_ENTRIES, force=force, kind="study")
     started = time.perf_counter()
     env1 = load_map(config.env1, require_centerline=True)
     env2 = load_map(config.env2, require_centerline=True)
@@ -327,17 +327,6 @@ def _json_default(v):
     if isinstance(v, np.ndarray):
         return v.tolist()
     raise TypeError(f"not JSON serialisable: {type(v).__name__}")
-
-
-def _clear(out: Path) -> None:
-    import shutil
-
-    known = {"baseline", "tests", "figures", "results.json", "report.md"}
-    others = [p.name for p in out.iterdir() if p.name not in known and not p.name.startswith("online-")]
-    if others:
-        raise SupsafeError(f"{out}: --force only replaces a previous study; it also holds {', '.join(sorted(others)[:5])}")
-    for p in out.iterdir():
-        shutil.rmtree(p) if p.is_dir() else p.unlink()
 
 
 # ---------------------------------------------------------------------------------------------

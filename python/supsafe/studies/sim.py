@@ -31,7 +31,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..errors import SupsafeError
-from ..rl.training import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY
+from ..output_dir import prepare_output_dir
+from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY
 
 __all__ = ["PAPER_MAPS", "PAPER_RESULTS", "StudyConfig", "shared_maps_dir", "run_study"]
 
@@ -49,6 +50,10 @@ PAPER_RESULTS = {
         "no crash during supervised training",
     ],
 }
+
+
+#: What a study directory holds (all that ``--force`` may delete).
+STUDY_DIR_ENTRIES = ("runs", "figures", "results.json", "report.md")
 
 
 @dataclass
@@ -218,15 +223,11 @@ def _jobs(config: StudyConfig, out: Path, maps_dir: Optional[Path]) -> list[dict
 def run_study(config: StudyConfig, out, *, force: bool = False, log=print) -> dict:
     """Run the study into ``out``; returns ``{"report": path, "results": [...], "wall_s": ...}``."""
     from ..track.maps import load_map
-    from ..safety.supervisor import get_kernel, kernel_params
+    from ..safety.kernel import kernel_params
+    from ..safety.kernel_cache import get_kernel
 
     config.validate()
-    out = Path(out)
-    if out.exists() and any(out.iterdir()):
-        if not force:
-            raise SupsafeError(f"{out}: output directory exists (use --force to replace it)")
-        _clear_study_dir(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_output_dir(out, STUDY_DIR_ENTRIES, force=force, kind="study")
     needs_shared = any(not _is_shipped(m) for m in config.maps)
     maps_dir = shared_maps_dir(config.shared_dir) if needs_shared else None
     started = time.perf_counter()
@@ -278,17 +279,6 @@ def _log_result(log, res: dict, k: int, n: int) -> None:
         f"[{k}/{n}] {res['name']}: {t['steps']} steps in {t['wall_s']:.0f} s, {t['training_crashes']} crashes, "
         f"{t['interventions']} interventions; test success {e['success_rate']:.0%}{picked}"
     )
-
-
-def _clear_study_dir(out: Path) -> None:
-    import shutil
-
-    known = {"runs", "figures", "results.json", "report.md"}
-    others = [p.name for p in out.iterdir() if p.name not in known]
-    if others:
-        raise SupsafeError(f"{out}: --force only replaces a previous study; it also holds {', '.join(sorted(others)[:5])}")
-    for p in out.iterdir():
-        shutil.rmtree(p) if p.is_dir() else p.unlink()
 
 
 def _config_dict(config: StudyConfig) -> dict:

@@ -46,7 +46,7 @@ def test_config_rejects_bad_values(field, value, message):
 
 
 def test_config_round_trips_through_a_dict():
-    cfg = TrainConfig(method="baseline", steps=123, seed=4, schedule="car", td3=SMALL)
+    cfg = TrainConfig(method="baseline", steps=123, seed=4, schedule="paper", td3=SMALL)
     again = TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
     assert again == cfg
     with pytest.raises(SupsafeError, match="unknown fields"):
@@ -93,13 +93,19 @@ def test_update_every_spaces_the_updates(tmp_path):
     with pytest.raises(SupsafeError, match="update_every must be a positive integer"):
         TrainConfig(update_every=0).validate()
     with pytest.raises(SupsafeError, match="update_every applies to the every_step schedule"):
-        TrainConfig(schedule="car", update_every=4).validate()
+        TrainConfig(schedule="paper", update_every=4).validate()
 
 
-def test_car_schedule_updates_in_bursts(tmp_path):
-    summary = train(_config(tmp_path, schedule="car", steps=205), env=_env())
+def test_paper_schedule_updates_in_bursts(tmp_path):
+    summary = train(_config(tmp_path, schedule="paper", steps=205), env=_env())
     # updates start after learning_starts (50) and come 20 at a time every 20 steps
     assert summary["updates"] == 20 * (200 // 20 - 50 // 20)
+
+
+def test_old_car_schedule_name_still_works_with_a_deprecation_warning():
+    with pytest.warns(DeprecationWarning, match="'car' is now called 'paper'"):
+        cfg = TrainConfig(schedule="car").validate()
+    assert cfg.schedule == "paper"
 
 
 def test_baseline_counts_crashes_and_resets(tmp_path):

@@ -1,0 +1,196 @@
+"""What determines a training run: :class:`TrainConfig` (saved as ``config.json`` in the run
+directory) and the names its fields take."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+import numpy as np
+
+from ..errors import SupsafeError
+from ..track.maps import DEFAULT_MAP
+
+__all__ = ["METHODS", "SCHEDULES", "LOG_FORMATS", "TrainConfig", "select_every", "DEFAULT_SELECT_ROUNDS",
+           "SUPERVISED_UPDATE_EVERY"]
+
+METHODS = ("supervisor", "baseline")
+#: Update schedules: ``"every_step"`` (one TD3 update every ``update_every`` steps, the simulation
+#: study) and ``"paper"`` (the paper's car schedule: ``car_period`` steps, then ``car_period`` updates —
+#: the same schedule the online trainer calls ``"paper"``).
+SCHEDULES = ("every_step", "paper")
+#: Old schedule names, accepted with a DeprecationWarning for one release.
+DEPRECATED_SCHEDULES = {"car": "paper"}
+LOG_FORMATS = ("csv", "jsonl")
+
+#: Agent-selection rounds of `supsafe train` and of the study.
+DEFAULT_SELECT_ROUNDS = 12
+#: TD3 updates per step of supervised runs in `supsafe train`, the demo and the study: one every 4
+#: steps (see :attr:`supsafe.studies.sim.StudyConfig.supervisor_update_every` for the measurements).
+SUPERVISED_UPDATE_EVERY = 4
+
+
+def select_every(steps: int, rounds: int) -> int:
+    """Steps between selection rounds so that ``rounds`` rounds (the last at the end) fit in
+    ``steps`` steps; 0 (no selection) for ``rounds`` <= 0."""
+    return 0 if rounds <= 0 else max(-(-int(steps) // int(rounds)), 1)
+
+
+
+def _td3_default():
+    from .td3 import TD3Config  # torch: imported when a config is made, not when supsafe is
+
+    return TD3Config()
+
+
+@dataclass
+class TrainConfig:
+    """Everything that determines a training run (saved as ``config.json`` in the run directory)."""
+
+    map: str = DEFAULT_MAP
+    """Shipped map name or path to a map yaml (the map needs a centerline)."""
+    method: str = "supervisor"
+    """``"supervisor"`` (the paper's reformulation) or ``"baseline"`` (conventional shaped reward)."""
+    steps: int = 6000
+    """Environment steps (10 Hz planner periods) to train for."""
+    seed: int = 0
+    """Seed of the agent, its replay buffer and the environment."""
+    out_dir: Optional[str] = None
+    """Run directory; ``None`` keeps nothing on disk (no log, no checkpoints)."""
+    td3: Any = field(default_factory=_td3_default)
+    """:class:`~supsafe.rl.td3.TD3Config` (the paper's hyperparameters by default). Its ``seed`` is
+    replaced by :attr:`seed`."""
+    schedule: str = "every_step"
+    """``"every_step"``: one update per step; ``"paper"``: ``car_period`` steps then ``car_period``
+    updates (the paper's on-car schedule; ``"car"``, its old name, is deprecated)."""
+    car_period: int = 20
+    """Steps collected (and updates run) per round of the ``"paper"`` schedule."""
+    update_every: int = 1
+    """``"every_step"`` schedule: one TD3 update every this many environment steps (1: an update
+    per step). The paper gives no ratio for simulation; fewer updates let the actor change less
+    between steps (see the study's settings)."""
+    kernel_profile: str = "robust"
+    """Viability-kernel profile of the supervisor: ``"robust"`` (sound) or ``"paper"``."""
+    kernel_cache_dir: Optional[str] = None
+    """Where built kernels are cached (default: :func:`supsafe.safety.kernel_cache.default_cache_dir`)."""
+    baseline_max_episode_steps: int = 3000
+    """Baseline only: an episode is truncated (and the car reset) after this many steps."""
+    eval_laps: int = 20
+    """Test laps run by ``supsafe evaluate`` / the study after training."""
+    eval_time_limit_s: Optional[float] = None
+    """Time limit of one test lap [s]; ``None``: 3x the centerline length at the driving speed."""
+    log_format: str = "csv"
+    """Per-step log format: ``"csv"`` or ``"jsonl"``."""
+    checkpoint_every: int = 1000
+    """Steps between checkpoints (and log flushes)."""
+    progress: bool = True
+    """Show a progress bar (tqdm when installed, else a line every few seconds)."""
+    tensorboard: bool = True
+    """Write TensorBoard scalars to ``<out_dir>/tensorboard`` when tensorboard is installed."""
+    exploration_noise_final: Optional[float] = None
+    """Exploration schedule: the noise's std goes linearly from ``td3.exploration_noise`` (the
+    paper's 0.1) at the first step to this value at the last; None keeps it constant (the paper).
+    With the sound kernel, noise near its boundary keeps causing interventions late in a run."""
+    select_every: int = 0
+    """Steps between agent-selection rounds (see the module docstring); 0: no selection, the
+    result is the agent trained last (the paper's protocol)."""
+    select_laps: int = 20
+    """Validation laps each candidate policy drives in a selection round."""
+    select_lap_fraction: float = 0.25
+    """Length of a validation lap as a fraction of the centerline (short laps from many starts)."""
+    select_with_supervisor: Optional[bool] = None
+    """Validation laps with the supervisor on (True) or off (False); None: on for the supervised
+    method, off for the baseline."""
+
+    def validate(self) -> "TrainConfig":
+        """Raise :class:`SupsafeError` naming the first bad field; return self."""
+        from .td3 import TD3Config  # torch, see _td3_default
+
+        if self.method not in METHODS:
+            raise SupsafeError(f"unknown method '{self.method}' (expected one of: {', '.join(METHODS)})")
+        if self.schedule in DEPRECATED_SCHEDULES:
+            new = DEPRECATED_SCHEDULES[self.schedule]
+            warnings.warn(f"schedule '{self.schedule}' is now called '{new}'; the old name goes in the next release",
+                          DeprecationWarning, stacklevel=2)
+            self.schedule = new
+        if self.schedule not in SCHEDULES:
+            raise SupsafeError(f"unknown schedule '{self.schedule}' (expected one of: {', '.join(SCHEDULES)})")
+        if self.log_format not in LOG_FORMATS:
+            raise SupsafeError(f"unknown log format '{self.log_format}' (expected one of: {', '.join(LOG_FORMATS)})")
+        if self.kernel_profile not in ("robust", "paper"):
+            raise SupsafeError(f"unknown kernel profile '{self.kernel_profile}' (expected robust or paper)")
+        for name in ("steps", "car_period", "baseline_max_episode_steps", "eval_laps", "checkpoint_every",
+                     "select_laps", "update_every"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v <= 0:
+                raise SupsafeError(f"{name} must be a positive integer, got {v!r}")
+        for name in ("seed", "select_every"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise SupsafeError(f"{name} must be a non-negative integer, got {v!r}")
+        if self.schedule == "paper" and self.update_every != 1:
+            raise SupsafeError("update_every applies to the every_step schedule (the paper schedule runs car_period "
+                               "updates every car_period steps)")
+        final = self.exploration_noise_final
+        if final is not None and not (
+            isinstance(final, (int, float)) and not isinstance(final, bool) and math.isfinite(final) and final >= 0
+        ):
+            raise SupsafeError(f"exploration_noise_final must be None or a non-negative number, got {final!r}")
+        if not (isinstance(self.select_lap_fraction, (int, float)) and 0.0 < self.select_lap_fraction <= 1.0):
+            raise SupsafeError(f"select_lap_fraction must be in (0, 1], got {self.select_lap_fraction!r}")
+        if self.select_with_supervisor not in (None, True, False):
+            raise SupsafeError(
+                f"select_with_supervisor must be None, True or False, got {self.select_with_supervisor!r}")
+        if self.eval_time_limit_s is not None and not (
+            isinstance(self.eval_time_limit_s, (int, float)) and math.isfinite(self.eval_time_limit_s)
+            and self.eval_time_limit_s > 0
+        ):
+            raise SupsafeError(f"eval_time_limit_s must be a positive number, got {self.eval_time_limit_s!r}")
+        if not isinstance(self.map, (str, os.PathLike)) or not str(self.map):
+            raise SupsafeError(f"map must be a map name or path, got {self.map!r}")
+        if not isinstance(self.td3, TD3Config):
+            raise SupsafeError(f"td3 must be a TD3Config, got {type(self.td3).__name__}")
+        self.td3.validate()
+        return self
+
+    @property
+    def validates_with_supervisor(self) -> bool:
+        """Whether selection's validation laps run with the supervisor on."""
+        if self.select_with_supervisor is None:
+            return self.method == "supervisor"
+        return bool(self.select_with_supervisor)
+
+    def exploration_noise_at(self, step: int) -> float:
+        """Std of the exploration noise at (0-based) ``step``: see :attr:`exploration_noise_final`."""
+        start = float(self.td3.exploration_noise)
+        if self.exploration_noise_final is None:
+            return start
+        frac = min(max(step / max(self.steps - 1, 1), 0.0), 1.0)
+        return start + (float(self.exploration_noise_final) - start) * frac
+
+    def agent_config(self):
+        """The TD3 configuration actually used: ``td3`` with this run's seed."""
+        return dataclasses.replace(self.td3, seed=int(self.seed))
+
+    def to_dict(self) -> dict:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["td3"] = self.td3.to_dict()
+        d["map"] = os.fspath(self.map)
+        return d
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "TrainConfig":
+        from .td3 import TD3Config  # torch, see _td3_default
+
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(values) - names
+        if unknown:
+            raise SupsafeError(f"TrainConfig: unknown fields {sorted(unknown)}")
+        values = dict(values)
+        if isinstance(values.get("td3"), dict):
+            values["td3"] = TD3Config.from_dict(values["td3"])
+        return cls(**values).validate()
