@@ -6,7 +6,7 @@ import pytest
 
 from supsafe import _core
 from supsafe.track.maps import load_map
-from supsafe.safety.supervisor import kernel_params
+from supsafe.safety.kernel import kernel_params
 
 
 @pytest.fixture(scope="module", name="track")

@@ -68,7 +68,9 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
     from ..track.maps import DEFAULT_MAP, load_map
     from ..studies.plots import plot_steering, plot_trajectories, plot_training_rewards
-    from ..safety.supervisor import get_kernel, kernel_params, make_supervisor
+    from ..safety.kernel import kernel_params
+    from ..safety.kernel_cache import get_kernel
+    from ..safety.supervisor import make_supervisor
     from ..rl.training import (DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig, make_validator, read_log,
                             select_every, train)
 

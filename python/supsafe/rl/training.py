@@ -49,7 +49,8 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..errors import SupsafeError
-from ..safety.supervisor import get_kernel, make_supervisor
+from ..safety.kernel_cache import get_kernel
+from ..safety.supervisor import make_supervisor
 from ..sim.env import F1TenthEnv
 from ..sim.wrappers import BaselineReward, SupervisorWrapper, restore_env
 from ..track.maps import load_map

@@ -41,6 +41,12 @@ def _clean(exc: Exception) -> str:
     return str(exc).removeprefix("supsafe: ")
 
 
+def _about(path: Path, exc: Exception) -> str:
+    """The error of reading ``path``, naming the file (the C++ messages mostly do already)."""
+    message = _clean(exc)
+    return message if str(path) in message else f"{path}: {message}"
+
+
 def _grid(track_map: MapLike) -> OccupancyGrid:
     if isinstance(track_map, OccupancyGrid):
         return track_map
@@ -102,7 +108,7 @@ def build_kernel(
 
 
 def load_kernel(path: PathLike, track_map: MapLike, *, params: Optional[KernelParams] = None) -> ViabilityKernel:
-    """Load a kernel file written by ``kernel.save``. It must have been built for this map (and,
+    """The one loader of kernel files (written by ``kernel.save``). It must have been built for this map (and,
     with ``params``, with exactly these parameters); any mismatch, truncation or corruption raises
     SupsafeError naming it."""
     p = Path(os.fspath(path))
@@ -112,7 +118,7 @@ def load_kernel(path: PathLike, track_map: MapLike, *, params: Optional[KernelPa
     try:
         return ViabilityKernel.load(str(p), grid, params)
     except (RuntimeError, ValueError, OSError) as exc:
-        raise SupsafeError(_clean(exc)) from None
+        raise SupsafeError(_about(p, exc)) from None
 
 
 def read_kernel(path: PathLike) -> ViabilityKernel:
@@ -124,7 +130,7 @@ def read_kernel(path: PathLike) -> ViabilityKernel:
     try:
         return ViabilityKernel.read(str(p))
     except (RuntimeError, ValueError, OSError) as exc:
-        raise SupsafeError(_clean(exc)) from None
+        raise SupsafeError(_about(p, exc)) from None
 
 
 def kernel_summary(kernel: ViabilityKernel) -> dict:

@@ -37,16 +37,12 @@ from gymnasium import spaces
 
 from ..errors import SupsafeError
 from ..track.maps import DEFAULT_MAP, TrackMap, load_map
+from .env_options import EnvOptions
 from .render import display_available
-from .simulator import SimSettings, make_simulator, observation_beams, start_pose
+from .simulator import INFO_COLUMNS, INFO_INDEX, make_simulator, observation_beams
+from .start_state import RESET_OPTIONS, reset_state
 
 __all__ = ["F1TenthEnv", "load_track"]
-
-_INFO_COLUMNS = ("x", "y", "steer", "speed", "yaw", "yaw_rate", "slip", "collision", "collided", "time",
-                 "s", "lateral", "progress", "laps", "last_lap_time", "steps")
-_I = {name: k for k, name in enumerate(_INFO_COLUMNS)}
-_START_TRIES = 100  # random starts drawn before giving up on a track too narrow for the car
-
 
 def load_track(map: Any = None, track_map: Optional[TrackMap] = None) -> TrackMap:
     """The :class:`TrackMap` an environment drives on: ``track_map`` as given, else ``map`` (a
@@ -72,30 +68,15 @@ def load_track(map: Any = None, track_map: Optional[TrackMap] = None) -> TrackMa
     return tm
 
 
-def _check_pose(pose: Any, what: str = "pose") -> tuple:
-    p = np.asarray(pose, dtype=np.float64).reshape(-1)
-    if p.shape != (3,) or not np.isfinite(p).all():
-        raise SupsafeError(f"{what} must be 3 finite numbers (x, y, yaw), got {pose!r}")
-    return float(p[0]), float(p[1]), float(p[2])
-
-
 class F1TenthEnv(gym.Env):
-    """F1Tenth car on a track map. See the module docstring; keyword options:
+    """F1Tenth car on a track map (see the module docstring).
 
     map / track_map: shipped map name or yaml path (default ``supsafe.track.maps.DEFAULT_MAP``), or a loaded
         :class:`~supsafe.track.maps.TrackMap`.
-    beams (20), range_scale (10 m), max_steer (0.4 rad), speed (2 m/s) — the paper's observation and action.
-    speed_action (False): the action gains a second entry in [-1, 1] mapped linearly onto
-        ``speed_range`` (0.5, 4.0) m/s.
-    substeps (10): physics steps per env step. time_limit (100 s, None: never truncate).
-    start_pose (None: the centerline's start facing along it) or random_start (False: draw the start
-        along the centerline from ``np_random`` at each reset).
-    integrator ("RK4"|"Euler"), vehicle (VehicleParams or a dict of overrides), lidar_noise (σ, m),
-        collision ("footprint"|"ttc"|"off"; "ttc" needs the full 1080-beam scan at every physics
-        step, f1tenth_gym's cost), footprint_margin (m), gym_compat (f1tenth_gym's TTC
-        rule, collision response and beam-angle table), settings (a full :class:`SimSettings`,
-        instead of the individual simulator options).
     render_mode: "rgb_array" or "human".
+    options: an :class:`~supsafe.sim.env_options.EnvOptions` (observation, action, start, simulator);
+        its fields may also be given as keywords (``F1TenthEnv("lab17", beams=10)``), which change
+        ``options`` when both are given.
     """
 
     # "human" only where a display exists, so gymnasium's checker (which tries every mode) and
@@ -109,23 +90,8 @@ class F1TenthEnv(gym.Env):
         *,
         track_map: Optional[TrackMap] = None,
         render_mode: Optional[str] = None,
-        beams: int = 20,
-        range_scale: float = 10.0,
-        max_steer: float = 0.4,
-        speed: float = 2.0,
-        speed_action: bool = False,
-        speed_range: tuple = (0.5, 4.0),
-        substeps: int = 10,
-        time_limit: Optional[float] = 100.0,
-        start_pose: Any = None,
-        random_start: bool = False,
-        integrator: str = "RK4",
-        vehicle: Any = None,
-        lidar_noise: float = 0.0,
-        collision: str = "footprint",
-        footprint_margin: float = 0.0,
-        gym_compat: bool = False,
-        settings: Optional[SimSettings] = None,
+        options: Optional[EnvOptions] = None,
+        **option_fields: Any,
     ) -> None:
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -135,23 +101,16 @@ class F1TenthEnv(gym.Env):
             )
         self.render_mode = render_mode
         self.track_map = load_track(map, track_map)
-        if settings is None:
-            settings = SimSettings(integrator=integrator, vehicle=vehicle, lidar_noise=lidar_noise,
-                                   collision=collision, footprint_margin=footprint_margin, gym_compat=gym_compat)
-        elif not isinstance(settings, SimSettings):
-            raise SupsafeError(f"settings must be a supsafe.sim.simulator.SimSettings, got {type(settings).__name__}")
-        self.settings = settings
-        self._options = _EnvOptions(beams, range_scale, max_steer, speed, speed_action, speed_range, substeps,
-                                    time_limit, settings)
-        o = self._options
+        self.options = o = EnvOptions.of(options, **option_fields)
+        self.settings = settings = o.sim_settings()
         self.max_steer, self.speed, self.substeps = o.max_steer, o.speed, o.substeps
-        self.period = o.substeps * settings.dt  #: seconds per env step
+        self.period = o.period  #: seconds per env step
         self.range_scale = o.range_scale
         self.speed_action, self.speed_range = o.speed_action, o.speed_range
         self.time_limit = o.time_limit
         self.beam_indices = observation_beams(o.beams, settings.num_beams)
-        self.random_start = bool(random_start)
-        self.start_pose = None if start_pose is None else _check_pose(start_pose, "start_pose")
+        self.random_start = o.random_start
+        self.start_pose = o.start_pose
 
         self.observation_space = spaces.Box(0.0, 1.0, shape=(o.beams,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2 if o.speed_action else 1,), dtype=np.float32)
@@ -159,7 +118,7 @@ class F1TenthEnv(gym.Env):
         self._sim = make_simulator(self.track_map, settings, 1, 0)
         self._act = np.zeros((1, 2))
         self._obs = np.zeros((1, o.beams), dtype=np.float32)
-        self._info = np.zeros((1, len(_INFO_COLUMNS)))
+        self._info = np.zeros((1, len(INFO_COLUMNS)))
         self._lap_times: list = []
         self._laps = 0
         self._noise_seeded = False
@@ -176,14 +135,13 @@ class F1TenthEnv(gym.Env):
         (the steering FIFO, next applied first)."""
         super().reset(seed=seed)
         options = dict(options or {})
-        unknown = sorted(set(options) - {"pose", "speed", "random", "state", "pending"})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
-            raise SupsafeError(f"unknown reset option(s) {unknown}; known: pose, speed, random, state, pending")
+            raise SupsafeError(f"unknown reset option(s) {unknown}; known: {', '.join(RESET_OPTIONS)}")
         if seed is not None or not self._noise_seeded:
             self._sim.seed(0, int(self.np_random.integers(0, 2**63)))
             self._noise_seeded = True
-        state = _initial_state(self.track_map, self._sim, self.np_random, options, self.start_pose,
-                               self.random_start)
+        state = reset_state(self.track_map, self._sim, self.np_random, options, self.start_pose, self.random_start)
         self._sim.reset(0, state, options.get("pending"))
         self._lap_times = []
         self._laps = 0
@@ -342,7 +300,7 @@ class F1TenthEnv(gym.Env):
     def _advance(self, steer: float, speed: float):
         if self._needs_reset:
             raise SupsafeError("call reset() before step()")
-        prev_progress = self._info[0, _I["progress"]]
+        prev_progress = self._info[0, INFO_INDEX["progress"]]
         self._act[0, 0] = steer
         self._act[0, 1] = speed
         self._sim.step_observe(self._act, self.substeps, self.beam_indices, self.range_scale, True, self._obs,
@@ -353,10 +311,10 @@ class F1TenthEnv(gym.Env):
         """The step's result from the car's info row: termination on collision, truncation by the
         time limit, progress reward, render bookkeeping (shared with subclasses' _advance)."""
         row = self._info[0]
-        collided = bool(row[_I["collided"]])
+        collided = bool(row[INFO_INDEX["collided"]])
         truncated = bool(not collided and self.time_limit is not None
-                         and row[_I["time"]] >= self.time_limit - 1e-9)
-        reward = -1.0 if collided else float(row[_I["progress"]] - prev_progress) / self._sim.centerline_length
+                         and row[INFO_INDEX["time"]] >= self.time_limit - 1e-9)
+        reward = -1.0 if collided else float(row[INFO_INDEX["progress"]] - prev_progress) / self._sim.centerline_length
         if self.render_mode is not None:
             self._trajectory.append((row[0], row[1]))
             if len(self._trajectory) > _TRAJECTORY_KEEP:
@@ -387,65 +345,3 @@ class F1TenthEnv(gym.Env):
 _STATUS_FIELDS = ("collision", "collided", "steps", "time", "s", "lateral", "segment", "progress", "laps",
                   "lap_start_time", "last_lap_time")
 _TRAJECTORY_KEEP = 5000
-
-
-class _EnvOptions:
-    """The env-level options, validated (shared with the vector env)."""
-
-    def __init__(self, beams, range_scale, max_steer, speed, speed_action, speed_range, substeps, time_limit,
-                 settings: SimSettings):
-        from .simulator import _int, _real
-
-        self.beams = _int("beams", beams, 1, settings.num_beams)
-        self.range_scale = _real("range_scale", range_scale, lo=0.0, lo_open=True)
-        self.max_steer = _real("max_steer", max_steer, lo=0.0, lo_open=True)
-        self.speed = _real("speed", speed)
-        self.speed_action = bool(speed_action)
-        try:
-            lo, hi = (float(v) for v in speed_range)
-        except (TypeError, ValueError):
-            raise SupsafeError(f"speed_range must be two numbers (low, high) m/s, got {speed_range!r}") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise SupsafeError(f"speed_range must be finite with low < high, got {speed_range!r}")
-        self.speed_range = (lo, hi)
-        self.substeps = _int("substeps", substeps, 1)
-        self.time_limit = None if time_limit is None else _real("time_limit", time_limit, lo=0.0, lo_open=True)
-
-
-def _initial_state(track_map, sim, rng, options: dict, fixed_pose, random_start) -> np.ndarray:
-    """The reset state from the options (shared with the vector env so both draw alike)."""
-    if "state" in options:
-        if "pose" in options or "speed" in options:
-            raise SupsafeError("reset option 'state' excludes 'pose' and 'speed'")
-        s = np.asarray(options["state"], dtype=np.float64).reshape(-1)
-        if s.shape != (7,) or not np.isfinite(s).all():
-            raise SupsafeError(f"reset state must be 7 finite numbers, got {options['state']!r}")
-        _check_free(sim, (s[0], s[1], s[4]))
-        return s
-    speed = options.get("speed", 0.0)
-    if isinstance(speed, bool) or not isinstance(speed, (int, float, np.floating, np.integer)) or not math.isfinite(speed):
-        raise SupsafeError(f"reset speed must be a finite number, got {speed!r}")
-    random = bool(options.get("random", random_start))
-    if "pose" in options:
-        pose = _check_pose(options["pose"])
-        _check_free(sim, pose)
-    elif random:
-        for _ in range(_START_TRIES):
-            pose = start_pose(track_map, rng, random=True)
-            if not sim.collides_at(*pose):
-                break
-        else:
-            raise SupsafeError(f"map '{track_map.name}': no random start along the centerline where the car fits "
-                               f"(tried {_START_TRIES})")
-    else:
-        pose = fixed_pose if fixed_pose is not None else start_pose(track_map)
-        _check_free(sim, pose)
-    return np.array([pose[0], pose[1], 0.0, float(speed), pose[2], 0.0, 0.0])
-
-
-def _check_free(sim, pose) -> None:
-    if sim.collides_at(float(pose[0]), float(pose[1]), float(pose[2])):
-        raise SupsafeError(
-            f"start pose ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:.3f}) is inside a wall or off the map: "
-            "the car's footprint overlaps an occupied cell"
-        )

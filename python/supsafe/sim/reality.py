@@ -38,21 +38,15 @@ from typing import Any, Optional
 
 import numpy as np
 
-from .env import F1TenthEnv, _I
+from .env import F1TenthEnv
 from ..errors import SupsafeError
-from .simulator import SimSettings, make_simulator
+from ..validation import finite_float, float_in_range, non_negative_int, positive_int
+from .simulator import INFO_INDEX, SimSettings, make_simulator
 
 __all__ = ["RealityProfile", "RealityEnv", "CAR_MODEL"]
 
 #: The authors' more conservative model of their real car (mu, m, a_max; max steer 0.4 rad).
 CAR_MODEL = {"mu": 0.523, "m": 3.47, "a_max": 8.5}
-
-
-def _num(name, v, lo=0.0, lo_open=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
-        raise SupsafeError(f"RealityProfile.{name} must be a finite number, got {v!r}")
-    if v < lo or (lo_open and v == lo):
-        raise SupsafeError(f"RealityProfile.{name} must be {'>' if lo_open else '>='} {lo}, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -96,19 +90,16 @@ class RealityProfile:
         if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
             raise SupsafeError(f"RealityProfile.mu_range must satisfy 0 < low <= high, got {self.mu_range!r}")
         for name in ("mass", "a_max"):
-            _num(name, getattr(self, name), lo_open=True)
-        for name in ("servo_offset",):
-            _num(name, abs(getattr(self, name)))
+            float_in_range(f"RealityProfile.{name}", getattr(self, name), lo=0.0, lo_open=True)
+        finite_float("RealityProfile.servo_offset", self.servo_offset)
         for name in ("speed_lag_s", "lidar_noise", "pose_noise_xy", "pose_noise_yaw", "twist_noise",
                      "pose_latency_s", "period_jitter_s"):
-            _num(name, getattr(self, name))
+            float_in_range(f"RealityProfile.{name}", getattr(self, name), lo=0.0)
         if not 0.0 <= self.lidar_dropout < 1.0:
             raise SupsafeError(f"RealityProfile.lidar_dropout must be in [0, 1), got {self.lidar_dropout!r}")
-        for name in ("friction_zones", "extra_steer_delay_steps", "seed"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if name == "friction_zones" else 0):
-                raise SupsafeError(f"RealityProfile.{name} must be a {'positive' if name == 'friction_zones' else 'non-negative'} "
-                                   f"integer, got {v!r}")
+        positive_int("RealityProfile.friction_zones", self.friction_zones)
+        for name in ("extra_steer_delay_steps", "seed"):
+            non_negative_int(f"RealityProfile.{name}", getattr(self, name))
         if self.pose_latency_s > 1.0:
             raise SupsafeError(f"RealityProfile.pose_latency_s must be at most 1 s, got {self.pose_latency_s}")
         return self
@@ -256,7 +247,7 @@ class RealityEnv(F1TenthEnv):
     def _advance(self, steer: float, speed: float):
         if self._needs_reset:
             raise SupsafeError("call reset() before step()")
-        prev_progress = self._info[0, _I["progress"]]
+        prev_progress = self._info[0, INFO_INDEX["progress"]]
         self._steer_cmd = float(steer)  # step()/step_command() already clipped it
         self._speed_cmd = float(speed)
         self._physics(self._period_steps())

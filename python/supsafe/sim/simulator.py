@@ -16,7 +16,6 @@ the ``supsafe sim`` CLI, the benchmarks and the parity tests share, so they all 
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any, Optional
@@ -26,11 +25,14 @@ import numpy as np
 from .. import _core
 from .._core import CollisionRule, LidarParams, Simulator, SimulatorConfig, VehicleParams
 from ..errors import SupsafeError
-from .vehicle import integrator_from_name, params_from_dict
+from ..validation import float_in_range, int_in_range
+from .vehicle import commands_array, integrator_from_name, params_from_dict, state_at_rest
 
 __all__ = [
     "COLLISION_RULES",
     "GYM_ANGLE_TABLE",
+    "INFO_COLUMNS",
+    "INFO_INDEX",
     "ReplayResult",
     "SimSettings",
     "collision_rule",
@@ -43,6 +45,12 @@ __all__ = [
 #: f1tenth_gym's beam-angle table size (ScanSimulator2D's theta_dis).
 GYM_ANGLE_TABLE = 2000
 
+#: The columns of :meth:`Simulator.info_into`'s rows, one row per car.
+INFO_COLUMNS = ("x", "y", "steer", "speed", "yaw", "yaw_rate", "slip", "collision", "collided", "time",
+                "s", "lateral", "progress", "laps", "last_lap_time", "steps")
+#: Column name -> its index in an info row.
+INFO_INDEX = {name: k for k, name in enumerate(INFO_COLUMNS)}
+
 #: Names accepted for the collision rule.
 COLLISION_RULES = {"footprint": CollisionRule.Footprint, "ttc": CollisionRule.TTC, "off": CollisionRule.Off}
 
@@ -54,26 +62,6 @@ def collision_rule(rule: Any) -> CollisionRule:
     if isinstance(rule, str) and rule.strip().lower() in COLLISION_RULES:
         return COLLISION_RULES[rule.strip().lower()]
     raise SupsafeError(f"unknown collision rule {rule!r}; expected one of {', '.join(COLLISION_RULES)}")
-
-
-def _real(name: str, value: Any, *, lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise SupsafeError(f"{name} must be a finite number, got {value!r}")
-    v = float(value)
-    if lo is not None and (v < lo or (lo_open and v == lo)):
-        raise SupsafeError(f"{name} must be {'>' if lo_open else '>='} {lo}, got {value!r}")
-    if hi is not None and v > hi:
-        raise SupsafeError(f"{name} must be <= {hi}, got {value!r}")
-    return v
-
-
-def _int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise SupsafeError(f"{name} must be an integer, got {value!r}")
-    v = int(value)
-    if v < lo or (hi is not None and v > hi):
-        raise SupsafeError(f"{name} must be in [{lo}, {hi if hi is not None else 'inf'}], got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -128,11 +116,11 @@ class SimSettings:
     def lidar_params(self) -> LidarParams:
         try:
             return LidarParams(
-                num_beams=_int("num_beams", self.num_beams, 1),
-                fov=_real("fov", self.fov, lo=0.0, hi=2 * math.pi),
-                max_range=_real("max_range", self.max_range, lo=0.0, lo_open=True),
-                angle_table=_int("angle_table", self.angle_table, 0),
-                noise_std=_real("lidar_noise", self.lidar_noise, lo=0.0),
+                num_beams=int_in_range("num_beams", self.num_beams, 1),
+                fov=float_in_range("fov", self.fov, lo=0.0, hi=2 * math.pi),
+                max_range=float_in_range("max_range", self.max_range, lo=0.0, lo_open=True),
+                angle_table=int_in_range("angle_table", self.angle_table, 0),
+                noise_std=float_in_range("lidar_noise", self.lidar_noise, lo=0.0),
             )
         except ValueError as exc:
             raise SupsafeError(str(exc)) from None
@@ -141,15 +129,15 @@ class SimSettings:
         c = SimulatorConfig()
         c.vehicle = self.vehicle_params()
         c.integrator = integrator_from_name(self.integrator)
-        c.dt = _real("dt", self.dt, lo=0.0, lo_open=True)
-        c.steer_delay_steps = _int("steer_delay_steps", self.steer_delay_steps, 0, _core.MAX_STEER_DELAY)
+        c.dt = float_in_range("dt", self.dt, lo=0.0, lo_open=True)
+        c.steer_delay_steps = int_in_range("steer_delay_steps", self.steer_delay_steps, 0, _core.MAX_STEER_DELAY)
         c.lidar = self.lidar_params()
         c.collision = collision_rule(self.collision)
-        c.footprint_margin = _real("footprint_margin", self.footprint_margin)
-        c.ttc_threshold = _real("ttc_threshold", self.ttc_threshold, lo=0.0, lo_open=True)
+        c.footprint_margin = float_in_range("footprint_margin", self.footprint_margin)
+        c.ttc_threshold = float_in_range("ttc_threshold", self.ttc_threshold, lo=0.0, lo_open=True)
         c.zero_state_on_collision = bool(self.zero_state_on_collision)
         c.freeze_on_collision = bool(self.freeze_on_collision)
-        c.num_threads = _int("num_threads", self.num_threads, 0, 256)
+        c.num_threads = int_in_range("num_threads", self.num_threads, 0, 256)
         try:
             c.validate()
         except ValueError as exc:
@@ -164,7 +152,7 @@ def make_simulator(track_map, settings: SimSettings | None = None, num_cars: int
     """A :class:`Simulator` of ``num_cars`` cars on ``track_map`` (its centerline, when it has one,
     drives progress and lap counting)."""
     settings = settings or SimSettings()
-    num_cars = _int("num_cars", num_cars, 1)
+    num_cars = int_in_range("num_cars", num_cars, 1)
     try:
         return Simulator(track_map.grid, track_map.centerline, settings.config(), num_cars, int(seed) % 2**64)
     except ValueError as exc:
@@ -173,7 +161,7 @@ def make_simulator(track_map, settings: SimSettings | None = None, num_cars: int
 
 def observation_beams(n: int, num_beams: int = 1080) -> np.ndarray:
     """Indices of ``n`` beams evenly spaced over the full pattern, both ends included (int32)."""
-    n = _int("beams", n, 1, num_beams)
+    n = int_in_range("beams", n, 1, num_beams)
     if n == 1:
         return np.array([num_beams // 2], dtype=np.int32)
     return np.round(np.linspace(0, num_beams - 1, n)).astype(np.int32)
@@ -220,26 +208,21 @@ def replay(
     seed: int = 0,
 ) -> ReplayResult:
     """Apply one (steer, speed) row of ``actions`` per physics step from ``pose`` (x, y, yaw) at rest
-    with an empty (zero) steering FIFO, and record the state after every step.
+    with an empty (zero) steering FIFO, and record the state after every step: the protocol of
+    :func:`supsafe.sim.vehicle.replay` (which replays the vehicle model alone, with recorded
+    collisions) in the full simulator, which detects collisions and takes scans.
 
     ``gym_compat`` reproduces f1tenth_gym (f110_gym 0.2.1): its ``reset()`` runs one zero-action step
     first, collisions use its TTC rule and zero speed, yaw, yaw rate and slip, beams use its angle
     table. Otherwise the footprint rule applies and a collided car stops. ``scans_every=K`` (> 0)
     keeps the full scan taken after steps 0, K, 2K, ... (the scan the collision test saw).
     """
-    a = np.ascontiguousarray(actions, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 2:
-        raise SupsafeError(f"actions must have shape (N, 2) [steer, speed], got {a.shape}")
-    if not np.isfinite(a).all():
-        bad = int(np.flatnonzero(~np.isfinite(a).all(axis=1))[0])
-        raise SupsafeError(f"actions must be finite; row {bad} is {a[bad].tolist()}")
-    p = np.asarray(pose, dtype=np.float64).reshape(-1)
-    if p.shape != (3,) or not np.isfinite(p).all():
-        raise SupsafeError(f"pose must be 3 finite numbers (x, y, yaw), got {np.asarray(pose).tolist()}")
-    scans_every = _int("scans_every", scans_every, 0)
+    a = commands_array(actions)
+    start_state = state_at_rest(pose)
+    scans_every = int_in_range("scans_every", scans_every, 0)
     settings = (settings or SimSettings()).with_(integrator=integrator, gym_compat=gym_compat)
     sim = make_simulator(track_map, settings, 1, seed)
-    sim.reset(0, np.array([p[0], p[1], 0.0, 0.0, p[2], 0.0, 0.0]))
+    sim.reset(0, start_state)
     if gym_compat:
         sim.step(np.zeros((1, 2)))  # f1tenth_gym's reset() steps once with a zero action
     n = a.shape[0]

@@ -1,6 +1,7 @@
 """Many cars on one track in one process: gymnasium's VectorEnv over one C++ simulator call per step.
 
-:class:`F1TenthVectorEnv` takes the options of :class:`~supsafe.sim.env.F1TenthEnv` plus ``num_envs``,
+:class:`F1TenthVectorEnv` takes the options of :class:`~supsafe.sim.env.F1TenthEnv` (an
+:class:`~supsafe.sim.env_options.EnvOptions`, or its fields as keywords) plus ``num_envs``,
 and behaves as that many single environments would: with seeds ``seed + i`` (or a list of seeds)
 car i sees exactly what ``F1TenthEnv`` reset with that seed sees, action for action. It follows
 gymnasium 1.x's autoreset on the next step: after a car terminates or truncates, the next
@@ -22,9 +23,11 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .env import _EnvOptions, _I, _INFO_COLUMNS, _check_pose, _initial_state, load_track
 from ..errors import SupsafeError
-from .simulator import SimSettings, make_simulator, observation_beams
+from .env import load_track
+from .env_options import EnvOptions
+from .simulator import INFO_COLUMNS, INFO_INDEX, make_simulator, observation_beams
+from .start_state import reset_state
 
 __all__ = ["F1TenthVectorEnv"]
 
@@ -41,25 +44,9 @@ class F1TenthVectorEnv(VectorEnv):
         map: Any = None,
         *,
         track_map=None,
-        beams: int = 20,
-        range_scale: float = 10.0,
-        max_steer: float = 0.4,
-        speed: float = 2.0,
-        speed_action: bool = False,
-        speed_range: tuple = (0.5, 4.0),
-        substeps: int = 10,
-        time_limit: Optional[float] = 100.0,
-        start_pose: Any = None,
-        random_start: bool = False,
-        integrator: str = "RK4",
-        vehicle: Any = None,
-        lidar_noise: float = 0.0,
-        collision: str = "footprint",
-        footprint_margin: float = 0.0,
-        gym_compat: bool = False,
-        num_threads: int = 1,
-        settings: Optional[SimSettings] = None,
         render_mode: Optional[str] = None,
+        options: Optional[EnvOptions] = None,
+        **option_fields: Any,
     ) -> None:
         if render_mode is not None:
             raise SupsafeError("F1TenthVectorEnv does not render; render a single F1TenthEnv instead")
@@ -68,23 +55,15 @@ class F1TenthVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.render_mode = None
         self.track_map = load_track(map, track_map)
-        if settings is None:
-            settings = SimSettings(integrator=integrator, vehicle=vehicle, lidar_noise=lidar_noise,
-                                   collision=collision, footprint_margin=footprint_margin, gym_compat=gym_compat,
-                                   num_threads=num_threads)
-        elif not isinstance(settings, SimSettings):
-            raise SupsafeError(f"settings must be a supsafe.sim.simulator.SimSettings, got {type(settings).__name__}")
-        self.settings = settings
-        o = _EnvOptions(beams, range_scale, max_steer, speed, speed_action, speed_range, substeps, time_limit,
-                        settings)
-        self._o = o
+        self.options = o = EnvOptions.of(options, **option_fields)
+        self.settings = settings = o.sim_settings()
         self.max_steer, self.speed, self.substeps = o.max_steer, o.speed, o.substeps
-        self.period = o.substeps * settings.dt
+        self.period = o.period
         self.range_scale, self.time_limit = o.range_scale, o.time_limit
         self.speed_action, self.speed_range = o.speed_action, o.speed_range
         self.beam_indices = observation_beams(o.beams, settings.num_beams)
-        self.random_start = bool(random_start)
-        self.start_pose = None if start_pose is None else _check_pose(start_pose, "start_pose")
+        self.random_start = o.random_start
+        self.start_pose = o.start_pose
 
         self.single_observation_space = spaces.Box(0.0, 1.0, shape=(o.beams,), dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2 if o.speed_action else 1,), dtype=np.float32)
@@ -96,7 +75,7 @@ class F1TenthVectorEnv(VectorEnv):
         self._rngs: list = [None] * n
         self._act = np.zeros((n, 2))
         self._obs = np.zeros((n, o.beams), dtype=np.float32)
-        self._info = np.zeros((n, len(_INFO_COLUMNS)))
+        self._info = np.zeros((n, len(INFO_COLUMNS)))
         self._prev_progress = np.zeros(n)
         self._autoreset = np.zeros(n, dtype=bool)
         self._lap_time = np.full(n, np.nan)
@@ -135,7 +114,7 @@ class F1TenthVectorEnv(VectorEnv):
         self._started = True
         self._sim.observe(self.beam_indices, self.range_scale, True, self._obs)
         self._sim.info_into(self._info)
-        self._prev_progress[:] = self._info[:, _I["progress"]]
+        self._prev_progress[:] = self._info[:, INFO_INDEX["progress"]]
         return self._obs.copy(), self._infos()
 
     def step(self, actions):
@@ -165,12 +144,12 @@ class F1TenthVectorEnv(VectorEnv):
         self._sim.step_observe(self._act, self.substeps, self.beam_indices, self.range_scale, True, self._obs,
                                self._info, live.view(np.uint8))
         info = self._info
-        collided = info[:, _I["collided"]] > 0
+        collided = info[:, INFO_INDEX["collided"]] > 0
         terminated = collided & live
         truncated = np.zeros(self.num_envs, dtype=bool)
         if self.time_limit is not None:
-            truncated = live & ~terminated & (info[:, _I["time"]] >= self.time_limit - 1e-9)
-        progress = info[:, _I["progress"]]
+            truncated = live & ~terminated & (info[:, INFO_INDEX["time"]] >= self.time_limit - 1e-9)
+        progress = info[:, INFO_INDEX["progress"]]
         rewards = np.where(collided, -1.0, (progress - self._prev_progress) / self._sim.centerline_length)
         rewards[~live] = 0.0
         self._prev_progress[:] = progress
@@ -186,27 +165,27 @@ class F1TenthVectorEnv(VectorEnv):
         if seed is not None or self._rngs[i] is None:
             self._rngs[i], _ = seeding.np_random(seed)
             self._sim.seed(i, int(self._rngs[i].integers(0, 2**63)))
-        state = _initial_state(self.track_map, self._sim, self._rngs[i], options, self.start_pose, self.random_start)
+        state = reset_state(self.track_map, self._sim, self._rngs[i], options, self.start_pose, self.random_start)
         self._sim.reset(i, state, options.get("pending"))
         self._lap_time[i] = np.nan
         self._laps[i] = 0
 
     def _infos(self) -> dict:
         info = self._info
-        laps = info[:, _I["laps"]].astype(np.int64)
+        laps = info[:, INFO_INDEX["laps"]].astype(np.int64)
         new = laps > self._laps
-        self._lap_time[new] = info[new, _I["last_lap_time"]]
+        self._lap_time[new] = info[new, INFO_INDEX["last_lap_time"]]
         self._laps[:] = laps
         out = {
             "pose": info[:, [0, 1, 4]].copy(),
-            "speed": info[:, _I["speed"]].copy(),
-            "steer": info[:, _I["steer"]].copy(),
-            "progress": info[:, _I["progress"]].copy(),
-            "s": info[:, _I["s"]].copy(),
+            "speed": info[:, INFO_INDEX["speed"]].copy(),
+            "steer": info[:, INFO_INDEX["steer"]].copy(),
+            "progress": info[:, INFO_INDEX["progress"]].copy(),
+            "s": info[:, INFO_INDEX["s"]].copy(),
             "laps": laps,
             "lap_time": self._lap_time.copy(),
-            "collision": info[:, _I["collided"]] > 0,
-            "time": info[:, _I["time"]].copy(),
+            "collision": info[:, INFO_INDEX["collided"]] > 0,
+            "time": info[:, INFO_INDEX["time"]].copy(),
         }
         everyone = np.ones(self.num_envs, dtype=bool)
         for key in list(out):

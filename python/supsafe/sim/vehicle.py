@@ -50,6 +50,8 @@ __all__ = [
     "Vehicle",
     "VehicleParams",
     "actuator_input",
+    "check_pose",
+    "commands_array",
     "constrain_accel",
     "constrain_steer_rate",
     "dynamics",
@@ -60,6 +62,7 @@ __all__ = [
     "recording_params",
     "replay",
     "replay_recording",
+    "state_at_rest",
 ]
 
 #: Names of the 7 state entries, in order (metres, radians, seconds).
@@ -114,7 +117,9 @@ def integrator_from_name(integrator: IntegratorLike) -> Integrator:
     raise SupsafeError(f"unknown integrator {integrator!r}; expected one of {names}")
 
 
-def _actions_array(actions: Any) -> np.ndarray:
+def commands_array(actions: Any) -> np.ndarray:
+    """``actions`` as a contiguous float64 (N, 2) [steer rad, speed m/s] array of finite numbers (the
+    commands a replay applies, one per physics step); raises SupsafeError naming the first bad row."""
     a = np.ascontiguousarray(actions, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != 2:
         raise SupsafeError(f"actions must have shape (N, 2) [steer, speed], got {a.shape}")
@@ -122,6 +127,24 @@ def _actions_array(actions: Any) -> np.ndarray:
         bad = int(np.flatnonzero(~np.isfinite(a).all(axis=1))[0])
         raise SupsafeError(f"actions must be finite; row {bad} is {a[bad].tolist()}")
     return a
+
+
+def check_pose(pose: Any, name: str = "pose") -> tuple:
+    """``pose`` as a tuple of 3 finite floats (x, y, yaw); ``name`` is the argument named in the error."""
+    try:
+        p = np.asarray(pose, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        p = np.zeros(0)
+    if p.shape != (3,) or not np.isfinite(p).all():
+        raise SupsafeError(f"{name} must be 3 finite numbers (x, y, yaw), got {pose!r}")
+    return float(p[0]), float(p[1]), float(p[2])
+
+
+def state_at_rest(pose: Any, name: str = "pose") -> np.ndarray:
+    """The 7-D state of a car standing at ``pose`` (x, y, yaw): zero steering, speed, yaw rate and
+    slip, where f1tenth_gym's recordings start. ``name`` is the argument named in the error."""
+    x, y, yaw = check_pose(pose, name)
+    return np.array([x, y, 0.0, 0.0, yaw, 0.0, 0.0])
 
 
 def _make_vehicle(integrator: IntegratorLike, params: VehicleParams | Mapping | None, dt: float,
@@ -163,19 +186,17 @@ def replay(
 
     Returns a float64 array (N, 7) [x, y, steer, speed, yaw, yaw_rate, slip].
     """
-    a = _actions_array(actions)
-    p = np.asarray(pose0, dtype=np.float64)
-    if p.shape != (3,) or not np.isfinite(p).all():
-        raise SupsafeError(f"pose0 must be 3 finite numbers (x, y, yaw), got {np.asarray(pose0).tolist()}")
+    a = commands_array(actions)
+    start_state = state_at_rest(pose0, "pose0")
     stops = None
     if collision is not None:
         stops = np.asarray(collision).astype(bool).reshape(-1)
         if stops.shape[0] != a.shape[0]:
             raise SupsafeError(f"collision must have one flag per action ({a.shape[0]}), got {stops.shape[0]}")
     car = _make_vehicle(integrator, params, dt, steer_delay_steps)
-    car.reset(np.array([p[0], p[1], 0.0, 0.0, p[2], 0.0, 0.0]), 0.0)
+    car.reset(start_state, 0.0)
     if gym_compat:
-        car.step(0.0, 0.0)
+        car.step(0.0, 0.0)  # f1tenth_gym's reset() steps once with a zero action
     if stops is None or not stops.any():
         return car.rollout(a)
     # Roll out in C++ between recorded collisions; zero the state at each one.
@@ -205,7 +226,7 @@ def one_step_predictions(
     k+1−d … k, zeros before the start), so any difference from ``states[k+1]`` is a model error, not
     the accumulated divergence of an open-loop replay. Returns (N−1, 7).
     """
-    a = _actions_array(actions)
+    a = commands_array(actions)
     s = np.ascontiguousarray(states, dtype=np.float64)
     if s.ndim != 2 or s.shape[1] != 7 or s.shape[0] != a.shape[0]:
         raise SupsafeError(f"states must have shape ({a.shape[0]}, 7) to match actions, got {s.shape}")

@@ -31,6 +31,7 @@ import numpy as np
 from PIL import Image
 
 from ..errors import SupsafeError
+from ..validation import positive_float
 
 __all__ = ["GeneratedTrack", "generate_track", "min_track_length", "write_track"]
 
@@ -66,14 +67,6 @@ def min_track_length(width: float, *, max_steer: float = 0.4, wheelbase: float =
     """Shortest loop the generator can build: a circle at the curvature limit, wide enough inside."""
     r_min = 1.0 / _curvature_limit(max_steer, wheelbase, curvature_margin)
     return 2.0 * math.pi * max(r_min, 0.5 * (width + min_wall))
-
-
-def _check_positive(name: str, value, *, integer: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise SupsafeError(f"track generator: {name} must be a number, got {value!r}")
-    if not math.isfinite(value) or value <= 0:
-        raise SupsafeError(f"track generator: {name} must be finite and > 0, got {value!r}")
-    return float(value)
 
 
 def _shape(rng: np.random.Generator, damp: float) -> np.ndarray:
@@ -168,13 +161,13 @@ def generate_track(
     clockwise: bool = False,
 ) -> GeneratedTrack:
     """A random closed track of centerline length ``length`` [m] and corridor ``width`` [m]."""
-    length = _check_positive("length", length)
-    width = _check_positive("width", width)
-    res = _check_positive("resolution", resolution)
-    spacing = _check_positive("spacing", spacing)
+    length = positive_float("track generator: length", length)
+    width = positive_float("track generator: width", width)
+    res = positive_float("track generator: resolution", resolution)
+    spacing = positive_float("track generator: spacing", spacing)
     for name, v in (("max_steer", max_steer), ("wheelbase", wheelbase), ("curvature_margin", curvature_margin),
                     ("min_wall", min_wall), ("border", border)):
-        _check_positive(name, v)
+        positive_float(f"track generator: {name}", v)
     if not 0 < max_steer < math.pi / 2:
         raise SupsafeError(f"track generator: max_steer must be in (0, pi/2) rad, got {max_steer}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:

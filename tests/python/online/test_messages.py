@@ -124,7 +124,7 @@ def test_bridge_counts_bad_messages_and_the_watchdog_stops_the_car():
     from supsafe.track.maps import load_map
     from supsafe.online.trainer import OnlineConfig, make_trainer
     from supsafe.ros2.bridge import MessageBridge
-    from supsafe.safety.supervisor import kernel_params
+    from supsafe.safety.kernel import kernel_params
     from supsafe.rl.td3 import TD3, TD3Config
 
     track = load_map("lab17")
