@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 from supsafe import _core
+from supsafe.sim.drive_command import DriveCommand
 
 LAP_LENGTH = 20.0
 HALF_WIDTH = 1.0
@@ -97,6 +98,8 @@ class FakeCorridorEnv(gym.Env):
         return self._obs(), 0.0, self.collided, False, self._info()
 
     def step(self, action):
+        if isinstance(action, DriveCommand):
+            return self.step_command(action.steer, action.speed)
         a = float(np.asarray(action).reshape(-1)[0])
         return self.step_command(a * self.max_steer, self.speed)
 

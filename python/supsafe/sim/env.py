@@ -20,7 +20,8 @@ projection), ``laps`` (completed laps), ``lap_times`` (their durations), ``lap_t
 None), ``collision``, ``time`` (simulated seconds since the reset).
 
 Beyond the gymnasium API, for the supervisor, the hardware loop and checkpoints: :meth:`vehicle_state`,
-:meth:`pending_steer`, :meth:`step_command` (an explicit steering/speed command),
+:meth:`pending_steer`, :meth:`step_command` (an explicit steering/speed command; ``step()`` takes one as a
+:class:`~supsafe.sim.drive_command.DriveCommand`, so that it passes through wrappers),
 :meth:`set_vehicle_state` (continue from a measured state without a reset), :meth:`get_state` /
 :meth:`set_state` (snapshot / restore), and :meth:`attach_kernel` (draw a viability kernel slice).
 """
@@ -37,6 +38,7 @@ from gymnasium import spaces
 
 from ..errors import SupsafeError
 from ..track.maps import DEFAULT_MAP, TrackMap, load_map
+from .drive_command import DriveCommand
 from .env_options import EnvOptions
 from .render import display_available
 from .simulator import INFO_COLUMNS, INFO_INDEX, make_simulator, observation_beams
@@ -154,7 +156,10 @@ class F1TenthEnv(gym.Env):
         return self._obs[0].copy(), self._make_info(self._info[0])
 
     def step(self, action):
-        """Hold ``action`` for ``substeps`` physics steps. Out-of-space actions are clipped."""
+        """Hold ``action`` for ``substeps`` physics steps. Out-of-space actions are clipped. A
+        :class:`~supsafe.sim.drive_command.DriveCommand` is applied as :meth:`step_command` applies it."""
+        if isinstance(action, DriveCommand):
+            return self.step_command(action.steer, action.speed)
         steer, speed = self._command(action)
         return self._advance(steer, speed)
 

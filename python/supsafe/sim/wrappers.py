@@ -9,11 +9,13 @@
   centerline, +1 per completed lap, -1 on a crash (terminated; the next ``reset()`` puts the car
   back at the start), optional truncation after ``max_episode_steps``.
 
-Both work with any gymnasium agent. They need, from the wrapped environment, what
-:class:`supsafe.sim.env.F1TenthEnv` provides (see the functions at the end of this module, the only
-place that knows its interface): the true vehicle state, a step with an explicit (steer, speed)
-command (the supervisor's stop needs speed 0), a reset to a given pose, and a snapshot / restore of
-its state for checkpoints.
+Both work with any gymnasium agent and compose with other wrappers: every step and reset goes
+through the wrappers between them and the car (a ``TimeLimit`` counts supervised steps), and what
+they read from the car they read with ``get_wrapper_attr``. They need, from the wrapped
+environment, what :class:`supsafe.sim.env.F1TenthEnv` provides (see the functions at the end of this
+module, the only place that knows its interface): the true vehicle state, a step with an explicit
+(steer, speed) command as a :class:`~supsafe.sim.drive_command.DriveCommand` (the supervisor's stop
+needs speed 0), a reset to a given pose, and a snapshot / restore of its state for checkpoints.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import numpy as np
 
 from ..errors import SupsafeError
 from ..safety.supervised_action import supervise_action
+from .drive_command import DriveCommand
 
 __all__ = [
     "SupervisorWrapper",
@@ -58,9 +61,8 @@ class SupervisorWrapper(gym.Wrapper):
         if supervisor is None:
             raise SupsafeError("SupervisorWrapper needs a supervisor")
         self.supervisor = supervisor
-        base = env.unwrapped
-        self._max_steer = float(base.max_steer)
-        self._speed = float(base.speed)
+        self._max_steer = float(env.get_wrapper_attr("max_steer"))
+        self._speed = float(env.get_wrapper_attr("speed"))
         self._continue = False
         self._last_obs: np.ndarray | None = None
         self._last_laps = 0
@@ -146,7 +148,7 @@ class BaselineReward(gym.Wrapper):
         if max_episode_steps is not None and max_episode_steps <= 0:
             raise SupsafeError(f"max_episode_steps must be positive, got {max_episode_steps}")
         self.max_episode_steps = max_episode_steps
-        self._speed = float(env.unwrapped.speed)
+        self._speed = float(env.get_wrapper_attr("speed"))
         self.crash_reward = float(crash_reward)
         self.lap_reward = float(lap_reward)
         self._progress = 0.0
@@ -202,14 +204,14 @@ class BaselineReward(gym.Wrapper):
 
 def true_state(env) -> np.ndarray:
     """The car's 7-D state [x, y, steer, speed, yaw, yaw_rate, slip] (float64)."""
-    return np.asarray(env.unwrapped.vehicle_state(), dtype=np.float64)
+    return np.asarray(env.get_wrapper_attr("vehicle_state")(), dtype=np.float64)
 
 
 def pending_steer(env) -> float:
     """The steering command at the head of the actuator FIFO (what the supervisor must assume)."""
-    base = env.unwrapped
-    getter = getattr(base, "pending_steer", None)
-    if getter is None:
+    try:
+        getter = env.get_wrapper_attr("pending_steer")
+    except AttributeError:
         return 0.0
     value = getter() if callable(getter) else getter
     value = np.asarray(value, dtype=np.float64).reshape(-1)
@@ -217,16 +219,18 @@ def pending_steer(env) -> float:
 
 
 def step_command(env, steer: float, speed: float):
-    """One planner period with an explicit (steering [rad], speed [m/s]) command."""
-    return env.unwrapped.step_command(steer, speed)
+    """One planner period with an explicit (steering [rad], speed [m/s]) command, through every
+    wrapper of ``env`` (a :class:`~supsafe.sim.drive_command.DriveCommand` as the action)."""
+    return env.step(DriveCommand(float(steer), float(speed)))
 
 
 def reset_pose(env, pose, speed: float | None = None):
-    """Reset the car at ``pose`` (x, y, yaw) with ``speed``; returns ``(obs, info)``."""
+    """Reset the car at ``pose`` (x, y, yaw) with ``speed``, through every wrapper of ``env`` (a
+    time limit restarts its count); returns ``(obs, info)``."""
     options: dict[str, Any] = {"pose": tuple(float(v) for v in pose)}
     if speed is not None:
         options["speed"] = float(speed)
-    return env.unwrapped.reset(options=options)
+    return env.reset(options=options)
 
 
 def _at_speed(options: dict | None, speed: float) -> dict:
@@ -240,7 +244,7 @@ def _at_speed(options: dict | None, speed: float) -> dict:
 
 def track_length(env) -> float:
     """Length of the track's centerline [m]."""
-    return float(env.unwrapped.track_map.centerline.length)
+    return float(env.get_wrapper_attr("track_map").centerline.length)
 
 
 def _chain(env):

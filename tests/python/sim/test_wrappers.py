@@ -3,12 +3,26 @@ a smoke run with stable-baselines3's TD3 through the wrapper."""
 
 import math
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
-from supsafe.sim.wrappers import BaselineReward, SupervisorWrapper, restore_env, snapshot_env
+from supsafe.sim.drive_command import DriveCommand
+from supsafe.sim.env import F1TenthEnv
+from supsafe.sim.wrappers import (
+    BaselineReward,
+    SupervisorWrapper,
+    pending_steer,
+    reset_pose,
+    restore_env,
+    snapshot_env,
+    step_command,
+    track_length,
+    true_state,
+)
+from supsafe.track.maps import load_map
 
 
 def _drift_to_wall(env, steer=1.0, limit=200):
@@ -204,3 +218,57 @@ def test_random_actions_on_a_shipped_map_are_kept_safe_and_the_car_is_not_reset(
             np.testing.assert_array_equal(obs2, obs)
             continued += 1
     assert continued > 0 and w.crashes == 0
+
+
+class _CountingWrapper(gym.Wrapper):
+    """Counts the steps and resets that reach it (a wrapper that passes actions on unread)."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.step_calls = 0
+        self.reset_calls = 0
+        self.actions = []
+
+    def step(self, action):
+        self.step_calls += 1
+        self.actions.append(action)
+        return self.env.step(action)
+
+    def reset(self, **kwargs):
+        self.reset_calls += 1
+        return self.env.reset(**kwargs)
+
+
+def test_the_supervised_command_goes_through_the_wrappers_in_between():
+    base = FakeCorridorEnv()
+    counting = _CountingWrapper(base)
+    limited = gym.wrappers.TimeLimit(counting, max_episode_steps=7)
+    env = SupervisorWrapper(limited, FakeSupervisor())
+    env.reset(seed=0)
+    assert counting.reset_calls == 1
+    truncated = False
+    for k in range(7):
+        _, _, terminated, truncated, info = env.step(np.array([0.05], np.float32))
+        assert not terminated
+    # every supervised step reached the inner wrappers, as the command that was applied
+    assert counting.step_calls == 7 and truncated  # the time limit counted the supervised steps
+    assert all(isinstance(a, DriveCommand) for a in counting.actions)
+    last = counting.actions[-1]
+    assert last.speed == info["applied_speed"] and last.steer == pytest.approx(0.05 * base.max_steer)
+    env.reset()  # a time limit ends the car's episode: a real reset, through the chain again
+    assert counting.reset_calls == 2 and limited._elapsed_steps == 0
+
+
+def test_helpers_read_and_reset_through_the_chain():
+    track = load_map("lab17")
+    inner = _CountingWrapper(F1TenthEnv(track_map=track))
+    env = gym.wrappers.TimeLimit(inner, max_episode_steps=50)
+    obs, info = reset_pose(env, track.start_pose, 2.0)
+    assert inner.reset_calls == 1 and info["speed"] == pytest.approx(2.0)
+    state = true_state(env)
+    assert state.shape == (7,) and state[3] == pytest.approx(2.0)
+    assert pending_steer(env) == 0.0
+    step_command(env, 0.1, 1.5)
+    assert inner.step_calls == 1 and env._elapsed_steps == 1
+    assert inner.actions == [DriveCommand(0.1, 1.5)]
+    assert track_length(env) == pytest.approx(track.centerline.length)
