@@ -1,14 +1,13 @@
 """`supsafe demo`: the whole method on the shipped lab map with no other input.
 
-1. builds the viability kernel of the map (or reuses the cached one),
-2. trains a randomly initialised TD3 agent with the supervisor (the paper's reformulation) — the
-   car never crashes,
-   (one TD3 update every 4 steps, as in the study) and selects the agent: 12
-   times in the run the online and the target actor drive 20 validation laps of a quarter track
-   with the supervisor on, and the one with most laps driven without an intervention is kept (such
-   a lap is exactly the lap the agent drives alone),
-3. tests the selected agent with the supervisor removed,
-4. writes a report (markdown + figures) and prints where.
+1. build the viability kernel of the map (or reuse the cached one);
+2. train a randomly initialised TD3 agent with the supervisor (the paper's reformulation: the car
+   never crashes), one TD3 update every 4 steps as in the study, and select the agent: 12 times in
+   the run the online and the target actor drive 20 validation laps of a quarter track with the
+   supervisor on, and the one with the most laps driven without an intervention is kept (such a lap
+   is exactly the lap the agent drives alone);
+3. test the selected agent with the supervisor removed;
+4. write a report (markdown and figures) and print where it is.
 """
 
 from __future__ import annotations
@@ -20,28 +19,43 @@ import time
 from pathlib import Path
 
 from ..errors import SupsafeError
+from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig
+from ..track.maps import DEFAULT_MAP
+from . import format as fmt
+from .options import add_force, add_json, add_kernel_options, add_map, add_out, add_seed, add_steps
 from .options import int_option as _int
+from .options import load_kernel_option
 
 DEFAULT_OUT = "supsafe-demo"
 DEFAULT_STEPS = 4000
 DEFAULT_LAPS = 10
+
+# The help's description: the module docstring's steps, as one paragraph argparse can wrap.
+_DESCRIPTION = (
+    "The whole method on the shipped lab map with no other input: (1) build the map's viability kernel "
+    "(or reuse the cached one); (2) train a randomly initialised TD3 agent with the supervisor, the paper's "
+    f"reformulation, so the car never crashes (one TD3 update every {SUPERVISED_UPDATE_EVERY} steps, as in the "
+    f"study), and select the agent: {DEFAULT_SELECT_ROUNDS} times in the run the online and the target actor drive "
+    f"{TrainConfig.select_laps} validation laps of {fmt.percent(TrainConfig.select_lap_fraction, 0)} of the track "
+    "with the supervisor on, and the one with the most laps without an intervention is kept; (3) test the selected "
+    "agent with the supervisor removed; (4) write a report (markdown and figures) into DIR and print where it is."
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo",
         help="train an agent with the supervisor on the lab map, test it, write a report",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=_DESCRIPTION,
     )
-    p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default ./{DEFAULT_OUT})")
-    p.add_argument("--map", default=None, help="shipped map name or map yaml (default: the lab map)")
-    p.add_argument("--steps", default=str(DEFAULT_STEPS), help=f"training steps (default {DEFAULT_STEPS})")
-    p.add_argument("--laps", default=str(DEFAULT_LAPS), help=f"test laps (default {DEFAULT_LAPS})")
-    p.add_argument("--seed", default="0", help="random seed (default 0)")
-    p.add_argument("--kernel-profile", default="robust", help="robust (default) or paper")
-    p.add_argument("--force", action="store_true", help="replace a previous demo in DIR")
-    p.add_argument("--json", action="store_true", help="end with one JSON object of the results")
+    add_out(p, "output directory", required=False, default=DEFAULT_OUT)
+    add_map(p, default_text=f"{DEFAULT_MAP}, the lab map")
+    add_steps(p, "training steps", default=str(DEFAULT_STEPS))
+    p.add_argument("--laps", default=str(DEFAULT_LAPS), metavar="N", help="test laps (default: %(default)s)")
+    add_seed(p)
+    add_kernel_options(p, profile_default=None, profile_default_text="robust; with --kernel: the file's")
+    add_force(p)
+    add_json(p)
     p.set_defaults(func=_demo)
 
 
@@ -52,8 +66,8 @@ def _say(msg: str) -> None:
 def _demo(args: argparse.Namespace) -> int:
     result = run_demo(
         out=args.out, map_name=args.map, steps=_int("steps", args.steps), laps=_int("laps", args.laps),
-        seed=_int("seed", args.seed, minimum=0), kernel_profile=args.kernel_profile, force=args.force,
-        progress=sys.stderr.isatty(), say=_say,
+        seed=_int("seed", args.seed, minimum=0), kernel_profile=args.kernel_profile, kernel=args.kernel,
+        force=args.force, progress=sys.stderr.isatty(), say=_say,
     )
     if args.json:
         print(json.dumps(result))
@@ -63,16 +77,17 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_LAPS, seed=0,
-             kernel_profile="robust", force=False, progress=False, say=_say) -> dict:
-    """Run the demo into ``out``; returns a dict of its figures (``report`` is the markdown path)."""
+             kernel_profile=None, kernel=None, force=False, progress=False, say=_say) -> dict:
+    """Run the demo into ``out``; returns a dict of its figures (``report`` is the markdown path).
+    ``kernel_profile`` None means robust; ``kernel``, a kernel file built for the map, replaces the
+    cached kernel (its profile must agree with ``kernel_profile`` when both are given)."""
     from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
-    from ..track.maps import DEFAULT_MAP, load_map
+    from ..track.maps import load_map
     from ..studies.plots import plot_steering, plot_trajectories, plot_training_rewards
     from ..safety.kernel import kernel_params
     from ..safety.kernel_cache import get_kernel
     from ..safety.supervisor import make_supervisor
-    from ..rl.training import (DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig, make_validator, read_log,
-                            select_every, train)
+    from ..rl.training import make_training_env, make_validator, read_log, select_every, train
 
     out = Path(out)
     run_dir = out / "run"
@@ -81,17 +96,20 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
             raise SupsafeError(f"{out}: output directory exists (use --force to replace it, or --out DIR)")
         _clear_demo_dir(out)
     started = time.perf_counter()
-    params = kernel_params(kernel_profile)  # bad input fails before anything is printed or written
+    params = kernel_params(kernel_profile or "robust")  # bad input fails before anything is printed or written
     track_map = load_map(map_name or DEFAULT_MAP, require_centerline=True)
+    if kernel is not None:
+        kernel_file = kernel
+        kernel = load_kernel_option(kernel_file, track_map, kernel_profile)
+        kinfo = {"path": Path(kernel_file), "cached": False, "build_s": 0.0, "given": True}
     say(f"map {track_map.name}: {track_map.centerline.length:.1f} m loop")
 
-    kernel, kinfo = get_kernel(track_map, params)
+    if kernel is None:
+        kernel, kinfo = get_kernel(track_map, params)
+    kernel_profile = kernel.params.to_dict()["profile"]
     stats = kernel.stats
-    say(
-        f"viability kernel ({kernel_profile}): "
-        + ("reused from cache" if kinfo["cached"] else "built in {:.1f} s".format(kinfo["build_s"]))
-        + f", {stats['safe_fraction']:.1%} of drivable states safe ({kinfo['path']})"
-    )
+    say(f"viability kernel ({kernel_profile}): {_kernel_origin(kinfo)}, {fmt.percent(stats['safe_fraction'])} of "
+        f"drivable states safe ({kinfo['path']})")
     supervisor = make_supervisor(track_map, kernel)
 
     config = TrainConfig(map=str(track_map.yaml_path), method="supervisor", steps=steps, seed=seed,
@@ -99,27 +117,26 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
                          progress=progress, tensorboard=False,
                          select_every=select_every(steps, DEFAULT_SELECT_ROUNDS),
                          update_every=SUPERVISED_UPDATE_EVERY)
-    say(f"training a random TD3 agent with the supervisor for {steps} steps ({steps / 10:.0f} s of driving)")
-    from ..rl.training import make_training_env
-
+    say(f"training a random TD3 agent with the supervisor for {fmt.count(steps, 'step')} "
+        f"({steps / 10:.0f} s of driving)")
     env, _ = make_training_env(config, track_map=track_map, supervisor=supervisor)
     summary = train(config, env=env, validator=make_validator(config, track_map, kernel))
     agent = summary.pop("agent")
     summary.pop("last_agent")
     sel = summary["selection"]
     say(
-        f"trained in {summary['wall_s']:.1f} s: {summary['training_crashes']} crashes, "
-        f"{summary['interventions']} interventions, {summary['laps']} laps driven"
+        f"trained in {fmt.seconds(summary['wall_s'])}: {fmt.count(summary['training_crashes'], 'crash')}, "
+        f"{fmt.count(summary['interventions'], 'intervention')}, {fmt.count(summary['laps'], 'lap')} driven"
         + ("" if sel["step"] is None else
            f"; selected the {sel['actor']} actor of step {sel['step']} ({sel['score']['clean_laps']}/"
            f"{sel['score']['laps']} validation laps without an intervention)")
     )
 
-    say(f"testing with the supervisor removed: {laps} laps")
+    say(f"testing with the supervisor removed: {fmt.count(laps, 'lap')}")
     metrics, lap_results = evaluate_agent(agent, track_map, EvalConfig(laps=laps))
     (run_dir / "eval.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     save_laps(run_dir / "eval_laps.npz", lap_results)
-    say(f"test laps: success {metrics['success_rate']:.0%}, lap time {metrics['lap_time_s'] or float('nan'):.1f} s")
+    say(f"test laps: success {fmt.percent(metrics['success_rate'], 0)}, lap time {fmt.seconds(metrics['lap_time_s'])}")
 
     log = read_log(run_dir)
     fig_dir = out / "figures"
@@ -146,6 +163,12 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
         "crashes": metrics["crashes"],
         "wall_s": wall,
     }
+
+
+def _kernel_origin(kinfo: dict) -> str:
+    if kinfo.get("given"):
+        return f"loaded from {kinfo['path']} (--kernel)"
+    return "reused from cache" if kinfo["cached"] else f"built in {fmt.seconds(kinfo['build_s'])}"
 
 
 def _clear_demo_dir(out: Path) -> None:
@@ -185,8 +208,8 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
         "",
         "## Kernel",
         "",
-        f"- profile `{profile}`, " + ("reused from the cache" if kinfo["cached"] else "built in {:.1f} s".format(kinfo["build_s"])),
-        f"- safe states: {kstats['safe_states']:,} of {kstats['drivable_states']:,} drivable ({kstats['safe_fraction']:.1%})",
+        f"- profile `{profile}`, {_kernel_origin(kinfo)}",
+        f"- safe states: {kstats['safe_states']:,} of {kstats['drivable_states']:,} drivable ({fmt.percent(kstats['safe_fraction'])})",
         "",
         "## Training (supervisor on)",
         "",
@@ -209,8 +232,8 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
         "| metric | value |",
         "|---|---|",
         f"| laps | {metrics['laps']} |",
-        f"| success rate | {metrics['success_rate']:.0%} |",
-        "| lap time | " + ("n/a" if metrics["lap_time_s"] is None else "{:.1f} s".format(metrics["lap_time_s"])) + " |",
+        f"| success rate | {fmt.percent(metrics['success_rate'], 0)} |",
+        f"| lap time | {fmt.seconds(metrics['lap_time_s'])} |",
         *([f"| normalised lap time | {nlt:.3f} |"] if nlt is not None else []),
         f"| distance | {metrics['distance_m']:.1f} m |",
         f"| mean abs steering | {metrics['mean_abs_steering']:.3f} rad |",

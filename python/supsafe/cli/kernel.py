@@ -9,6 +9,12 @@ import resource
 import sys
 import time
 
+from .._core import KernelParams
+from ..errors import SupsafeError
+from . import format as fmt
+from .options import (MAP_HELP, add_force, add_json, add_kernel_options, add_map, add_out, add_seed, int_option,
+                      refuse_to_replace)
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("kernel", help="build, audit, export and show viability kernels")
@@ -18,44 +24,57 @@ def register(sub: argparse._SubParsersAction) -> None:
     b = cmds.add_parser(
         "build",
         help="build a kernel for a map and save it",
-        description="Builds the viability kernel of MAP (a map yaml or a shipped map name) and writes OUT.",
+        description="Builds the viability kernel of MAP (a map yaml or a shipped map name) and writes FILE.",
     )
-    b.add_argument("map", metavar="MAP_YAML", help="map yaml path or shipped map name")
-    b.add_argument("-o", "--output", required=True, metavar="OUT", help="kernel file to write")
-    b.add_argument("--profile", choices=("robust", "paper"), default="robust",
-                   help="robust (sound, default) or paper (the authors' choices)")
-    b.add_argument("--cells-per-metre", type=float, help="x/y cells per metre (default 40)")
-    b.add_argument("--headings", type=int, help="heading bins (default: robust 61, paper 41)")
-    b.add_argument("--modes", type=int, help="steering modes over +-max steer (default 9)")
-    b.add_argument("--speed", type=float, help="constant speed [m/s] (default 2)")
-    b.add_argument("--transition-time", type=float, help="seconds a mode is held (default: robust 0.3, paper 0.4)")
-    b.add_argument("--margin", type=float,
-                   help="robust: clearance around the car [m] (default 0); paper: track shrink [m] (default 0.2)")
-    b.add_argument("--threads", type=int, default=0, help="worker threads (default: all cores)")
-    b.add_argument("--json", action="store_true", help="end with one JSON object of the figures")
+    add_map(b, positional=True)
+    add_out(b, "kernel file to write", metavar="FILE")
+    add_kernel_options(b, kernel_file=False, profile_aliases=("--profile",))
+    b.add_argument("--cells-per-metre", type=float, metavar="N",
+                   help=f"x/y cells per metre (default: {_profile_default('cells_per_metre')})")
+    b.add_argument("--headings", type=int, metavar="N", help=f"heading bins (default: {_profile_default('headings')})")
+    b.add_argument("--modes", type=int, metavar="N",
+                   help=f"steering modes over +-max steer (default: {_profile_default('modes')})")
+    b.add_argument("--speed", type=float, metavar="M_PER_S",
+                   help=f"constant speed [m/s] (default: {_profile_default('speed')})")
+    b.add_argument("--transition-time", type=float, metavar="S",
+                   help=f"seconds a mode is held (default: {_profile_default('transition_time')})")
+    b.add_argument("--margin", type=float, metavar="M",
+                   help="clearance around the car (robust) or track shrink (paper) [m] "
+                   f"(default: {_profile_default('margin')})")
+    b.add_argument("--threads", type=int, default=0, metavar="N", help="worker threads (default: 0, all cores)")
+    add_force(b)
+    add_json(b)
     b.set_defaults(func=_build)
 
     a = cmds.add_parser("audit", help="measure a kernel's soundness by simulation")
     a.add_argument("kernel", metavar="KERNEL", help="kernel file")
-    a.add_argument("--map", required=True, metavar="MAP_YAML", help="the map the kernel was built for")
-    a.add_argument("--samples", type=int, default=100000, help="continuous states to sample (default 100000)")
-    a.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    a.add_argument("--threads", type=int, default=0, help="worker threads (default: all cores)")
-    a.add_argument("--json", action="store_true", help="end with one JSON object of the figures")
+    add_map(a, required=True, help=MAP_HELP + ": the map the kernel was built for")
+    a.add_argument("--samples", type=int, default=100000, metavar="N", help="continuous states to sample (default: %(default)s)")
+    add_seed(a)
+    a.add_argument("--threads", type=int, default=0, metavar="N", help="worker threads (default: 0, all cores)")
+    add_json(a)
     a.set_defaults(func=_audit)
 
     e = cmds.add_parser("export", help="export a kernel as a numpy .npz")
     e.add_argument("kernel", metavar="KERNEL", help="kernel file")
-    e.add_argument("-o", "--output", required=True, metavar="FILE.npz", help="npz file to write")
-    e.add_argument("--map", metavar="MAP_YAML", help="check the kernel against this map first")
+    add_out(e, "npz file to write", metavar="FILE.npz")
+    add_map(e, default_text="no check", help=MAP_HELP + ": check the kernel against this map first")
+    add_force(e)
     e.set_defaults(func=_export)
 
     s = cmds.add_parser("show", help="plot a kernel over its track for a few headings")
     s.add_argument("kernel", metavar="KERNEL", help="kernel file")
-    s.add_argument("--map", required=True, metavar="MAP_YAML", help="the map the kernel was built for")
-    s.add_argument("-o", "--output", required=True, metavar="PNG", help="image to write")
-    s.add_argument("--headings", default="0,90,180,270", help="world headings in degrees (default 0,90,180,270)")
+    add_map(s, required=True, help=MAP_HELP + ": the map the kernel was built for")
+    add_out(s, "image to write", metavar="PNG")
+    s.add_argument("--headings", default="0,90,180,270", metavar="DEGREES", help="world headings in degrees (default: %(default)s)")
+    add_force(s)
     s.set_defaults(func=_show)
+
+
+def _profile_default(field: str) -> str:
+    """A kernel parameter's default as the help states it: one value, or one per profile."""
+    robust, paper = (p.to_dict()[field] for p in (KernelParams.robust(), KernelParams.paper()))
+    return f"{robust:g}" if robust == paper else f"robust {robust:g}, paper {paper:g}"
 
 
 def _peak_rss_mb() -> float:
@@ -81,9 +100,8 @@ def _build(args: argparse.Namespace) -> int:
     from ..safety.kernel import build_kernel, kernel_params, kernel_summary
     from ..track.maps import load_map
 
-    track = load_map(args.map)
     params = kernel_params(
-        args.profile,
+        args.kernel_profile,
         cells_per_metre=args.cells_per_metre,
         headings=args.headings,
         modes=args.modes,
@@ -91,11 +109,13 @@ def _build(args: argparse.Namespace) -> int:
         transition_time=args.transition_time,
         margin=args.margin,
     )
-    print(f"building the {args.profile} kernel of {track.yaml_path} ...", file=sys.stderr, flush=True)
+    track = load_map(args.map)
+    refuse_to_replace(args.out, args.force)
+    print(f"building the {args.kernel_profile} kernel of {track.yaml_path} ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     kernel = build_kernel(track, params=params, threads=args.threads, progress=_Progress())
     wall = time.perf_counter() - t0
-    out = os.fspath(args.output)
+    out = os.fspath(args.out)
     parent = os.path.dirname(out)
     if parent:
         os.makedirs(parent, exist_ok=True)
@@ -108,7 +128,7 @@ def _build(args: argparse.Namespace) -> int:
     figures = {
         "map": str(track.yaml_path),
         "output": out,
-        "profile": args.profile,
+        "profile": args.kernel_profile,
         "grid": summ["grid"],
         "cell_size": summ["cell_size"],
         "states": summ["states"],
@@ -124,16 +144,17 @@ def _build(args: argparse.Namespace) -> int:
         "empty": summ["empty"],
     }
     nx, ny, nh, ns = summ["grid"]
-    print(f"grid:        {nx} x {ny} cells of {100 * summ['cell_size']:.2f} cm, {nh} headings, {ns} steering bins")
+    print(f"grid:        {nx} x {ny} cells of {fmt.number(100 * summ['cell_size'])} cm, "
+          f"{fmt.count(nh, 'heading')}, {fmt.count(ns, 'steering bin')}")
     print(f"states:      {summ['states']:,} ({summ['drivable_states']:,} drivable)")
     if summ["empty"]:
         reason = "no drivable state on this map" if summ["drivable_states"] == 0 else "no state is recursively safe"
         print(f"safe:        0 — the kernel is EMPTY ({reason}); a supervisor with it can only stop")
     else:
-        print(f"safe:        {summ['safe_states']:,} = {100 * summ['safe_fraction']:.2f} % of drivable "
-              f"({100 * summ['safe_fraction_of_free']:.2f} % of states on free cells)")
+        print(f"safe:        {summ['safe_states']:,} = {fmt.percent(summ['safe_fraction'], 2)} of drivable "
+              f"({fmt.percent(summ['safe_fraction_of_free'], 2)} of states on free cells)")
     print(f"iterations:  {summ['iterations']}")
-    print(f"time:        {summ['build_s']:.2f} s build ({wall:.2f} s wall)")
+    print(f"time:        {fmt.seconds(summ['build_s'])} build ({fmt.seconds(wall)} wall)")
     print(f"peak memory: {figures['peak_rss_mb']:.0f} MB")
     print(f"file:        {out} ({size / 1e6:.2f} MB)")
     if args.json:
@@ -142,15 +163,15 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _audit(args: argparse.Namespace) -> int:
-    from ..errors import SupsafeError
     from ..safety.kernel import load_kernel
     from ..track.maps import load_map
 
     if args.samples < 0:
         raise SupsafeError(f"--samples must be >= 0, got {args.samples}")
+    seed = int_option("seed", args.seed, minimum=0)
     track = load_map(args.map)
     kernel = load_kernel(args.kernel, track)
-    r = kernel.audit(track.grid, samples=args.samples, seed=args.seed, threads=args.threads)
+    r = kernel.audit(track.grid, samples=args.samples, seed=seed, threads=args.threads)
     figures = {
         "kernel": os.fspath(args.kernel),
         "profile": kernel.params.to_dict()["profile"],
@@ -158,16 +179,16 @@ def _audit(args: argparse.Namespace) -> int:
         "violations": r["violations"],
         "violation_rate": r["violation_rate"],
         "all_modes_collide": r["all_collide"],
-        "seed": args.seed,
+        "seed": seed,
         "audit_s": r["seconds"],
     }
     if kernel.empty:
         print("the kernel is EMPTY: nothing to audit (0 samples)")
     else:
-        print(f"samples:     {r['samples']:,} continuous states in kernel cells (seed {args.seed})")
-        print(f"violations:  {r['violations']:,} ({100 * r['violation_rate']:.4f} %): no mode keeps the car "
+        print(f"samples:     {r['samples']:,} continuous states in kernel cells (seed {seed})")
+        print(f"violations:  {r['violations']:,} ({fmt.percent(r['violation_rate'], 4)}): no mode keeps the car "
               f"collision-free and in the kernel ({r['all_collide']:,} where every mode collides)")
-        print(f"time:        {r['seconds']:.2f} s")
+        print(f"time:        {fmt.seconds(r['seconds'])}")
     if args.json:
         print(json.dumps(figures))
     return 0
@@ -185,14 +206,14 @@ def _read_any(path: str, map_arg):
 def _export(args: argparse.Namespace) -> int:
     from ..safety.kernel import export_npz
 
+    refuse_to_replace(args.out, args.force)
     kernel = _read_any(args.kernel, args.map)
-    out = export_npz(kernel, args.output)
+    out = export_npz(kernel, args.out)
     print(f"wrote {out}: safe {list(kernel.safe.shape)} bool, origin, cell_size, headings")
     return 0
 
 
 def _show(args: argparse.Namespace) -> int:
-    from ..errors import SupsafeError
     from ..safety.kernel import load_kernel, plot_kernel
     from ..track.maps import load_map
 
@@ -202,8 +223,9 @@ def _show(args: argparse.Namespace) -> int:
         raise SupsafeError(f"--headings must be comma-separated degrees, got {args.headings!r}") from None
     if not degs:
         raise SupsafeError("--headings is empty")
+    refuse_to_replace(args.out, args.force)
     track = load_map(args.map)
     kernel = load_kernel(args.kernel, track)
-    out = plot_kernel(kernel, track, args.output, headings=degs)
+    out = plot_kernel(kernel, track, args.out, headings=degs)
     print(f"wrote {out}")
     return 0

@@ -8,6 +8,9 @@ import sys
 
 import numpy as np
 
+from . import format as fmt
+from .options import SEED_HELP, add_force, add_map, add_out
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("map", help="generate, list and inspect track maps")
@@ -17,24 +20,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     gen = cmds.add_parser(
         "generate",
         help="generate a random closed track (yaml + png + centerline csv)",
-        description="Writes OUT.yaml, OUT.png and OUT_centerline.csv for a smooth random loop.",
+        description="Writes a smooth random loop as DIR/NAME.yaml, DIR/NAME.png and DIR/NAME_centerline.csv.",
     )
-    gen.add_argument("--length", type=float, required=True, help="centerline length [m]")
-    gen.add_argument("--width", type=float, required=True, help="corridor width [m]")
-    gen.add_argument("--seed", type=int, required=True, help="random seed (same seed, same track)")
-    gen.add_argument("--resolution", type=float, default=0.05, help="metres per pixel (default 0.05)")
-    gen.add_argument("--clockwise", action="store_true", help="drive clockwise (default counter-clockwise)")
-    gen.add_argument("-o", "--output", required=True, metavar="DIR/NAME", help="output prefix")
-    gen.add_argument("--force", action="store_true", help="overwrite existing files")
+    gen.add_argument("--length", type=float, required=True, metavar="M", help="centerline length [m]")
+    gen.add_argument("--width", type=float, required=True, metavar="M", help="corridor width [m]")
+    gen.add_argument("--seed", type=int, required=True, metavar="N", help=SEED_HELP + ": the same seed, the same track")
+    gen.add_argument("--resolution", type=float, default=0.05, metavar="M",
+                     help="metres per pixel (default: %(default)s)")
+    gen.add_argument("--clockwise", action="store_true", help="drive clockwise (default: counter-clockwise)")
+    add_out(gen, "output prefix", metavar="DIR/NAME")
+    add_force(gen)
     gen.set_defaults(func=_generate)
 
     lst = cmds.add_parser("list", help="list the maps shipped with supsafe")
     lst.set_defaults(func=_list)
 
     info = cmds.add_parser("info", help="describe a map (shipped name or yaml path)")
-    info.add_argument("map", help="shipped map name or path to a map yaml")
+    add_map(info, positional=True)
     info.add_argument("--binarize", choices=("yaml", "gym"), default="yaml",
-                      help="free-space rule: map_server thresholds (default) or f1tenth_gym's pixel > 128")
+                      help="free-space rule: yaml, map_server's thresholds, or gym, f1tenth_gym's pixel > 128 "
+                      "(default: %(default)s)")
     info.set_defaults(func=_info)
 
 
@@ -47,15 +52,15 @@ def _generate(args: argparse.Namespace) -> int:
         for a in [
             "--length", f"{args.length:g}", "--width", f"{args.width:g}", "--seed", str(args.seed),
             "--resolution", f"{args.resolution:g}", *(["--clockwise"] if args.clockwise else []),
-            "-o", args.output,
+            "-o", args.out,
         ]
     )
-    paths = write_track(track, args.output, force=args.force, command=command)
+    paths = write_track(track, args.out, force=args.force, command=command)
     h, w = track.image.shape
     print(
-        f"wrote {', '.join(str(p) for p in paths)}: {track.length:.2f} m loop, width {track.width:g} m, "
-        f"{w} x {h} px, max curvature {track.max_curvature:.3f} 1/m (limit {track.curvature_limit:.3f}), "
-        f"thinnest wall {track.min_wall:.2f} m"
+        f"wrote {', '.join(str(p) for p in paths)}: {fmt.metres(track.length)} loop, width "
+        f"{fmt.number(track.width)} m, {w} x {h} px, max curvature {track.max_curvature:.3f} 1/m (limit "
+        f"{track.curvature_limit:.3f}), thinnest wall {fmt.metres(track.min_wall)}"
     )
     return 0
 
@@ -80,9 +85,10 @@ def _info(args: argparse.Namespace) -> int:
     free = m.free
     print(f"name           {m.name}")
     print(f"yaml           {m.yaml_path}")
-    print(f"size           {g.nx} x {g.ny} cells at {g.resolution:g} m ({g.nx * g.resolution:.2f} x {g.ny * g.resolution:.2f} m)")
-    print(f"origin         {m.origin}")
-    print(f"free cells     {int(free.sum())} ({100.0 * free.mean():.1f} %)")
+    print(f"size           {g.nx} x {g.ny} cells at {fmt.number(g.resolution)} m "
+          f"({g.nx * g.resolution:.2f} x {g.ny * g.resolution:.2f} m)")
+    print(f"origin         ({', '.join(fmt.number(v, 4) for v in m.origin)})")
+    print(f"free cells     {int(free.sum()):,} ({fmt.percent(free.mean())})")
     print(f"hash           {g.hash:016x}")
     if m.centerline is None:
         print("centerline     none")
@@ -90,7 +96,8 @@ def _info(args: argparse.Namespace) -> int:
     c = m.centerline
     # Clearance of the centerline: distance-field value at each point.
     clear = np.array([g.distance(x, y) for x, y in m.centerline_array[:, :2]])
-    print(f"centerline     {c.size} points, {c.length:.2f} m ({c.length / 2.0:.1f} s at 2 m/s)")
-    print(f"start pose     {tuple(round(v, 4) for v in m.start_pose)}")
-    print(f"clearance      min {clear.min():.2f} m, mean {clear.mean():.2f} m (distance field on the centerline)")
+    print(f"centerline     {c.size} points, {fmt.metres(c.length)} ({c.length / 2.0:.1f} s at 2 m/s)")
+    print(f"start pose     ({', '.join(fmt.number(v + 0.0, 4) for v in m.start_pose)})")
+    print(f"clearance      min {fmt.metres(float(clear.min()))}, mean {fmt.metres(float(clear.mean()))} "
+          "(distance field on the centerline)")
     return 0

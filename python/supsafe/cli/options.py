@@ -1,8 +1,154 @@
-"""Option parsing shared by the sub-commands: one message format for every bad value."""
+"""What the sub-commands share: the parser class (one help layout, usage errors in one line), the
+options that mean the same thing everywhere (each defined once here: one spelling, one help text),
+the check that refuses to replace an output without --force, and one message format for every bad
+value."""
 
 from __future__ import annotations
 
+import argparse
+import copy
+import os
+import sys
+from pathlib import Path
+
 from ..errors import SupsafeError
+from ..safety.kernel import load_kernel
+
+KERNEL_PROFILES = ("robust", "paper")
+
+#: old spellings that still work, are left out of the help, and print a note when used
+DEPRECATED_ALIASES = {"--profile": "--kernel-profile", "--output": "--out"}
+
+# The help text of each shared option, written once.
+MAP_HELP = "shipped map name or map_server yaml"
+KERNEL_PROFILE_HELP = "viability-kernel profile, robust: sound, paper: the authors' choices"
+KERNEL_FILE_HELP = "use this kernel file (built for the map) instead of building or reusing the cached one"
+SEED_HELP = "random seed"
+JSON_HELP = "end with one JSON object of the figures"
+FORCE_HELP = "replace an existing output (in a folder: only the files supsafe writes there)"
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's layout, leaving out the deprecated aliases."""
+
+    def _format_action_invocation(self, action: argparse.Action) -> str:
+        if not any(s in DEPRECATED_ALIASES for s in action.option_strings):
+            return super()._format_action_invocation(action)
+        shown = copy.copy(action)
+        shown.option_strings = [s for s in action.option_strings if s not in DEPRECATED_ALIASES]
+        return super()._format_action_invocation(shown)
+
+
+class CommandParser(argparse.ArgumentParser):
+    """The parser of `supsafe` and of every sub-command: a usage error is one line on stderr and exit
+    status 2, like every other supsafe error (argparse would print the whole usage first)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+class _Store(argparse.Action):
+    """argparse's plain store, with a note on stderr when a deprecated alias was typed."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        if option_string in DEPRECATED_ALIASES:
+            print(f"supsafe: note: {option_string} is deprecated; use {DEPRECATED_ALIASES[option_string]}",
+                  file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
+def _default_text(default_text: str | None) -> str:
+    return " (default: %(default)s)" if default_text is None else f" (default: {default_text})"
+
+
+# ---- the shared options
+
+
+def add_map(parser: argparse.ArgumentParser, *, positional: bool = False, required: bool = False,
+            default: str | None = None, default_text: str | None = None, help: str = MAP_HELP) -> None:
+    """``MAP`` (positional) or ``--map MAP``. ``default_text`` says what an absent option means when
+    the default is computed later (None: the parser's default is shown)."""
+    if positional:
+        parser.add_argument("map", metavar="MAP", help=help)
+    elif required:
+        parser.add_argument("--map", required=True, metavar="MAP", help=help)
+    else:
+        parser.add_argument("--map", default=default, metavar="MAP", help=help + _default_text(default_text))
+
+
+def add_kernel_options(parser: argparse.ArgumentParser, *, profile_default: str | None = "robust",
+                       profile_default_text: str | None = None, kernel_file: bool = True,
+                       profile_aliases: tuple = ()) -> None:
+    """``--kernel-profile {robust,paper}`` and, where the command uses a kernel, ``--kernel FILE``."""
+    parser.add_argument("--kernel-profile", *profile_aliases, dest="kernel_profile", action=_Store,
+                        type=kernel_profile_option, choices=KERNEL_PROFILES, default=profile_default,
+                        help=KERNEL_PROFILE_HELP + _default_text(profile_default_text))
+    if kernel_file:
+        parser.add_argument("--kernel", metavar="FILE", default=None, help=KERNEL_FILE_HELP)
+
+
+def add_out(parser: argparse.ArgumentParser, what: str, *, metavar: str = "DIR", required: bool = True,
+            default: str | None = None) -> None:
+    """``-o/--out``: where the command writes (``what`` says what that is); ``--output`` is the old
+    spelling of some commands."""
+    help_text = what if required else what + _default_text(None)
+    parser.add_argument("-o", "--out", "--output", dest="out", action=_Store, required=required, default=default,
+                        metavar=metavar, help=help_text)
+
+
+def add_seed(parser: argparse.ArgumentParser, default="0") -> None:
+    """``--seed N``; the value is checked by the command (:func:`int_option`)."""
+    parser.add_argument("--seed", default=default, metavar="N", help=SEED_HELP + _default_text(None))
+
+
+def add_steps(parser: argparse.ArgumentParser, what: str, default=None, default_text: str | None = None) -> None:
+    """``--steps N``: how many steps of ``what``."""
+    parser.add_argument("--steps", default=default, metavar="N", help=what + _default_text(default_text))
+
+
+def add_json(parser: argparse.ArgumentParser, help: str = JSON_HELP) -> None:
+    parser.add_argument("--json", action="store_true", help=help)
+
+
+def add_force(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--force", action="store_true", help=FORCE_HELP)
+
+
+# ---- checks
+
+
+def kernel_profile_option(text: str) -> str:
+    """``--kernel-profile``: one of KERNEL_PROFILES (the message names the choices)."""
+    if text not in KERNEL_PROFILES:
+        raise argparse.ArgumentTypeError(f"unknown kernel profile '{text}' (expected robust or paper)")
+    return text
+
+
+def load_kernel_option(path, track_map, profile: str | None):
+    """``--kernel FILE``: the kernel in FILE, which must have been built for ``track_map`` (and, when
+    ``--kernel-profile`` is given too, with that profile)."""
+    kernel = load_kernel(path, track_map)
+    found = kernel.params.to_dict()["profile"]
+    if profile is not None and profile != found:
+        raise SupsafeError(f"{path}: a {found} kernel, not {profile} (--kernel-profile)")
+    return kernel
+
+
+def refuse_to_replace(path, force: bool) -> None:
+    """Raise unless writing ``path`` replaces nothing or ``force`` is given: an existing file, or a
+    folder that is not empty. Commands call it before any work."""
+    if path is None or force:
+        return
+    p = Path(os.fspath(path))
+    if p.is_dir():
+        if any(p.iterdir()):
+            raise SupsafeError(f"{p}: exists and is not empty; use --force to replace it")
+    elif p.exists():
+        raise SupsafeError(f"{p}: exists; use --force to replace it")
 
 
 def int_option(name: str, text, minimum: int = 1) -> int:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SupsafeError
+from .options import add_force, add_map, add_out, refuse_to_replace
 
 STATE_HEADER = "x,y,delta,v,yaw,yaw_rate,slip"
 
@@ -25,19 +26,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="apply one (steer, speed) row per 0.01 s physics step and write the state after each",
         description="Open-loop replay from a pose at rest. Output columns: " + STATE_HEADER + ".",
     )
-    rp.add_argument("map", metavar="MAP_YAML", help="map_server yaml (or a shipped map's name)")
+    add_map(rp, positional=True)
     rp.add_argument("--actions", required=True, metavar="FILE.csv",
                     help="one 'steer,speed' row per physics step [rad, m/s]; an optional header line")
     rp.add_argument("--pose", required=True, nargs=3, type=float, metavar=("X", "Y", "YAW"), help="start pose")
-    rp.add_argument("--integrator", choices=("RK4", "Euler"), default="RK4", help="(default: %(default)s)")
+    rp.add_argument("--integrator", choices=("RK4", "Euler"), default="RK4",
+                    help="integrator of the vehicle model (default: %(default)s)")
     rp.add_argument("--gym-compat", action="store_true",
                     help="f1tenth_gym's quirks: reset's zero-action step, TTC collision rule and its state "
                          "zeroing, quantised beam angles, pixel > 128 map binarisation")
-    rp.add_argument("-o", "--output", required=True, metavar="STATES.csv", help="states csv to write")
+    add_out(rp, "states csv to write", metavar="STATES.csv")
     rp.add_argument("--scans-every", type=int, default=0, metavar="K",
                     help="keep the full scan after steps 0, K, 2K, ... (needs --scans-out)")
     rp.add_argument("--scans-out", metavar="FILE.npz",
                     help="npz with 'scans' [n, beams], 'scan_step' [n] and 'collision' [N]")
+    add_force(rp)
     rp.set_defaults(func=_replay)
 
 
@@ -82,10 +85,12 @@ def _replay(args: argparse.Namespace) -> int:
     if bool(args.scans_every) != bool(args.scans_out):
         raise SupsafeError("--scans-every K and --scans-out FILE.npz go together")
     actions = read_actions(Path(args.actions))
+    for path in (args.out, args.scans_out):
+        refuse_to_replace(path, args.force)
     track = load_map(args.map, binarize="gym" if args.gym_compat else "yaml")
     result = replay(track, actions, args.pose, integrator=args.integrator, gym_compat=args.gym_compat,
                     scans_every=args.scans_every)
-    out = Path(args.output)
+    out = Path(args.out)
     try:
         np.savetxt(out, result.states, fmt="%.17g", delimiter=",", header=STATE_HEADER, comments="")
         if args.scans_out:

@@ -1,7 +1,7 @@
 """`supsafe train` and `supsafe evaluate`.
 
-Arguments are checked by supsafe itself (not by argparse `choices`/`type`), so every bad value is
-one line on stderr with a non-zero exit, like every other supsafe error."""
+Numbers are checked by supsafe itself (options.int_option), so every bad value is one line on
+stderr naming the option, with a non-zero exit, like every other supsafe error."""
 
 from __future__ import annotations
 
@@ -10,8 +10,11 @@ import json
 import sys
 
 from ..errors import SupsafeError
-from ..rl.training import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, select_every
-from .options import int_option as _int
+from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig, select_every
+from ..track.maps import DEFAULT_MAP
+from . import format as fmt
+from .options import (MAP_HELP, add_force, add_json, add_kernel_options, add_map, add_out, add_seed, add_steps,
+                      load_kernel_option, int_option as _int)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,29 +24,32 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Train TD3 on the simulator. With --json the last line is one JSON object "
         "(steps, training_crashes, interventions, wall_s, ...).",
     )
-    p.add_argument("--map", default=None, help="shipped map name or map yaml (default: the lab map)")
-    p.add_argument("--method", default=None, help="supervisor (default) or baseline")
-    p.add_argument("--steps", default=None, help="environment steps (default 6000)")
-    p.add_argument("--seed", default="0", help="random seed (default 0)")
-    p.add_argument("--out", required=True, metavar="DIR", help="run directory (must not exist)")
-    p.add_argument("--schedule", default="every_step", help="every_step (default) or car (20 steps, then 20 updates)")
-    p.add_argument("--kernel-profile", default="robust", help="robust (default) or paper")
-    p.add_argument("--log-format", default="csv", help="csv (default) or jsonl")
-    p.add_argument("--checkpoint-every", default="1000", help="steps between checkpoints (default 1000)")
-    p.add_argument("--select-rounds", default=str(DEFAULT_SELECT_ROUNDS),
-                   help=f"agent selection: validation rounds over the run (default {DEFAULT_SELECT_ROUNDS}, one every "
-                   "steps/rounds steps; 0: the result is the agent trained last, as in the paper)")
-    p.add_argument("--update-every", default=None,
-                   help=f"one TD3 update every N steps (every_step schedule; default {SUPERVISED_UPDATE_EVERY} for the "
-                   "supervisor, 1 for the baseline, as in the study)")
-    p.add_argument("--noise-final", default="paper",
-                   help="exploration noise std at the last step, linear from 0.1 ('paper', the default: constant 0.1)")
-    p.add_argument("--select-laps", default="20",
-                   help="validation laps (a quarter of the track each) per candidate and round (default 20)")
+    add_map(p, default_text=f"{DEFAULT_MAP}, the lab map")
+    p.add_argument("--method", default=None, help="supervisor or baseline (default: supervisor)")
+    add_steps(p, "environment steps to train for", default_text=str(TrainConfig.steps))
+    add_seed(p)
+    add_out(p, "run directory")
+    p.add_argument("--schedule", default="every_step",
+                   help="every_step, or paper: 20 steps, then 20 updates (default: %(default)s)")
+    add_kernel_options(p, profile_default=None, profile_default_text="robust; with --kernel: the file's")
+    p.add_argument("--log-format", default="csv", help="csv or jsonl (default: %(default)s)")
+    p.add_argument("--checkpoint-every", default="1000", metavar="N",
+                   help="steps between checkpoints (default: %(default)s)")
+    p.add_argument("--select-rounds", default=str(DEFAULT_SELECT_ROUNDS), metavar="N",
+                   help="agent selection: validation rounds over the run, one every steps/rounds steps; 0: the "
+                   "result is the agent trained last, as in the paper (default: %(default)s)")
+    p.add_argument("--update-every", default=None, metavar="N",
+                   help=f"one TD3 update every N steps, every_step schedule (default: {SUPERVISED_UPDATE_EVERY} "
+                   "for the supervisor, 1 for the baseline, as in the study)")
+    p.add_argument("--noise-final", default="paper", metavar="STD",
+                   help="exploration noise std at the last step, linear from 0.1; paper: a constant 0.1 "
+                   "(default: %(default)s)")
+    p.add_argument("--select-laps", default="20", metavar="N",
+                   help="validation laps (a quarter of the track each) per candidate and round (default: %(default)s)")
     p.add_argument("--resume", action="store_true", help="continue the run in DIR from its last checkpoint")
-    p.add_argument("--force", action="store_true", help="replace a previous run in DIR")
+    add_force(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="end with one JSON object of the summary")
+    add_json(p)
     p.set_defaults(func=_train)
 
     e = sub.add_parser(
@@ -54,13 +60,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "mean_abs_steering, total_curvature, crashes, ...).",
     )
     e.add_argument("run_dir", metavar="DIR", help="a training run directory (or an agent .pt file)")
-    e.add_argument("--map", default=None, help="map to test on (default: the training map)")
-    e.add_argument("--laps", default=None, help="test laps (default: the run's eval_laps, 20)")
+    add_map(e, default_text="the training map", help=MAP_HELP + " to test on")
+    e.add_argument("--laps", default=None, metavar="N", help="test laps (default: the run's eval_laps, 20)")
     e.add_argument("--with-supervisor", action="store_true", help="keep the supervisor on during the test laps")
     e.add_argument("--last", action="store_true",
                    help="test the agent trained last (agent_last.pt) instead of the selected one (agent.pt)")
-    e.add_argument("--kernel-profile", default=None, help="kernel profile with --with-supervisor (default: the run's)")
-    e.add_argument("--json", action="store_true", help="end with one JSON object of the metrics")
+    add_kernel_options(e, profile_default=None, profile_default_text="the run's; with --kernel: the file's")
+    add_json(e)
     e.set_defaults(func=_evaluate)
 
 
@@ -78,8 +84,8 @@ def noise_final_option(text: str) -> float | None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from ..track.maps import DEFAULT_MAP, resolve_map
-    from ..rl.training import TrainConfig, load_run_config, train
+    from ..rl.training import load_run_config, make_training_env, make_validator, train
+    from ..track.maps import load_map, resolve_map
 
     if args.resume and args.force:
         raise SupsafeError("choose either --resume or --force, not both")
@@ -94,7 +100,7 @@ def _train(args: argparse.Namespace) -> int:
     else:
         map_name = args.map or DEFAULT_MAP
         resolve_map(map_name)  # unknown map: lists the shipped ones
-        steps = _int("steps", args.steps) if args.steps is not None else 6000
+        steps = _int("steps", args.steps) if args.steps is not None else TrainConfig.steps
         method = args.method or "supervisor"
         if args.update_every is not None:
             update_every = _int("update-every", args.update_every)
@@ -111,14 +117,23 @@ def _train(args: argparse.Namespace) -> int:
             seed=_int("seed", args.seed, minimum=0),
             out_dir=args.out,
             schedule=args.schedule,
-            kernel_profile=args.kernel_profile,
+            kernel_profile=args.kernel_profile or "robust",
             log_format=args.log_format,
             checkpoint_every=_int("checkpoint-every", args.checkpoint_every),
         )
     config.out_dir = args.out
     config.progress = not args.no_progress and sys.stderr.isatty()
+    if args.kernel is not None:
+        # The given kernel replaces the cached one, in training and in validation; its file says its profile.
+        track_map = load_map(config.map, require_centerline=True)
+        kernel = load_kernel_option(args.kernel, track_map, args.kernel_profile)
+        config.kernel_profile = kernel.params.to_dict()["profile"]
     config.validate()
-    summary = train(config, resume=args.resume, force=args.force)
+    env = validator = None
+    if args.kernel is not None:
+        env, _ = make_training_env(config, track_map, kernel=kernel)
+        validator = make_validator(config, track_map, kernel) if config.select_every > 0 else None
+    summary = train(config, resume=args.resume, force=args.force, env=env, validator=validator)
     summary.pop("agent", None)
     summary.pop("last_agent", None)
     if args.json:
@@ -129,9 +144,10 @@ def _train(args: argparse.Namespace) -> int:
             f" (selected: the {sel['actor']} actor at step {sel['step']}, {sel['score']['clean_laps']}/"
             f"{sel['score']['laps']} validation laps completed alone; the last agent is in agent_last.pt)")
         print(
-            f"trained {summary['steps']} steps ({config.method}, map {config.map}, seed {config.seed}) in "
-            f"{summary['wall_s']:.1f} s: {summary['training_crashes']} crashes, {summary['interventions']} "
-            f"interventions, {summary['laps']} laps; agent in {args.out}/agent.pt{chosen}"
+            f"trained {fmt.count(summary['steps'], 'step')} ({config.method}, map {config.map}, seed {config.seed}) "
+            f"in {fmt.seconds(summary['wall_s'])}: {fmt.count(summary['training_crashes'], 'crash')}, "
+            f"{fmt.count(summary['interventions'], 'intervention')}, {fmt.count(summary['laps'], 'lap')}; "
+            f"agent in {args.out}/agent.pt{chosen}"
         )
     return 0
 
@@ -140,9 +156,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     from ..rl.evaluation import evaluate_run
 
     laps = _int("laps", args.laps) if args.laps is not None else None
+    if args.kernel is not None and not args.with_supervisor:
+        raise SupsafeError("--kernel is for the supervisor: give --with-supervisor too")
     result = evaluate_run(
         args.run_dir, map_name=args.map, laps=laps, with_supervisor=args.with_supervisor,
-        kernel_profile=args.kernel_profile, last=args.last,
+        kernel_profile=args.kernel_profile, kernel=args.kernel, last=args.last,
     )
     metrics = result["metrics"]
     if args.json:
@@ -150,17 +168,17 @@ def _evaluate(args: argparse.Namespace) -> int:
     else:
         nlt = metrics.get("normalised_lap_time")
         print(
-            f"{metrics['laps']} test laps on {metrics['map']}"
-            f"{' (supervisor on)' if metrics['with_supervisor'] else ''}: success {metrics['success_rate']:.0%}, "
-            f"lap time {_num(metrics['lap_time_s'], '.2f')} s"
+            f"{fmt.count(metrics['laps'], 'test lap')} on {metrics['map']}"
+            f"{' (supervisor on)' if metrics['with_supervisor'] else ''}: success {fmt.percent(metrics['success_rate'], 0)}, "
+            f"lap time {fmt.seconds(metrics['lap_time_s'])}"
             f"{'' if nlt is None else f' (normalised {nlt:.3f})'}, distance {_num(metrics['distance_m'], '.1f')} m, "
             f"mean |steering| {metrics['mean_abs_steering']:.3f} rad, total curvature "
-            f"{_num(metrics['total_curvature'], '.1f')} 1/m, crashes {metrics['crashes']}"
+            f"{_num(metrics['total_curvature'], '.1f')} 1/m, {fmt.count(metrics['crashes'], 'crash')}"
         )
         if result.get("path"):
             print(f"written to {result['path']}")
     return 0
 
 
-def _num(v, fmt: str) -> str:
-    return "n/a" if v is None else format(v, fmt)
+def _num(v, spec: str) -> str:
+    return "n/a" if v is None else format(v, spec)
