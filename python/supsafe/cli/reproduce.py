@@ -1,5 +1,5 @@
-"""`supsafe reproduce sim`: the paper's simulation study. Further targets (`reproduce real`) register
-themselves in _TARGETS."""
+"""`supsafe reproduce sim|real`: the paper's simulation study and the real-car study (on the
+reality-profile simulator). The defaults the help states are read from the study configs."""
 
 from __future__ import annotations
 
@@ -7,7 +7,18 @@ import argparse
 import json
 import sys
 
+from ..studies.real import RealStudyConfig, run_real_study
+from ..studies.sim import PAPER_MAPS, StudyConfig, run_study
+from .options import add_force, add_json, add_kernel_options, add_out, add_seed, int_option
 from .options import optional_int_option as _int
+from .train import noise_final_option
+
+
+def _default(config_cls, field: str) -> str:
+    """A study parameter's default as the help states it: ``20``, or ``20; --quick 5``."""
+    full, quick = (getattr(c, field) for c in (config_cls(), config_cls.quick_version()))
+    text = lambda v: f"{v:g}" if isinstance(v, float) else " ".join(v) if isinstance(v, tuple) else str(v)  # noqa: E731
+    return text(full) if full == quick else f"{text(full)}; --quick {text(quick)}"
 
 
 def _add_sim(sub: argparse._SubParsersAction) -> None:
@@ -15,44 +26,83 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
         "sim",
         help="the simulation study: 4 maps x seeds x {baseline, supervisor}, figures and a report",
         description="Trains every agent in parallel worker processes, tests each with the supervisor removed, "
-        "and writes OUT/report.md with figures. Reads the paper's maps from <repo>/../shared/maps.",
+        "and writes DIR/report.md with figures. Reads the paper's maps from <repo>/../shared/maps.",
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (must not exist)")
-    p.add_argument("--maps", nargs="+", default=None, metavar="MAP", help="maps (default: aut esp gbr mco)")
-    p.add_argument("--seeds", default=None, help="seeds per map and method (default 3; --quick 2)")
+    add_out(p, "output directory")
+    p.add_argument("--maps", nargs="+", default=None, metavar="MAP",
+                   help=f"maps (default: {' '.join(PAPER_MAPS)})")
+    p.add_argument("--seeds", default=None, metavar="N",
+                   help=f"seeds per map and method (default: {_default(StudyConfig, 'seeds')})")
     p.add_argument("--quick", action="store_true", help="a few-minute version of the same pipeline")
-    p.add_argument("--jobs", default=None, help="worker processes (default: the CPU count)")
-    p.add_argument("--baseline-steps", default=None, help="override the baseline's training steps")
-    p.add_argument("--supervisor-steps", default=None, help="override the supervised training steps")
-    p.add_argument("--laps", default=None, help="test laps per agent (default 20; --quick 5)")
-    p.add_argument("--kernel-profile", default="robust", help="robust (default) or paper")
-    p.add_argument("--select-rounds", default=None,
-                   help="agent-selection rounds per run, both methods (default 12; 0: test the agent trained last)")
-    p.add_argument("--select-laps", default=None, help="validation laps per candidate and round (default 20)")
-    p.add_argument("--noise-final", default=None,
-                   help="exploration noise std at the end of each run, linear from 0.1 (default 0; 'paper': constant 0.1)")
-    p.add_argument("--shared", default=None, metavar="DIR", help="directory holding maps/ (default <repo>/../shared)")
-    p.add_argument("--force", action="store_true", help="replace a previous study in DIR")
-    p.add_argument("--json", action="store_true", help="end with one JSON object (report path, wall_s)")
+    p.add_argument("--jobs", default=None, metavar="N", help="worker processes (default: the CPU count)")
+    p.add_argument("--baseline-steps", default=None, metavar="N",
+                   help=f"the baseline's training steps (default: {_default(StudyConfig, 'baseline_steps')})")
+    p.add_argument("--supervisor-steps", default=None, metavar="N",
+                   help=f"the supervised training steps (default: {_default(StudyConfig, 'supervisor_steps')})")
+    p.add_argument("--laps", default=None, metavar="N",
+                   help=f"test laps per agent (default: {_default(StudyConfig, 'eval_laps')})")
+    add_kernel_options(p, kernel_file=False)
+    p.add_argument("--select-rounds", default=None, metavar="N",
+                   help="agent-selection rounds per run, both methods; 0: test the agent trained last "
+                   f"(default: {_default(StudyConfig, 'select_rounds')})")
+    p.add_argument("--select-laps", default=None, metavar="N",
+                   help=f"validation laps per candidate and round (default: {_default(StudyConfig, 'select_laps')})")
+    p.add_argument("--noise-final", default=None, metavar="STD",
+                   help="exploration noise std at the end of each run, linear from 0.1; paper: a constant 0.1 "
+                   "(default: paper)")
+    p.add_argument("--shared", default=None, metavar="DIR", help="directory holding maps/ (default: <repo>/../shared)")
+    add_force(p)
+    add_json(p)
     p.set_defaults(func=_sim)
 
 
-#: reproduce targets: name -> function adding its sub-parser
-_TARGETS = {"sim": _add_sim}
+def _add_real(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "real",
+        help="the real-car study on the reality-profile simulator: transferred baseline vs online supervised training",
+        description="Trains the baseline in the nominal simulator, trains supervised agents online in real time on "
+        "the reality profile (paper and continuous schedules), tests all of them in simulation and reality on both "
+        "environments, and writes DIR/report.md with the paper's table and figures.",
+    )
+    add_out(p, "output directory")
+    p.add_argument("--quick", action="store_true", help="a few-minute version of the same pipeline")
+    p.add_argument("--baseline-steps", type=int, default=None, metavar="N",
+                   help=f"baseline training steps (default: {_default(RealStudyConfig, 'baseline_steps')})")
+    p.add_argument("--train-laps", type=float, default=None, metavar="N",
+                   help=f"online training laps (default: {_default(RealStudyConfig, 'train_laps')})")
+    p.add_argument("--test-laps", type=int, default=None, metavar="N",
+                   help=f"test laps per agent, env and world (default: {_default(RealStudyConfig, 'test_laps')})")
+    p.add_argument("--schedules", nargs="+", choices=("paper", "continuous"), default=None,
+                   help=f"online schedules to train (default: {_default(RealStudyConfig, 'schedules')})")
+    p.add_argument("--updates-per-tick", type=int, default=None, metavar="N",
+                   help="continuous schedule: updates per tick; the paper schedule spends 1 per step "
+                   f"(default: {_default(RealStudyConfig, 'updates_per_tick')})")
+    p.add_argument("--range-scale", type=float, default=None, metavar="M",
+                   help=f"observation range scale [m] (default: {_default(RealStudyConfig, 'range_scale')})")
+    p.add_argument("--mode", choices=("thread", "interleaved", "process"), default=RealStudyConfig.mode,
+                   help="how training runs between ticks on the wall clock (default: %(default)s)")
+    add_kernel_options(p, kernel_file=False)
+    add_seed(p)
+    p.add_argument("--simulated-clock", action="store_true",
+                   help="run the online phase on a simulated clock (fast, deterministic) instead of in real time")
+    add_force(p)
+    add_json(p)
+    p.set_defaults(func=_real)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("reproduce", help="reproduce the paper's experiments")
     targets = parser.add_subparsers(dest="target", metavar="TARGET")
     targets.required = True
-    for add in _TARGETS.values():
-        add(targets)
+    _add_sim(targets)
+    _add_real(targets)
+
+
+def _log(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
 
 
 def _sim(args: argparse.Namespace) -> int:
-    from ..studies.sim import PAPER_MAPS, StudyConfig, run_study
-    from .train import noise_final_option
-
     overrides = {
         k: v
         for k, v in {
@@ -72,7 +122,7 @@ def _sim(args: argparse.Namespace) -> int:
     overrides["kernel_profile"] = args.kernel_profile
     overrides["shared_dir"] = args.shared
     config = StudyConfig.quick_version(**overrides) if args.quick else StudyConfig(**overrides)
-    result = run_study(config, args.out, force=args.force, log=lambda m: print(m, file=sys.stderr, flush=True))
+    result = run_study(config, args.out, force=args.force, log=_log)
     if args.json:
         print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"], "runs": len(result["results"])}))
     else:
@@ -80,11 +130,18 @@ def _sim(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_real(sub: argparse._SubParsersAction) -> None:
-    # `reproduce real`: the real-car study on the reality profile (defined in supsafe.studies.real).
-    from ..studies.real import add_cli
-
-    add_cli(sub)
-
-
-_TARGETS["real"] = _add_real
+def _real(args: argparse.Namespace) -> int:
+    overrides = {k: v for k, v in {
+        "baseline_steps": args.baseline_steps, "train_laps": args.train_laps, "test_laps": args.test_laps,
+        "schedules": tuple(args.schedules) if args.schedules else None,
+        "updates_per_tick": args.updates_per_tick, "range_scale": args.range_scale,
+    }.items() if v is not None}
+    overrides.update(mode=args.mode, kernel_profile=args.kernel_profile, seed=int_option("seed", args.seed, minimum=0),
+                     simulated_clock=bool(args.simulated_clock))
+    config = RealStudyConfig.quick_version(**overrides) if args.quick else RealStudyConfig(**overrides)
+    result = run_real_study(config, args.out, force=args.force, log=_log)
+    if args.json:
+        print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"]}))
+    else:
+        print(f"real-car study done in {result['wall_s']:.0f} s; report: {result['report']}")
+    return 0
