@@ -16,7 +16,7 @@ import json
 import numpy as np
 
 from supsafe.track.maps import load_map
-from supsafe.safety.supervisor import get_kernel
+from supsafe.safety.kernel_cache import get_kernel
 
 
 def table_stats(profile: str) -> dict:

@@ -17,8 +17,8 @@ import numpy as np
 
 from supsafe import _core
 from supsafe.track.maps import load_map
-from supsafe.online.driver import load_recording
-from supsafe.safety.supervisor import kernel_params
+from supsafe.online.recording import load_recording
+from supsafe.safety.kernel import kernel_params
 
 
 def gap_steer(obs: np.ndarray) -> float:

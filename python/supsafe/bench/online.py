@@ -8,7 +8,7 @@ car model); every driving tick grants ``--updates-per-tick`` TD3 updates, run be
 background thread (``--mode thread``), time-sliced in the control loop (``--mode interleaved``, the
 default) or by a child process (``--mode process``: the control loop then never waits for the GIL);
 ``--compare`` also runs the other modes and reports each under its name. The loop runs with
-:class:`~supsafe.online.driver.LoopTuning`'s defaults (manual garbage collection, SCHED_FIFO, mlockall,
+:class:`~supsafe.online.tuning.LoopTuning`'s defaults (manual garbage collection, SCHED_FIFO, mlockall,
 a 2 ms spin at the end of each wait; ``--plain`` asks nothing of the system, the options below
 change one thing each); ``tuning.applied`` says what took effect.
 
@@ -61,7 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--deadline-ms", type=float, default=20.0, help="tick deadline (default 20 ms)")
     parser.add_argument("--nominal", action="store_true", help="drive the nominal simulator instead of the reality profile")
     parser.add_argument("--seed", type=int, default=0)
-    t = parser.add_argument_group("loop tuning (default: supsafe.online.driver.LoopTuning's defaults)")
+    t = parser.add_argument_group("loop tuning (default: supsafe.online.tuning.LoopTuning's defaults)")
     t.add_argument("--plain", action="store_true",
                    help="ask nothing of the system (automatic gc, normal priority, no mlockall, 0.5 ms spin); "
                         "the options below still apply on top")
@@ -76,7 +76,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _tuning(args):
-    from ..online.driver import LoopTuning
+    from ..online.tuning import LoopTuning
 
     base = LoopTuning.plain() if getattr(args, "plain", False) else LoopTuning()
     changes = {}
@@ -97,10 +97,11 @@ def _tuning(args):
 
 def _one(args, mode: str) -> dict:
     from ..track.maps import load_map
-    from ..online.trainer import OnlineConfig, car_supervisor, car_vehicle_params, make_trainer
+    from ..online.car import car_supervisor, car_vehicle_params, make_trainer
+    from ..online.config import OnlineConfig
     from ..sim.reality import RealityEnv, RealityProfile
     from ..online.driver import RealtimeDriver
-    from ..ros2.bridge import MessageBridge
+    from ..online.bridge import MessageBridge
     from ..rl.td3 import TD3, TD3Config
 
     track = load_map(args.map, require_centerline=True)
@@ -202,12 +203,12 @@ def _idle_loop(seconds: float, tuning) -> dict:
     """The platform's floor: the driver's wait (sleep, then spin the tuning's last ``spin_s``) at
     10 Hz with no work at all, under the same tuning; the lateness of each wake-up [ms]. On a
     shared or virtual machine this alone can exceed the tick budget."""
-    from ..online.driver import _Tuned
+    from ..online.tuning import AppliedTuning
 
     late = []
     spin = tuning.spin_s
     before = _cpu_times()
-    with _Tuned(tuning, None):
+    with AppliedTuning(tuning, None):
         t = time.perf_counter()
         for _ in range(max(10, int(seconds * 10))):
             t += 0.1

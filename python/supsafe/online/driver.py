@@ -6,7 +6,7 @@ trainer's background thread or time-sliced in this loop (``mode``); (2) lets the
 catch up with the wall clock: the car runs its physics for the time that really passed, under the
 command it last received; (3) has the sensors publish: a ``LaserScan`` (full scan, noise, dropouts)
 and an ``Odometry`` (late, noisy pose) built with :mod:`supsafe.online.messages`; (4) hands both to
-the :class:`~supsafe.ros2.bridge.MessageBridge` and ticks it — the node's timer callback does exactly
+the :class:`~supsafe.online.bridge.MessageBridge` and ticks it — the node's timer callback does exactly
 this; (5) converts the resulting ``AckermannDriveStamped`` back into the car's command.
 
 Tick times are jittered by the reality profile's ``period_jitter_s`` (the timer of a loaded car
@@ -14,37 +14,33 @@ computer), on top of the real scheduling jitter. The latency a tick reports runs
 time to the command, minus the time the driver spent emulating the world in (2)–(3) (which a real
 car does not spend), so waking up late counts. The stamps' time base is the simulated clock, which
 follows the wall clock (to within one physics step).
+
+The loop's tuning is :mod:`supsafe.online.tuning`'s, its files :mod:`supsafe.online.recording`'s.
 """
 
 from __future__ import annotations
 
-import csv
-import ctypes
-import ctypes.util
 import gc
 import math
-import os
 import time
-from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 
 from ..errors import SupsafeError
-from .trainer import OnlineTrainer, _Ring
 from . import messages as C
+from .recording import RECORDING_COLUMNS, export_driver_bundle, load_recording, save_recording, write_columns
+from .ring import Ring
+from .trainer import OnlineTrainer
+from .tuning import GC_MODES, AppliedTuning, LoopTuning, collect_after_tick
 
-__all__ = ["MODES", "GC_MODES", "LoopTuning", "collect_after_tick", "RealtimeDriver", "SimulatedClock", "save_recording", "load_recording",
-           "RECORDING_COLUMNS", "TIMING_COLUMNS", "LATE_CAUSES", "lateness", "export_driver_bundle", "write_columns"]
+# The recording and tuning names stay importable from here (their home until the split).
+__all__ = ["MODES", "GC_MODES", "LoopTuning", "collect_after_tick", "RealtimeDriver", "SimulatedClock", "save_recording",
+           "load_recording", "RECORDING_COLUMNS", "TIMING_COLUMNS", "LATE_CAUSES", "lateness", "export_driver_bundle",
+           "write_columns"]
 
 #: How training runs between ticks: a worker thread, time-sliced in the control loop, or a child process.
 MODES = ("thread", "interleaved", "process")
-
-#: ``auto``: Python's own collection thresholds (a collection can start inside a tick);
-#: ``manual``: automatic collection off while the loop runs, the loop collects right after each
-#: tick's command went out (the youngest generation every tick, older ones every 10 / 100 ticks).
-GC_MODES = ("auto", "manual")
 
 #: Per tick of :meth:`RealtimeDriver.timing_log` (times on the trainer's clock): ``scheduled``
 #: (the tick's time), ``train_end`` (interleaved: when the last update before it ended; else NaN),
@@ -64,149 +60,10 @@ TIMING_COLUMNS = ("scheduled", "train_end", "wake", "emulation_s", "latency_s", 
 LATE_CAUSES = ("training_overrun", "late_wake", "before_tick", "tick_gc", "tick_cpu", "tick_wait")
 
 
+
 _T_LAT, _T_DELAY, _T_WORK, _T_CPU, _T_GC = (OnlineTrainer.TICK_COLUMNS.index(n) for n in
                                            ("latency_s", "start_delay_s", "work_s", "cpu_s", "gc_s"))
 
-
-@dataclass(frozen=True)
-class LoopTuning:
-    """What the real-time loop asks of the interpreter and the operating system. Best effort: what
-    cannot be applied here (no permission, not Linux) is reported by :meth:`RealtimeDriver.run`
-    under ``tuning``, never raised."""
-
-    spin_s: float = 0.002
-    """The last part of each wait spins on the clock instead of sleeping: a sleeping CPU wakes up
-    late (in a virtual machine especially)."""
-    gc: str = "manual"
-    """See :data:`GC_MODES`."""
-    priority: Optional[int] = 50
-    """SCHED_FIFO priority (1-99) of the tick thread while the loop runs (needs root or
-    CAP_SYS_NICE); None leaves the scheduling policy alone."""
-    lock_memory: bool = True
-    """``mlockall(MCL_CURRENT | MCL_FUTURE)`` while the loop runs: no page fault in a tick."""
-    tick_cpu: Optional[int] = None
-    """Pin the tick thread to this CPU, and the trainer (worker thread or child process) to the
-    others; None: no pinning."""
-    trainer_nice: int = 10
-    """Niceness of the trainer's worker thread or child process: the tick wins the CPU."""
-
-    def validate(self) -> "LoopTuning":
-        if not (isinstance(self.spin_s, (int, float)) and not isinstance(self.spin_s, bool)
-                and math.isfinite(self.spin_s) and 0.0 <= self.spin_s <= 0.05):
-            raise SupsafeError(f"LoopTuning.spin_s must be in [0, 0.05] s, got {self.spin_s!r}")
-        if self.gc not in GC_MODES:
-            raise SupsafeError(f"LoopTuning.gc must be one of {GC_MODES}, got {self.gc!r}")
-        if self.priority is not None and (isinstance(self.priority, bool) or not isinstance(self.priority, int)
-                                          or not 1 <= self.priority <= 99):
-            raise SupsafeError(f"LoopTuning.priority must be None or an integer in [1, 99], got {self.priority!r}")
-        if self.tick_cpu is not None and (isinstance(self.tick_cpu, bool) or not isinstance(self.tick_cpu, int)
-                                          or self.tick_cpu < 0):
-            raise SupsafeError(f"LoopTuning.tick_cpu must be None or a CPU number, got {self.tick_cpu!r}")
-        if isinstance(self.trainer_nice, bool) or not isinstance(self.trainer_nice, int) or not 0 <= self.trainer_nice <= 19:
-            raise SupsafeError(f"LoopTuning.trainer_nice must be an integer in [0, 19], got {self.trainer_nice!r}")
-        return self
-
-    @classmethod
-    def plain(cls, **overrides) -> "LoopTuning":
-        """Nothing asked of the system: Python's collector, normal priority, no locking or
-        pinning, the wait spinning its last 0.5 ms (the driver's behaviour before tuning existed)."""
-        return cls(**{"spin_s": 0.0005, "gc": "auto", "priority": None, "lock_memory": False, "tick_cpu": None,
-                      "trainer_nice": 0, **overrides})
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-def collect_after_tick(k: int) -> None:
-    """The manual collection after tick ``k`` (:data:`GC_MODES`): the youngest generation every
-    tick, the middle one every 10th, all of them every 100th (what was built before the loop is
-    frozen out of the scans)."""
-    gc.collect(2 if k % 100 == 99 else 1 if k % 10 == 9 else 0)
-
-
-_MCL_CURRENT, _MCL_FUTURE = 1, 2
-
-
-def _libc():
-    name = ctypes.util.find_library("c")
-    return ctypes.CDLL(name, use_errno=True) if name else None
-
-
-class _Tuned:
-    """Applies a :class:`LoopTuning` to this thread (and the trainer's thread or process) and
-    undoes it. ``applied``: what took effect, and why not where it did not."""
-
-    def __init__(self, tuning: LoopTuning, trainer) -> None:
-        self.tuning, self.trainer = tuning, trainer
-        self.applied: dict = {}
-        self._undo: list = []
-
-    def __enter__(self) -> "_Tuned":
-        t, a = self.tuning, self.applied
-        if t.gc == "manual":
-            was = gc.isenabled()
-            gc.disable()
-            self._undo.append(lambda: gc.enable() if was else None)
-        a["gc"] = t.gc
-        trainer_ids = self._trainer_ids()
-        if t.trainer_nice and trainer_ids:
-            ok = []
-            for tid in trainer_ids:
-                try:
-                    os.setpriority(os.PRIO_PROCESS, tid, t.trainer_nice)  # per thread on Linux
-                    ok.append(tid)
-                except (OSError, AttributeError) as exc:
-                    a["trainer_nice_error"] = str(exc)
-            a["trainer_nice"] = t.trainer_nice if ok else None
-        if t.tick_cpu is not None:
-            try:
-                old = os.sched_getaffinity(0)
-                cpus = set(old)
-                if t.tick_cpu not in cpus:
-                    raise OSError(f"CPU {t.tick_cpu} is not available to this process ({sorted(cpus)})")
-                os.sched_setaffinity(0, {t.tick_cpu})
-                self._undo.append(lambda: os.sched_setaffinity(0, old))
-                others = (cpus - {t.tick_cpu}) or cpus
-                for tid in trainer_ids:
-                    os.sched_setaffinity(tid, others)
-                a["tick_cpu"], a["trainer_cpus"] = t.tick_cpu, sorted(others) if trainer_ids else None
-            except (OSError, AttributeError) as exc:
-                a["tick_cpu"], a["tick_cpu_error"] = None, str(exc)
-        if t.priority is not None:
-            try:
-                old_policy, old_param = os.sched_getscheduler(0), os.sched_getparam(0)
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(t.priority))
-                self._undo.append(lambda: os.sched_setscheduler(0, old_policy, old_param))
-                a["sched_fifo"] = t.priority
-            except (OSError, AttributeError) as exc:
-                a["sched_fifo"], a["sched_fifo_error"] = None, str(exc)
-        if t.lock_memory:
-            libc = _libc()
-            if libc is None or not hasattr(libc, "mlockall"):
-                a["mlockall"], a["mlockall_error"] = False, "no libc mlockall"
-            elif libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
-                a["mlockall"], a["mlockall_error"] = False, os.strerror(ctypes.get_errno())
-            else:
-                a["mlockall"] = True
-                self._undo.append(libc.munlockall)
-        return self
-
-    def _trainer_ids(self) -> list:
-        return self.trainer.background_ids() if self.trainer is not None else []
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def close(self) -> None:
-        while self._undo:
-            try:
-                self._undo.pop()()
-            except OSError:
-                pass
-
-#: Columns of a recording (:func:`save_recording`), then ``obs_0 .. obs_{n-1}``.
-RECORDING_COLUMNS = ("tick", "time", "x", "y", "steer", "speed", "yaw", "yaw_rate", "slip", "pending_steer",
-                     "agent_steer", "applied_steer", "applied_speed", "intervened")
 
 
 class SimulatedClock:
@@ -228,7 +85,7 @@ class SimulatedClock:
 
 class RealtimeDriver:
     """Drives ``env`` (a :class:`~supsafe.sim.reality.RealityEnv`, already reset where the run starts)
-    with ``bridge`` (a :class:`~supsafe.ros2.bridge.MessageBridge` over the trainer) in real time.
+    with ``bridge`` (a :class:`~supsafe.online.bridge.MessageBridge` over the trainer) in real time.
 
     ``mode``: ``"thread"`` (the trainer's worker thread trains), ``"interleaved"`` (this loop calls
     ``trainer.train_until`` up to each tick) or ``"process"`` (a child process trains). The
@@ -257,8 +114,8 @@ class RealtimeDriver:
         self._rng = np.random.default_rng(np.random.SeedSequence([int(jitter_seed), 0x7E1]))
         # The last run's ticks, bounded like the trainer's records (its log_capacity).
         cap = max(int(self.trainer.config.log_capacity), 1)
-        self._trajectory = _Ring(cap, 7)  # time, x, y, yaw, speed, steer (true state), collided
-        self._timing = _Ring(cap, len(TIMING_COLUMNS))
+        self._trajectory = Ring(cap, 7)  # time, x, y, yaw, speed, steer (true state), collided
+        self._timing = Ring(cap, len(TIMING_COLUMNS))
 
     def run(self, *, laps: Optional[float] = None, seconds: Optional[float] = None,
             max_ticks: Optional[int] = None, on_tick: Optional[Callable[[int, object], None]] = None) -> dict:
@@ -287,7 +144,7 @@ class RealtimeDriver:
         # generation: a collection during the loop then scans only what the loop made.
         gc.collect()
         gc.freeze()
-        tuned = _Tuned(self.tuning, tr).__enter__()  # undone in the finally below
+        tuned = AppliedTuning(self.tuning, tr).__enter__()  # undone in the finally below
         t0 = self.clock()
         next_tick = t0
         steps_done = 0
@@ -442,102 +299,3 @@ def lateness(timing: np.ndarray, deadline_s: float) -> dict:
         "collect_max_ms": ms(collect, 100),
         "late_causes": {name: int(n) for name, n in zip(LATE_CAUSES, counts)},
     }
-
-
-def write_columns(path, cols: dict) -> Path:
-    """Equal-length columns (name -> array) as a CSV with a header line."""
-    path = Path(path)
-    names = list(cols)
-    n = len(cols[names[0]]) if names else 0
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(names)
-        for i in range(n):
-            w.writerow([cols[c][i].item() if hasattr(cols[c][i], "item") else cols[c][i] for c in names])
-    return path
-
-
-def save_recording(path, step_log: dict) -> Path:
-    """Write a trainer's :meth:`~supsafe.online.trainer.OnlineTrainer.step_log` as CSV (header
-    :data:`RECORDING_COLUMNS` then ``obs_k``): the recorded scans and poses the C++ example driver
-    (``examples/cpp/kernel_driver.cpp``) and its Python twin replay."""
-    path = Path(path)
-    obs = np.asarray(step_log["obs"])
-    n = len(step_log["tick"])
-    header = list(RECORDING_COLUMNS) + [f"obs_{k}" for k in range(obs.shape[1] if obs.ndim == 2 else 0)]
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for i in range(n):
-            row = [int(step_log["tick"][i])] + [repr(float(step_log[c][i])) for c in RECORDING_COLUMNS[1:-1]]
-            row.append(int(step_log["intervened"][i]))
-            row += [f"{float(v):.7g}" for v in obs[i]]  # float32 values: 7 digits keep them
-            w.writerow(row)
-    return path
-
-
-def load_recording(path) -> dict:
-    """What :func:`save_recording` wrote: the columns as arrays and ``obs`` [n, beams]."""
-    path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise SupsafeError(f"{path}: cannot read the recording ({exc})") from None
-    if not rows or tuple(rows[0][: len(RECORDING_COLUMNS)]) != RECORDING_COLUMNS:
-        raise SupsafeError(f"{path}: not a supsafe recording (expected the header {','.join(RECORDING_COLUMNS)},...)")
-    header = rows[0]
-    try:
-        data = np.array([[float(v) for v in r] for r in rows[1:]], dtype=np.float64).reshape(-1, len(header))
-    except ValueError as exc:
-        raise SupsafeError(f"{path}: malformed recording ({exc})") from None
-    out = {c: data[:, k] for k, c in enumerate(RECORDING_COLUMNS)}
-    out["tick"] = out["tick"].astype(np.int64)
-    out["intervened"] = out["intervened"].astype(np.int64)
-    out["obs"] = data[:, len(RECORDING_COLUMNS):].astype(np.float32)
-    return out
-
-
-def export_driver_bundle(track_map, out_dir, *, kernel=None, step_log: Optional[dict] = None) -> dict:
-    """Write what a C++ driver (``examples/cpp/kernel_driver.cpp``, ``supsafe/map_io.hpp``) loads:
-    ``<name>.pgm`` (the map image as stored, 8-bit P5) with ``<name>.yaml`` naming it (the other keys
-    as in the map's own yaml), ``<name>_centerline.csv``, ``<name>.grid.json`` (the grid's size,
-    free-cell count and hash, for checking a C++ loader), and optionally ``<name>.kernel``
-    (``kernel.save``) and ``recording.csv`` (:func:`save_recording` of ``step_log``). Returns the
-    paths. Raises when the PGM would not load as the same grid (e.g. a map that needs its alpha
-    channel)."""
-    import json
-    import shutil
-
-    import yaml
-    from PIL import Image
-
-    from ..track.maps import load_map
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    name = track_map.name
-    paths = {"pgm": out / f"{name}.pgm", "yaml": out / f"{name}.yaml", "centerline": out / f"{name}_centerline.csv",
-             "grid": out / f"{name}.grid.json"}
-    Image.fromarray(np.asarray(track_map.image, dtype=np.uint8), mode="L").save(paths["pgm"])
-    meta = yaml.safe_load(Path(track_map.yaml_path).read_text(encoding="utf-8"))
-    meta["image"] = paths["pgm"].name
-    paths["yaml"].write_text(yaml.safe_dump(meta, sort_keys=False, default_flow_style=None), encoding="utf-8")
-    src = Path(track_map.yaml_path).with_name(f"{Path(track_map.yaml_path).stem}_centerline.csv")
-    if not src.is_file():
-        raise SupsafeError(f"{track_map.yaml_path}: no centerline csv to export")
-    shutil.copyfile(src, paths["centerline"])
-    again = load_map(paths["yaml"])
-    if again.grid.hash != track_map.grid.hash:
-        raise SupsafeError(f"{paths['yaml']}: the PGM export does not load as the same grid (hash differs)")
-    g = track_map.grid
-    paths["grid"].write_text(json.dumps({
-        "nx": int(g.nx), "ny": int(g.ny), "resolution": float(g.resolution), "origin": list(g.origin),
-        "free_cells": int(np.count_nonzero(g.free_cells)), "hash": f"{int(g.hash):016x}",
-    }, indent=2) + "\n", encoding="utf-8")
-    if kernel is not None:
-        paths["kernel"] = out / f"{name}.kernel"
-        kernel.save(str(paths["kernel"]))
-    if step_log is not None:
-        paths["recording"] = save_recording(out / "recording.csv", step_log)
-    return paths

@@ -52,7 +52,7 @@ import numpy as np
 
 from .. import _core
 from ..errors import SupsafeError
-from ..safety.supervised_action import supervise_action
+from ..safety.supervised_action import normalised_steer, supervise_action
 from .config import COMMAND_SOURCES, SCHEDULES, Command, OnlineConfig
 from .estimator import StateEstimator
 from .gc_clock import gc_clock
@@ -269,16 +269,17 @@ class OnlineTrainer:
             self._since_pause += 1  # the paper schedule's stop rhythm counts driving periods
             return self._finish(Command(steer, speed, "deadline", tick=k), c0, now, state)
 
-        a_norm = float(min(max(float(action[0]), -1.0), 1.0))
-        agent_steer = a_norm * cfg.max_steer
-        if self.supervisor is None:
+        if self.supervisor is None:  # drive mode without a supervisor: the agent's action goes out
+            a_norm = normalised_steer(action)
+            agent_steer = a_norm * cfg.max_steer
             source, steer, speed = "agent", agent_steer, cfg.speed
             pending_before = math.nan
         else:
             pending_before = self.supervisor.pending_steer
-            d = self.supervisor.supervise(state, agent_steer, cfg.speed)
-            steer, speed = d.steer, d.speed
-            source = _source_of(d.status)
+            sa = supervise_action(self.supervisor, state, action, max_steer=cfg.max_steer, speed=cfg.speed)
+            a_norm, steer, speed = sa.agent_steer, sa.steer, sa.speed
+            agent_steer = a_norm * cfg.max_steer
+            source = _SOURCE_OF_STATUS[sa.status]
         intervened = source != "agent"
         self.interventions += intervened
         self.no_safe_action += source == "no_safe_action"

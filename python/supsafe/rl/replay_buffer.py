@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SupsafeError
+from ..validation import positive_int
 
 _FORMAT = "supsafe-replay-buffer"
 _VERSION = 1
@@ -79,12 +80,6 @@ class RowLayout:
         )
 
 
-def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
-        raise SupsafeError(f"replay buffer: {name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 class ReplayBuffer:
     """Fixed-capacity FIFO replay buffer with seeded uniform sampling.
 
@@ -100,9 +95,9 @@ class ReplayBuffer:
     """
 
     def __init__(self, obs_dim: int, act_dim: int, capacity: int, seed: int | None = None) -> None:
-        self.obs_dim = _positive_int("obs_dim", obs_dim)
-        self.act_dim = _positive_int("act_dim", act_dim)
-        self.capacity = _positive_int("capacity", capacity)
+        self.obs_dim = positive_int("replay buffer: obs_dim", obs_dim)
+        self.act_dim = positive_int("replay buffer: act_dim", act_dim)
+        self.capacity = positive_int("replay buffer: capacity", capacity)
         self.layout = RowLayout.of(self.obs_dim, self.act_dim)
         self._rows = np.zeros((self.capacity, self.layout.width), dtype=np.float32)
         self._ptr = 0  # next row to write
@@ -176,7 +171,7 @@ class ReplayBuffer:
 
     def sample(self, batch_size: int) -> Batch:
         """A freshly allocated :class:`Batch` of ``batch_size`` transitions."""
-        rows = np.empty((_positive_int("batch_size", batch_size), self.layout.width), np.float32)
+        rows = np.empty((positive_int("replay buffer: batch_size", batch_size), self.layout.width), np.float32)
         self.sample_into(rows)
         return self.layout.split(rows)
 

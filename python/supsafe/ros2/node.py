@@ -4,7 +4,7 @@ Subscribes ``scan_topic`` (``sensor_msgs/LaserScan``, default ``/scan``) and ``o
 (``nav_msgs/Odometry``: ``/pf/pose/odom`` from the particle filter by default, ``/ego_racecar/odom``
 for the F1Tenth simulator bridge), publishes ``drive_topic`` (``ackermann_msgs/AckermannDriveStamped``,
 ``/drive``) from a ``rate_hz`` timer. Everything between the messages and the command is
-:class:`~supsafe.ros2.bridge.MessageBridge` over :class:`~supsafe.online.trainer.OnlineTrainer` — the code the
+:class:`~supsafe.online.bridge.MessageBridge` over :class:`~supsafe.online.trainer.OnlineTrainer` — the code the
 real-time simulator driver runs — built by :func:`build_session`, which needs no ROS (tested without it).
 
 ROS parameters (all with defaults, see :data:`DEFAULTS`): topics; ``map`` (shipped name or map_server
@@ -17,7 +17,7 @@ yaml), ``kernel`` (kernel file; empty: build or load the cached car kernel), ``k
 ``gc_mode`` (``manual``: no automatic garbage collection while spinning, the node collects right
 after each tick's command is published; ``auto``), ``realtime_priority`` (SCHED_FIFO priority of the
 node's thread, 0: leave it; needs root or CAP_SYS_NICE) and ``lock_memory`` (mlockall while
-spinning) — see :class:`supsafe.online.driver.LoopTuning`; what took effect is logged. The per-tick logs
+spinning) — see :class:`supsafe.online.tuning.LoopTuning`; what took effect is logged. The per-tick logs
 keep the latest 65536 ticks (1.8 h at 10 Hz): a long run does not grow.
 
 rclpy is imported only inside :func:`run_node` and the node class factory: ``import supsafe.ros2.node``
@@ -100,11 +100,11 @@ class Session:
     trainer: Any
     bridge: Any
     out_dir: Optional[Path]
-    tuning: Any = None  #: the :class:`~supsafe.online.driver.LoopTuning` of the node's loop
+    tuning: Any = None  #: the :class:`~supsafe.online.tuning.LoopTuning` of the node's loop
 
     def save(self, final: bool = False) -> None:
         """Checkpoint (train) and logs. ``final``: also stops the trainer and writes the summary."""
-        from ..online.driver import save_recording, write_columns
+        from ..online.recording import save_recording, write_columns
 
         tr = self.trainer
         if final:
@@ -148,7 +148,8 @@ def build_session(role: str, params: Optional[dict] = None, *, clock=time.perf_c
     """The trainer and bridge a node with these parameters runs (see :data:`DEFAULTS`)."""
     from ..rl.checkpoint import load_checkpoint
     from ..track.maps import load_map
-    from ..online.trainer import OnlineConfig, car_supervisor, car_vehicle_params, make_trainer
+    from ..online.car import car_supervisor, car_vehicle_params, make_trainer
+    from ..online.config import OnlineConfig
     from ..rl.td3 import TD3, TD3Config
     from .bridge import MessageBridge
 
@@ -172,7 +173,7 @@ def build_session(role: str, params: Optional[dict] = None, *, clock=time.perf_c
                            predict=bool(p["predict_pose"]), clock=clock)
     bridge = MessageBridge(trainer, stamp_source=p["stamp_source"], use_twist=p["use_twist"], frame_id=p["frame_id"])
     out = Path(p["out_dir"]) if p["out_dir"] else None
-    from ..online.driver import LoopTuning
+    from ..online.tuning import LoopTuning
 
     # rclpy's timer does the waiting: nothing to spin; the trainer runs at a lower priority
     tuning = LoopTuning(spin_s=0.0, gc=p["gc_mode"], priority=p["realtime_priority"] or None,
@@ -185,7 +186,7 @@ def run_node(role: str, overrides: Optional[dict] = None, ros_args: Optional[lis
     rclpy, LaserScan, Odometry, AckermannDriveStamped = _require_rclpy()
     from rclpy.node import Node
 
-    from ..online.driver import _Tuned, collect_after_tick
+    from ..online.tuning import AppliedTuning, collect_after_tick
     from rclpy.qos import qos_profile_sensor_data
 
     rclpy.init(args=ros_args)
@@ -242,7 +243,7 @@ def run_node(role: str, overrides: Optional[dict] = None, ros_args: Optional[lis
 
     gc.collect()
     gc.freeze()  # what the set-up built stays out of the collector's scans during the run
-    tuned = _Tuned(node.session.tuning, node.session.trainer).__enter__()
+    tuned = AppliedTuning(node.session.tuning, node.session.trainer).__enter__()
     node.get_logger().info(f"loop tuning: {tuned.applied}")
     try:
         rclpy.spin(node)

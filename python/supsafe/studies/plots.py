@@ -14,6 +14,7 @@ __all__ = [
     "plot_lap_metrics",
     "plot_steering",
     "plot_trajectories",
+    "plot_reward_windows",
 ]
 
 _COLOURS = {"baseline": "tab:red", "supervisor": "tab:blue"}
@@ -167,8 +168,13 @@ def plot_steering(log: Mapping, path, windows: Iterable[tuple[int, int]] | None 
 
 
 def plot_trajectories(track_map, trajectories: Mapping[str, Sequence[np.ndarray]], path,
-                      crashes: Mapping[str, Sequence[np.ndarray]] | None = None) -> Path:
-    """Driven paths (arrays [N, 2] of x, y) over the map image, one colour per label."""
+                      crashes: Mapping[str, Sequence[np.ndarray]] | None = None, *,
+                      title: str = "test laps (supervisor removed)", colours: Mapping[str, str] | None = None,
+                      labels: Mapping[str, str] | None = None, line_width: float = 0.8, alpha: float = 0.7) -> Path:
+    """Driven paths (arrays [N, 2] of x, y) over the map image, one colour per label (``colours``,
+    ``labels``: per-label overrides of the defaults), crash points marked x."""
+    colour_of = {**_COLOURS, **(colours or {})}
+    label_of = {**_AGENT_LABELS, **(labels or {})}
     fig = _figure(6.5, 5.5)
     ax = fig.add_subplot(1, 1, 1)
     img = np.asarray(track_map.image)
@@ -179,16 +185,16 @@ def plot_trajectories(track_map, trajectories: Mapping[str, Sequence[np.ndarray]
     if track_map.centerline_array is not None:
         c = track_map.centerline_array
         ax.plot(np.r_[c[:, 0], c[0, 0]], np.r_[c[:, 1], c[0, 1]], "--", color="0.6", lw=0.6)
-    colours = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange"]
+    cycle = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange"]
     all_pts = []
     for k, (label, paths) in enumerate(trajectories.items()):
-        col = _COLOURS.get(label, colours[k % len(colours)])
+        col = colour_of.get(label, cycle[k % len(cycle)])
         for i, p in enumerate(paths):
             p = np.asarray(p)
             if len(p):
                 all_pts.append(p[:, :2])
-                ax.plot(p[:, 0], p[:, 1], color=col, lw=0.8, alpha=0.7,
-                        label=_AGENT_LABELS.get(label, label) if i == 0 else None)
+                ax.plot(p[:, 0], p[:, 1], color=col, lw=line_width, alpha=alpha,
+                        label=label_of.get(label, label) if i == 0 else None)
         if crashes and crashes.get(label) is not None and len(crashes[label]):
             pts = np.asarray(crashes[label])
             ax.scatter(pts[:, 0], pts[:, 1], marker="x", color=col, s=30, zorder=3)
@@ -198,9 +204,25 @@ def plot_trajectories(track_map, trajectories: Mapping[str, Sequence[np.ndarray]
         ax.set_xlim(pts[:, 0].min() - pad, pts[:, 0].max() + pad)
         ax.set_ylim(pts[:, 1].min() - pad, pts[:, 1].max() + pad)
     ax.set_aspect("equal")
-    ax.set_title("test laps (supervisor removed)", fontsize=9)
+    ax.set_title(title, fontsize=9)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     if trajectories:
         ax.legend(fontsize=7, loc="upper right")
+    return _save(fig, path)
+
+
+def plot_reward_windows(rewards: Mapping[str, np.ndarray], path, *, title: str, colours: Mapping[str, str],
+                        labels: Mapping[str, str], window: int = 20) -> Path:
+    """Reward summed per ``window`` steps of each run (name -> per-step rewards), one line each."""
+    fig = _figure(7.0, 3.2)
+    ax = fig.add_subplot(1, 1, 1)
+    for name, values in rewards.items():
+        x, y = window_sums(values, window)
+        ax.plot(x, y, color=colours[name], lw=1.2, marker="o", ms=2.5, label=labels[name])
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("training step (10 Hz)")
+    ax.set_ylabel(f"reward / {window} steps")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
     return _save(fig, path)

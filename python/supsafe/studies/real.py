@@ -42,6 +42,7 @@ import numpy as np
 from ..errors import SupsafeError
 from ..output_dir import prepare_output_dir
 from ..sim.reality import RealityProfile
+from .plots import plot_reward_windows, plot_trajectories
 
 __all__ = ["PAPER_REAL", "RealStudyConfig", "run_real_study"]
 
@@ -182,10 +183,12 @@ def _train_baseline(config: RealStudyConfig, out: Path, log) -> tuple:
 
 def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out: Path, log) -> tuple:
     """One supervised agent trained online on the reality profile; returns (agent, summary)."""
-    from ..online.trainer import OnlineConfig, car_vehicle_params, make_trainer
+    from ..online.car import car_vehicle_params, make_trainer
+    from ..online.config import OnlineConfig
     from ..sim.reality import RealityEnv
-    from ..online.driver import LATE_CAUSES, RealtimeDriver, SimulatedClock, save_recording, write_columns
-    from ..ros2.bridge import MessageBridge
+    from ..online.driver import LATE_CAUSES, RealtimeDriver, SimulatedClock
+    from ..online.recording import save_recording, write_columns
+    from ..online.bridge import MessageBridge
     from ..rl.td3 import TD3, TD3Config
 
     run = out / f"online-{schedule}"
@@ -271,7 +274,7 @@ def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Ca
     """Run the study into ``out``; returns ``{"report", "results", "figures", "wall_s"}``."""
     from ..rl.evaluation import save_laps
     from ..track.maps import load_map
-    from ..online.trainer import car_supervisor
+    from ..online.car import car_supervisor
 
     config.validate()
     out = prepare_output_dir(out, REAL_STUDY_DIR_ENTRIES, force=force, kind="study")
@@ -337,35 +340,12 @@ _AGENT_LABELS = {"baseline": "baseline (sim-trained, transferred)", "supervisor-
                  "supervisor-continuous": "supervisor, continuous schedule"}
 
 
-def _figure(w: float, h: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(w, h), dpi=110)
-    FigureCanvasAgg(fig)
-    return fig
-
-
 def plot_online_rewards(out: Path, schedules, path: Path) -> Path:
     """Training reward per 20 steps of each online run (-1 per intervention)."""
-    from .plots import window_sums
-
-    fig = _figure(7.0, 3.2)
-    ax = fig.add_subplot(1, 1, 1)
-    for schedule in schedules:
-        steps = _read_columns(out / f"online-{schedule}" / "steps.csv")
-        x, y = window_sums(steps["reward"], 20)
-        name = f"supervisor-{schedule}"
-        ax.plot(x, y, color=_AGENT_COLOURS[name], lw=1.2, marker="o", ms=2.5, label=_AGENT_LABELS[name])
-    ax.axhline(0.0, color="k", lw=0.5)
-    ax.set_xlabel("training step (10 Hz)")
-    ax.set_ylabel("reward / 20 steps")
-    ax.set_title("online training on the reality profile (environment 1)", fontsize=9)
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
+    rewards = {f"supervisor-{schedule}": _read_columns(out / f"online-{schedule}" / "steps.csv")["reward"]
+               for schedule in schedules}
+    return plot_reward_windows(rewards, path, title="online training on the reality profile (environment 1)",
+                               colours=_AGENT_COLOURS, labels=_AGENT_LABELS)
 
 
 def _read_columns(path: Path) -> dict:
@@ -382,41 +362,10 @@ def _read_columns(path: Path) -> dict:
 
 
 def plot_paths(track, paths: dict, path: Path, title: str, crashes: Optional[dict] = None) -> Path:
-    """Driven paths over the map image, one colour per agent (keys of :data:`_AGENT_LABELS`),
-    crash points marked x."""
-    fig = _figure(6.5, 5.5)
-    ax = fig.add_subplot(1, 1, 1)
-    img = np.asarray(track.image)
-    h, w = img.shape
-    ox, oy, res = track.origin[0], track.origin[1], track.resolution
-    ax.imshow(img, cmap="gray", origin="upper", extent=(ox, ox + w * res, oy, oy + h * res), vmin=0, vmax=255)
-    c = track.centerline_array
-    ax.plot(np.r_[c[:, 0], c[0, 0]], np.r_[c[:, 1], c[0, 1]], "--", color="0.6", lw=0.6)
-    pts = []
-    for name, group in paths.items():
-        for i, p in enumerate(group):
-            p = np.asarray(p)
-            if len(p):
-                pts.append(p[:, :2])
-                ax.plot(p[:, 0], p[:, 1], color=_AGENT_COLOURS[name], lw=0.9, alpha=0.8,
-                        label=_AGENT_LABELS[name] if i == 0 else None)
-        hits = (crashes or {}).get(name)
-        if hits:
-            hits = np.asarray(hits)
-            ax.scatter(hits[:, 0], hits[:, 1], marker="x", color=_AGENT_COLOURS[name], s=30, zorder=3)
-    if pts:
-        allp = np.concatenate(pts)
-        ax.set_xlim(allp[:, 0].min() - 1.0, allp[:, 0].max() + 1.0)
-        ax.set_ylim(allp[:, 1].min() - 1.0, allp[:, 1].max() + 1.0)
-    ax.set_aspect("equal")
-    ax.set_title(title, fontsize=9)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
+    """Driven paths over the map image, one colour per agent (keys of ``_AGENT_LABELS``), crash
+    points marked x."""
+    return plot_trajectories(track, paths, path, crashes=crashes, title=title, colours=_AGENT_COLOURS,
+                             labels=_AGENT_LABELS, line_width=0.9, alpha=0.8)
 
 
 def make_figures(out: Path, config: RealStudyConfig, agent_names, env1, env2) -> dict:

@@ -436,7 +436,7 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
     n_sup = sum(1 for r in results if r["method"] == "supervisor")
     lines += [
         "",
-        f"Paper's mean lap times used to normalise: "
+        "Paper's mean lap times used to normalise: "
         + ", ".join(f"{k.upper()} {v} s" for k, v in PAPER_RESULTS["mean_lap_time_s"].items()) + ".",
         "",
         "## Against the paper's claims",

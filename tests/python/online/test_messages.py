@@ -122,8 +122,9 @@ def test_dropouts_are_filled_from_neighbours_or_read_as_nothing_seen():
 def test_bridge_counts_bad_messages_and_the_watchdog_stops_the_car():
     from supsafe import _core
     from supsafe.track.maps import load_map
-    from supsafe.online.trainer import OnlineConfig, make_trainer
-    from supsafe.ros2.bridge import MessageBridge
+    from supsafe.online.car import make_trainer
+    from supsafe.online.config import OnlineConfig
+    from supsafe.online.bridge import MessageBridge
     from supsafe.safety.kernel import kernel_params
     from supsafe.rl.td3 import TD3, TD3Config
 

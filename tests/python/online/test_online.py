@@ -9,7 +9,10 @@ import pytest
 from supsafe import _core
 from supsafe.sim.env import F1TenthEnv
 from supsafe.errors import SupsafeError
-from supsafe.online.trainer import OnlineConfig, OnlineTrainer, StateEstimator, make_trainer
+from supsafe.online.car import make_trainer
+from supsafe.online.config import OnlineConfig
+from supsafe.online.estimator import StateEstimator
+from supsafe.online.trainer import OnlineTrainer
 from supsafe.rl.td3 import TD3, TD3Config
 
 from lab17_fixtures import lab17_paper_kernel, lab17_track  # noqa: F401 (fixtures: kernel, track)
@@ -310,7 +313,7 @@ def test_estimator_steering_and_speed_without_measurements():
 
 
 def test_make_trainer_uses_the_car_model(kernel, track):
-    from supsafe.online.trainer import car_vehicle_params
+    from supsafe.online.car import car_vehicle_params
 
     tr = make_trainer(TD3(20, 1), supervisor_of(kernel, track), track, OnlineConfig())
     assert tr.estimator.params.mu == pytest.approx(car_vehicle_params().mu) == pytest.approx(0.523)

@@ -11,11 +11,12 @@ import pytest
 
 from supsafe import _core
 from supsafe.errors import SupsafeError
-from supsafe.online.trainer import OnlineConfig, OnlineTrainer
+from supsafe.online.bridge import MessageBridge
+from supsafe.online.config import OnlineConfig
+from supsafe.online.driver import LATE_CAUSES, TIMING_COLUMNS, RealtimeDriver, SimulatedClock, lateness
+from supsafe.online.trainer import OnlineTrainer
+from supsafe.online.tuning import AppliedTuning, LoopTuning
 from supsafe.sim.reality import RealityEnv, RealityProfile
-from supsafe.online.driver import (LATE_CAUSES, TIMING_COLUMNS, LoopTuning, RealtimeDriver, SimulatedClock, _Tuned,
-                              lateness)
-from supsafe.ros2.bridge import MessageBridge
 from supsafe.rl.td3 import TD3, TD3Config
 
 from lab17_fixtures import lab17_paper_kernel, lab17_track  # noqa: F401 (fixtures: kernel, track)
@@ -100,7 +101,7 @@ def test_tuning_is_applied_reported_and_undone():
 
     was = gc.isenabled()
     policy = os.sched_getscheduler(0) if hasattr(os, "sched_getscheduler") else None
-    t = _Tuned(LoopTuning(gc="manual", priority=10, lock_memory=False), NoTrainer()).__enter__()
+    t = AppliedTuning(LoopTuning(gc="manual", priority=10, lock_memory=False), NoTrainer()).__enter__()
     try:
         assert not gc.isenabled()
         applied = t.applied

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from supsafe.errors import SupsafeError
-from supsafe.online.driver import load_recording
+from supsafe.online.recording import load_recording
 from supsafe.studies.real import RealStudyConfig, _read_columns
 
 

@@ -1,0 +1,116 @@
+"""Files of an online run: recordings of the scans and poses a trainer saw (:func:`save_recording`,
+replayed by the example drivers), plain column CSVs, and the bundle a C++ driver loads
+(:func:`export_driver_bundle`)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import yaml
+from PIL import Image
+
+from ..errors import SupsafeError
+from ..track.maps import load_map
+
+__all__ = ["RECORDING_COLUMNS", "save_recording", "load_recording", "write_columns", "export_driver_bundle"]
+
+#: Columns of a recording (:func:`save_recording`), then ``obs_0 .. obs_{n-1}``.
+RECORDING_COLUMNS = ("tick", "time", "x", "y", "steer", "speed", "yaw", "yaw_rate", "slip", "pending_steer",
+                     "agent_steer", "applied_steer", "applied_speed", "intervened")
+
+
+
+def write_columns(path, cols: dict) -> Path:
+    """Equal-length columns (name -> array) as a CSV with a header line."""
+    path = Path(path)
+    names = list(cols)
+    n = len(cols[names[0]]) if names else 0
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for i in range(n):
+            w.writerow([cols[c][i].item() if hasattr(cols[c][i], "item") else cols[c][i] for c in names])
+    return path
+
+
+def save_recording(path, step_log: dict) -> Path:
+    """Write a trainer's :meth:`~supsafe.online.trainer.OnlineTrainer.step_log` as CSV (header
+    :data:`RECORDING_COLUMNS` then ``obs_k``): the recorded scans and poses the C++ example driver
+    (``examples/cpp/kernel_driver.cpp``) and its Python twin replay."""
+    path = Path(path)
+    obs = np.asarray(step_log["obs"])
+    n = len(step_log["tick"])
+    header = list(RECORDING_COLUMNS) + [f"obs_{k}" for k in range(obs.shape[1] if obs.ndim == 2 else 0)]
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for i in range(n):
+            row = [int(step_log["tick"][i])] + [repr(float(step_log[c][i])) for c in RECORDING_COLUMNS[1:-1]]
+            row.append(int(step_log["intervened"][i]))
+            row += [f"{float(v):.7g}" for v in obs[i]]  # float32 values: 7 digits keep them
+            w.writerow(row)
+    return path
+
+
+def load_recording(path) -> dict:
+    """What :func:`save_recording` wrote: the columns as arrays and ``obs`` [n, beams]."""
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as exc:
+        raise SupsafeError(f"{path}: cannot read the recording ({exc})") from None
+    if not rows or tuple(rows[0][: len(RECORDING_COLUMNS)]) != RECORDING_COLUMNS:
+        raise SupsafeError(f"{path}: not a supsafe recording (expected the header {','.join(RECORDING_COLUMNS)},...)")
+    header = rows[0]
+    try:
+        data = np.array([[float(v) for v in r] for r in rows[1:]], dtype=np.float64).reshape(-1, len(header))
+    except ValueError as exc:
+        raise SupsafeError(f"{path}: malformed recording ({exc})") from None
+    out = {c: data[:, k] for k, c in enumerate(RECORDING_COLUMNS)}
+    out["tick"] = out["tick"].astype(np.int64)
+    out["intervened"] = out["intervened"].astype(np.int64)
+    out["obs"] = data[:, len(RECORDING_COLUMNS):].astype(np.float32)
+    return out
+
+
+def export_driver_bundle(track_map, out_dir, *, kernel=None, step_log: Optional[dict] = None) -> dict:
+    """Write what a C++ driver (``examples/cpp/kernel_driver.cpp``, ``supsafe/map_io.hpp``) loads:
+    ``<name>.pgm`` (the map image as stored, 8-bit P5) with ``<name>.yaml`` naming it (the other keys
+    as in the map's own yaml), ``<name>_centerline.csv``, ``<name>.grid.json`` (the grid's size,
+    free-cell count and hash, for checking a C++ loader), and optionally ``<name>.kernel``
+    (``kernel.save``) and ``recording.csv`` (:func:`save_recording` of ``step_log``). Returns the
+    paths. Raises when the PGM would not load as the same grid (e.g. a map that needs its alpha
+    channel)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    name = track_map.name
+    paths = {"pgm": out / f"{name}.pgm", "yaml": out / f"{name}.yaml", "centerline": out / f"{name}_centerline.csv",
+             "grid": out / f"{name}.grid.json"}
+    Image.fromarray(np.asarray(track_map.image, dtype=np.uint8), mode="L").save(paths["pgm"])
+    meta = yaml.safe_load(Path(track_map.yaml_path).read_text(encoding="utf-8"))
+    meta["image"] = paths["pgm"].name
+    paths["yaml"].write_text(yaml.safe_dump(meta, sort_keys=False, default_flow_style=None), encoding="utf-8")
+    src = Path(track_map.yaml_path).with_name(f"{Path(track_map.yaml_path).stem}_centerline.csv")
+    if not src.is_file():
+        raise SupsafeError(f"{track_map.yaml_path}: no centerline csv to export")
+    shutil.copyfile(src, paths["centerline"])
+    again = load_map(paths["yaml"])
+    if again.grid.hash != track_map.grid.hash:
+        raise SupsafeError(f"{paths['yaml']}: the PGM export does not load as the same grid (hash differs)")
+    g = track_map.grid
+    paths["grid"].write_text(json.dumps({
+        "nx": int(g.nx), "ny": int(g.ny), "resolution": float(g.resolution), "origin": list(g.origin),
+        "free_cells": int(np.count_nonzero(g.free_cells)), "hash": f"{int(g.hash):016x}",
+    }, indent=2) + "\n", encoding="utf-8")
+    if kernel is not None:
+        paths["kernel"] = out / f"{name}.kernel"
+        kernel.save(str(paths["kernel"]))
+    if step_log is not None:
+        paths["recording"] = save_recording(out / "recording.csv", step_log)
+    return paths
