@@ -15,6 +15,8 @@
 #include "bindings.hpp"
 #include "supsafe/kernel.hpp"
 #include "supsafe/kernel_audit.hpp"
+// The debug exports (bit arrays, successor table) read the storage.
+#include "supsafe/detail/kernel_storage.hpp"
 
 namespace py = pybind11;
 
@@ -23,6 +25,7 @@ namespace {
 
 using Kernel = ViabilityKernel;
 using KernelPtr = std::shared_ptr<Kernel>;
+using Storage = detail::KernelStorage;
 
 // ---- KernelParams fields by name ---------------------------------------------------------------
 
@@ -134,7 +137,7 @@ py::dict stats_to_dict(const KernelStats& s) {
 /// (steer_bin < 0) or one steering bin; `crop` keeps only the bounding box.
 py::array_t<bool> export_bits(const Kernel& k, const std::vector<std::uint64_t>& bits, int per, int steer_bin,
                               bool crop, int nh) {
-  const KernelLayout& L = k.layout();
+  const detail::KernelLayout& L = Storage::layout(k);
   const int nx = crop ? L.bw : L.nx, ny = crop ? L.bh : L.ny;
   const int ox = crop ? 0 : L.i0, oy = crop ? 0 : L.j0;
   py::array_t<bool> a({nx, ny, nh});
@@ -352,7 +355,7 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
       .def_property_readonly("stats", [](const Kernel& k) { return stats_to_dict(k.stats()); })
       .def_property_readonly("bbox",
                              [](const Kernel& k) {
-                               const KernelLayout& L = k.layout();
+                               const detail::KernelLayout& L = Storage::layout(k);
                                return py::make_tuple(L.i0, L.j0, L.bw, L.bh);
                              },
                              "(i0, j0, width, height) of the drivable bounding box [cells]")
@@ -361,28 +364,31 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
           [](const Kernel& k, std::optional<int> steer_bin, bool crop) {
             if (steer_bin && (*steer_bin < 0 || *steer_bin >= k.steer_bins()))
               throw py::index_error("supsafe: steer_bin out of range");
-            return export_bits(k, k.safe_bits(), k.steer_bins(), steer_bin.value_or(-1), crop, k.headings());
+            return export_bits(k, Storage::safe_bits(k), k.steer_bins(), steer_bin.value_or(-1), crop, k.headings());
           },
           py::arg("steer_bin") = py::none(), py::arg("crop") = false,
           "bool [nx, ny, headings] copy: one steering bin, or (None) safe for every bin; crop to the bbox.")
       .def_property_readonly(
-          "safe", [](const Kernel& k) { return export_bits(k, k.safe_bits(), k.steer_bins(), -1, false, k.headings()); },
+          "safe",
+          [](const Kernel& k) { return export_bits(k, Storage::safe_bits(k), k.steer_bins(), -1, false, k.headings()); },
           "bool [nx, ny, headings] copy, [0, 0, :] at the map origin: safe for every steering bin")
       .def(
           "drivable_array",
-          [](const Kernel& k, bool crop) { return export_bits(k, k.drivable_bits(), 1, -1, crop, k.headings()); },
+          [](const Kernel& k, bool crop) {
+            return export_bits(k, Storage::drivable_bits(k), 1, -1, crop, k.headings());
+          },
           py::arg("crop") = false, "K0 as a bool [nx, ny, headings] copy")
       .def(
           "footprint_array",
           [](const Kernel& k, bool crop) {
-            return export_bits(k, k.footprint_bits(), 1, -1, crop, k.successors().check_headings());
+            return export_bits(k, Storage::footprint_bits(k), 1, -1, crop, Storage::successors(k).check_headings());
           },
           py::arg("crop") = false,
           "The footprint-check set as a bool [nx, ny, check_headings] copy (robust: finer heading bins)")
       .def(
           "successor_table",
           [](const Kernel& k) {
-            const SuccessorTable& t = k.successors();
+            const detail::SuccessorTable& t = Storage::successors(k);
             py::dict d;
             py::array_t<std::uint32_t> es(static_cast<py::ssize_t>(t.endpoint_start().size()));
             std::memcpy(es.mutable_data(), t.endpoint_start().data(), t.endpoint_start().size() * 4);

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "bindings.hpp"
-#include "supsafe/latency.hpp"
+#include "latency.hpp"
 #include "supsafe/supervisor.hpp"
 
 namespace py = pybind11;

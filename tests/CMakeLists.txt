@@ -24,6 +24,10 @@ add_test(NAME install_and_build_example
           -P ${CMAKE_CURRENT_SOURCE_DIR}/install_example.cmake)
 set_tests_properties(install_and_build_example PROPERTIES TIMEOUT 600)
 
+# The umbrella header names every public header.
+add_test(NAME umbrella_header_complete
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/umbrella_header.cmake)
+
 if(SUPSAFE_BUILD_PYTHON)
   # The Python twin of the C++ example runs against the build tree.
   add_test(NAME python_example_supervised_loop

@@ -14,6 +14,10 @@ function(run)
 endfunction()
 
 run(${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "${prefix}")
+# Benchmark helpers are not API: they stay out of the installed headers.
+if(EXISTS "${prefix}/include/supsafe/latency.hpp")
+  message(FATAL_ERROR "the installed headers carry latency.hpp (a benchmark helper)")
+endif()
 run(${CMAKE_COMMAND} -S "${SOURCE_DIR}/examples/cpp" -B "${example_build}" -G "${GENERATOR}"
     "-DCMAKE_PREFIX_PATH=${prefix}" "-DEigen3_DIR=${EIGEN_DIR}" -DCMAKE_BUILD_TYPE=Release)
 run(${CMAKE_COMMAND} --build "${example_build}")

@@ -6,7 +6,7 @@
 
 namespace supsafe {
 
-void KernelLayout::pad_for(const SuccessorTable& t) noexcept {
+void detail::KernelLayout::pad_for(const SuccessorTable& t) noexcept {
   words = (bw + 63) / 64;
   // A shifted read for offset di touches words w + floor(di / 64) and the one after.
   const int lo = t.min_di() >= 0 ? 0 : (-t.min_di() + 63) / 64;

@@ -8,6 +8,8 @@
 #include <thread>
 
 #include "kernel_internal.hpp"
+#include "supsafe/detail/bits.hpp"
+#include "supsafe/detail/kernel_storage.hpp"
 
 namespace supsafe {
 namespace {
@@ -98,36 +100,36 @@ class Footprint {
 class SafeStateSampler {
  public:
   explicit SafeStateSampler(const ViabilityKernel& k) : k_(k) {
-    const KernelLayout& L = k.layout();
+    const detail::KernelLayout& L = detail::KernelStorage::layout(k);
     const int classes = k.headings() * k.steer_bins();
     prefix_.assign(static_cast<std::size_t>(classes) * L.bh + 1, 0);
     std::size_t r = 0;
     for (int c = 0; c < classes; ++c)
       for (int j = 0; j < L.bh; ++j, ++r) {
         std::uint64_t n = 0;
-        const std::uint64_t* row = k.safe_bits().data() + L.word_index(c, j, 0);
-        for (int w = 0; w < L.words; ++w) n += static_cast<std::uint64_t>(__builtin_popcountll(row[w]));
+        const std::uint64_t* row = detail::KernelStorage::safe_bits(k).data() + L.word_index(c, j, 0);
+        for (int w = 0; w < L.words; ++w) n += static_cast<std::uint64_t>(detail::count_bits(row[w]));
         prefix_[r + 1] = prefix_[r] + n;
       }
   }
   std::uint64_t total() const noexcept { return prefix_.back(); }
 
   KernelCell pick(std::uint64_t u) const noexcept {
-    const KernelLayout& L = k_.layout();
+    const detail::KernelLayout& L = detail::KernelStorage::layout(k_);
     const auto it = std::upper_bound(prefix_.begin(), prefix_.end(), u);
     const std::size_t r = static_cast<std::size_t>(it - prefix_.begin()) - 1;
     std::uint64_t rest = u - prefix_[r];
     const int c = static_cast<int>(r / L.bh), j = static_cast<int>(r % L.bh);
-    const std::uint64_t* row = k_.safe_bits().data() + L.word_index(c, j, 0);
+    const std::uint64_t* row = detail::KernelStorage::safe_bits(k_).data() + L.word_index(c, j, 0);
     for (int w = 0; w < L.words; ++w) {
       std::uint64_t word = row[w];
-      const auto n = static_cast<std::uint64_t>(__builtin_popcountll(word));
+      const auto n = static_cast<std::uint64_t>(detail::count_bits(word));
       if (rest >= n) {
         rest -= n;
         continue;
       }
       for (; rest; --rest) word &= word - 1;
-      const int li = 64 * w + __builtin_ctzll(word);
+      const int li = 64 * w + detail::lowest_bit(word);
       return KernelCell{li + L.i0, j + L.j0, c / k_.steer_bins(), c % k_.steer_bins()};
     }
     return KernelCell{};  // unreachable when u < total()

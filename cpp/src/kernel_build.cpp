@@ -21,6 +21,9 @@
 
 namespace supsafe {
 
+using detail::KernelLayout;
+using detail::SuccessorTable;
+
 namespace {
 
 using Clock = std::chrono::steady_clock;

@@ -21,6 +21,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "supsafe/detail/bits.hpp"
 #include "supsafe/kernel.hpp"
 
 namespace supsafe {
@@ -186,7 +187,7 @@ KernelParams read_params(Reader& r) {
 }
 
 /// Run-length codes every content row of `bits` (layout L, `classes` classes).
-std::vector<std::uint8_t> encode_bits(const std::vector<std::uint64_t>& bits, const KernelLayout& L, int classes) {
+std::vector<std::uint8_t> encode_bits(const std::vector<std::uint64_t>& bits, const detail::KernelLayout& L, int classes) {
   Writer w;
   for (int c = 0; c < classes; ++c)
     for (int j = 0; j < L.bh; ++j) {
@@ -201,7 +202,7 @@ std::vector<std::uint8_t> encode_bits(const std::vector<std::uint64_t>& bits, co
           if (value) word = ~word;  // the differing bits are now the set ones
           word >>= (q & 63);
           if (word) {
-            q += __builtin_ctzll(word);
+            q += detail::lowest_bit(word);
             break;
           }
           q = (q | 63) + 1;
@@ -215,7 +216,7 @@ std::vector<std::uint8_t> encode_bits(const std::vector<std::uint64_t>& bits, co
   return std::move(w.buf);
 }
 
-void decode_bits(Reader& r, std::vector<std::uint64_t>& bits, const KernelLayout& L, int classes) {
+void decode_bits(Reader& r, std::vector<std::uint64_t>& bits, const detail::KernelLayout& L, int classes) {
   bits.assign(static_cast<std::size_t>(classes) * L.class_words(), 0);
   for (int c = 0; c < classes; ++c)
     for (int j = 0; j < L.bh; ++j) {
@@ -234,7 +235,7 @@ void decode_bits(Reader& r, std::vector<std::uint64_t>& bits, const KernelLayout
     }
 }
 
-std::vector<std::uint8_t> encode_table(const SuccessorTable& t) {
+std::vector<std::uint8_t> encode_table(const detail::SuccessorTable& t) {
   Writer w;
   w.u64(t.endpoints().size());
   w.u64(t.checks().size());
@@ -258,7 +259,7 @@ std::vector<std::uint8_t> encode_table(const SuccessorTable& t) {
 
 struct KernelFile {
   static void save(const ViabilityKernel& k, const std::string& path) {
-    const KernelLayout& L = k.layout_;
+    const detail::KernelLayout& L = k.layout_;
     const auto table = encode_table(k.table_);
     const std::uint64_t table_hash = fnv1a(table.data(), table.size());
     const auto drivable = encode_bits(k.drivable_, L, k.params_.headings);
@@ -376,7 +377,7 @@ struct KernelFile {
         throw std::runtime_error("supsafe: kernel file " + path +
                                  " was built with other parameters: " + diff + " (file vs expected)");
     }
-    KernelLayout& L = k.layout_;
+    detail::KernelLayout& L = k.layout_;
     L.nx = r.i32();
     L.ny = r.i32();
     L.i0 = r.i32();
@@ -404,13 +405,13 @@ struct KernelFile {
     s.build_seconds = r.f64();
     if (r.left() != 32) r.corrupt("header size disagrees with its fields");
 
-    k.table_ = SuccessorTable::generate(k.params_);
+    k.table_ = detail::SuccessorTable::generate(k.params_);
     const auto table = encode_table(k.table_);
     if (fnv1a(table.data(), table.size()) != table_hash)
       throw std::runtime_error("supsafe: kernel file " + path +
                                " was built with a different successor table than this build generates for its "
                                "parameters (another supsafe version?): rebuild the kernel");
-    const SuccessorTable& t = k.table_;
+    const detail::SuccessorTable& t = k.table_;
     L.pad_for(t);
     Reader pd(data.data() + header_end, db, path);
     decode_bits(pd, k.drivable_, L, k.params_.headings);
@@ -426,7 +427,7 @@ struct KernelFile {
     decode_bits(ps, k.safe_, L, k.params_.headings * k.steer_bins_);
     if (ps.left()) ps.corrupt("kernel section has trailing bytes");
     std::uint64_t safe = 0;
-    for (auto w : k.safe_) safe += static_cast<std::uint64_t>(__builtin_popcountll(w));
+    for (auto w : k.safe_) safe += static_cast<std::uint64_t>(detail::count_bits(w));
     if (safe != s.safe_states) r.corrupt("safe-state count disagrees with the bits");
     return k;
   }

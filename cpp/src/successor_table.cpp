@@ -1,5 +1,5 @@
 // Successor table generation: the transition model rolled forward once per (heading, steering, mode).
-#include "supsafe/successor_table.hpp"
+#include "supsafe/detail/successor_table.hpp"
 
 #include "kernel_internal.hpp"
 
@@ -10,7 +10,7 @@
 #include <string>
 #include <thread>
 
-namespace supsafe {
+namespace supsafe::detail {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846264338327950288;
@@ -401,7 +401,6 @@ int resolve_threads(int threads) {
 
 }  // namespace
 
-namespace detail {
 std::array<double, 2> steady_lateral(double steer, const KernelParams& p) noexcept {
   const VehicleParams& vp = p.vehicle;
   if (p.speed < kKinematicSpeed) return {p.speed / (vp.lf + vp.lr) * std::tan(steer), 0.0};
@@ -421,7 +420,6 @@ std::array<double, 2> steady_lateral(double steer, const KernelParams& p) noexce
   if (!(std::abs(det) > 0.0)) return {0.0, 0.0};
   return {(-f0[kYawRate] * a22 + f0[kSlip] * a12) / det, (-a11 * f0[kSlip] + a21 * f0[kYawRate]) / det};
 }
-}  // namespace detail
 
 SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
   p.validate();
@@ -508,4 +506,4 @@ bool SuccessorTable::operator==(const SuccessorTable& o) const noexcept {
          checks_ == o.checks_;
 }
 
-}  // namespace supsafe
+}  // namespace supsafe::detail

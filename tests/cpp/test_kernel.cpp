@@ -12,9 +12,16 @@
 
 #include "supsafe/kernel.hpp"
 #include "supsafe/kernel_audit.hpp"
+// White-box checks of the storage and the successor table.
+#include "supsafe/detail/kernel_storage.hpp"
 
 namespace supsafe {
 namespace {
+
+using detail::KernelLayout;
+using detail::KernelStorage;
+using detail::KernelSuccessor;
+using detail::SuccessorTable;
 
 constexpr double kRes = 0.05;
 
@@ -227,8 +234,8 @@ TEST(ViabilityKernelTest, PaperRingIsNonTrivialAndThreadIndependent) {
   const ViabilityKernel b = ViabilityKernel::build(map, small_paper(), 2);
   EXPECT_GT(a.stats().safe_states, 0u);
   EXPECT_LT(a.stats().safe_states, a.stats().drivable_states);
-  EXPECT_EQ(a.safe_bits(), b.safe_bits());
-  EXPECT_EQ(a.drivable_bits(), b.drivable_bits());
+  EXPECT_EQ(KernelStorage::safe_bits(a), KernelStorage::safe_bits(b));
+  EXPECT_EQ(KernelStorage::drivable_bits(a), KernelStorage::drivable_bits(b));
   EXPECT_GE(a.stats().iterations, 2);
 }
 
@@ -238,12 +245,12 @@ TEST(ViabilityKernelTest, RobustRingIsNonTrivialAndThreadIndependent) {
   const ViabilityKernel b = ViabilityKernel::build(map, small_robust(), 2);
   EXPECT_GT(a.stats().safe_states, 0u);
   EXPECT_LT(a.stats().safe_states, a.stats().drivable_states);
-  EXPECT_EQ(a.safe_bits(), b.safe_bits());
+  EXPECT_EQ(KernelStorage::safe_bits(a), KernelStorage::safe_bits(b));
 }
 
 /// Every safe state has, for each of its sub-cells, a mode whose successors are all safe.
 void expect_recursively_feasible(const ViabilityKernel& k) {
-  const KernelLayout& L = k.layout();
+  const KernelLayout& L = KernelStorage::layout(k);
   std::uint64_t checked = 0;
   for (int h = 0; h < k.headings(); ++h)
     for (int s = 0; s < k.steer_bins(); ++s)
@@ -251,7 +258,7 @@ void expect_recursively_feasible(const ViabilityKernel& k) {
         for (int i = L.i0; i < L.i0 + L.bw; ++i) {
           if (!k.is_safe_cell(i, j, h, s)) continue;
           ++checked;
-          for (int u = 0; u < k.successors().sub_cells(); ++u)
+          for (int u = 0; u < KernelStorage::successors(k).sub_cells(); ++u)
             ASSERT_NE(k.safe_modes_cell(KernelCell{i, j, h, s, u}), 0u) << i << " " << j << " " << h << " " << s;
         }
   EXPECT_EQ(checked, k.stats().safe_states);
@@ -265,7 +272,7 @@ TEST(ViabilityKernelTest, RecursiveFeasibility) {
 TEST(ViabilityKernelTest, KernelInsideDrivableAndDrivableOnFreeSpace) {
   const OccupancyGrid map = ring(8.0, 2.5);
   const ViabilityKernel k = ViabilityKernel::build(map, small_robust(), 2);
-  const KernelLayout& L = k.layout();
+  const KernelLayout& L = KernelStorage::layout(k);
   const double cs = k.cell_size();
   for (int h = 0; h < k.headings(); ++h)
     for (int j = L.j0; j < L.j0 + L.bh; ++j)
@@ -285,7 +292,7 @@ TEST(ViabilityKernelTest, LookupsOffGridNanAndSteering) {
   const ViabilityKernel k = ViabilityKernel::build(map, small_robust(), 2);
   const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
   // Find a safe state and look it up through the world pose.
-  const KernelLayout& L = k.layout();
+  const KernelLayout& L = KernelStorage::layout(k);
   bool found = false;
   for (int j = L.j0; j < L.j0 + L.bh && !found; ++j)
     for (int i = L.i0; i < L.i0 + L.bw && !found; ++i)
@@ -360,15 +367,15 @@ TEST(KernelFileTest, RoundTrip) {
   const std::string path = temp_path("roundtrip.bin");
   k.save(path);
   const ViabilityKernel l = ViabilityKernel::load(path, map, small_robust());
-  EXPECT_EQ(l.safe_bits(), k.safe_bits());
-  EXPECT_EQ(l.drivable_bits(), k.drivable_bits());
-  EXPECT_EQ(l.footprint_bits(), k.footprint_bits());
-  EXPECT_EQ(l.successors(), k.successors());
+  EXPECT_EQ(KernelStorage::safe_bits(l), KernelStorage::safe_bits(k));
+  EXPECT_EQ(KernelStorage::drivable_bits(l), KernelStorage::drivable_bits(k));
+  EXPECT_EQ(KernelStorage::footprint_bits(l), KernelStorage::footprint_bits(k));
+  EXPECT_EQ(KernelStorage::successors(l), KernelStorage::successors(k));
   EXPECT_EQ(l.stats().safe_states, k.stats().safe_states);
   EXPECT_EQ(l.stats().iterations, k.stats().iterations);
   EXPECT_TRUE(l.params().first_difference(k.params()).empty());
   EXPECT_EQ(l.map_hash(), map.hash());
-  EXPECT_EQ(ViabilityKernel::read(path).safe_bits(), k.safe_bits());
+  EXPECT_EQ(KernelStorage::safe_bits(ViabilityKernel::read(path)), KernelStorage::safe_bits(k));
   std::remove(path.c_str());
 }
 

@@ -68,9 +68,14 @@
 
 #include "supsafe/grid.hpp"
 #include "supsafe/kernel_params.hpp"
-#include "supsafe/successor_table.hpp"
+#include "supsafe/detail/kernel_layout.hpp"
+#include "supsafe/detail/successor_table.hpp"
 
 namespace supsafe {
+
+namespace detail {
+struct KernelStorage;
+}  // namespace detail
 
 /// A discrete kernel state: cell (i, j) of the full kernel grid, heading bin h, steering bin s;
 /// u is the sub-cell of the continuous state inside its bins (KernelParams::sub_cell).
@@ -94,34 +99,6 @@ struct KernelStats {
   /// |K| / |K⁰| (0 for an empty K⁰).
   double safe_fraction() const noexcept {
     return drivable_states ? static_cast<double>(safe_states) / static_cast<double>(drivable_states) : 0.0;
-  }
-};
-
-/// Bit-packed storage: one row of bits along i per (class c = h · steer_bins + s, j), restricted to
-/// the bounding box of drivable cells and padded with zero words and rows, so that every shifted
-/// read of the fixed-point sweep is in bounds and off-grid reads as unsafe.
-struct KernelLayout {
-  int nx = 0, ny = 0;          ///< full kernel grid [cells]
-  int i0 = 0, j0 = 0;          ///< first cell of the bounding box
-  int bw = 0, bh = 0;          ///< bounding-box size [cells] (0 when nothing is drivable)
-  int words = 0;               ///< content words per row (ceil(bw / 64))
-  int pad_left = 1, pad_right = 1, pad_rows = 0;
-  int stride = 2;              ///< words per row including padding
-  int rows = 0;                ///< bh + 2 · pad_rows
-
-  /// Sets words, paddings, stride and rows for bw × bh and the table's offsets.
-  void pad_for(const SuccessorTable& table) noexcept;
-
-  std::size_t class_words() const noexcept { return static_cast<std::size_t>(rows) * stride; }
-  /// Word holding local bit column 64·w of row j (local, 0-based) of class c.
-  std::size_t word_index(int c, int j, int w) const noexcept {
-    return (static_cast<std::size_t>(c) * rows + (j + pad_rows)) * stride + pad_left + w;
-  }
-  /// True and the local coordinates when full-grid cell (i, j) is inside the bounding box.
-  bool local(int i, int j, int& li, int& lj) const noexcept {
-    li = i - i0;
-    lj = j - j0;
-    return li >= 0 && lj >= 0 && li < bw && lj < bh;
   }
 };
 
@@ -192,32 +169,27 @@ class ViabilityKernel {
   double map_resolution() const noexcept { return map_resolution_; }
   const KernelStats& stats() const noexcept { return stats_; }
   bool empty() const noexcept { return stats_.safe_states == 0; }
-  const KernelLayout& layout() const noexcept { return layout_; }
-  const SuccessorTable& successors() const noexcept { return table_; }
-  /// Raw bit storage (layout()): the kernel, classes headings × steer bins; K⁰, classes headings.
-  const std::vector<std::uint64_t>& safe_bits() const noexcept { return safe_; }
-  const std::vector<std::uint64_t>& drivable_bits() const noexcept { return drivable_; }
-  /// The footprint-check set K⁰_f, classes successors().check_headings() (= K⁰ for the paper).
-  /// (Stored separately only when the check bins are finer; otherwise it is K⁰ itself.)
-  const std::vector<std::uint64_t>& footprint_bits() const noexcept {
-    return footprint_.empty() ? drivable_ : footprint_;
-  }
-
   /// World frame: centre of heading bin h [rad] (map-frame centre + origin yaw).
   double heading_center(int h) const noexcept;
 
  private:
   friend struct KernelBuilder;
   friend struct KernelFile;
+  friend struct detail::KernelStorage;  // the storage, for the file format, audit, exports and tests
   ViabilityKernel() = default;
+
+  /// The footprint-check set K⁰_f (stored separately only when its heading bins are finer).
+  const std::vector<std::uint64_t>& footprint_bits() const noexcept {
+    return footprint_.empty() ? drivable_ : footprint_;
+  }
 
   bool bit(const std::vector<std::uint64_t>& bits, int c, int i, int j) const noexcept;
   bool locate_pose(double x, double y, double yaw, int& i, int& j, int& h) const noexcept;
 
   KernelParams params_{};
   int steer_bins_ = 1;
-  KernelLayout layout_{};
-  SuccessorTable table_{};
+  detail::KernelLayout layout_{};
+  detail::SuccessorTable table_{};
   std::vector<std::uint64_t> safe_;      // classes = headings · steer bins
   std::vector<std::uint64_t> drivable_;  // classes = headings
   std::vector<std::uint64_t> footprint_; // classes = check headings

@@ -1,5 +1,6 @@
 #pragma once
-/// Successor table of a viability kernel. The dynamics are translation-invariant, so what a mode
+/// Implementation detail of the kernel (not part of the API; the kernel's file format and the
+/// numpy reference test read it). Successor table of a viability kernel. The dynamics are translation-invariant, so what a mode
 /// does from a cell depends only on the heading bin and the steering bin: the table lists, for each
 /// (heading bin h, steering bin s, sub-cell u, mode m), the cell offsets and bins that must be safe.
 /// Sub-cells split the heading and steering bins (KernelParams::sub_cell); the paper profile has one.
@@ -9,7 +10,7 @@
 
 #include "supsafe/kernel_params.hpp"
 
-namespace supsafe {
+namespace supsafe::detail {
 
 /// An endpoint successor: cell (i + di, j + dj), heading bin h, steering bin s must be in the kernel.
 struct KernelSuccessor {
@@ -31,7 +32,7 @@ class SuccessorTable {
   SuccessorTable() = default;
 
   /// Rolls the transition model forward for every (h, s, m). Robust: over-approximates the set the
-  /// whole cell extent can reach (see kernel.hpp for the assumptions); paper: the cell centre only.
+  /// whole cell extent can reach (see supsafe/kernel.hpp for the assumptions); paper: the cell centre only.
   /// `threads` <= 0 uses the hardware concurrency. Throws std::invalid_argument for bad params.
   static SuccessorTable generate(const KernelParams& params, int threads = 0);
 
@@ -76,4 +77,4 @@ class SuccessorTable {
   int max_di_ = 0, max_dj_ = 0, min_di_ = 0, max_di_pos_ = 0;
 };
 
-}  // namespace supsafe
+}  // namespace supsafe::detail

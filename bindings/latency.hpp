@@ -1,5 +1,5 @@
 #pragma once
-/// Latency measurement of a real-time call, for benchmarks: each call timed on its own with the
+/// Latency measurement of a real-time call, for the binding's benchmark functions (not installed): each call timed on its own with the
 /// steady clock, summarised as median / p99 / max. Allocates only for the samples, before timing.
 
 #include <algorithm>
@@ -7,7 +7,7 @@
 #include <cstddef>
 #include <vector>
 
-namespace supsafe {
+namespace supsafe::bindings {
 
 struct LatencySummary {
   std::size_t calls = 0;
@@ -45,4 +45,4 @@ LatencySummary measure_latency(std::size_t calls, Call&& call) {
   return s;
 }
 
-}  // namespace supsafe
+}  // namespace supsafe::bindings
