@@ -43,6 +43,7 @@ from ..errors import SupsafeError
 from ..output_dir import prepare_output_dir
 from ..sim.reality import RealityProfile
 from .plots import plot_reward_windows, plot_trajectories
+from .tables import format_value
 
 __all__ = ["PAPER_REAL", "RealStudyConfig", "run_real_study"]
 
@@ -394,10 +395,6 @@ def make_figures(out: Path, config: RealStudyConfig, agent_names, env1, env2) ->
     return figures
 
 
-def _fmt(v, f) -> str:
-    return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, f)
-
-
 def write_report(path: Path, config: RealStudyConfig, results: dict, figures: dict) -> Path:
     tests = {(t["agent"], t["env"], t["world"]): t for t in results["tests"]}
     agents = ["baseline"] + [f"supervisor-{s}" for s in config.schedules]
@@ -432,7 +429,7 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
         lines.append(
             f"| {_AGENT_LABELS[name]} | {s['steps']} | {s['laps']:.2f} | {s['wall_s']:.0f} | {s['interventions']} | "
             f"**{s['crashes']}** | {s['updates']} | {s['updates_per_driving_tick']:.1f} | {s['training_stops']} | "
-            f"{_fmt(s['tick_p50_ms'], '.2f')} | {_fmt(s['tick_p99_ms'], '.2f')} | {s['missed_deadlines']} |")
+            f"{format_value(s['tick_p50_ms'], '.2f')} | {format_value(s['tick_p99_ms'], '.2f')} | {s['missed_deadlines']} |")
     b = results["training"]["baseline"]
     lines.append("")
     for name in agents[1:]:
@@ -451,10 +448,10 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
     for name in agents:
         rows = list(_METRICS) + [("success_rate", "success rate", ".0%"), ("crashes", "crashes", "d")]
         for key, label, f in rows:
-            vals = [_fmt(tests[(name, e, w)].get(key), f) for e in ("env1", "env2") for w in _WORLDS]
+            vals = [format_value(tests[(name, e, w)].get(key), f) for e in ("env1", "env2") for w in _WORLDS]
             paper_key = "supervisor" if name.startswith("supervisor") else "baseline"
             paper = PAPER_REAL[paper_key].get(key)
-            lines.append(f"| {_AGENT_LABELS[name]} | {label} | " + " | ".join(vals) + f" | {_fmt(paper, f) if paper is not None else '—'} |")
+            lines.append(f"| {_AGENT_LABELS[name]} | {label} | " + " | ".join(vals) + f" | {format_value(paper, f) if paper is not None else '—'} |")
     lines += ["", "Metrics are means over the completed test laps (all laps when none completed); mean |steering| "
               "over every step driven; distance and total curvature from the driven path (`supsafe.rl.metrics`).", ""]
     lines += ["## Against the paper's figures", ""]

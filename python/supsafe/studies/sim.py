@@ -28,10 +28,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence
 
-import numpy as np
-
 from ..errors import SupsafeError
 from ..output_dir import prepare_output_dir
+from .tables import format_stats, value_stats
 from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY
 
 __all__ = ["PAPER_MAPS", "PAPER_RESULTS", "StudyConfig", "shared_maps_dir", "run_study"]
@@ -293,21 +292,6 @@ def _config_dict(config: StudyConfig) -> dict:
 # figures and report
 
 
-def _stats(values):
-    vals = [v for v in values if v is not None and np.isfinite(v)]
-    if not vals:
-        return None
-    return float(np.mean(vals)), float(np.min(vals)), float(np.max(vals))
-
-
-def _fmt_stats(s, fmt=".2f", pct=False) -> str:
-    if s is None:
-        return "n/a"
-    if pct:
-        return f"{s[0]:.0%} [{s[1]:.0%}, {s[2]:.0%}]"
-    return f"{s[0]:{fmt}} [{s[1]:{fmt}}, {s[2]:{fmt}}]"
-
-
 def make_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Optional[Path] = None) -> dict:
     """The study's figures; returns name -> path."""
     from ..rl.evaluation import load_laps
@@ -397,11 +381,11 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
                 continue
             crashes = [r["train"]["training_crashes"] for r in group]
             inter = [r["train"]["interventions"] for r in group]
-            late = _stats([_late_intervention_reward(r["run_dir"]) for r in group]) if method == "supervisor" else None
+            late = value_stats([_late_intervention_reward(r["run_dir"]) for r in group]) if method == "supervisor" else None
             lines.append(
                 f"| {name.upper()} | {method} | {group[0]['train']['steps']} | {sum(crashes)} (per seed {crashes}) | "
-                f"{'—' if method == 'baseline' else _fmt_stats(_stats(inter), '.0f')} | "
-                f"{'—' if late is None else _fmt_stats(late, '.3f')} | {_selected(group)} |"
+                f"{'—' if method == 'baseline' else format_stats(value_stats(inter), '.0f')} | "
+                f"{'—' if late is None else format_stats(late, '.3f')} | {_selected(group)} |"
             )
     lines += [
         "",
@@ -418,16 +402,16 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
             if not group:
                 continue
             ev = [r["eval"] for r in group]
-            sr = _stats([e["success_rate"] for e in ev])
+            sr = value_stats([e["success_rate"] for e in ev])
             per_method[method] = sr
             paper = PAPER_RESULTS["success_rate"].get((name, method))
             lines.append(
-                f"| {name.upper()} | {method} | {_fmt_stats(sr, pct=True)} | {'—' if paper is None else f'{paper:.0%}'} | "
-                f"{_fmt_stats(_stats([e['normalised_lap_time'] for e in ev]), '.3f')} | "
-                f"{_fmt_stats(_stats([e['lap_time_s'] for e in ev]), '.1f')} | "
-                f"{_fmt_stats(_stats([e['distance_m'] for e in ev]), '.1f')} | "
-                f"{_fmt_stats(_stats([e['mean_abs_steering'] for e in ev]), '.3f')} | "
-                f"{_fmt_stats(_stats([e['total_curvature'] for e in ev]), '.0f')} | "
+                f"| {name.upper()} | {method} | {format_stats(sr, pct=True)} | {'—' if paper is None else f'{paper:.0%}'} | "
+                f"{format_stats(value_stats([e['normalised_lap_time'] for e in ev]), '.3f')} | "
+                f"{format_stats(value_stats([e['lap_time_s'] for e in ev]), '.1f')} | "
+                f"{format_stats(value_stats([e['distance_m'] for e in ev]), '.1f')} | "
+                f"{format_stats(value_stats([e['mean_abs_steering'] for e in ev]), '.3f')} | "
+                f"{format_stats(value_stats([e['total_curvature'] for e in ev]), '.0f')} | "
                 f"{sum(e['crashes'] for e in ev)} |"
             )
         if "supervisor" in per_method and "baseline" in per_method and per_method["supervisor"] and per_method["baseline"]:
@@ -462,9 +446,9 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
                 if not ev:
                     continue
                 lines.append(
-                    f"| {name.upper()} | {method} | {_fmt_stats(_stats([e['success_rate'] for e in ev]), pct=True)} | "
-                    f"{_fmt_stats(_stats([e['normalised_lap_time'] for e in ev]), '.3f')} | "
-                    f"{_fmt_stats(_stats([e['mean_abs_steering'] for e in ev]), '.3f')} | {sum(e['crashes'] for e in ev)} |"
+                    f"| {name.upper()} | {method} | {format_stats(value_stats([e['success_rate'] for e in ev]), pct=True)} | "
+                    f"{format_stats(value_stats([e['normalised_lap_time'] for e in ev]), '.3f')} | "
+                    f"{format_stats(value_stats([e['mean_abs_steering'] for e in ev]), '.3f')} | {sum(e['crashes'] for e in ev)} |"
                 )
     lines += ["", "The paper's qualitative claims:", ""] + [f"- {c}" for c in PAPER_RESULTS["claims"]]
     lines += ["", "## Figures", ""]
