@@ -26,19 +26,20 @@ import time
 
 import numpy as np
 
+from ..cli.options import add_map, add_seed, add_steps
 from ..track.maps import DEFAULT_MAP, load_map
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--map", default=DEFAULT_MAP, help="shipped map name or map yaml (default: %(default)s)")
-    parser.add_argument("--steps", type=int, default=20000, help="env steps per single-env run (default: %(default)s)")
+    add_map(parser, default=DEFAULT_MAP)
+    add_steps(parser, "env steps per single-env run", default=20000, type=int)
     parser.add_argument("--num-envs", type=int, default=32, help="cars in the vectorised runs (default: %(default)s)")
     parser.add_argument("--threads", type=int, default=0,
                         help="threads for the vectorised runs, 0 = all hardware threads (default: %(default)s)")
     parser.add_argument("--physics-steps", type=int, default=200,
                         help="physics steps (each with every car's full scan) per run (default: %(default)s)")
     parser.add_argument("--repeats", type=int, default=5, help="runs per figure; the median is reported")
-    parser.add_argument("--seed", type=int, default=0)
+    add_seed(parser, default=0, type=int)
 
 
 def _median(fn, repeats: int) -> tuple:

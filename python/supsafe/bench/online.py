@@ -47,6 +47,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..cli.options import add_kernel_options, add_map, add_seed
 from ..track.maps import DEFAULT_MAP
 
 
@@ -55,12 +56,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mode", choices=("thread", "interleaved", "process"), default="interleaved",
                         help="how updates run between ticks (default: %(default)s)")
     parser.add_argument("--compare", action="store_true", help="also run the other modes (reported under their names)")
-    parser.add_argument("--map", default=DEFAULT_MAP, help="shipped map name or map yaml (default: %(default)s)")
-    parser.add_argument("--profile", choices=("robust", "paper"), default="robust", help="kernel profile")
+    add_map(parser, default=DEFAULT_MAP)
+    add_kernel_options(parser, kernel_file=False, profile_aliases=("--profile",))
     parser.add_argument("--updates-per-tick", type=int, default=20, help="updates granted per tick (default 20)")
     parser.add_argument("--deadline-ms", type=float, default=20.0, help="tick deadline (default 20 ms)")
     parser.add_argument("--nominal", action="store_true", help="drive the nominal simulator instead of the reality profile")
-    parser.add_argument("--seed", type=int, default=0)
+    add_seed(parser, default=0, type=int)
     t = parser.add_argument_group("loop tuning (default: supsafe.online.tuning.LoopTuning's defaults)")
     t.add_argument("--plain", action="store_true",
                    help="ask nothing of the system (automatic gc, normal priority, no mlockall, 0.5 ms spin); "
@@ -105,7 +106,7 @@ def _one(args, mode: str) -> dict:
     from ..rl.td3 import TD3, TD3Config
 
     track = load_map(args.map, require_centerline=True)
-    supervisor = car_supervisor(track, profile=args.profile)
+    supervisor = car_supervisor(track, profile=args.kernel_profile)
     profile = RealityProfile.nominal(seed=args.seed) if args.nominal else RealityProfile(seed=args.seed)
     env = RealityEnv(track_map=track, profile=profile, time_limit=None)
     env.reset(seed=args.seed, options={"speed": 2.0})
@@ -308,7 +309,7 @@ def run(args: argparse.Namespace) -> dict:
         figures["spin_probe"] = _spin_probe(args.probe_seconds, tuning.priority)
     figures.update({
         "profile": "nominal" if args.nominal else "reality",
-        "kernel_profile": args.profile,
+        "kernel_profile": args.kernel_profile,
         "map": str(args.map),
         "cpu_count": os.cpu_count(),
         "load_average_1min": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,

@@ -15,15 +15,17 @@ import time
 import numpy as np
 
 from .. import _core
+from ..cli.options import add_kernel_options, add_map, add_seed, load_kernel_option
 from ..track.maps import DEFAULT_MAP, load_map
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--map", default=DEFAULT_MAP, help="shipped map name or map yaml (default: %(default)s)")
-    parser.add_argument("--profile", choices=("robust", "paper"), default="robust")
+    add_map(parser, default=DEFAULT_MAP)
+    add_kernel_options(parser, profile_default=None, profile_default_text="robust; with --kernel: the file's",
+                       profile_aliases=("--profile",))
     parser.add_argument("--calls", type=int, default=1_000_000, help="C++ calls timed (default: %(default)s)")
     parser.add_argument("--python-calls", type=int, default=100_000, help="Python calls timed")
-    parser.add_argument("--seed", type=int, default=0)
+    add_seed(parser, default=0, type=int)
 
 
 def sample_inputs(track, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -70,8 +72,11 @@ def run(args: argparse.Namespace) -> dict:
     if args.calls <= 0 or args.python_calls <= 0:
         raise ValueError("--calls and --python-calls must be > 0")
     track = load_map(args.map)
-    params = _core.KernelParams.robust() if args.profile == "robust" else _core.KernelParams.paper()
-    kernel = _core.ViabilityKernel.build(track.grid, params)
+    if args.kernel is not None:
+        kernel = load_kernel_option(args.kernel, track, args.kernel_profile)
+    else:
+        params = _core.KernelParams.paper() if args.kernel_profile == "paper" else _core.KernelParams.robust()
+        kernel = _core.ViabilityKernel.build(track.grid, params)
     supervisor = _core.Supervisor(kernel, track.centerline)
     states, actions = supervised_drive(track, supervisor, 4096, args.seed)
     cpp = _core.time_supervisor(supervisor, states, actions, args.calls)
@@ -91,7 +96,7 @@ def run(args: argparse.Namespace) -> dict:
         py_us[k] = (clock() - t0) / 1e3
     return {
         "map": str(args.map),
-        "profile": args.profile,
+        "profile": kernel.params.to_dict()["profile"],
         "cpp_calls": int(cpp["calls"]),
         "cpp_median_us": round(cpp["median_us"], 3),
         "cpp_p99_us": round(cpp["p99_us"], 3),

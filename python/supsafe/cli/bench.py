@@ -1,10 +1,14 @@
-"""`supsafe bench NAME [--json]`: measured figures; the last line with --json is one JSON object."""
+"""`supsafe bench NAME [--json]`: measured figures; the last line with --json is one JSON object (full
+precision), the human output rounds each figure (cli/format.figure)."""
 
 from __future__ import annotations
 
 import argparse
 import importlib
 import json
+
+from . import format as fmt
+from .options import add_json
 
 # name -> module under supsafe.bench providing add_arguments(parser) and run(args) -> dict
 _BENCHES = {
@@ -27,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                 continue
             raise
         p = benches.add_parser(name, help=help_text)
-        p.add_argument("--json", action="store_true", help="end with one JSON object of the figures")
+        add_json(p)
         module.add_arguments(p)
         p.set_defaults(func=lambda args, m=module: _run(m, args))
 
@@ -38,5 +42,5 @@ def _run(module, args: argparse.Namespace) -> int:
         print(json.dumps(figures))
     else:
         for key, value in figures.items():
-            print(f"{key:>32}: {value}")
+            print(f"{key:>32}: {fmt.figure(value)}")
     return 0

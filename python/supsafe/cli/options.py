@@ -92,22 +92,23 @@ def add_kernel_options(parser: argparse.ArgumentParser, *, profile_default: str 
 
 
 def add_out(parser: argparse.ArgumentParser, what: str, *, metavar: str = "DIR", required: bool = True,
-            default: str | None = None) -> None:
+            default: str | None = None, default_text: str | None = None) -> None:
     """``-o/--out``: where the command writes (``what`` says what that is); ``--output`` is the old
     spelling of some commands."""
-    help_text = what if required else what + _default_text(None)
+    help_text = what if required else what + _default_text(default_text)
     parser.add_argument("-o", "--out", "--output", dest="out", action=_Store, required=required, default=default,
                         metavar=metavar, help=help_text)
 
 
-def add_seed(parser: argparse.ArgumentParser, default="0") -> None:
-    """``--seed N``; the value is checked by the command (:func:`int_option`)."""
-    parser.add_argument("--seed", default=default, metavar="N", help=SEED_HELP + _default_text(None))
+def add_seed(parser: argparse.ArgumentParser, default="0", default_text: str | None = None, type=None) -> None:
+    """``--seed N``; the value is checked by the command (:func:`int_option`) unless ``type`` is given."""
+    parser.add_argument("--seed", default=default, type=type, metavar="N", help=SEED_HELP + _default_text(default_text))
 
 
-def add_steps(parser: argparse.ArgumentParser, what: str, default=None, default_text: str | None = None) -> None:
-    """``--steps N``: how many steps of ``what``."""
-    parser.add_argument("--steps", default=default, metavar="N", help=what + _default_text(default_text))
+def add_steps(parser: argparse.ArgumentParser, what: str, default=None, default_text: str | None = None,
+              type=None) -> None:
+    """``--steps N``: how many steps of ``what`` (checked by the command unless ``type`` is given)."""
+    parser.add_argument("--steps", default=default, type=type, metavar="N", help=what + _default_text(default_text))
 
 
 def add_json(parser: argparse.ArgumentParser, help: str = JSON_HELP) -> None:

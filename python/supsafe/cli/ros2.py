@@ -1,25 +1,32 @@
 """`supsafe ros2 train|drive`: the ROS 2 node (online training on the car, or supervised driving of a
-trained agent). Needs ROS 2's rclpy; without it the command says so in one line."""
+trained agent). Needs ROS 2's rclpy; without it the command says so in one line. The defaults the
+help states are the node's (supsafe.ros2.node.DEFAULTS)."""
 
 from __future__ import annotations
 
 import argparse
 
-# CLI option -> node parameter (the rest are set with --ros-args -p name:=value)
+from ..ros2.node import DEFAULTS
+from .options import add_kernel_options, add_map, add_out, add_seed, int_option
+
+# node-specific options: (flag, node parameter, type, metavar, help); the shared ones come from options.add_*
 _OPTIONS = (
-    ("--map", "map", str, "shipped map name or map_server yaml (default lab65)"),
-    ("--kernel", "kernel", str, "kernel file (default: build or load the cached car kernel)"),
-    ("--kernel-profile", "kernel_profile", str, "robust (default) or paper"),
-    ("--speed", "speed", float, "speed [m/s] (default 2.0)"),
-    ("--schedule", "schedule", str, "continuous (default) or paper"),
-    ("--updates-per-tick", "updates_per_tick", int, "continuous schedule: updates per tick (default 20)"),
-    ("--agent", "agent", str, "checkpoint to start from (required for drive)"),
-    ("--out", "out_dir", str, "run directory for checkpoints and logs (default supsafe_run)"),
-    ("--scan-topic", "scan_topic", str, "LaserScan topic (default /scan)"),
-    ("--odom-topic", "odom_topic", str, "Odometry topic (default /pf/pose/odom; /ego_racecar/odom in the F1Tenth sim)"),
-    ("--drive-topic", "drive_topic", str, "AckermannDriveStamped topic (default /drive)"),
-    ("--seed", "seed", int, "agent seed (default 0)"),
+    ("--speed", "speed", float, "M_PER_S", "speed [m/s]"),
+    ("--schedule", "schedule", str, "NAME", "continuous or paper"),
+    ("--updates-per-tick", "updates_per_tick", int, "N", "continuous schedule: updates per tick"),
+    ("--agent", "agent", str, "FILE", "checkpoint to start from; drive needs one"),
+    ("--scan-topic", "scan_topic", str, "TOPIC", "LaserScan topic"),
+    ("--odom-topic", "odom_topic", str, "TOPIC", "Odometry topic, /ego_racecar/odom in the F1Tenth sim"),
+    ("--drive-topic", "drive_topic", str, "TOPIC", "AckermannDriveStamped topic"),
 )
+
+# argparse dest -> node parameter, for the shared options
+_SHARED = {"map": "map", "kernel": "kernel", "kernel_profile": "kernel_profile", "out": "out_dir", "seed": "seed"}
+
+
+def _default(param: str) -> str:
+    value = DEFAULTS[param]
+    return str(value) if value != "" else "none"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,16 +37,23 @@ def register(sub: argparse._SubParsersAction) -> None:
                        ("drive", "drive a trained agent under the supervisor, without training")):
         p = roles.add_parser(role, help=text, description=f"{text}. Other node parameters: --ros-args -p NAME:=VALUE "
                              "(see supsafe.ros2.node.DEFAULTS).")
-        for flag, _, kind, help_text in _OPTIONS:
-            p.add_argument(flag, type=kind, default=None, help=help_text)
+        add_map(p, default_text=_default("map"))
+        add_kernel_options(p, profile_default=None, profile_default_text=_default("kernel_profile"))
+        add_out(p, "run directory for checkpoints and logs", required=False, default_text=_default("out_dir"))
+        add_seed(p, default=None, default_text=_default("seed"))
+        for flag, param, kind, metavar, help_text in _OPTIONS:
+            p.add_argument(flag, type=kind, default=None, metavar=metavar,
+                           help=f"{help_text} (default: {_default(param)})")
         p.add_argument("ros_args", nargs=argparse.REMAINDER, help="--ros-args ... passed to rclpy")
         p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
-    from ..ros2.node import _require_rclpy, run_node
+    from ..ros2.node import run_node  # says in one line when ROS 2 is missing
 
-    _require_rclpy()  # one clear line when ROS 2 is missing
-    overrides = {param: getattr(args, flag.lstrip("-").replace("-", "_")) for flag, param, _, _ in _OPTIONS}
+    overrides = {param: getattr(args, dest) for dest, param in _SHARED.items()}
+    overrides.update({param: getattr(args, flag.lstrip("-").replace("-", "_")) for flag, param, *_ in _OPTIONS})
     overrides = {k: v for k, v in overrides.items() if v is not None}
+    if "seed" in overrides:
+        overrides["seed"] = int_option("seed", overrides["seed"], minimum=0)
     return run_node(args.role, overrides, ros_args=args.ros_args or None)
