@@ -34,6 +34,7 @@ def heading_anchors(page: Path) -> set[str]:
 
 
 def test_api_page_is_up_to_date():
+    pytest.importorskip("torch", reason="the page documents the torch-backed training names too")
     gen_api = load_gen_api()
     current = (REPO / "docs" / "api.md").read_text(encoding="utf-8")
     assert current == gen_api.render(), (
