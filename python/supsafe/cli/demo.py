@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import SupsafeError
+from ..output_dir import prepare_output_dir
 from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig
 from ..track.maps import DEFAULT_MAP
 from . import format as fmt
@@ -29,6 +29,9 @@ from .options import load_kernel_option
 DEFAULT_OUT = "supsafe-demo"
 DEFAULT_STEPS = 4000
 DEFAULT_LAPS = 10
+
+#: what a demo writes into its folder (all that --force may replace)
+_DEMO_FILES = ("run", "figures", "report.md")
 
 # The help's description: the module docstring's steps, as one paragraph argparse can wrap.
 _DESCRIPTION = (
@@ -89,19 +92,17 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     from ..safety.supervisor import make_supervisor
     from ..rl.training import make_training_env, make_validator, read_log, select_every, train
 
-    out = Path(out)
-    run_dir = out / "run"
-    if out.exists() and any(out.iterdir()):
-        if not force:
-            raise SupsafeError(f"{out}: output directory exists (use --force to replace it, or --out DIR)")
-        _clear_demo_dir(out)
     started = time.perf_counter()
-    params = kernel_params(kernel_profile or "robust")  # bad input fails before anything is printed or written
+    # Inputs first, then the output folder, then the work: bad input fails before anything is written.
+    params = kernel_params(kernel_profile or "robust")
     track_map = load_map(map_name or DEFAULT_MAP, require_centerline=True)
     if kernel is not None:
         kernel_file = kernel
         kernel = load_kernel_option(kernel_file, track_map, kernel_profile)
         kinfo = {"path": Path(kernel_file), "cached": False, "build_s": 0.0, "given": True}
+    out = prepare_output_dir(out, _DEMO_FILES, force=force, kind="demo",
+                             exists_hint="use --force to replace it, or --out DIR")
+    run_dir = out / "run"
     say(f"map {track_map.name}: {track_map.centerline.length:.1f} m loop")
 
     if kernel is None:
@@ -169,17 +170,6 @@ def _kernel_origin(kinfo: dict) -> str:
     if kinfo.get("given"):
         return f"loaded from {kinfo['path']} (--kernel)"
     return "reused from cache" if kinfo["cached"] else f"built in {fmt.seconds(kinfo['build_s'])}"
-
-
-def _clear_demo_dir(out: Path) -> None:
-    import shutil
-
-    known = {"run", "figures", "report.md"}
-    others = [p.name for p in out.iterdir() if p.name not in known]
-    if others:
-        raise SupsafeError(f"{out}: --force only replaces a previous demo; it also holds {', '.join(sorted(others)[:5])}")
-    for p in out.iterdir():
-        shutil.rmtree(p) if p.is_dir() else p.unlink()
 
 
 def _selection_line(sel) -> str:
