@@ -29,6 +29,7 @@ from ..safety.supervisor import make_supervisor
 from ..sim.env import F1TenthEnv
 from ..sim.wrappers import reset_pose, step_command, true_state
 from ..track.maps import load_map
+from ..validation import positive_int
 from . import metrics as M
 from .checkpoint import load_checkpoint
 from .run_dir import AGENT_FILE, CHECKPOINT_FILE, LAST_AGENT_FILE, load_run_config
@@ -63,8 +64,7 @@ class EvalConfig:
                 raise SupsafeError(f"start_s must be a non-empty sequence of finite arc lengths, got {self.start_s!r}")
             self.start_s = tuple(float(v) for v in s)
             self.laps = len(self.start_s)
-        if isinstance(self.laps, bool) or not isinstance(self.laps, (int, np.integer)) or self.laps <= 0:
-            raise SupsafeError(f"laps must be a positive integer, got {self.laps!r}")
+        positive_int("laps", self.laps)
         if not (isinstance(self.lap_fraction, (int, float)) and 0.0 < self.lap_fraction <= 1.0):
             raise SupsafeError(f"lap_fraction must be in (0, 1], got {self.lap_fraction!r}")
         if self.time_limit_s is not None and not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
@@ -258,8 +258,7 @@ class Validator:
 
     def __init__(self, env, track_map, supervisor=None, laps: int = 20, seed: int = 0,
                  time_limit_s: Optional[float] = None, lap_fraction: float = 0.25) -> None:
-        if isinstance(laps, bool) or not isinstance(laps, (int, np.integer)) or laps <= 0:
-            raise SupsafeError(f"validation laps must be a positive integer, got {laps!r}")
+        positive_int("validation laps", laps)
         if track_map.centerline is None:
             raise SupsafeError(f"map '{track_map.name}' has no centerline: validation laps need one")
         self.env, self.track_map, self.supervisor = env, track_map, supervisor

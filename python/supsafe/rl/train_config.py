@@ -10,10 +10,9 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
-import numpy as np
-
 from ..errors import SupsafeError
 from ..track.maps import DEFAULT_MAP
+from ..validation import non_negative_int, positive_int
 
 __all__ = ["METHODS", "SCHEDULES", "LOG_FORMATS", "TrainConfig", "select_every", "DEFAULT_SELECT_ROUNDS",
            "SUPERVISED_UPDATE_EVERY"]
@@ -125,13 +124,9 @@ class TrainConfig:
             raise SupsafeError(f"unknown kernel profile '{self.kernel_profile}' (expected robust or paper)")
         for name in ("steps", "car_period", "baseline_max_episode_steps", "eval_laps", "checkpoint_every",
                      "select_laps", "update_every"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v <= 0:
-                raise SupsafeError(f"{name} must be a positive integer, got {v!r}")
+            positive_int(name, getattr(self, name))
         for name in ("seed", "select_every"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-                raise SupsafeError(f"{name} must be a non-negative integer, got {v!r}")
+            non_negative_int(name, getattr(self, name))
         if self.schedule == "paper" and self.update_every != 1:
             raise SupsafeError("update_every applies to the every_step schedule (the paper schedule runs car_period "
                                "updates every car_period steps)")
