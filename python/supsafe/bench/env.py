@@ -38,7 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="threads for the vectorised runs, 0 = all hardware threads (default: %(default)s)")
     parser.add_argument("--physics-steps", type=int, default=200,
                         help="physics steps (each with every car's full scan) per run (default: %(default)s)")
-    parser.add_argument("--repeats", type=int, default=5, help="runs per figure; the median is reported")
+    parser.add_argument("--repeats", type=int, default=5,
+                        help="runs per figure; the median is reported (default: %(default)s)")
     add_seed(parser, default=0, type=int)
 
 

@@ -58,8 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compare", action="store_true", help="also run the other modes (reported under their names)")
     add_map(parser, default=DEFAULT_MAP)
     add_kernel_options(parser, kernel_file=False, profile_aliases=("--profile",))
-    parser.add_argument("--updates-per-tick", type=int, default=20, help="updates granted per tick (default 20)")
-    parser.add_argument("--deadline-ms", type=float, default=20.0, help="tick deadline (default 20 ms)")
+    parser.add_argument("--updates-per-tick", type=int, default=20,
+                        help="updates granted per tick (default: %(default)s)")
+    parser.add_argument("--deadline-ms", type=float, default=20.0, help="tick deadline [ms] (default: %(default)s)")
     parser.add_argument("--nominal", action="store_true", help="drive the nominal simulator instead of the reality profile")
     add_seed(parser, default=0, type=int)
     t = parser.add_argument_group("loop tuning (default: supsafe.online.tuning.LoopTuning's defaults)")
@@ -73,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     t.add_argument("--tick-cpu", type=int, default=None,
                    help="pin the tick thread to this CPU and the trainer to the others (-1: no pinning)")
     parser.add_argument("--probe-seconds", type=float, default=10.0,
-                        help="seconds of the clock-reading spin probe (0: skip; default: %(default)s)")
+                        help="seconds of the clock-reading spin probe, 0: skip (default: %(default)s)")
 
 
 def _tuning(args):
@@ -97,13 +98,13 @@ def _tuning(args):
 
 
 def _one(args, mode: str) -> dict:
-    from ..track.maps import load_map
+    from ..online.bridge import MessageBridge
     from ..online.car import car_supervisor, car_vehicle_params, make_trainer
     from ..online.config import OnlineConfig
-    from ..sim.reality import RealityEnv, RealityProfile
     from ..online.driver import RealtimeDriver
-    from ..online.bridge import MessageBridge
     from ..rl.td3 import TD3, TD3Config
+    from ..sim.reality import RealityEnv, RealityProfile
+    from ..track.maps import load_map
 
     track = load_map(args.map, require_centerline=True)
     supervisor = car_supervisor(track, profile=args.kernel_profile)

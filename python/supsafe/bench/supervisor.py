@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_kernel_options(parser, profile_default=None, profile_default_text="robust; with --kernel: the file's",
                        profile_aliases=("--profile",))
     parser.add_argument("--calls", type=int, default=1_000_000, help="C++ calls timed (default: %(default)s)")
-    parser.add_argument("--python-calls", type=int, default=100_000, help="Python calls timed")
+    parser.add_argument("--python-calls", type=int, default=100_000, help="Python calls timed (default: %(default)s)")
     add_seed(parser, default=0, type=int)
 
 

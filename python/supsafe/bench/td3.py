@@ -21,22 +21,30 @@ import time
 
 import numpy as np
 
+from ..cli.options import add_seed
+
 F1TENTH_ID = "supsafe/F1Tenth-v0"
 FALLBACK_ID = "Pendulum-v1"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--steps", type=_positive, default=2000, help="environment steps per run (default 2000)")
-    parser.add_argument("--repeats", type=_positive, default=3, help="runs of each agent; medians reported (default 3)")
-    parser.add_argument("--learning-starts", type=int, default=100, help="random-action steps before updates (default 100)")
-    parser.add_argument("--env", default="auto", help=f"gymnasium id; 'auto' = {F1TENTH_ID} if registered, else {FALLBACK_ID}")
-    parser.add_argument("--threads", type=_positive, default=1, help="torch threads for supsafe's TD3 (default 1)")
+    parser.add_argument("--steps", type=_positive, default=2000,
+                        help="environment steps per run (default: %(default)s)")
+    parser.add_argument("--repeats", type=_positive, default=3,
+                        help="runs of each agent; medians reported (default: %(default)s)")
+    parser.add_argument("--learning-starts", type=int, default=100,
+                        help="random-action steps before updates (default: %(default)s)")
+    parser.add_argument("--env", default="auto",
+                        help=f"gymnasium id; auto: {F1TENTH_ID} if registered, else {FALLBACK_ID} "
+                        "(default: %(default)s)")
+    parser.add_argument("--threads", type=_positive, default=1,
+                        help="torch threads for supsafe's TD3 (default: %(default)s)")
     parser.add_argument(
         "--sb3-threads", type=_positive, default=None,
         help="torch threads for stable-baselines3 (default: the same as --threads)",
     )
     parser.add_argument("--no-sb3", action="store_true", help="skip the stable-baselines3 runs")
-    parser.add_argument("--seed", type=int, default=0)
+    add_seed(parser, default=0, type=int)
 
 
 def _positive(text: str) -> int:
@@ -147,6 +155,7 @@ def _env_only(make_env, args) -> float:
 def _act_latency(obs_dim: int, act_dim: int, threads: int, calls: int) -> tuple[float, float]:
     """Median µs per action: supsafe's numpy path, and a torch inference_mode forward."""
     import torch  # here, not at module level: the CLI imports this module to register it
+
     from supsafe.rl.td3 import TD3, TD3Config
 
     agent = TD3(obs_dim, act_dim, TD3Config(torch_threads=threads))

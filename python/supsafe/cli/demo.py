@@ -22,9 +22,8 @@ from ..output_dir import prepare_output_dir
 from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig
 from ..track.maps import DEFAULT_MAP
 from . import format as fmt
-from .options import add_force, add_json, add_kernel_options, add_map, add_out, add_seed, add_steps
+from .options import add_force, add_json, add_kernel_options, add_map, add_out, add_seed, add_steps, load_kernel_option
 from .options import int_option as _int
-from .options import load_kernel_option
 
 DEFAULT_OUT = "supsafe-demo"
 DEFAULT_STEPS = 4000
@@ -85,12 +84,12 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     ``kernel_profile`` None means robust; ``kernel``, a kernel file built for the map, replaces the
     cached kernel (its profile must agree with ``kernel_profile`` when both are given)."""
     from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
-    from ..track.maps import load_map
-    from ..studies.plots import plot_steering, plot_trajectories, plot_training_rewards
+    from ..rl.training import make_training_env, make_validator, read_log, select_every, train
     from ..safety.kernel import kernel_params
     from ..safety.kernel_cache import get_kernel
     from ..safety.supervisor import make_supervisor
-    from ..rl.training import make_training_env, make_validator, read_log, select_every, train
+    from ..studies.plots import plot_steering, plot_training_rewards, plot_trajectories
+    from ..track.maps import load_map
 
     started = time.perf_counter()
     # Inputs first, then the output folder, then the work: bad input fails before anything is written.
@@ -199,7 +198,8 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
         "## Kernel",
         "",
         f"- profile `{profile}`, {_kernel_origin(kinfo)}",
-        f"- safe states: {kstats['safe_states']:,} of {kstats['drivable_states']:,} drivable ({fmt.percent(kstats['safe_fraction'])})",
+        f"- safe states: {kstats['safe_states']:,} of {kstats['drivable_states']:,} drivable "
+        f"({fmt.percent(kstats['safe_fraction'])})",
         "",
         "## Training (supervisor on)",
         "",

@@ -12,8 +12,17 @@ import time
 from .._core import KernelParams
 from ..errors import SupsafeError
 from . import format as fmt
-from .options import (MAP_HELP, add_force, add_json, add_kernel_options, add_map, add_out, add_seed, int_option,
-                      refuse_to_replace)
+from .options import (
+    MAP_HELP,
+    add_force,
+    add_json,
+    add_kernel_options,
+    add_map,
+    add_out,
+    add_seed,
+    int_option,
+    refuse_to_replace,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -49,7 +58,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     a = cmds.add_parser("audit", help="measure a kernel's soundness by simulation")
     a.add_argument("kernel", metavar="KERNEL", help="kernel file")
     add_map(a, required=True, help=MAP_HELP + ": the map the kernel was built for")
-    a.add_argument("--samples", type=int, default=100000, metavar="N", help="continuous states to sample (default: %(default)s)")
+    a.add_argument("--samples", type=int, default=100000, metavar="N",
+                   help="continuous states to sample (default: %(default)s)")
     add_seed(a)
     a.add_argument("--threads", type=int, default=0, metavar="N", help="worker threads (default: 0, all cores)")
     add_json(a)
@@ -66,7 +76,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("kernel", metavar="KERNEL", help="kernel file")
     add_map(s, required=True, help=MAP_HELP + ": the map the kernel was built for")
     add_out(s, "image to write", metavar="PNG")
-    s.add_argument("--headings", default="0,90,180,270", metavar="DEGREES", help="world headings in degrees (default: %(default)s)")
+    s.add_argument("--headings", default="0,90,180,270", metavar="DEGREES",
+                   help="world headings in degrees (default: %(default)s)")
     add_force(s)
     s.set_defaults(func=_show)
 

@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("supsafe: interrupted", file=sys.stderr)
         return 130
-    except (Exception,) as exc:  # noqa: BLE001 - the CLI contract: one line, no traceback
+    except Exception as exc:  # noqa: BLE001 - the CLI contract: one line, no traceback
         print(f"supsafe: error: {exc}", file=sys.stderr)
         return 2
 

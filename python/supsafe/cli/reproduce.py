@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 from ..studies.real import RealStudyConfig, run_real_study
 from ..studies.sim import PAPER_MAPS, StudyConfig, run_study
@@ -72,8 +73,9 @@ def _add_real(sub: argparse._SubParsersAction) -> None:
                    help=f"online training laps (default: {_default(RealStudyConfig, 'train_laps')})")
     p.add_argument("--test-laps", type=int, default=None, metavar="N",
                    help=f"test laps per agent, env and world (default: {_default(RealStudyConfig, 'test_laps')})")
-    p.add_argument("--schedules", nargs="+", choices=("paper", "continuous"), default=None,
-                   help=f"online schedules to train (default: {_default(RealStudyConfig, 'schedules')})")
+    p.add_argument("--schedules", nargs="+", choices=("paper", "continuous"), default=None, metavar="NAME",
+                   help="online schedules to train, paper or continuous "
+                   f"(default: {_default(RealStudyConfig, 'schedules')})")
     p.add_argument("--updates-per-tick", type=int, default=None, metavar="N",
                    help="continuous schedule: updates per tick; the paper schedule spends 1 per step "
                    f"(default: {_default(RealStudyConfig, 'updates_per_tick')})")
@@ -103,7 +105,7 @@ def _log(message: str) -> None:
 
 
 def _sim(args: argparse.Namespace) -> int:
-    overrides = {
+    overrides: dict[str, Any] = {
         k: v
         for k, v in {
             "seeds": _int("seeds", args.seeds),

@@ -77,8 +77,8 @@ def read_actions(path: Path) -> np.ndarray:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from ..track.maps import load_map
     from ..sim.simulator import replay
+    from ..track.maps import load_map
 
     if args.scans_every < 0:
         raise SupsafeError("--scans-every must be >= 0")

@@ -13,8 +13,18 @@ from ..errors import SupsafeError
 from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig, select_every
 from ..track.maps import DEFAULT_MAP
 from . import format as fmt
-from .options import (MAP_HELP, add_force, add_json, add_kernel_options, add_map, add_out, add_seed, add_steps,
-                      load_kernel_option, int_option as _int)
+from .options import (
+    MAP_HELP,
+    add_force,
+    add_json,
+    add_kernel_options,
+    add_map,
+    add_out,
+    add_seed,
+    add_steps,
+    load_kernel_option,
+)
+from .options import int_option as _int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -96,7 +106,8 @@ def _train(args: argparse.Namespace) -> int:
             config.steps = _int("steps", args.steps)
         for flag, name in ((args.map, "map"), (args.method, "method")):
             if flag is not None and flag != getattr(saved, name):
-                raise SupsafeError(f"{args.out}: the run was started with {name}={getattr(saved, name)!r}, not {flag!r}")
+                raise SupsafeError(
+                    f"{args.out}: the run was started with {name}={getattr(saved, name)!r}, not {flag!r}")
     else:
         map_name = args.map or DEFAULT_MAP
         resolve_map(map_name)  # unknown map: lists the shipped ones
@@ -169,7 +180,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         nlt = metrics.get("normalised_lap_time")
         print(
             f"{fmt.count(metrics['laps'], 'test lap')} on {metrics['map']}"
-            f"{' (supervisor on)' if metrics['with_supervisor'] else ''}: success {fmt.percent(metrics['success_rate'], 0)}, "
+            f"{' (supervisor on)' if metrics['with_supervisor'] else ''}: "
+            f"success {fmt.percent(metrics['success_rate'], 0)}, "
             f"lap time {fmt.seconds(metrics['lap_time_s'])}"
             f"{'' if nlt is None else f' (normalised {nlt:.3f})'}, distance {_num(metrics['distance_m'], '.1f')} m, "
             f"mean |steering| {metrics['mean_abs_steering']:.3f} rad, total curvature "

@@ -27,8 +27,8 @@ def test_replay_writes_states_on_a_shipped_map(tmp_path, capsys):
 
 
 def test_replay_matches_the_python_api(tmp_path):
-    from supsafe.track.maps import load_map
     from supsafe.sim.simulator import replay
+    from supsafe.track.maps import load_map
 
     rows = [(0.2 * np.sin(k / 10), 2.0) for k in range(80)]
     acts = _actions(tmp_path / "a.csv", rows)
