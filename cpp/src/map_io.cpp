@@ -1,6 +1,7 @@
 // Map files for C++ drivers: map_server yaml, PGM images, centerline csv (see map_io.hpp).
 #include "supsafe/map_io.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cctype>
 #include <cerrno>
@@ -193,6 +194,10 @@ GrayImage read_pgm(const std::string& path) {
   if (img.width <= 0 || img.height <= 0) fail(path, "malformed PGM: empty image");
   if (maxval != 255) fail(path, "PGM maxval is " + std::to_string(maxval) + "; only 8-bit images with maxval 255 are read");
   const std::size_t n = static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height);
+  // Every pixel takes at least one byte of the file: a header claiming more is refused before the
+  // image is allocated (a 30-byte file must not ask for 10^18 bytes).
+  if (n > data.size() - std::min(pos, data.size()))
+    fail(path, "truncated PGM: expected " + std::to_string(n) + (magic == "P5" ? " pixel bytes" : " pixel values"));
   img.pixels.resize(n);
   if (magic == "P5") {
     ++pos;  // exactly one whitespace byte separates the header from the pixels
