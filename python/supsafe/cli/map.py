@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from . import format as fmt
-from .options import SEED_HELP, add_force, add_map, add_out
+from .options import SEED_HELP, add_force, add_json, add_map, add_out, refuse_to_replace
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,6 +43,29 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="free-space rule: yaml, map_server's thresholds, or gym, f1tenth_gym's pixel > 128 "
                       "(default: %(default)s)")
     info.set_defaults(func=_info)
+
+    cen = cmds.add_parser(
+        "centerline",
+        help="extract a map's centerline csv from its free space (for SLAM maps without one)",
+        description="Finds the loop around the track's inner wall in the map's drivable cells and writes it as "
+        "x, y, w_right, w_left rows (default: NAME_centerline.csv beside the yaml).",
+    )
+    add_map(cen, positional=True)
+    add_out(cen, "centerline csv to write", metavar="CSV", required=False,
+            default_text="NAME_centerline.csv beside MAP")
+    cen.add_argument("--clockwise", action="store_true", help="drive clockwise (default: counter-clockwise)")
+    cen.add_argument("--start", nargs=2, type=float, metavar=("X", "Y"),
+                     help="start point (map coordinates [m]); also picks the loop where there are several")
+    add_force(cen)
+    cen.set_defaults(func=_centerline)
+
+    chk = cmds.add_parser("check", help="check a map as a track: length, narrowest passage, tightest curve, warnings")
+    add_map(chk, positional=True)
+    add_out(chk, "also draw the map, centerline and widths into this PNG", metavar="PNG", required=False,
+            default_text="no picture")
+    add_json(chk)
+    add_force(chk)
+    chk.set_defaults(func=_check)
 
 
 def _generate(args: argparse.Namespace) -> int:
@@ -100,4 +125,42 @@ def _info(args: argparse.Namespace) -> int:
     print(f"start pose     ({', '.join(fmt.number(v + 0.0, 4) for v in m.start_pose)})")
     print(f"clearance      min {fmt.metres(float(clear.min()))}, mean {fmt.metres(float(clear.mean()))} "
           "(distance field on the centerline)")
+    return 0
+
+
+def _centerline(args: argparse.Namespace) -> int:
+    from ..track.centerline_extraction import extract_centerline, write_centerline_csv
+    from ..track.maps import load_map, resolve_map
+
+    path = resolve_map(args.map)
+    out = Path(args.out) if args.out else path.with_name(f"{path.stem}_centerline.csv")
+    refuse_to_replace(out, args.force)
+    cl = extract_centerline(load_map(path), clockwise=args.clockwise, start=args.start)
+    length = float(np.hypot(*np.diff(np.vstack([cl[:, :2], cl[:1, :2]]), axis=0).T).sum())
+    command = "supsafe map centerline " + " ".join(shlex.quote(a) for a in [
+        str(path), *(["--clockwise"] if args.clockwise else []),
+        *(["--start", *(fmt.number(v) for v in args.start)] if args.start else [])])
+    write_centerline_csv(out, cl, comment=f"x, y, w_right, w_left [m]: made by {command}")
+    widths = cl[:, 2:].sum(axis=1)
+    print(f"wrote {out}: {len(cl)} points, {fmt.metres(length)} loop, "
+          f"{'clockwise' if args.clockwise else 'counter-clockwise'}, start ({cl[0, 0]:.2f}, {cl[0, 1]:.2f}), "
+          f"width {fmt.metres(float(widths.min()))} to {fmt.metres(float(widths.max()))}")
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from ..track.check import check_map, write_check_png
+    from ..track.maps import resolve_map
+
+    path = resolve_map(args.map)
+    refuse_to_replace(args.out, args.force)
+    report = check_map(path)
+    if args.out:
+        write_check_png(report, args.out)
+    if args.json:
+        print(json.dumps(report.to_dict()))
+    else:
+        print("\n".join(report.lines()))
+        if args.out:
+            print(f"wrote {args.out}")
     return 0

@@ -31,8 +31,10 @@ cells (its own thresholds; unknown cells are *not* drivable; the image edge coun
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Union
 
 import numpy as np
@@ -57,6 +59,7 @@ __all__ = [
     "centerline_widths",
     "drivable_cells",
     "extract_centerline",
+    "write_centerline_csv",
 ]
 
 DEFAULT_SPACING = 0.1  #: [m] between centerline points
@@ -489,3 +492,23 @@ def _recentre(xy: np.ndarray, sides: _WallSides) -> np.ndarray:
 def _in_free(grid: OccupancyGrid, x: float, y: float) -> bool:
     cell = grid.world_to_cell(x, y)
     return cell is not None and grid.is_free(*cell)
+
+
+def write_centerline_csv(path: str | os.PathLike[str], centerline: np.ndarray, *, comment: str = "") -> Path:
+    """Write an (N, 4) centerline as ``x, y, w_right, w_left`` rows (the paper's layout, no header;
+    ``#`` comment lines first, which :func:`supsafe.track.maps.load_centerline_csv` skips). The file
+    appears whole or not at all (written beside, then renamed)."""
+    path = Path(path)
+    arr = np.asarray(centerline, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 4 or not np.isfinite(arr).all():
+        raise SupsafeError(f"{path}: a centerline to write must be (N, 4) finite values, got shape {arr.shape}")
+    lines = [f"# {line}" for line in comment.splitlines() if line.strip()]
+    lines += [",".join(f"{v:.4f}" for v in row) for row in arr]
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise SupsafeError(f"{path}: cannot write the centerline csv: {exc.strerror or exc}") from None
+    return path

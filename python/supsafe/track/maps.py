@@ -362,7 +362,8 @@ def load_map(
         cl = _centerline_from_array(cl_array, cl_path)
     elif require_centerline:
         raise SupsafeError(
-            f"{path}: map '{path.stem}' has no centerline: expected {cl_path} (x, y, w_right, w_left per line)"
+            f"{path}: map '{path.stem}' has no centerline: expected {cl_path} (x, y, w_right, w_left per line); "
+            f"make one from the map with: supsafe map centerline {path}"
         )
     return TrackMap(
         name=path.stem,

@@ -1,0 +1,265 @@
+"""A map's fitness as a track (``supsafe map check``): what a user should know before a kernel build.
+
+:func:`check_map` loads a map (or takes a loaded one) and reports its centerline length, the
+narrowest passage and the tightest curve (with where they are, in map coordinates), the unknown
+area, whether the centerline closes, free space touching the image border, and warnings (SLAM grey
+made drivable by the thresholds, unknown yaml keys, a centerline outside the free space). The
+centerline is the map's csv when it has one, else the extracted one (``centerline_source``); the
+widths are always measured from the map. :func:`write_check_png` draws the map with the centerline,
+its widths and the two marked spots.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Union
+
+import numpy as np
+import yaml
+
+from ..errors import SupsafeError
+from .centerline_extraction import centerline_widths, extract_centerline
+from .maps import TrackMap, load_map
+
+__all__ = ["KNOWN_YAML_KEYS", "MapReport", "check_map", "write_check_png"]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: Keys map_server reads; anything else in a map yaml is probably a typo (``free_thres``).
+KNOWN_YAML_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
+_SLAM_GREY = 205  # map_saver's unknown
+_CURVE_BASE = 0.5  # [m] half-chord of the three-point curvature: pixel steps are not curves
+_NOT_CLOSED_FACTOR = 3.0  # a closing gap over this many times the median spacing: the csv is not a loop
+
+
+@dataclass
+class MapReport:
+    """What :func:`check_map` found. Positions are world (map-frame) coordinates [m]."""
+
+    name: str
+    yaml_path: Path
+    size_cells: tuple  #: (nx, ny)
+    resolution: float
+    centerline_source: str  #: "file" or "extracted"
+    length: float  #: closed centerline length [m]
+    closes: bool  #: the centerline's last point joins its first (and not across a wall)
+    closing_gap: float  #: [m] from the last point to the first
+    narrowest: tuple  #: (width [m], x, y): smallest w_right + w_left
+    tightest: tuple  #: (radius [m], x, y)
+    unknown_fraction: float  #: cells neither free nor occupied
+    border_free_cells: int  #: free cells on the image's edge
+    warnings: list = field(default_factory=list)
+    centerline: np.ndarray = field(default=None, repr=False)  #: (N, 4) with widths measured from the map
+    track_map: TrackMap | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        """The figures as plain json-able values."""
+        return {
+            "name": self.name,
+            "yaml": str(self.yaml_path),
+            "size_cells": list(self.size_cells),
+            "resolution": self.resolution,
+            "centerline_source": self.centerline_source,
+            "length_m": round(self.length, 3),
+            "closes": self.closes,
+            "closing_gap_m": round(self.closing_gap, 3),
+            "narrowest": {"width_m": round(self.narrowest[0], 3), "x": round(self.narrowest[1], 3),
+                          "y": round(self.narrowest[2], 3)},
+            "tightest_curve": {"radius_m": round(self.tightest[0], 3), "x": round(self.tightest[1], 3),
+                               "y": round(self.tightest[2], 3)},
+            "unknown_fraction": round(self.unknown_fraction, 4),
+            "border_free_cells": self.border_free_cells,
+            "warnings": list(self.warnings),
+        }
+
+    def lines(self) -> list:
+        """Human-readable report, one fact a line."""
+        nx, ny = self.size_cells
+        w, wx, wy = self.narrowest
+        r, rx, ry = self.tightest
+        out = [
+            f"map            {self.name} ({self.yaml_path})",
+            f"size           {nx} x {ny} cells at {self.resolution:g} m",
+            f"centerline     {self.centerline_source}, {len(self.centerline)} points, {self.length:.2f} m, "
+            + ("closes" if self.closes else f"does NOT close (gap {self.closing_gap:.2f} m)"),
+            f"narrowest      {w:.2f} m wide at ({wx:.2f}, {wy:.2f})",
+            f"tightest curve radius {r:.2f} m at ({rx:.2f}, {ry:.2f})",
+            f"unknown area   {100.0 * self.unknown_fraction:.1f} % of the cells",
+            f"image border   {self.border_free_cells} free cells on the edge",
+        ]
+        out += [f"warning        {w}" for w in self.warnings] or ["warnings       none"]
+        return out
+
+
+def _raw_yaml(path: Path) -> dict:
+    try:
+        meta = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return {}  # load_map has already accepted it; the checks below then only use defaults
+    return meta if isinstance(meta, dict) else {}
+
+
+def _occupied_and_unknown(track_map: TrackMap, meta: dict) -> tuple:
+    """(occupied, unknown) bool masks in image orientation, by map_server's rules (see track.maps)."""
+    v = np.asarray(track_map.image)
+    free = np.asarray(track_map.free)[::-1]
+    occ_t = float(meta.get("occupied_thresh", 0.65))
+    if meta.get("mode", "trinary") == "raw":
+        occupied = (v <= 100) & (v / 100.0 > occ_t)
+    else:
+        p = v / 255.0 if meta.get("negate", 0) else (255.0 - v) / 255.0
+        occupied = p > occ_t
+    return occupied, ~free & ~occupied
+
+
+def _curvature(xy: np.ndarray, spacing: float) -> np.ndarray:
+    """|curvature| of a closed, evenly spaced line by circles through points ±_CURVE_BASE apart."""
+    k = max(1, int(round(_CURVE_BASE / max(spacing, 1e-9))))
+    a, b, c = np.roll(xy, k, axis=0), xy, np.roll(xy, -k, axis=0)
+    ab, bc, ca = np.hypot(*(b - a).T), np.hypot(*(c - b).T), np.hypot(*(a - c).T)
+    cross = (b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0]
+    return 2.0 * np.abs(cross) / np.maximum(ab * bc * ca, 1e-12)
+
+
+def _resample_closed(xy: np.ndarray, spacing: float) -> np.ndarray:
+    closed = np.vstack([xy, xy[:1]])
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(closed, axis=0).T))])
+    n = max(8, int(round(s[-1] / spacing)))
+    t = np.arange(n) * s[-1] / n
+    return np.column_stack([np.interp(t, s, closed[:, 0]), np.interp(t, s, closed[:, 1])])
+
+
+def _segment_in_free(track_map: TrackMap, a: np.ndarray, b: np.ndarray) -> bool:
+    n = max(2, int(math.ceil(np.hypot(*(b - a)) / (0.5 * track_map.resolution))))
+    for t in np.linspace(0.0, 1.0, n):
+        cell = track_map.grid.world_to_cell(*(a + t * (b - a)))
+        if cell is None or not track_map.grid.is_free(*cell):
+            return False
+    return True
+
+
+def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False) -> MapReport:
+    """Check a map (a :class:`TrackMap`, a yaml path or a shipped map's name); see the module docstring.
+    Raises :class:`SupsafeError` only when no centerline can be had (none in a csv, none extractable)."""
+    m = track_map if isinstance(track_map, TrackMap) else load_map(track_map)
+    meta = _raw_yaml(m.yaml_path)
+    warnings = []
+    unknown_keys = sorted(set(meta) - set(KNOWN_YAML_KEYS))
+    if unknown_keys:
+        warnings.append(
+            f"unknown yaml key(s) {', '.join(unknown_keys)} (map_server reads {', '.join(KNOWN_YAML_KEYS)})"
+        )
+    free_img = np.asarray(m.free)[::-1]
+    grey_free = int(np.count_nonzero(free_img & (np.asarray(m.image) == _SLAM_GREY)))
+    if grey_free:
+        warnings.append(
+            f"{grey_free} grey ({_SLAM_GREY}, SLAM unknown) pixels count as free with free_thresh "
+            f"{meta.get('free_thresh', 0.196)}: use free_thresh 0.196 or lower to keep unknown space undrivable"
+        )
+    occupied, unknown = _occupied_and_unknown(m, meta)
+    border = np.concatenate([free_img[0], free_img[-1], free_img[1:-1, 0], free_img[1:-1, -1]])
+    border_free = int(np.count_nonzero(border))
+    if border_free:
+        warnings.append(f"free space touches the image border at {border_free} cells: the edge is taken as a wall")
+
+    if m.centerline_array is not None:
+        source, xy = "file", m.centerline_array[:, :2]
+    else:
+        source, xy = "extracted", extract_centerline(m, clockwise=clockwise)[:, :2]
+    spacing = np.hypot(*np.diff(xy, axis=0).T)
+    closing_gap = float(np.hypot(*(xy[0] - xy[-1])))
+    closes = closing_gap <= _NOT_CLOSED_FACTOR * float(np.median(spacing)) and _segment_in_free(m, xy[-1], xy[0])
+    if not closes:
+        warnings.append(
+            f"the centerline does not close: {closing_gap:.2f} m from its last point to its first"
+            + ("" if _segment_in_free(m, xy[-1], xy[0]) else ", across a wall")
+            + " (a corridor, not a loop?)"
+        )
+    widths = centerline_widths(m, xy)
+    outside = int(np.count_nonzero(widths.sum(axis=1) == 0.0))
+    if outside:
+        yaw = m.origin[2]
+        warnings.append(
+            f"{outside} of {len(xy)} centerline points lie outside the free space: is the csv in the map's frame"
+            + (f" (origin yaw {yaw:g} rad)?" if yaw else "?")
+        )
+    total = widths.sum(axis=1)
+    k = int(np.argmin(np.where(total > 0, total, np.inf))) if (total > 0).any() else 0
+    even = _resample_closed(xy, 0.1)
+    kappa = _curvature(even, 0.1)
+    j = int(np.argmax(kappa))
+    length = float(np.hypot(*np.diff(np.vstack([xy, xy[:1]]), axis=0).T).sum())
+    return MapReport(
+        name=m.name,
+        yaml_path=m.yaml_path,
+        size_cells=(m.grid.nx, m.grid.ny),
+        resolution=m.resolution,
+        centerline_source=source,
+        length=length,
+        closes=bool(closes),
+        closing_gap=closing_gap,
+        narrowest=(float(total[k]), float(xy[k, 0]), float(xy[k, 1])),
+        tightest=(float(1.0 / kappa[j]) if kappa[j] > 0 else math.inf, float(even[j, 0]), float(even[j, 1])),
+        unknown_fraction=float(np.count_nonzero(unknown)) / unknown.size,
+        border_free_cells=border_free,
+        warnings=warnings,
+        centerline=np.column_stack([xy, widths]),
+        track_map=m,
+    )
+
+
+def write_check_png(report: MapReport, path: PathLike) -> Path:
+    """A PNG of the map (in its own frame, metres from the origin) with the centerline, its two width
+    bounds, the start and driving direction, the narrowest passage and the tightest curve."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    m = report.track_map
+    if m is None:
+        raise SupsafeError("write_check_png: the report holds no map")
+    ox, oy, yaw = m.origin
+    c, s = math.cos(yaw), math.sin(yaw)
+
+    def to_map(xy: np.ndarray) -> np.ndarray:  # world -> metres along the image axes
+        d = np.atleast_2d(xy) - [ox, oy]
+        return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+
+    cl = report.centerline
+    xy = cl[:, :2]
+    tangent = np.roll(xy, -1, axis=0) - np.roll(xy, 1, axis=0)
+    tangent /= np.maximum(np.hypot(*tangent.T), 1e-12)[:, None]
+    left = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+    h, w = m.image.shape
+    fig_w = 10.0
+    fig, ax = plt.subplots(figsize=(fig_w, max(3.0, fig_w * h / w)), dpi=120)
+    ax.imshow(m.image, cmap="gray", vmin=0, vmax=255, extent=(0, w * m.resolution, 0, h * m.resolution),
+              interpolation="nearest")
+    for side, sign, colour in ((cl[:, 3], 1.0, "tab:blue"), (cl[:, 2], -1.0, "tab:orange")):
+        bound = to_map(xy + sign * side[:, None] * left)
+        ax.plot(*np.vstack([bound, bound[:1]]).T, color=colour, lw=0.6,
+                label="left width" if sign > 0 else "right width")
+    line = to_map(xy)
+    ax.plot(*np.vstack([line, line[:1]]).T, color="tab:red", lw=0.9, label=f"centerline ({report.centerline_source})")
+    step = max(1, len(line) // 40)
+    ax.quiver(line[::step, 0], line[::step, 1], *(to_map(xy[::step] + tangent[::step]) - line[::step]).T,
+              color="tab:red", scale=40, width=0.002)
+    ax.plot(*line[0], "o", color="lime", ms=6, label="start")
+    nx_, ny_ = to_map(np.array(report.narrowest[1:]))[0]
+    tx, ty = to_map(np.array(report.tightest[1:]))[0]
+    ax.plot(nx_, ny_, "s", mfc="none", mec="magenta", ms=12, mew=1.5, label=f"narrowest {report.narrowest[0]:.2f} m")
+    ax.plot(tx, ty, "D", mfc="none", mec="cyan", ms=12, mew=1.5, label=f"tightest r {report.tightest[0]:.2f} m")
+    ax.set_xlabel("map x [m]" + (f" (origin yaw {yaw:g} rad)" if yaw else ""))
+    ax.set_ylabel("map y [m]")
+    ax.set_title(f"{report.name}: {report.length:.1f} m, {'closed' if report.closes else 'NOT closed'}, "
+                 f"{len(report.warnings)} warning(s)")
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
