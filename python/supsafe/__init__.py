@@ -20,8 +20,7 @@ import importlib  # noqa: E402
 
 import gymnasium as _gym  # noqa: E402
 
-from . import _compat  # noqa: E402
-from . import _core  # noqa: E402
+from . import _compat, _core  # noqa: E402
 from ._core import (  # noqa: E402
     Centerline,
     KernelParams,

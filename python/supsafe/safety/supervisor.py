@@ -8,7 +8,7 @@ from typing import Optional, Union
 
 from .. import _core
 from ..errors import SupsafeError
-from ..track.maps import TrackMap, load_map
+from ..track.maps import load_map
 from .kernel import load_kernel
 from .kernel_cache import get_kernel
 
@@ -18,7 +18,7 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 
 def make_supervisor(
-    track_map: Union[TrackMap, PathLike],
+    track_map,
     kernel=None,
     *,
     profile: str = "robust",

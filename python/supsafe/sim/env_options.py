@@ -80,11 +80,11 @@ class EnvOptions:
         """Seconds per env step."""
         return self.substeps * self.sim_settings().dt
 
-    def with_(self, **changes) -> "EnvOptions":
+    def with_(self, **changes) -> EnvOptions:
         return replace(self, **changes)
 
     @classmethod
-    def of(cls, options: Optional["EnvOptions"] = None, **fields) -> "EnvOptions":
+    def of(cls, options: Optional[EnvOptions] = None, **fields) -> EnvOptions:
         """``options`` with ``fields`` changed (the defaults when ``options`` is None): what an
         environment's constructor does with its ``options=`` and keyword arguments."""
         if options is None:

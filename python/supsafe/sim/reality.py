@@ -38,9 +38,9 @@ from typing import Any, Optional
 
 import numpy as np
 
-from .env import F1TenthEnv
 from ..errors import SupsafeError
 from ..validation import finite_float, float_in_range, non_negative_int, positive_int
+from .env import F1TenthEnv
 from .simulator import INFO_INDEX, SimSettings, make_simulator
 
 __all__ = ["RealityProfile", "RealityEnv", "CAR_MODEL"]
@@ -82,7 +82,7 @@ class RealityProfile:
     seed: int = 0
     """Seed of the friction zones (the floor) and of every noise stream."""
 
-    def validate(self) -> "RealityProfile":
+    def validate(self) -> RealityProfile:
         try:
             lo, hi = (float(v) for v in self.mu_range)
         except (TypeError, ValueError):
@@ -105,7 +105,7 @@ class RealityProfile:
         return self
 
     @classmethod
-    def nominal(cls, **overrides) -> "RealityProfile":
+    def nominal(cls, **overrides) -> RealityProfile:
         """Every gap off: the nominal simulator's car (f1tenth_gym's parameters)."""
         values = dict(mu_range=(1.0489, 1.0489), friction_zones=1, mass=3.74, a_max=9.51, extra_steer_delay_steps=0,
                       servo_offset=0.0, speed_lag_s=0.0, lidar_noise=0.0, lidar_dropout=0.0, pose_noise_xy=0.0,
@@ -113,7 +113,7 @@ class RealityProfile:
         values.update(overrides)
         return cls(**values)
 
-    def with_(self, **changes) -> "RealityProfile":
+    def with_(self, **changes) -> RealityProfile:
         return replace(self, **changes)
 
     def to_dict(self) -> dict:

@@ -8,7 +8,8 @@ from __future__ import annotations
 import math
 import os
 import sys
-from typing import Any, Optional, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw
@@ -46,7 +47,7 @@ def kernel_slice(kernel: Any, xs: np.ndarray, ys: np.ndarray, yaw: float) -> np.
         return np.asarray(kernel.is_safe_many(poses), dtype=bool)
     if hasattr(kernel, "is_safe"):
         return np.fromiter((bool(kernel.is_safe(x, y, yaw)) for x, y in zip(xs, ys)), dtype=bool, count=xs.size)
-    safe = np.asarray(getattr(kernel, "safe"))
+    safe = np.asarray(kernel.safe)
     if safe.ndim != 3:
         raise SupsafeError(f"kernel.safe must be a [nx, ny, n_headings] array, got shape {safe.shape}")
     origin = getattr(kernel, "origin", (0.0, 0.0))

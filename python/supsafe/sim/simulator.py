@@ -144,7 +144,7 @@ class SimSettings:
             raise SupsafeError(str(exc)) from None
         return c
 
-    def with_(self, **changes) -> "SimSettings":
+    def with_(self, **changes) -> SimSettings:
         return replace(self, **changes)
 
 

@@ -37,7 +37,8 @@ def reset_state(track_map: TrackMap, sim: Simulator, rng: np.random.Generator, o
         _check_free(sim, (s[0], s[1], s[4]))
         return s
     speed = options.get("speed", 0.0)
-    if isinstance(speed, bool) or not isinstance(speed, (int, float, np.floating, np.integer)) or not math.isfinite(speed):
+    if isinstance(speed, bool) or not isinstance(speed, (int, float, np.floating, np.integer)) \
+            or not math.isfinite(speed):
         raise SupsafeError(f"reset speed must be a finite number, got {speed!r}")
     random = bool(options.get("random", random_start))
     if "pose" in options:

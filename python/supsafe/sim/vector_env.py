@@ -15,7 +15,8 @@ neither flag set. ``reset(options={"reset_mask": mask})`` resets only the masked
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence
+from collections.abc import Sequence
+from typing import Any, Optional
 
 import numpy as np
 from gymnasium import spaces

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from supsafe.track.maps import load_map
 from supsafe.errors import SupsafeError
 from supsafe.safety.kernel import kernel_params
 from supsafe.safety.kernel_cache import get_kernel, kernel_cache_path
 from supsafe.safety.supervisor import make_supervisor
+from supsafe.track.maps import load_map
 
 
 def test_a_cached_kernel_is_reused_and_a_damaged_one_rebuilt(tmp_path):

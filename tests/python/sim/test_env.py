@@ -12,8 +12,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import supsafe  # noqa: F401  (registers the env)
-from supsafe.sim.env import F1TenthEnv
 from supsafe.errors import SupsafeError
+from supsafe.sim.env import F1TenthEnv
 from supsafe.track.maps import DEFAULT_MAP, load_map
 
 INFO_KEYS = {"pose", "speed", "steer", "progress", "s", "laps", "lap_times", "lap_time", "collision", "time"}

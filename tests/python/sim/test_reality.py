@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from supsafe.sim.env import F1TenthEnv
 from supsafe.errors import SupsafeError
-from supsafe.track.maps import load_map
+from supsafe.sim.env import F1TenthEnv
 from supsafe.sim.reality import CAR_MODEL, RealityEnv, RealityProfile
+from supsafe.track.maps import load_map
 
 
 @pytest.fixture(scope="module")
@@ -89,8 +89,8 @@ def test_friction_zones_are_the_floor_of_the_seed(track):
     assert a.settings.vehicle_params().m == CAR_MODEL["m"]
     # driving around moves the car through the zones with its state
     a.reset(options={"speed": 2.0})
-    from supsafe.rl.evaluation import EvalConfig, run_laps
     import supsafe._core as core
+    from supsafe.rl.evaluation import EvalConfig, run_laps
 
     pp = core.PurePursuit(track.centerline)
     zones = set()

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from supsafe.cli.main import main
-from supsafe.track.maps import load_map
 from supsafe.sim.simulator import SimSettings, make_simulator, replay
+from supsafe.track.maps import load_map
 
 RECORDINGS = ["aut_const_RK4", "aut_pp_RK4", "aut_pp_Euler", "gbr_pp_RK4"]
 _cache: dict = {}

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import supsafe  # noqa: F401
-from supsafe.sim.env import F1TenthEnv
 from supsafe.errors import SupsafeError
-from supsafe.track.maps import DEFAULT_MAP, load_map
+from supsafe.sim.env import F1TenthEnv
 from supsafe.sim.vector_env import F1TenthVectorEnv
+from supsafe.track.maps import DEFAULT_MAP, load_map
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ import threading
 import numpy as np
 import pytest
 
-from supsafe.sim import vehicle as V
 from supsafe.errors import SupsafeError
+from supsafe.sim import vehicle as V
 
 
 def test_params_defaults_keywords_and_dict_roundtrip():

@@ -6,7 +6,6 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
 from supsafe.sim.drive_command import DriveCommand
@@ -23,6 +22,7 @@ from supsafe.sim.wrappers import (
     true_state,
 )
 from supsafe.track.maps import load_map
+from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
 
 
 def _drift_to_wall(env, steer=1.0, limit=200):
@@ -178,9 +178,9 @@ def test_stable_baselines3_td3_trains_through_the_wrapper():
 
 def _real(profile="paper"):
     pytest.importorskip("supsafe.sim.env")
+    from supsafe.safety.supervisor import make_supervisor
     from supsafe.sim.env import F1TenthEnv
     from supsafe.track.maps import load_map
-    from supsafe.safety.supervisor import make_supervisor
 
     track = load_map("lab17", require_centerline=True)
     return track, F1TenthEnv(track_map=track, time_limit=None), make_supervisor(track, profile=profile)
@@ -247,7 +247,7 @@ def test_the_supervised_command_goes_through_the_wrappers_in_between():
     env.reset(seed=0)
     assert counting.reset_calls == 1
     truncated = False
-    for k in range(7):
+    for _ in range(7):
         _, _, terminated, truncated, info = env.step(np.array([0.05], np.float32))
         assert not terminated
     # every supervised step reached the inner wrappers, as the command that was applied

@@ -9,8 +9,8 @@ from scipy import ndimage
 from supsafe._core import Centerline, OccupancyGrid
 from supsafe.cli.main import main
 from supsafe.errors import SupsafeError
-from supsafe.track.maps import load_map
 from supsafe.track.generator import generate_track, min_track_length, write_track
+from supsafe.track.maps import load_map
 
 CASES = [(65.0, 1.7, 1), (17.0, 1.5, 1), (30.0, 1.2, 5), (40.0, 2.0, 3), (12.0, 1.0, 2), (100.0, 1.8, 11)]
 CAR_CURVATURE = math.tan(0.4) / 0.33  # what a 0.4 rad / 0.33 m wheelbase car can follow
