@@ -151,8 +151,11 @@ def _read_yaml(path: Path) -> dict:
         raise SupsafeError(f"{path}: cannot read map yaml: {exc}") from None
     try:
         meta = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise SupsafeError(f"{path}: malformed yaml: {exc}") from None
+    except yaml.YAMLError as exc:  # one line: the problem and where, not PyYAML's multi-line report
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise SupsafeError(f"{path}: malformed yaml{where}: {problem}") from None
     if not isinstance(meta, dict):
         raise SupsafeError(f"{path}: malformed map yaml: expected a mapping of keys, got {type(meta).__name__}")
     missing = [k for k in ("image", "resolution", "origin") if k not in meta]
