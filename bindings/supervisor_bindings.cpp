@@ -31,15 +31,18 @@ State state_from(const DoubleArray& a) {
 
 void bind_supervisor(py::module_& m) {
   py::enum_<SupervisorStatus>(m, "SupervisorStatus")
-      .value("SAFE", SupervisorStatus::Safe, "the agent's action is applied unchanged")
-      .value("INTERVENED", SupervisorStatus::Intervened, "a checked safe fallback replaces the agent's action")
-      .value("NO_SAFE_ACTION", SupervisorStatus::NoSafeAction, "nothing passed the check: stop commanded");
+      .value("SAFE", SupervisorStatus::Safe, "the agent's action is applied exactly as given")
+      .value("INTERVENED", SupervisorStatus::Intervened,
+             "something else is applied: the agent's action clamped (fallback CLAMPED) or a checked safe fallback")
+      .value("NO_SAFE_ACTION", SupervisorStatus::NoSafeAction, "nothing passed the check: stop commanded")
+      .value("INVALID_INPUT", SupervisorStatus::InvalidInput, "NaN or infinite state, steer or speed: stop commanded");
   py::enum_<Fallback>(m, "Fallback")
       .value("NONE", Fallback::None)
       .value("PURE_PURSUIT", Fallback::PurePursuit)
       .value("NEAREST_MODE", Fallback::NearestMode)
       .value("CONTINUE", Fallback::Continue)
-      .value("STOP", Fallback::Stop);
+      .value("STOP", Fallback::Stop)
+      .value("CLAMPED", Fallback::Clamped);
 
   py::class_<Decision>(m, "Decision", "What the supervisor applies for the next planner period.")
       .def_property_readonly("steer", [](const Decision& d) { return d.applied.steer; }, "applied steering [rad]")
@@ -47,7 +50,8 @@ void bind_supervisor(py::module_& m) {
       .def_readonly("status", &Decision::status)
       .def_readonly("fallback", &Decision::fallback)
       .def_readonly("mode", &Decision::mode, "kernel mode index for NEAREST_MODE, else -1")
-      .def_property_readonly("intervened", [](const Decision& d) { return d.status != SupervisorStatus::Safe; })
+      .def_property_readonly("intervened", [](const Decision& d) { return d.status != SupervisorStatus::Safe; },
+                             "True whenever the applied action is not exactly the agent's")
       .def("__repr__", [](const Decision& d) {
         return "Decision(steer=" + std::to_string(d.applied.steer) + ", speed=" + std::to_string(d.applied.speed) +
                ", status=" + to_string(d.status) + ", fallback=" + to_string(d.fallback) + ")";
@@ -73,7 +77,9 @@ the check matching the kernel's profile.)doc")
 
   py::class_<Supervisor>(m, "Supervisor", R"doc(
 Safety supervisor over a viability kernel with pure pursuit on ``centerline`` as first fallback.
-``supervise`` never raises: a non-finite state or action gives NO_SAFE_ACTION and a stop.)doc")
+``supervise`` never raises: a non-finite state or action gives INVALID_INPUT and a stop; an action
+outside what the check certifies (steering beyond ±max_steer, a speed other than the kernel's) is
+checked as clamped and reported INTERVENED with fallback CLAMPED.)doc")
       .def(py::init([](std::shared_ptr<ViabilityKernel> kernel, const std::shared_ptr<Centerline>& centerline,
                        const py::object& params) {
              if (!kernel) throw std::invalid_argument("supsafe: Supervisor needs a kernel");

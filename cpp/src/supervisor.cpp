@@ -148,9 +148,9 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
     committed_remaining_ = certified - params_.period;
     return d;
   };
-  auto stop = [&]() {
+  auto stop = [&](SupervisorStatus status) {
     d.applied = {state.allFinite() ? braking_steer(state, hold_steer) : hold_steer, 0.0};
-    d.status = SupervisorStatus::NoSafeAction;
+    d.status = status;
     d.fallback = Fallback::Stop;
     d.mode = -1;
     pending_steer_ = d.applied.steer;
@@ -158,12 +158,18 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
     return d;
   };
   // A non-finite state or action means the estimator or the policy is broken: stop, say so.
-  if (!state.allFinite() || !std::isfinite(agent.steer) || !std::isfinite(agent.speed)) return stop();
+  if (!state.allFinite() || !std::isfinite(agent.steer) || !std::isfinite(agent.speed))
+    return stop(SupervisorStatus::InvalidInput);
 
+  // The check certifies steering within ±max_steer at the kernel's speed only: an action outside
+  // that is checked as clamped to it, and what is applied is then not the agent's action.
   const double max_steer = params_.pure_pursuit.max_steer;
   const double agent_steer = std::clamp(agent.steer, -max_steer, max_steer);
-  if (is_action_safe(state, {agent_steer, speed_}, pending_steer_))
-    return apply(agent_steer, SupervisorStatus::Safe, Fallback::None, -1, params_.horizon);
+  const bool unchanged = agent_steer == agent.steer && std::abs(agent.speed - speed_) <= 1e-9 * std::max(1.0, speed_);
+  if (is_action_safe(state, {agent_steer, speed_}, pending_steer_)) {
+    if (unchanged) return apply(agent_steer, SupervisorStatus::Safe, Fallback::None, -1, params_.horizon);
+    return apply(agent_steer, SupervisorStatus::Intervened, Fallback::Clamped, -1, params_.horizon);
+  }
 
   const double pp = pure_pursuit_.steer(state[kX], state[kY], state[kYaw]);
   if (is_action_safe(state, {pp, speed_}, pending_steer_))
@@ -205,7 +211,7 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
                    committed_remaining_);
   }
 
-  return stop();
+  return stop(SupervisorStatus::NoSafeAction);
 }
 
 const char* to_string(SupervisorStatus status) noexcept {
@@ -213,6 +219,7 @@ const char* to_string(SupervisorStatus status) noexcept {
     case SupervisorStatus::Safe: return "safe";
     case SupervisorStatus::Intervened: return "intervened";
     case SupervisorStatus::NoSafeAction: return "no_safe_action";
+    case SupervisorStatus::InvalidInput: return "invalid_input";
   }
   return "unknown";
 }
@@ -224,6 +231,7 @@ const char* to_string(Fallback fallback) noexcept {
     case Fallback::NearestMode: return "nearest_mode";
     case Fallback::Continue: return "continue";
     case Fallback::Stop: return "stop";
+    case Fallback::Clamped: return "clamped";
   }
   return "unknown";
 }

@@ -757,13 +757,16 @@ class SupervisorStatus:
     """
     Members:
     
-      SAFE : the agent's action is applied unchanged
+      SAFE : the agent's action is applied exactly as given
     
-      INTERVENED : a checked safe fallback replaces the agent's action
+      INTERVENED : something else is applied: the agent's action clamped (fallback CLAMPED) or a checked safe fallback
     
       NO_SAFE_ACTION : nothing passed the check: stop commanded
+    
+      INVALID_INPUT : NaN or infinite state, steer or speed: stop commanded
     """
     INTERVENED: typing.ClassVar[SupervisorStatus]
+    INVALID_INPUT: typing.ClassVar[SupervisorStatus]
     NO_SAFE_ACTION: typing.ClassVar[SupervisorStatus]
     SAFE: typing.ClassVar[SupervisorStatus]
     __members__: typing.ClassVar[dict[str, SupervisorStatus]]
@@ -814,7 +817,10 @@ class Fallback:
       CONTINUE
     
       STOP
+    
+      CLAMPED
     """
+    CLAMPED: typing.ClassVar[Fallback]
     CONTINUE: typing.ClassVar[Fallback]
     NEAREST_MODE: typing.ClassVar[Fallback]
     NONE: typing.ClassVar[Fallback]
@@ -866,7 +872,9 @@ class Decision:
         ...
     @property
     def intervened(self) -> bool:
-        ...
+        """
+        True whenever the applied action is not exactly the agent's
+        """
     @property
     def mode(self) -> int:
         """
@@ -951,7 +959,9 @@ class SupervisorParams:
 class Supervisor:
     """
     Safety supervisor over a viability kernel with pure pursuit on ``centerline`` as first fallback.
-    ``supervise`` never raises: a non-finite state or action gives NO_SAFE_ACTION and a stop.
+    ``supervise`` never raises: a non-finite state or action gives INVALID_INPUT and a stop; an action
+    outside what the check certifies (steering beyond ±max_steer, a speed other than the kernel's) is
+    checked as clamped and reported INTERVENED with fallback CLAMPED.
     """
     def __init__(self, kernel: ViabilityKernel, centerline: Centerline, params: typing.Any = None) -> None:
         ...

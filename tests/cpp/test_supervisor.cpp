@@ -235,17 +235,46 @@ TEST_F(SupervisorTest, NonFiniteInputStopsWithoutThrowing) {
   State s = on_ring(0.0, 3.5);
   for (double bad : {nan, inf, -inf}) {
     Decision d = sup.supervise(s, {bad, 2.0});
-    EXPECT_EQ(d.status, SupervisorStatus::NoSafeAction);
+    EXPECT_EQ(d.status, SupervisorStatus::InvalidInput);  // not the same as an unsafe state
+    EXPECT_EQ(d.fallback, Fallback::Stop);
     EXPECT_EQ(d.applied.speed, 0.0);
     EXPECT_TRUE(std::isfinite(d.applied.steer));
     d = sup.supervise(s, {0.0, bad});
-    EXPECT_EQ(d.status, SupervisorStatus::NoSafeAction);
+    EXPECT_EQ(d.status, SupervisorStatus::InvalidInput);
+    EXPECT_EQ(d.applied.speed, 0.0);
     State t = s;
     t[supsafe::kYaw] = bad;
     d = sup.supervise(t, {0.0, 2.0});
-    EXPECT_EQ(d.status, SupervisorStatus::NoSafeAction);
+    EXPECT_EQ(d.status, SupervisorStatus::InvalidInput);
+    EXPECT_EQ(d.applied.speed, 0.0);
     EXPECT_TRUE(std::isfinite(d.applied.steer));
   }
+  EXPECT_STREQ(supsafe::to_string(SupervisorStatus::InvalidInput), "invalid_input");
+}
+
+TEST_F(SupervisorTest, AChangedActionIsReportedAsAnIntervention) {
+  Supervisor sup(kernel_, circle(3.5));
+  const State s = on_ring(0.0, 3.5);
+  const double follow = std::atan(0.33 / 3.5);
+  // A speed other than the kernel's: the kernel's speed is applied, and that is not the agent's action.
+  sup.reset(follow);
+  Decision d = sup.supervise(s, {follow, 3.0});
+  EXPECT_EQ(d.status, SupervisorStatus::Intervened);
+  EXPECT_EQ(d.fallback, Fallback::Clamped);
+  EXPECT_DOUBLE_EQ(d.applied.steer, follow);
+  EXPECT_DOUBLE_EQ(d.applied.speed, 2.0);
+  // Steering beyond the limit, and both at once (the supervise(steer=5.0, speed=3.0)).
+  for (const supsafe::Action a : {supsafe::Action{5.0, 2.0}, supsafe::Action{5.0, 3.0}}) {
+    sup.reset(follow);
+    d = sup.supervise(s, a);
+    EXPECT_NE(d.status, SupervisorStatus::Safe);
+    if (d.fallback == Fallback::Clamped) EXPECT_DOUBLE_EQ(d.applied.steer, 0.4);
+  }
+  // The agent's exact action at the kernel's speed is still Safe.
+  sup.reset(follow);
+  d = sup.supervise(s, {follow, 2.0});
+  EXPECT_EQ(d.status, SupervisorStatus::Safe);
+  EXPECT_STREQ(supsafe::to_string(Fallback::Clamped), "clamped");
 }
 
 TEST_F(SupervisorTest, NeverPassesAnActionItsRolloutRejects) {
@@ -281,6 +310,9 @@ TEST_F(SupervisorTest, NeverPassesAnActionItsRolloutRejects) {
         ++stopped;
         EXPECT_FALSE(agent_check(s, agent, pending));
         for (int m = 0; m < kernel_->modes(); ++m) EXPECT_FALSE(mode_check(s, kernel_->mode_steer(m), pending));
+        break;
+      case SupervisorStatus::InvalidInput:
+        ADD_FAILURE() << "finite input reported as invalid";
         break;
     }
   }
@@ -376,7 +408,10 @@ TEST_F(SupervisorTest, HotPathsDoNotAllocate) {
   int not_safe = 0;
   const std::size_t before = supsafe_test::allocations();
   for (const State& s : states) {
-    const Decision d = sup.supervise(s, {steer(rng), 2.0});  // every branch, fallbacks included
+    // every branch, fallbacks included; now and then a clamped action or a non-finite one
+    const double agent = (&s - states.data()) % 7 == 0 ? 1.5 : steer(rng);
+    const Decision d = sup.supervise(s, {agent, 2.0});
+    (void)sup.supervise(s, {std::numeric_limits<double>::quiet_NaN(), 2.0});
     not_safe += d.status != SupervisorStatus::Safe;
     car.reset(s);
     car.step(d.applied.steer, d.applied.speed);

@@ -1,7 +1,9 @@
 #pragma once
 /// The safety supervisor: checks each agent action against the viability kernel and substitutes a
 /// safe one. Constructed once (all memory held from then on); `supervise` is noexcept and
-/// allocation-free, and never calls an action safe that its own check rejected.
+/// allocation-free, never calls an action safe that its own check rejected, and never reports an
+/// action as the agent's own when it applies something else (a clamped steering angle, the kernel's
+/// speed in place of another) — every changed action is an intervention.
 
 #include <array>
 #include <cstdint>
@@ -21,9 +23,12 @@ struct Action {
 };
 
 enum class SupervisorStatus : std::uint8_t {
-  Safe,          ///< the agent's action passed the check and is applied unchanged
-  Intervened,    ///< the agent's action failed; a checked safe fallback is applied
-  NoSafeAction,  ///< nothing passed (or the input was not finite): a stop is commanded
+  Safe,          ///< the agent's action passed the check and is applied exactly as given
+  Intervened,    ///< something else is applied: the agent's action changed (Fallback::Clamped) or a
+                 ///< checked safe fallback in place of an action that failed the check
+  NoSafeAction,  ///< nothing passed the check: a stop is commanded
+  InvalidInput,  ///< the state, steer or speed was NaN or infinite: a stop is commanded (the estimator
+                 ///< or the policy is broken, which is not the same as an unsafe state)
 };
 
 enum class Fallback : std::uint8_t {
@@ -32,6 +37,8 @@ enum class Fallback : std::uint8_t {
   NearestMode,  ///< the mode nearest the agent's steering that passes (the kernel's safe_modes first)
   Continue,     ///< the last certified action again, re-checked over what is left of its certificate
   Stop,         ///< speed 0; steering held, or the mode nearest it whose braking path is drivable
+  Clamped,      ///< the agent's action, changed to what the check certifies: steering clamped to
+                ///< ±max_steer and the kernel's speed in place of the agent's (the only speed certified)
 };
 
 struct Decision {

@@ -25,6 +25,7 @@ COMMAND_SOURCES = (
     "deadline",        # the agent was too late: the supervisor's safe action
     "watchdog",        # stale or missing scan/pose: stop
     "training_stop",   # paper schedule: stopped to train
+    "invalid_input",   # NaN/inf state or action: the supervisor's stop (last: the logs store the index)
 )
 
 

@@ -70,7 +70,8 @@ __all__ = [
 
 
 #: A supervised action's status -> the command's source.
-_SOURCE_OF_STATUS = {"safe": "agent", "intervened": "intervened", "no_safe_action": "no_safe_action"}
+_SOURCE_OF_STATUS = {"safe": "agent", "intervened": "intervened", "no_safe_action": "no_safe_action",
+                     "invalid_input": "invalid_input"}
 
 
 class OnlineTrainer:
@@ -276,7 +277,7 @@ class OnlineTrainer:
             pending_before = math.nan
         else:
             pending_before = self.supervisor.pending_steer
-            sa = supervise_action(self.supervisor, state, action, max_steer=cfg.max_steer, speed=cfg.speed)
+            sa = supervise_action(self.supervisor, state, action, max_steer=cfg.max_steer)  # steers only
             a_norm, steer, speed = sa.agent_steer, sa.steer, sa.speed
             agent_steer = a_norm * cfg.max_steer
             source = _SOURCE_OF_STATUS[sa.status]

@@ -146,7 +146,7 @@ def run_laps(
         for k in range(max_steps):
             action = policy(obs)
             if supervisor is not None:
-                sa = supervise_action(supervisor, true_state(env), action, max_steer=max_steer, speed=speed)
+                sa = supervise_action(supervisor, true_state(env), action, max_steer=max_steer)  # steers only
                 if sa.intervened and first < 0:
                     first, alone = k, progress
                 interventions += sa.intervened

@@ -24,7 +24,7 @@ LOG_COLUMNS = (
     "applied_steer",  # steering applied to the car [rad]
     "applied_speed",  # speed command applied [m/s]
     "intervened",  # 1 when the supervisor replaced the action
-    "status",  # supervisor status: safe / intervened / no_safe_action ("" for the baseline)
+    "status",  # supervisor status: safe / intervened / no_safe_action / invalid_input ("" for the baseline)
     "reward",
     "terminated",
     "truncated",

@@ -2,14 +2,21 @@
 drives, used by the supervised wrapper, the evaluation and the online trainer alike.
 
 The agent acts in normalised steering (element 0 of its action, in [-1, 1], times ``max_steer``
-radians); the supervisor checks that steering at the constant driving ``speed`` from the car's true
+radians); the supervisor checks that steering at the kernel's constant speed from the car's true
 state and returns what to apply — the agent's own command when it is safe, its fallback otherwise.
+
+What counts as an intervention (reward -1 in the supervised reformulation, the counters, the online
+trainer's command source): every status but ``"safe"``, i.e. whenever the applied command is not
+exactly the agent's — a fallback, a stop, an invalid (NaN/inf) input, and also the agent's action
+merely *changed* to what the check certifies (fallback ``"clamped"``: steering beyond ``max_steer``,
+or a requested speed other than the kernel's).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -17,20 +24,13 @@ from .. import _core
 
 __all__ = ["STATUS_NAMES", "FALLBACK_NAMES", "SupervisedAction", "supervise_action"]
 
-#: Supervisor status -> the name used in logs and ``info`` dicts.
-STATUS_NAMES = {
-    _core.SupervisorStatus.SAFE: "safe",
-    _core.SupervisorStatus.INTERVENED: "intervened",
-    _core.SupervisorStatus.NO_SAFE_ACTION: "no_safe_action",
-}
-#: Supervisor fallback -> its name in logs and ``info`` dicts.
-FALLBACK_NAMES = {
-    _core.Fallback.NONE: "none",
-    _core.Fallback.PURE_PURSUIT: "pure_pursuit",
-    _core.Fallback.NEAREST_MODE: "nearest_mode",
-    _core.Fallback.CONTINUE: "continue",
-    _core.Fallback.STOP: "stop",
-}
+#: Supervisor status -> the name used in logs and ``info`` dicts: the enum's own names in lower case
+#: (``"safe"``, ``"intervened"``, ``"no_safe_action"``, ``"invalid_input"``), so a status added in C++
+#: cannot be missing here.
+STATUS_NAMES = {value: name.lower() for name, value in _core.SupervisorStatus.__members__.items()}
+#: Supervisor fallback -> its name in logs and ``info`` dicts (``"none"``, ``"pure_pursuit"``,
+#: ``"nearest_mode"``, ``"continue"``, ``"stop"``, ``"clamped"``).
+FALLBACK_NAMES = {value: name.lower() for name, value in _core.Fallback.__members__.items()}
 
 
 @dataclass(frozen=True)
@@ -40,8 +40,8 @@ class SupervisedAction:
     agent_steer: float  #: the agent's normalised steering, clipped to [-1, 1] (NaN when it gave no finite number)
     steer: float  #: applied steering [rad]
     speed: float  #: applied speed [m/s]
-    status: str  #: "safe", "intervened" or "no_safe_action"
-    intervened: bool
+    status: str  #: "safe", "intervened", "no_safe_action" or "invalid_input"
+    intervened: bool  #: True for every status but "safe": the applied command is not the agent's
     fallback: str  #: which fallback produced the command ("none" when the agent's own command is applied)
     decision: _core.Decision  #: the supervisor's raw decision
 
@@ -53,11 +53,13 @@ def normalised_steer(action) -> float:
     return min(max(value, -1.0), 1.0) if math.isfinite(value) else math.nan
 
 
-def supervise_action(supervisor, state, action, *, max_steer: float, speed: float) -> SupervisedAction:
+def supervise_action(supervisor, state, action, *, max_steer: float, speed: Optional[float] = None) -> SupervisedAction:
     """Check the agent's normalised ``action`` with ``supervisor`` (a :class:`supsafe._core.Supervisor`)
-    from the car's true 7-D ``state``, at the driving ``speed`` [m/s]; ``max_steer`` [rad] scales it."""
+    from the car's true 7-D ``state``; ``max_steer`` [rad] scales it. ``speed`` [m/s] is a speed the
+    agent asked for; ``None`` (an agent that does not choose its speed) asks for the supervisor's own.
+    A requested speed other than the kernel's is applied as the kernel's and reported as changed."""
     agent = normalised_steer(action)
-    decision = supervisor.supervise(state, agent * max_steer, speed)
+    decision = supervisor.supervise(state, agent * max_steer, float(supervisor.speed) if speed is None else speed)
     return SupervisedAction(
         agent_steer=agent,
         steer=float(decision.steer),

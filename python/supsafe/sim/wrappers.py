@@ -49,7 +49,9 @@ class SupervisorWrapper(gym.Wrapper):
     a collision (which the supervisor should make impossible) also gives -1, terminates, and makes
     the next ``reset()`` a real one. ``info`` gains ``agent_action``, ``applied_action`` (normalised,
     shape (1,)), ``applied_speed``, ``intervened``, ``supervisor_status`` (``"safe"``,
-    ``"intervened"``, ``"no_safe_action"``), ``fallback`` and ``lap_completed``.
+    ``"intervened"``, ``"no_safe_action"``, ``"invalid_input"``), ``fallback`` and ``lap_completed``.
+    An environment whose action has a speed entry (``speed_action=True``) is refused (SupsafeError):
+    the supervisor certifies one constant speed, and dropping the agent's speed would be silent.
 
     ``reset()`` after an intervention continues from the current state and returns the latest
     observation (``info["continued"] = True``); ``reset(seed=...)`` or ``reset(options=...)`` always
@@ -60,9 +62,16 @@ class SupervisorWrapper(gym.Wrapper):
         super().__init__(env)
         if supervisor is None:
             raise SupsafeError("SupervisorWrapper needs a supervisor")
+        shape = getattr(env.action_space, "shape", None)
+        if shape is not None and tuple(shape) != (1,):
+            # Refuse rather than drop the speed: the supervisor certifies one constant speed.
+            raise SupsafeError(
+                f"SupervisorWrapper: the environment's action has shape {tuple(shape)} (steer, speed), but speed "
+                "supervision is not available yet (issue 12's speed modes): the supervisor certifies the kernel's "
+                "constant speed only; use a steering-only action (speed_action=False)"
+            )
         self.supervisor = supervisor
         self._max_steer = float(env.get_wrapper_attr("max_steer"))
-        self._speed = float(env.get_wrapper_attr("speed"))
         self._continue = False
         self._last_obs: np.ndarray | None = None
         self._last_laps = 0
@@ -84,8 +93,9 @@ class SupervisorWrapper(gym.Wrapper):
 
     def step(self, action):
         # float32: the action space's type, whatever the agent hands in
+        # the agent steers only: it asks for no speed, so the kernel's speed is not a change
         act = supervise_action(self.supervisor, true_state(self.env), np.asarray(action, dtype=np.float32),
-                               max_steer=self._max_steer, speed=self._speed)
+                               max_steer=self._max_steer)
         obs, _, terminated, truncated, info = step_command(self.env, act.steer, act.speed)
         # The environment terminates only on a collision (sticky within a step: a crash in any
         # physics step of the period counts even if the last one is clear).
