@@ -32,7 +32,8 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 
 # ---- the library ---------------------------------------------------------------------------
-file(GLOB SUPSAFE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/*.cpp)
+# cpp/src/<part>/ folders hold the parts of one concept (kernel_build/).
+file(GLOB SUPSAFE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/*/*.cpp)
 add_library(supsafe ${SUPSAFE_SOURCES})
 add_library(supsafe::supsafe ALIAS supsafe)
 target_include_directories(supsafe PUBLIC

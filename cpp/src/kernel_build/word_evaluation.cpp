@@ -1,0 +1,196 @@
+// The evaluation of one word of K (64 states along a row of one class), and the skip test that
+// avoids most evaluations. A bit survives when every sub-cell has some mode whose taps all pass;
+// the memo (footprint_memo.cpp) spares the footprint checks, the mode order and the hints find the
+// keeping mode early, and the skip test spares whole sub-cells whose inputs did not change.
+#include <algorithm>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "kernel_build.hpp"
+
+namespace supsafe::kernel_build {
+namespace {
+
+template <typename ModeSet>
+class WordEvaluator final : public RowEvaluator {
+ public:
+  explicit WordEvaluator(FixedPoint& fp) : f(fp) {
+    slot = memo_slots(f.L, f.K0, f.nh, nslots);
+    const std::uint32_t all_modes = f.nm >= 32 ? ~std::uint32_t{0} : (std::uint32_t{1} << f.nm) - 1;
+    memo.assign(nslots * f.ns * f.nu, Memo<ModeSet>{static_cast<ModeSet>(all_modes), 0, 0, 0, 0});
+  }
+
+  void evaluate_row(int th, ThreadOut& o, std::size_t row, int iter) override {
+    const KernelLayout& L = f.L;
+    const int c = static_cast<int>(row / f.bh), j = static_cast<int>(row % f.bh);
+    std::uint64_t groups = f.dirty[row], changed = 0;
+    for (auto& hnt : o.hint) hnt = 0;
+    while (groups) {
+      const int g = detail::lowest_bit(groups);
+      groups &= groups - 1;
+      const int w1 = std::min(f.words, (g + 1) * f.group);
+      for (int w = g * f.group; w < w1; ++w) {
+        const std::size_t idx = L.word_index(c, j, w);
+        const std::uint64_t cur = f.base[kKernelTap][idx];  // only this thread writes this word
+        if (!cur) continue;
+        const int first = iter > 1 ? first_changed_subcell(c, j, w, idx) : 0;
+        if (first == f.nu) continue;
+        const std::uint64_t nv = eval(th, o, c, j, w, first);
+        ++o.evals;
+        if (nv != cur) {
+          f.store_change(idx, nv);
+          o.removed += detail::count_bits(cur & ~nv);
+          changed |= std::uint64_t{1} << g;
+        }
+      }
+    }
+    if (changed) o.rows.push_back(RowChange{row, changed});
+  }
+
+ private:
+  static bool bit_of(const std::vector<std::uint64_t>& bits, std::size_t i) {
+    return (bits[i >> 6] >> (i & 63)) & 1u;
+  }
+
+  Memo<ModeSet>* memo_of(int c, int j, int w) {
+    const int h = c / f.ns, s = c % f.ns;
+    return &memo[(static_cast<std::size_t>(slot[(static_cast<std::size_t>(h) * f.bh + j) * f.words + w]) * f.ns + s) *
+                 f.nu];
+  }
+
+  /// The skip test: a sub-cell of a word still keeps every bit of the word when none of the K or E
+  /// words its supporting modes read has changed: each bit is still kept by the mode that kept it,
+  /// and no bit can come back. (No support: never evaluated.)
+  bool subcell_unchanged(int c, int u, std::size_t idx, const Memo<ModeSet>& mu) const {
+    std::uint32_t sup = mu.support;
+    if (!sup) return false;
+    const int eb = (c * f.nu + u) * f.nm;
+    while (sup) {
+      const int e = eb + detail::lowest_bit(sup);
+      sup &= sup - 1;
+      for (int kind = 0; kind < kEndpointKinds; ++kind) {
+        const auto& bits = kind == kKernelTap ? f.changed_k : f.changed_e;
+        const std::int32_t* q = f.program.watched[kind].data() + f.program.watched_start[kind][e];
+        const std::int32_t* const end = f.program.watched[kind].data() + f.program.watched_start[kind][e + 1];
+        for (; q != end; ++q)
+          if (bit_of(bits, static_cast<std::size_t>(static_cast<std::ptrdiff_t>(idx) + *q))) return false;
+      }
+    }
+    return true;
+  }
+
+  /// The first sub-cell of the word that may have lost a bit (nu: none, the word keeps its value).
+  int first_changed_subcell(int c, int j, int w, std::size_t idx) {
+    const Memo<ModeSet>* mv = memo_of(c, j, w);
+    int u = 0;
+    while (u < f.nu && subcell_unchanged(c, u, idx, mv[u])) ++u;
+    return u;
+  }
+
+  /// The word's new value: a bit survives when every sub-cell has some mode whose successors are
+  /// all still safe. Sub-cells before `first` are known unchanged (first_changed_subcell); later
+  /// ones are tested.
+  std::uint64_t eval(int th, ThreadOut& cost, int c, int j, int w, int first) {
+    const KernelLayout& L = f.L;
+    const int nu = f.nu, nm = f.nm;
+    const std::size_t idx = L.word_index(c, j, w);
+    const std::size_t idx0 = L.word_index(0, j, w);
+    std::uint64_t alive = f.base[kKernelTap][idx];
+    // Endpoint taps are relative to this word's class, footprint taps to class 0. Pointers copied
+    // into locals: the atomic loads would otherwise force reloading them from memory.
+    const std::uint64_t* at[kTapKinds];
+    const Tap* tp[kTapKinds];
+    const std::uint32_t* st[kTapKinds];
+    for (int kind = 0; kind < kTapKinds; ++kind) {
+      at[kind] = f.base[kind] + (kind < kEndpointKinds ? idx : idx0);
+      tp[kind] = f.tp[kind];
+      st[kind] = f.st[kind];
+    }
+    const int* o = &f.order[static_cast<std::size_t>(c) * nm];
+    Memo<ModeSet>* mv = memo_of(c, j, w);
+    // Counted in locals (registers), added to the thread's totals once.
+    std::int64_t modes = 0, endpoint_reads = 0, footprint_evals = 0, footprint_reads = 0;
+    for (int u = 0; u < nu && alive; ++u) {
+      Memo<ModeSet>& mu = mv[u];
+      if (u < first || (u > first && subcell_unchanged(c, u, idx, mu))) continue;  // keeps every bit
+      std::uint64_t acc = 0;
+      std::uint32_t support = 0;
+      const std::uint32_t prev = mu.support ? mu.support : (u < kHinted ? cost.hint[u] : 0u);
+      const int eb = (c * nu + u) * nm;
+      // Modes that kept bits last time first: they most likely keep the word whole again.
+      for (int pass = 0; pass < 2 && acc != alive; ++pass)
+        for (int mi = 0; mi < nm; ++mi) {
+          const int m = o[mi];
+          const std::uint32_t mb = std::uint32_t{1} << m;
+          if (!(mu.live & mb) || ((prev >> m) & 1u) != (pass == 0 ? 1u : 0u)) continue;
+          const int e = eb + m;
+          // Until some mode has kept a bit, x is exactly this mode's survivors: zero proves the
+          // mode dead for this word. After that only the bits still uncovered matter.
+          std::uint64_t x = alive & ~acc;
+          ++modes;
+          // Successors first (eroded reads: cheap and broad), then the static footprint checks.
+          for (const TapKind kind : kEndpointReadOrder)
+            x = and_taps(x, at[kind], tp[kind] + st[kind][e], tp[kind] + st[kind][e + 1], endpoint_reads);
+          if (x && !(mu.clear & mb)) {
+            const std::uint64_t* known = (mu.blocked & mb) ? f.pool.find(mu.masks, m) : nullptr;
+            std::uint64_t fm = alive;
+            bool complete = true;
+            if (known) {
+              fm &= *known;
+            } else {
+              // Read on every bit still alive (not only x): what they pass now, they pass for
+              // every later (smaller) set of bits. But once they fail every bit of x, this
+              // evaluation is decided: stop, and remember nothing (fm is then incomplete).
+              ++footprint_evals;
+              for (const TapKind kind : kFootprintReadOrder) {
+                const Tap* q = tp[kind] + st[kind][e];
+                const Tap* end = tp[kind] + st[kind][e + 1];
+                const Tap* const begin = q;
+                for (; q != end && (fm & x); ++q) fm &= fetch(at[kind], *q);
+                footprint_reads += q - begin;
+                if (q != end) {
+                  complete = false;
+                  break;
+                }
+              }
+              if (complete && fm != alive && fm) {
+                mu.blocked = static_cast<ModeSet>(mu.blocked | mb);
+                f.pool.push(th, mu.masks, m, fm);
+              }
+            }
+            if (complete && fm == alive) mu.clear = static_cast<ModeSet>(mu.clear | mb);
+            if (!fm) mu.live = static_cast<ModeSet>(mu.live & ~mb);  // the checks fail every bit: dead for good
+            x &= fm;
+          }
+          if (!x && !acc) mu.live = static_cast<ModeSet>(mu.live & ~mb);
+          if (x) support |= mb;
+          acc |= x;
+          if (acc == alive) break;
+        }
+      mu.support = static_cast<ModeSet>(support);
+      if (u < kHinted) cost.hint[u] = support;
+      alive = acc;
+    }
+    cost.modes += modes;
+    cost.endpoint_reads += endpoint_reads;
+    cost.footprint_evals += footprint_evals;
+    cost.footprint_reads += footprint_reads;
+    return alive;
+  }
+
+  FixedPoint& f;
+  std::vector<std::int32_t> slot;
+  std::size_t nslots = 0;
+  std::vector<Memo<ModeSet>> memo;
+};
+
+}  // namespace
+
+// Mode sets in the narrowest type that fits the modes (the memo has four per word and sub-cell).
+std::unique_ptr<RowEvaluator> make_row_evaluator(FixedPoint& fp) {
+  if (fp.nm <= 16) return std::make_unique<WordEvaluator<std::uint16_t>>(fp);
+  return std::make_unique<WordEvaluator<std::uint32_t>>(fp);
+}
+
+}  // namespace supsafe::kernel_build
