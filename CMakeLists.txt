@@ -1,5 +1,8 @@
 cmake_minimum_required(VERSION 3.18)
-project(supsafe VERSION 0.1.0 LANGUAGES CXX)
+# The one place the version is written: pyproject.toml reads it from this line (scikit-build-core
+# regex provider), _core.__version__ gets it as SUPSAFE_VERSION, ros2/supsafe_ros follows it (a test
+# checks package.xml).
+project(supsafe VERSION 0.2.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -56,6 +59,7 @@ if(SUPSAFE_BUILD_PYTHON)
   file(GLOB SUPSAFE_BINDINGS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bindings/*.cpp)
   pybind11_add_module(_core ${SUPSAFE_BINDINGS})
   target_link_libraries(_core PRIVATE supsafe)
+  target_compile_definitions(_core PRIVATE SUPSAFE_VERSION="${PROJECT_VERSION}")
   if(SKBUILD)
     install(TARGETS _core LIBRARY DESTINATION supsafe COMPONENT python)
     # Shipped maps: supsafe.track.maps.shipped_maps() finds them at <site-packages>/supsafe/maps.

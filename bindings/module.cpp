@@ -2,7 +2,7 @@
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "supsafe C++ core: vehicle model, grid, viability kernel, pure pursuit, supervisor, simulator";
-  m.attr("__version__") = "0.1.0";
+  m.attr("__version__") = SUPSAFE_VERSION;  // CMake's PROJECT_VERSION
   supsafe::bindings::bind_vehicle(m);
   supsafe::bindings::bind_grid(m);
   supsafe::bindings::bind_centerline(m);

@@ -4,7 +4,7 @@ project(supsafe_example LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
-find_package(supsafe 0.1 CONFIG REQUIRED)
+find_package(supsafe 0.2 CONFIG REQUIRED)
 add_executable(supervised_loop supervised_loop.cpp)
 target_link_libraries(supervised_loop PRIVATE supsafe::supsafe)
 # Loads a map (yaml + PGM) and a kernel file, supervises recorded scans/poses at a fixed rate.

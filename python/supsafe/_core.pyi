@@ -1361,4 +1361,4 @@ def time_supervisor(supervisor: Supervisor, states: typing.Annotated[numpy.typin
     """
 KINEMATIC_SPEED: float = 0.5
 MAX_STEER_DELAY: int = 8
-__version__: str = '0.1.0'
+__version__: str = '0.2.0'

@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>supsafe_ros</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>
     ROS 2 node of supsafe: online TD3 training of an F1Tenth car under a viability-kernel safety
     supervisor (the car never crashes and never stops to train), and supervised driving of a trained
