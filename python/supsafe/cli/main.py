@@ -12,7 +12,7 @@ from .. import __version__
 from .options import CommandParser
 
 # Sub-command groups, each a module in this package exposing register(subparsers).
-_GROUPS = ("demo", "kernel", "map", "bench", "sim", "train", "reproduce", "ros2")
+_GROUPS = ("demo", "kernel", "map", "bench", "sim", "soak", "train", "reproduce", "ros2")
 
 
 def build_parser() -> argparse.ArgumentParser:
