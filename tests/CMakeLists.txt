@@ -35,4 +35,18 @@ if(SUPSAFE_BUILD_PYTHON)
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(python_example_supervised_loop PROPERTIES
     ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python:${CMAKE_BINARY_DIR}/python" TIMEOUT 600)
+  # The Python twin of the C++ kernel_driver (install_example.cmake runs that one): the same map, the
+  # kernel built here (the file removed first, so it is built, not loaded), the recorded decisions
+  # reproduced.
+  set(_kernel_driver_file "${CMAKE_BINARY_DIR}/python_example_lab17.kernel")
+  add_test(NAME python_example_kernel_driver_clean COMMAND ${CMAKE_COMMAND} -E rm -f "${_kernel_driver_file}")
+  set_tests_properties(python_example_kernel_driver_clean PROPERTIES FIXTURES_SETUP python_kernel_driver)
+  add_test(NAME python_example_kernel_driver
+    COMMAND ${Python_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/python/kernel_driver.py
+            ${PROJECT_SOURCE_DIR}/examples/data/lab17/lab17.yaml ${PROJECT_SOURCE_DIR}/examples/data/lab17/recording.csv
+            --kernel "${_kernel_driver_file}" --build paper --rate 0 --check
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(python_example_kernel_driver PROPERTIES
+    ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python:${CMAKE_BINARY_DIR}/python" TIMEOUT 600
+    FIXTURES_REQUIRED python_kernel_driver)
 endif()
