@@ -313,7 +313,9 @@ struct KernelFile {
                                 " bytes, expected " + std::to_string(want));
     };
     if (data.size() < 8 || std::memcmp(data.data(), kMagic, 8) != 0) {
-      if (data.size() < 8 && std::memcmp(data.data(), kMagic, data.size()) == 0) throw truncated(16);
+      // (memcmp of an empty vector's null data() is undefined even for 0 bytes.)
+      if (data.size() < 8 && (data.empty() || std::memcmp(data.data(), kMagic, data.size()) == 0))
+        throw truncated(16);
       throw std::runtime_error("supsafe: " + path + " is not a supsafe kernel file (bad magic)");
     }
     if (data.size() < 16) throw truncated(16);
@@ -388,10 +390,12 @@ struct KernelFile {
     const double cpm = k.params_.cells_per_metre;
     if (!(k.map_nx_ > 0 && k.map_ny_ > 0 && std::isfinite(k.map_resolution_) && k.map_resolution_ > 0.0))
       r.corrupt("invalid map size or resolution");
-    if (L.nx != static_cast<int>(std::ceil(k.map_nx_ * k.map_resolution_ * cpm - 1e-9)) ||
-        L.ny != static_cast<int>(std::ceil(k.map_ny_ * k.map_resolution_ * cpm - 1e-9)))
+    // Compared as doubles: a file's resolution can make the product too large for an int.
+    if (static_cast<double>(L.nx) != std::ceil(k.map_nx_ * k.map_resolution_ * cpm - 1e-9) ||
+        static_cast<double>(L.ny) != std::ceil(k.map_ny_ * k.map_resolution_ * cpm - 1e-9))
       r.corrupt("kernel grid size disagrees with the map");
-    if (L.bw < 0 || L.bh < 0 || L.i0 < 0 || L.j0 < 0 || L.i0 + L.bw > L.nx || L.j0 + L.bh > L.ny)
+    // Differences, not sums: i0 + bw can overflow an int for a crafted i0.
+    if (L.bw < 0 || L.bh < 0 || L.i0 < 0 || L.j0 < 0 || L.bw > L.nx - L.i0 || L.bh > L.ny - L.j0)
       r.corrupt("bounding box outside the grid");
     KernelStats& s = k.stats_;
     s.iterations = r.i32();

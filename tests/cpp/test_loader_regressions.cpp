@@ -147,6 +147,19 @@ TEST_F(KernelFileRegressionTest, BoundingBoxNearIntMaxIsCorrupt) {
   }
 }
 
+// fuzz_kernel_file, its first input: an empty file reached memcmp(data.data(), …, 0) with the
+// empty vector's null pointer (UBSan: null passed as a nonnull argument).
+TEST_F(KernelFileRegressionTest, EmptyFileIsTruncated) {
+  write_bytes(path_, {});
+  std::string msg;
+  try {
+    (void)ViabilityKernel::load(path_, map_);
+  } catch (const std::runtime_error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find("is truncated: 0 bytes"), std::string::npos) << msg;
+}
+
 // Review under UBSan (float-cast-overflow): read() — no map to compare with — converted
 // ceil(map_nx · resolution · cells_per_metre) to int, undefined for a resolution like 1e300.
 TEST_F(KernelFileRegressionTest, HugeMapResolutionIsCorruptWhenReadWithoutTheMap) {
