@@ -11,12 +11,13 @@ from __future__ import annotations
 import fnmatch
 import os
 import shutil
+import tempfile
 from pathlib import Path
 from typing import Iterable
 
 from .errors import SupsafeError
 
-__all__ = ["prepare_output_dir"]
+__all__ = ["check_output_location", "prepare_output_dir"]
 
 
 def prepare_output_dir(out: str | os.PathLike, known: Iterable[str], *, force: bool, kind: str,
@@ -54,3 +55,24 @@ def prepare_output_dir(out: str | os.PathLike, known: Iterable[str], *, force: b
     if not os.access(out, os.W_OK | os.X_OK):
         raise SupsafeError(f"{out}: the output directory is not writable")
     return out
+
+
+def check_output_location(path: str | os.PathLike) -> None:
+    """Raise :class:`SupsafeError` unless a file or folder can be written at ``path``: its nearest
+    existing ancestor must be a folder in which a file can really be created (tried with a probe
+    file, removed at once — permission bits alone do not tell, e.g. for root or on /proc). Commands
+    call it before any work, so that a bad ``-o`` fails at once instead of after the work."""
+    p = Path(os.fspath(path))
+    target = p if p.is_dir() else p.parent
+    ancestor = target
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise SupsafeError(f"{p}: cannot write there: {ancestor} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".supsafe-probe-", dir=ancestor)
+    except OSError as exc:
+        raise SupsafeError(f"{p}: cannot write there: cannot create files in {ancestor} "
+                           f"({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(probe)

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from ..errors import SupsafeError
+from ..output_dir import check_output_location
 from ..safety.kernel import load_kernel
 
 KERNEL_PROFILES = ("robust", "paper")
@@ -141,15 +142,18 @@ def load_kernel_option(path, track_map, profile: str | None):
 
 def refuse_to_replace(path, force: bool) -> None:
     """Raise unless writing ``path`` replaces nothing or ``force`` is given: an existing file, or a
-    folder that is not empty. Commands call it before any work."""
-    if path is None or force:
+    folder that is not empty; and unless ``path`` can be written at all (output_dir.check_output_location).
+    Commands call it before any work."""
+    if path is None:
         return
     p = Path(os.fspath(path))
-    if p.is_dir():
-        if any(p.iterdir()):
-            raise SupsafeError(f"{p}: exists and is not empty; use --force to replace it")
-    elif p.exists():
-        raise SupsafeError(f"{p}: exists; use --force to replace it")
+    if not force:
+        if p.is_dir():
+            if any(p.iterdir()):
+                raise SupsafeError(f"{p}: exists and is not empty; use --force to replace it")
+        elif p.exists():
+            raise SupsafeError(f"{p}: exists; use --force to replace it")
+    check_output_location(p)
 
 
 def int_option(name: str, text, minimum: int = 1) -> int:
