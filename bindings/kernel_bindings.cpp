@@ -370,7 +370,9 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
           "bool [nx, ny, headings] copy: one steering bin, or (None) safe for every bin; crop to the bbox.")
       .def_property_readonly(
           "safe",
-          [](const Kernel& k) { return export_bits(k, Storage::safe_bits(k), k.steer_bins(), -1, false, k.headings()); },
+          [](const Kernel& k) {
+            return export_bits(k, Storage::safe_bits(k), k.steer_bins(), -1, false, k.headings());
+          },
           "bool [nx, ny, headings] copy, [0, 0, :] at the map origin: safe for every steering bin")
       .def(
           "drivable_array",

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from supsafe import _core
-from supsafe.track.maps import load_map
 from supsafe.online.recording import load_recording
 from supsafe.safety.kernel import kernel_params
+from supsafe.track.maps import load_map
 
 
 def gap_steer(obs: np.ndarray) -> float:
@@ -55,7 +55,8 @@ def main() -> int:
         if args.kernel:
             kernel.save(args.kernel)
     else:
-        print(f"kernel_driver: {args.kernel}: kernel file not found (give --build PROFILE to build it)", file=sys.stderr)
+        print(f"kernel_driver: {args.kernel}: kernel file not found (give --build PROFILE to build it)",
+              file=sys.stderr)
         return 2
     supervisor = _core.Supervisor(kernel, track.centerline)
     rec = load_recording(args.recording)

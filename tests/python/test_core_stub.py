@@ -69,7 +69,9 @@ def test_the_stub_says_what_kind_each_name_is():
 
 
 def test_the_stub_all_lists_the_public_names():
-    declared = next(n for n in STUB_TREE.body if isinstance(n, ast.AnnAssign) and getattr(n.target, "id", "") == "__all__")
+    declared = next(
+        n for n in STUB_TREE.body if isinstance(n, ast.AnnAssign) and getattr(n.target, "id", "") == "__all__"
+    )
     assert sorted(ast.literal_eval(declared.value)) == sorted(MODULE_TOP)
 
 

@@ -19,7 +19,8 @@ void FixedPoint::find_readers() {
   std::vector<std::vector<std::pair<int, int>>> reads(nc);
   for (int e = 0; e < entries; ++e) {
     const int c = e / (nu * nm);
-    for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it) reads[it->h * ns + it->s].emplace_back(c, it->dj);
+    for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it)
+      reads[it->h * ns + it->s].emplace_back(c, it->dj);
   }
   const int widen = use_e ? kE - 1 : 0;
   for (int c2 = 0; c2 < nc; ++c2) {

@@ -87,7 +87,8 @@ class Drivable {
   /// Robust footprint test set-up: disks covering the rectangle and the clearance field.
   std::vector<Disk> disks;
   double radius = 0.0;          // disk radius + margin
-  std::vector<float> clearance; // distance from each kernel cell centre to the nearest occupied kernel cell centre [m], framed
+  // Distance from each kernel cell centre to the nearest occupied kernel cell centre [m], framed.
+  std::vector<float> clearance;
   int fx = 0;
 
   void prepare_footprint() {

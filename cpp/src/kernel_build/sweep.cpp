@@ -97,7 +97,8 @@ int FixedPoint::run(const KernelProgress& progress) {
   std::vector<std::size_t> todo;
   todo.reserve(dirty.size());
 
-  if (debug_) std::fprintf(stderr, "supsafe kernel set-up done at %.2f s into the fixed point\n", seconds_since(t_taps));
+  if (debug_)
+    std::fprintf(stderr, "supsafe kernel set-up done at %.2f s into the fixed point\n", seconds_since(t_taps));
   for (int iter = 1;; ++iter) {
     // Heading-major, then row, then steering bin: the steering bins of a heading read nearly the
     // same words (successor headings, footprint bins), so they run while those are in cache.

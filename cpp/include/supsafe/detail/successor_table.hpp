@@ -1,6 +1,8 @@
 #pragma once
 /// Implementation detail of the kernel (not part of the API; the kernel's file format and the
-/// numpy reference test read it). Successor table of a viability kernel. The dynamics are translation-invariant, so what a mode
+/// numpy reference test read it).
+///
+/// Successor table of a viability kernel. The dynamics are translation-invariant, so what a mode
 /// does from a cell depends only on the heading bin and the steering bin: the table lists, for each
 /// (heading bin h, steering bin s, sub-cell u, mode m), the cell offsets and bins that must be safe.
 /// Sub-cells split the heading and steering bins (KernelParams::sub_cell); the paper profile has one.
