@@ -105,7 +105,8 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     say(f"map {track_map.name}: {track_map.centerline.length:.1f} m loop")
 
     if kernel is None:
-        kernel, kinfo = get_kernel(track_map, params)
+        # The robust default is chosen per map (kernel_choice; lab65 keeps 9 modes at 2 m/s).
+        kernel, kinfo = get_kernel(track_map, None if params.to_dict()["profile"] == "robust" else params)
     kernel_profile = kernel.params.to_dict()["profile"]
     stats = kernel.stats
     say(f"viability kernel ({kernel_profile}): {_kernel_origin(kinfo)}, {fmt.percent(stats['safe_fraction'])} of "

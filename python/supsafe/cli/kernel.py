@@ -108,7 +108,9 @@ class _Progress:
 
 
 def _build(args: argparse.Namespace) -> int:
+    from ..safety.coverage import centerline_coverage
     from ..safety.kernel import build_kernel, kernel_params, kernel_summary
+    from ..safety.kernel_choice import DEFAULT_TARGET_COVERAGE, choose_kernel_params, empty_kernel_message
     from ..track.maps import load_map
 
     params = kernel_params(
@@ -122,10 +124,29 @@ def _build(args: argparse.Namespace) -> int:
     )
     track = load_map(args.map)
     refuse_to_replace(args.out, args.force)
-    print(f"building the {args.kernel_profile} kernel of {track.yaml_path} ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
-    kernel = build_kernel(track, params=params, threads=args.threads, progress=_Progress())
+    choice = None
+    if args.kernel_profile == "robust" and args.modes is None and args.speed is None and track.centerline is not None:
+        # The default: modes and speed chosen so that the kernel covers the centerline (kernel_choice).
+        def build(p):
+            started = time.perf_counter()
+            k = build_kernel(track, params=p, threads=args.threads, progress=_Progress())
+            return k, {"build_s": time.perf_counter() - started, "cached": False}
+
+        choice = choose_kernel_params(track, base=params, progress=_say, build=build)
+        kernel = choice.kernel
+        _say(choice.describe())
+    else:
+        print(f"building the {args.kernel_profile} kernel of {track.yaml_path} ...", file=sys.stderr, flush=True)
+        kernel = build_kernel(track, params=params, threads=args.threads, progress=_Progress())
     wall = time.perf_counter() - t0
+    if kernel.empty:
+        # Nothing to save: an empty kernel supervises nothing. Say where and what would help.
+        raise SupsafeError(empty_kernel_message(kernel, track))
+    coverage = choice.coverage if choice is not None else (
+        centerline_coverage(kernel, track) if track.centerline is not None else None)
+    if coverage is not None and coverage.fraction < DEFAULT_TARGET_COVERAGE:
+        _say(f"warning: this kernel {coverage.describe()}")
     out = os.fspath(args.out)
     parent = os.path.dirname(out)
     if parent:
@@ -153,17 +174,21 @@ def _build(args: argparse.Namespace) -> int:
         "peak_rss_mb": _peak_rss_mb(),
         "file_bytes": size,
         "empty": summ["empty"],
+        "modes": int(kernel.params.modes),
+        "speed": float(kernel.params.speed),
+        "centerline_coverage": None if coverage is None else coverage.to_dict(),
+        "choice": None if choice is None else choice.to_dict(),
     }
     nx, ny, nh, ns = summ["grid"]
     print(f"grid:        {nx} x {ny} cells of {fmt.number(100 * summ['cell_size'])} cm, "
           f"{fmt.count(nh, 'heading')}, {fmt.count(ns, 'steering bin')}")
+    print(f"modes:       {fmt.count(int(kernel.params.modes), 'steering mode')} at {kernel.params.speed:g} m/s"
+          + ("" if choice is None else f" (chosen for this map: {len(choice.attempts)} tried)"))
     print(f"states:      {summ['states']:,} ({summ['drivable_states']:,} drivable)")
-    if summ["empty"]:
-        reason = "no drivable state on this map" if summ["drivable_states"] == 0 else "no state is recursively safe"
-        print(f"safe:        0 — the kernel is EMPTY ({reason}); a supervisor with it can only stop")
-    else:
-        print(f"safe:        {summ['safe_states']:,} = {fmt.percent(summ['safe_fraction'], 2)} of drivable "
-              f"({fmt.percent(summ['safe_fraction_of_free'], 2)} of states on free cells)")
+    print(f"safe:        {summ['safe_states']:,} = {fmt.percent(summ['safe_fraction'], 2)} of drivable "
+          f"({fmt.percent(summ['safe_fraction_of_free'], 2)} of states on free cells)")
+    if coverage is not None:
+        print(f"centerline:  {coverage.describe()}")
     print(f"iterations:  {summ['iterations']}")
     print(f"time:        {fmt.seconds(summ['build_s'])} build ({fmt.seconds(wall)} wall)")
     print(f"peak memory: {figures['peak_rss_mb']:.0f} MB")
@@ -171,6 +196,10 @@ def _build(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(figures))
     return 0
+
+
+def _say(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
 
 
 def _audit(args: argparse.Namespace) -> int:
@@ -182,10 +211,15 @@ def _audit(args: argparse.Namespace) -> int:
     seed = int_option("seed", args.seed, minimum=0)
     track = load_map(args.map)
     kernel = load_kernel(args.kernel, track)
+    if kernel.empty:
+        # Vacuously "0 violations" is no evidence: an empty kernel is never reported sound.
+        raise SupsafeError(f"{os.fspath(args.kernel)}: the kernel is EMPTY (0 safe states): nothing can be sampled, "
+                           "and an empty kernel is not a sound supervisor")
     r = kernel.audit(track.grid, samples=args.samples, seed=seed, threads=args.threads)
     figures = {
         "kernel": os.fspath(args.kernel),
         "profile": kernel.params.to_dict()["profile"],
+        "safe_states": int(kernel.stats["safe_states"]),
         "samples": r["samples"],
         "violations": r["violations"],
         "violation_rate": r["violation_rate"],
@@ -193,15 +227,15 @@ def _audit(args: argparse.Namespace) -> int:
         "seed": seed,
         "audit_s": r["seconds"],
     }
-    if kernel.empty:
-        print("the kernel is EMPTY: nothing to audit (0 samples)")
-    else:
-        print(f"samples:     {r['samples']:,} continuous states in kernel cells (seed {seed})")
-        print(f"violations:  {r['violations']:,} ({fmt.percent(r['violation_rate'], 4)}): no mode keeps the car "
-              f"collision-free and in the kernel ({r['all_collide']:,} where every mode collides)")
-        print(f"time:        {fmt.seconds(r['seconds'])}")
+    print(f"samples:     {r['samples']:,} continuous states sampled in the kernel's "
+          f"{kernel.stats['safe_states']:,} safe states (seed {seed})")
+    print(f"violations:  {r['violations']:,} ({fmt.percent(r['violation_rate'], 4)}): no mode keeps the car "
+          f"collision-free and in the kernel ({r['all_collide']:,} where every mode collides)")
+    print(f"time:        {fmt.seconds(r['seconds'])}")
     if args.json:
         print(json.dumps(figures))
+    if r["samples"] == 0:
+        raise SupsafeError("the audit sampled no state (--samples 0): it says nothing about soundness")
     return 0
 
 

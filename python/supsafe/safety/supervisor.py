@@ -11,6 +11,7 @@ from ..errors import SupsafeError
 from ..track.maps import load_map
 from .kernel import load_kernel
 from .kernel_cache import get_kernel
+from .kernel_choice import empty_kernel_message
 
 __all__ = ["make_supervisor"]
 
@@ -29,7 +30,8 @@ def make_supervisor(
     """A :class:`supsafe._core.Supervisor` for ``track_map`` (a :class:`~supsafe.track.maps.TrackMap`, or a
     map name/path).
 
-    ``kernel`` is ``None`` (build or reuse the cached kernel of ``profile``/``params``), a kernel
+    ``kernel`` is ``None`` (build or reuse the cached kernel of ``profile``/``params``; for the robust
+    profile without ``params``, the modes and speed chosen for the map), a kernel
     file path (loaded and checked against the map), or a :class:`~supsafe._core.ViabilityKernel`.
     ``supervisor_params`` defaults to the check matching the kernel's profile. The kernel's safe set
     must not be empty: a supervisor over an empty kernel could only ever stop the car."""
@@ -44,11 +46,9 @@ def make_supervisor(
     elif not isinstance(kernel, _core.ViabilityKernel):
         raise SupsafeError(f"kernel must be None, a path or a ViabilityKernel, got {type(kernel).__name__}")
     if kernel.stats["safe_states"] == 0:
-        raise SupsafeError(
-            f"the viability kernel of map '{track_map.name}' is empty ({kernel.params.to_dict()['profile']} "
-            "profile): no state can be kept safe, so there is nothing to supervise"
-            + (" (try kernel profile 'paper')" if kernel.params.to_dict()["profile"] == "robust" else "")
-        )
+        # Say where and what would help; never point at the paper profile (unsound: its own audit
+        # finds states with no safe continuation).
+        raise SupsafeError(f"{empty_kernel_message(kernel, track_map)}: a supervisor with it could only stop the car")
     if supervisor_params is None:
         supervisor_params = _core.SupervisorParams.for_kernel(kernel.params)
     return _core.Supervisor(kernel, track_map.centerline, supervisor_params)

@@ -1,0 +1,239 @@
+"""The default robust kernel's parameters, chosen per map so that the kernel covers the track.
+
+Today's robust default (9 steering modes at 2 m/s) covers the paper's tracks and the shipped maps,
+but on narrow lab hallways (0.7–1.6 m corridors) it comes out empty: the discretisation, not the
+track, is what fails (issue 12). :func:`choose_kernel_params` therefore tries, in order,
+
+    2.0 m/s with 9, 13, 17 modes, then 1.5 m/s with 9, 13, 17, then 1.0 m/s with 9, 13, 17,
+    then 1.0 m/s with 9 modes on finer cells (60, then 80 cells per metre)
+
+(starting from ``base``'s speed, mode count and cells) and keeps the first kernel whose
+:func:`~supsafe.safety.coverage.centerline_coverage` reaches ``target_coverage``. Why this order:
+the speed is what the car drives at — a slower kernel is a slower car on the whole track, for the
+whole run — whereas finer steering costs only build time and memory (states ∝ modes, successor
+table ∝ modes²). So every mode count is tried at a speed before the next slower speed, and the
+result is the fastest kernel that covers the track, with the fewest modes at that speed. Finer
+cells come last: they cost memory and time quadratically (80/m is 4x the states of 40/m), but in a
+corridor under ~1 m the cell extent is what empties the kernel (measured on the narrow test
+tracks: a 0.9 m loop is empty at 40/m for every speed and mode count tried, and fully covered at
+1 m/s with 80/m). A map the default covers needs one build (the shipped maps, the paper's tracks);
+the worst case is eleven.
+
+If no candidate reaches the target, a :class:`KernelChoiceError` names the map coordinates of the
+narrowest uncovered place of the best candidate and what would help (a lower speed than the minimum
+tried, a wider passage there, a smaller margin) — never the unsound paper profile.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Optional
+
+from .._core import KernelParams, ViabilityKernel
+from ..errors import SupsafeError
+from ..track.maps import TrackMap
+from .coverage import Coverage, centerline_coverage
+from .kernel import build_kernel
+
+__all__ = [
+    "DEFAULT_TARGET_COVERAGE",
+    "CHOICE_MODES",
+    "CHOICE_SPEEDS",
+    "CHOICE_CELLS",
+    "Attempt",
+    "KernelChoice",
+    "KernelChoiceError",
+    "candidate_params",
+    "choose_kernel_params",
+    "describe_params",
+    "empty_kernel_message",
+]
+
+#: Fraction of the centerline a chosen kernel must cover.
+DEFAULT_TARGET_COVERAGE = 0.9
+#: Speeds [m/s] and mode counts tried, fastest and coarsest first (see the module docstring).
+CHOICE_SPEEDS = (2.0, 1.5, 1.0)
+CHOICE_MODES = (9, 13, 17)
+#: Finer cells [1/m], tried last, at the slowest speed with the base's mode count.
+CHOICE_CELLS = (60.0, 80.0)
+
+Build = Callable[[KernelParams], tuple]
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One candidate: its parameters, what it covered, its safe states and build time."""
+
+    params: KernelParams
+    coverage: Coverage
+    safe_states: int
+    build_s: float
+    cached: bool = False
+
+    @property
+    def modes(self) -> int:
+        return int(self.params.modes)
+
+    @property
+    def speed(self) -> float:
+        return float(self.params.speed)
+
+    def describe(self) -> str:
+        return f"{describe_params(self.params)} {self.coverage.describe()}"
+
+
+@dataclass(frozen=True)
+class KernelChoice:
+    """The chosen parameters, their kernel and coverage, and why (one reason per attempt)."""
+
+    params: KernelParams
+    kernel: ViabilityKernel
+    coverage: Coverage
+    attempts: tuple
+    reasons: tuple
+    target: float
+    cached: bool = False  #: the choice was read from the cache (``reasons`` are the recorded ones)
+
+    @property
+    def modes(self) -> int:
+        return int(self.params.modes)
+
+    @property
+    def speed(self) -> float:
+        return float(self.params.speed)
+
+    def describe(self) -> str:
+        """One line: what was chosen and why."""
+        head = f"kernel: {describe_params(self.params)}"
+        if len(self.reasons) <= 1:
+            return f"{head} ({self.reasons[0] if self.reasons else 'the default'})"
+        return f"{head}, chosen because " + "; ".join(self.reasons)
+
+    def to_dict(self) -> dict:
+        return {
+            "modes": self.modes,
+            "speed": self.speed,
+            "cells_per_metre": float(self.params.cells_per_metre),
+            "target_coverage": self.target,
+            "coverage": self.coverage.fraction,
+            "reasons": list(self.reasons),
+            "cached": self.cached,
+        }
+
+
+class KernelChoiceError(SupsafeError):
+    """No candidate covered the target; ``attempts`` holds what each covered."""
+
+    def __init__(self, message: str, attempts: tuple) -> None:
+        super().__init__(message)
+        self.attempts = attempts
+
+
+def describe_params(params: KernelParams) -> str:
+    text = f"{params.modes} modes at {params.speed:.1f} m/s"
+    return text if params.cells_per_metre == 40.0 else f"{text}, {params.cells_per_metre:g} cells/m"
+
+
+def candidate_params(base: Optional[KernelParams] = None) -> list:
+    """The parameters tried, in order: ``base`` with each (speed, modes) of the module docstring's
+    order that is no faster and no coarser than ``base`` (``base`` itself first)."""
+    base = base if base is not None else KernelParams.robust()
+    speeds = [float(base.speed)] + [v for v in CHOICE_SPEEDS if v < base.speed - 1e-9]
+    modes = [int(base.modes)] + [m for m in CHOICE_MODES if m > base.modes]
+    order = [(v, m, float(base.cells_per_metre)) for v in speeds for m in modes]
+    order += [(speeds[-1], int(base.modes), c) for c in CHOICE_CELLS if c > base.cells_per_metre]
+    out = []
+    for v, m, c in order:
+        p = KernelParams(**{**_fields(base), "modes": m, "speed": v, "cells_per_metre": c})
+        p.validate()
+        out.append(p)
+    return out
+
+
+def _fields(params: KernelParams) -> dict:
+    d = params.to_dict()
+    d.pop("profile", None)
+    d["vehicle"] = params.vehicle
+    return d
+
+
+def _build_fresh(track_map: TrackMap) -> Build:
+    def build(params: KernelParams) -> tuple:
+        t0 = time.perf_counter()
+        kernel = build_kernel(track_map, params=params)
+        return kernel, {"build_s": time.perf_counter() - t0, "cached": False}
+
+    return build
+
+
+def choose_kernel_params(
+    track_map: TrackMap,
+    *,
+    base: Optional[KernelParams] = None,
+    target_coverage: float = DEFAULT_TARGET_COVERAGE,
+    progress: Optional[Callable[[str], None]] = None,
+    build: Optional[Build] = None,
+) -> KernelChoice:
+    """Choose the robust kernel's modes and speed for ``track_map`` (it needs a centerline; see the
+    module docstring). ``progress(line)`` hears about each candidate before and after its build;
+    ``build(params) -> (kernel, info)`` builds or fetches one (default: a fresh build; the cache
+    passes its own). Raises :class:`KernelChoiceError` when nothing reaches ``target_coverage``."""
+    if not 0.0 < target_coverage <= 1.0:
+        raise SupsafeError(f"target_coverage must be in (0, 1], got {target_coverage}")
+    base = base if base is not None else KernelParams.robust()
+    if base.to_dict()["profile"] != "robust":
+        raise SupsafeError("the kernel choice is for the robust profile only")
+    build = build if build is not None else _build_fresh(track_map)
+    say = progress if progress is not None else (lambda line: None)
+    attempts: list = []
+    best: Optional[tuple] = None
+    for params in candidate_params(base):
+        say(f"building the robust kernel of {track_map.name} with {describe_params(params)} ...")
+        kernel, info = build(params)
+        coverage = centerline_coverage(kernel, track_map)
+        attempt = Attempt(params, coverage, int(kernel.stats["safe_states"]),
+                          float(info.get("build_s", 0.0)), bool(info.get("cached", False)))
+        attempts.append(attempt)
+        say(f"  {attempt.describe()} ({'cached' if attempt.cached else f'built in {attempt.build_s:.1f} s'})")
+        if best is None or coverage.fraction > best[2].fraction:
+            best = (params, kernel, coverage)
+        if coverage.fraction >= target_coverage:
+            return KernelChoice(params, kernel, coverage, tuple(attempts),
+                                tuple(a.describe() for a in attempts), target_coverage)
+    raise KernelChoiceError(_nothing_covers(track_map, base, target_coverage, attempts, best[2]), tuple(attempts))
+
+
+def _help(base: KernelParams, slowest: float) -> str:
+    helps = [f"a speed below {slowest:.1f} m/s (--speed)", "a wider passage there"]
+    if base.margin > 0:
+        helps.append(f"a smaller margin than {base.margin:g} m (--margin)")
+    helps.append(f"finer cells than {max(CHOICE_CELLS[-1], float(base.cells_per_metre)):g} per metre (--cells-per-metre)")
+    return ", ".join(helps[:-1]) + " or " + helps[-1]
+
+
+def _nothing_covers(track_map: TrackMap, base: KernelParams, target: float, attempts: list, best: Coverage) -> str:
+    where = best.narrowest_uncovered or best.narrowest_passage
+    slowest = min(a.speed for a in attempts)
+    tried = ", ".join(f"{describe_params(a.params)}: {100 * a.coverage.fraction:.0f} %" for a in attempts)
+    return (
+        f"no robust kernel of map '{track_map.name}' covers {100 * target:.0f} % of the centerline "
+        f"(tried modes@speed: {tried}); the narrowest uncovered place is {where}. "
+        f"What would help: {_help(base, slowest)}"
+    )
+
+
+def empty_kernel_message(kernel: ViabilityKernel, track_map: TrackMap) -> str:
+    """One line for an empty kernel: which parameters, where the track is narrowest (when the map
+    has a centerline) and what would help."""
+    p = kernel.params
+    head = f"the {p.to_dict()['profile']} kernel of map '{track_map.name}' ({describe_params(p)}) is empty"
+    if kernel.stats["drivable_states"] == 0:
+        return f"{head}: no state of the car fits on the track anywhere"
+    if track_map.centerline_array is None:
+        return (f"{head}: no state is recursively safe; what would help: a lower speed (--speed), more "
+                "steering modes (--modes) or a wider track")
+    where = centerline_coverage(kernel, track_map).narrowest_passage
+    return (f"{head}: no state is recursively safe; the narrowest place of the centerline is {where}. "
+            f"What would help: {_help(p, float(p.speed))}")

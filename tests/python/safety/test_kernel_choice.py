@@ -1,0 +1,113 @@
+"""The per-map choice of the robust kernel's parameters, its cache, and the cache keyed by content."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from supsafe.errors import SupsafeError
+from supsafe.safety.coverage import centerline_coverage
+from supsafe.safety.kernel import build_kernel, kernel_params
+from supsafe.safety.kernel_cache import get_kernel, kernel_cache_path
+from supsafe.safety.kernel_choice import (KernelChoiceError, candidate_params, choose_kernel_params,
+                                          empty_kernel_message)
+from supsafe.track.generator import write_track
+from supsafe.track.maps import load_map
+from supsafe.track.narrow import narrow_loop
+
+
+@pytest.fixture(scope="module")
+def narrow(tmp_path_factory):
+    """A 1.2 m loop: empty with 9 modes at 2 m/s, covered at 1.5 m/s (both built once)."""
+    out = tmp_path_factory.mktemp("choice") / "narrow"
+    write_track(narrow_loop(1.2, 30.0, seed=2), out)
+    track = load_map(out.with_suffix(".yaml"), require_centerline=True)
+    empty = build_kernel(track, params=kernel_params("robust"))
+    covered = build_kernel(track, params=kernel_params("robust", speed=1.5))
+    return track, empty, covered
+
+
+def test_candidates_go_through_modes_before_slowing_down_and_refine_cells_last():
+    order = [(p.speed, p.modes, p.cells_per_metre) for p in candidate_params()]
+    assert order[:4] == [(2.0, 9, 40.0), (2.0, 13, 40.0), (2.0, 17, 40.0), (1.5, 9, 40.0)]
+    assert order[-2:] == [(1.0, 9, 60.0), (1.0, 9, 80.0)] and len(order) == 11
+    assert [(p.speed, p.modes) for p in candidate_params(kernel_params("robust", speed=1.5, modes=17))][:2] == [
+        (1.5, 17), (1.0, 17)]
+
+
+def test_the_first_candidate_that_covers_is_kept_with_its_reasons(narrow):
+    track, empty, covered = narrow
+    assert centerline_coverage(empty, track).fraction == 0.0
+    assert centerline_coverage(covered, track).fraction >= 0.9
+    asked = []
+
+    def build(params):  # the slower kernel covers; everything at 2 m/s is (as measured) empty
+        asked.append((params.modes, params.speed))
+        return (covered if params.speed < 2.0 else empty), {"build_s": 0.0}
+
+    lines = []
+    choice = choose_kernel_params(track, progress=lines.append, build=build)
+    assert asked == [(9, 2.0), (13, 2.0), (17, 2.0), (9, 1.5)]
+    assert (choice.modes, choice.speed) == (9, 1.5) and choice.kernel is covered
+    assert choice.reasons[0].startswith("9 modes at 2.0 m/s covered 0 % of the centerline: narrowest uncovered place (")
+    assert "m wide" in choice.reasons[0] and "9 modes at 1.5 m/s covered 100 %" in choice.reasons[-1]
+    assert "chosen because" in choice.describe() and any("building" in line for line in lines)
+
+
+def test_nothing_covers_names_where_and_what_would_help_never_the_paper_profile(narrow):
+    track, empty, _ = narrow
+    with pytest.raises(KernelChoiceError) as info:
+        choose_kernel_params(track, build=lambda params: (empty, {"build_s": 0.0}))
+    message = str(info.value)
+    assert "narrowest uncovered place is (" in message and "m wide" in message
+    assert "a speed below 1.0 m/s" in message and "paper" not in message
+    assert len(info.value.attempts) == 11
+    assert "paper" not in empty_kernel_message(empty, track) and "What would help" in empty_kernel_message(empty, track)
+
+
+def test_the_default_map_keeps_todays_kernel_and_a_cached_choice_does_not_rebuild(tmp_path):
+    track = load_map("lab17")
+    kernel, info = get_kernel(track, cache_dir=tmp_path, say=None)
+    choice = info["choice"]
+    assert (choice.modes, choice.speed, len(choice.attempts)) == (9, 2.0, 1)
+    assert choice.params == kernel_params("robust") and not info["cached"]
+    again, info = get_kernel(track, cache_dir=tmp_path, say=None)
+    assert info["cached"] and info["choice"].cached and again.stats["safe_states"] == kernel.stats["safe_states"]
+
+
+def test_a_renamed_copy_of_a_map_hits_the_cache(tmp_path):
+    track = load_map("lab17")
+    params = kernel_params("paper")
+    _, info = get_kernel(track, params, cache_dir=tmp_path / "cache", say=None)
+    assert not info["cached"]
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    src = track.yaml_path.parent
+    text = track.yaml_path.read_text().replace("lab17.png", "renamed.png")
+    (copy / "renamed.yaml").write_text(text)
+    shutil.copy(src / "lab17.png", copy / "renamed.png")
+    shutil.copy(src / "lab17_centerline.csv", copy / "renamed_centerline.csv")
+    renamed = load_map(copy / "renamed.yaml")
+    _, again = get_kernel(renamed, params, cache_dir=tmp_path / "cache", say=None)
+    assert again["cached"] and again["path"] == info["path"] == kernel_cache_path(renamed, params, tmp_path / "cache")
+
+
+def test_an_unwritable_cache_builds_in_memory_with_one_warning_line(tmp_path, capsys):
+    track = load_map("lab17")
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    cache = blocker / "kernels"  # under a regular file: no one can create it, root included
+    lines = []
+    kernel, info = get_kernel(track, kernel_params("paper"), cache_dir=cache, say=lines.append)
+    assert not kernel.empty and info["path"] is None
+    warnings = [line for line in lines if "warning" in line]
+    assert len(warnings) == 1 and str(cache) in warnings[0] and "kept in memory" in warnings[0]
+    get_kernel(track, kernel_params("paper"), cache_dir=cache, say=lines.append)
+    assert len([line for line in lines if "warning" in line]) == 1  # once per folder
+
+
+def test_the_choice_is_for_the_robust_profile(narrow):
+    track, _, _ = narrow
+    with pytest.raises(SupsafeError, match="robust profile only"):
+        choose_kernel_params(track, base=kernel_params("paper"))
