@@ -4,3 +4,8 @@
 
 class SupsafeError(Exception):
     """Bad input or an impossible request, with a message that names what is wrong."""
+
+
+class SupsafeWarning(UserWarning):
+    """Something that works but is probably not what the user meant (a misspelt yaml key, SLAM grey
+    made drivable by the thresholds). The CLI prints each as one line: ``supsafe: warning: ...``."""

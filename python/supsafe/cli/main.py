@@ -7,8 +7,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from .. import __version__
+from ..errors import SupsafeWarning
 from .options import CommandParser
 
 # Sub-command groups, each a module in this package exposing register(subparsers).
@@ -34,12 +36,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _OneLineWarnings:
+    """Warnings as one line each on stderr (Python's own format adds the file, line and source), and
+    each text once per command: a map is loaded several times by one command."""
+
+    def __init__(self) -> None:
+        self.seen: set = set()
+
+    def __call__(self, message, category, filename, lineno, file=None, line=None) -> None:
+        text = str(message) if issubclass(category, SupsafeWarning) else f"{category.__name__}: {message}"
+        if text not in self.seen:
+            self.seen.add(text)
+            print(f"supsafe: warning: {text}", file=sys.stderr if file is None else file, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error (already printed in one line)
         return exc.code if isinstance(exc.code, int) else 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", SupsafeWarning)  # a warning, never an error; _OneLineWarnings drops repeats
+        warnings.showwarning = _OneLineWarnings()
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

@@ -27,6 +27,9 @@ KERNEL_FILE_HELP = "use this kernel file (built for the map) instead of building
 SEED_HELP = "random seed"
 JSON_HELP = "end with one JSON object of the figures"
 FORCE_HELP = "replace an existing output (in a folder: only the files supsafe writes there)"
+EXTRACT_CENTERLINE_HELP = ("for a map without a centerline csv: extract one from its free space (as `supsafe map "
+                           "centerline` does) and keep it in the cache, beside the kernels (the map folder may be "
+                           "read-only); later commands on the map find it there")
 
 
 class HelpFormatter(argparse.HelpFormatter):
@@ -120,6 +123,12 @@ def add_force(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true", help=FORCE_HELP)
 
 
+def add_extract_centerline(parser: argparse.ArgumentParser) -> None:
+    """``--extract-centerline``, on the commands that need a centerline; the command calls
+    :func:`extract_centerline_if_asked` before it loads the map."""
+    parser.add_argument("--extract-centerline", action="store_true", help=EXTRACT_CENTERLINE_HELP)
+
+
 # ---- checks
 
 
@@ -154,6 +163,18 @@ def refuse_to_replace(path, force: bool) -> None:
         elif p.exists():
             raise SupsafeError(f"{p}: exists; use --force to replace it")
     check_output_location(p)
+
+
+def extract_centerline_if_asked(args: argparse.Namespace, map_name_or_path) -> None:
+    """With ``--extract-centerline`` and a map without a centerline: extract it into the cache (one
+    line on stderr says where), so the command's own load_map finds it."""
+    if not getattr(args, "extract_centerline", False):
+        return
+    from ..track.centerline_cache import ensure_centerline  # scipy and scikit-image: only when asked
+
+    path, made = ensure_centerline(map_name_or_path)
+    if made:
+        print(f"supsafe: extracted the centerline of {map_name_or_path} into {path}", file=sys.stderr, flush=True)
 
 
 def int_option(name: str, text, minimum: int = 1) -> int:

@@ -12,7 +12,17 @@ from ..errors import SupsafeError
 from ..safety.soak import AGENTS, PROFILES, SoakConfig, run_soak
 from ..track.maps import load_map
 from .format import count, seconds
-from .options import add_json, add_kernel_options, add_map, add_seed, add_steps, int_option, load_kernel_option
+from .options import (
+    add_extract_centerline,
+    add_json,
+    add_kernel_options,
+    add_map,
+    add_seed,
+    add_steps,
+    extract_centerline_if_asked,
+    int_option,
+    load_kernel_option,
+)
 
 DEFAULTS = SoakConfig()
 
@@ -25,6 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "the car's rectangle by code independent of the simulator's collision test. Exit status 1 when "
                     "a supervised car touched a wall.")
     add_map(parser, required=True)
+    add_extract_centerline(parser)
     add_steps(parser, "planner steps (0.1 s each), all cars together", default=str(DEFAULTS.steps))
     parser.add_argument("--agent", choices=AGENTS, default=DEFAULTS.agent,
                         help="random steering, or full lock at the nearest wall (default: %(default)s)")
@@ -50,6 +61,7 @@ def _soak(args: argparse.Namespace) -> int:
     seed = int_option("seed", args.seed, minimum=0)
     if not (math.isfinite(args.mu_scale) and args.mu_scale > 0):
         raise SupsafeError(f"--mu-scale must be a positive number, got {args.mu_scale}")
+    extract_centerline_if_asked(args, args.map)
     track_map = load_map(args.map, require_centerline=True)
     kernel = load_kernel_option(args.kernel, track_map, None) if args.kernel else None
     config = SoakConfig(steps=steps, agent=args.agent, profile=args.sim_profile, mu_scale=args.mu_scale, seed=seed,

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from ..errors import SupsafeError
 from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig, select_every
@@ -15,6 +16,7 @@ from ..track.maps import DEFAULT_MAP
 from . import format as fmt
 from .options import (
     MAP_HELP,
+    add_extract_centerline,
     add_force,
     add_json,
     add_kernel_options,
@@ -22,6 +24,7 @@ from .options import (
     add_out,
     add_seed,
     add_steps,
+    extract_centerline_if_asked,
     load_kernel_option,
 )
 from .options import int_option as _int
@@ -35,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(steps, training_crashes, interventions, wall_s, ...).",
     )
     add_map(p, default_text=f"{DEFAULT_MAP}, the lab map")
+    add_extract_centerline(p)
     p.add_argument("--method", default=None, help="supervisor or baseline (default: supervisor)")
     add_steps(p, "environment steps to train for", default_text=str(TrainConfig.steps))
     add_seed(p)
@@ -71,6 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     e.add_argument("run_dir", metavar="DIR", help="a training run directory (or an agent .pt file)")
     add_map(e, default_text="the training map", help=MAP_HELP + " to test on")
+    add_extract_centerline(e)
     e.add_argument("--laps", default=None, metavar="N", help="test laps (default: the run's eval_laps, 20)")
     e.add_argument("--with-supervisor", action="store_true", help="keep the supervisor on during the test laps")
     e.add_argument("--last", action="store_true",
@@ -134,6 +139,7 @@ def _train(args: argparse.Namespace) -> int:
         )
     config.out_dir = args.out
     config.progress = not args.no_progress and sys.stderr.isatty()
+    extract_centerline_if_asked(args, config.map)
     if args.kernel is not None:
         # The given kernel replaces the cached one, in training and in validation; its file says its profile.
         track_map = load_map(config.map, require_centerline=True)
@@ -165,10 +171,16 @@ def _train(args: argparse.Namespace) -> int:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from ..rl.evaluation import evaluate_run
+    from ..rl.training import load_run_config
 
     laps = _int("laps", args.laps) if args.laps is not None else None
     if args.kernel is not None and not args.with_supervisor:
         raise SupsafeError("--kernel is for the supervisor: give --with-supervisor too")
+    if args.extract_centerline:
+        map_name = args.map or (load_run_config(args.run_dir).map if Path(args.run_dir).is_dir() else None)
+        if map_name is None:
+            raise SupsafeError(f"{args.run_dir}: an agent file alone does not say its map: give --map")
+        extract_centerline_if_asked(args, map_name)
     result = evaluate_run(
         args.run_dir, map_name=args.map, laps=laps, with_supervisor=args.with_supervisor,
         kernel_profile=args.kernel_profile, kernel=args.kernel, last=args.last,

@@ -28,7 +28,7 @@ from ..safety.supervised_action import normalised_steer, supervise_action
 from ..safety.supervisor import make_supervisor
 from ..sim.env import F1TenthEnv
 from ..sim.wrappers import reset_pose, step_command, true_state
-from ..track.maps import load_map
+from ..track.maps import load_map, missing_centerline_hint
 from ..validation import positive_int
 from . import metrics as M
 from .checkpoint import load_checkpoint
@@ -103,7 +103,8 @@ def start_poses(track_map, n: int, spread: bool = True, start_s=None) -> list[tu
     centerline's length)."""
     cl = track_map.centerline
     if cl is None:
-        raise SupsafeError(f"map '{track_map.name}' has no centerline: test laps need one")
+        raise SupsafeError(f"map '{track_map.name}' has no centerline: test laps need one; "
+                           + missing_centerline_hint(track_map.yaml_path))
     if start_s is None:
         start_s = [(k * cl.length / n) if spread else 0.0 for k in range(n)]
     out = []
@@ -260,7 +261,8 @@ class Validator:
                  time_limit_s: Optional[float] = None, lap_fraction: float = 0.25) -> None:
         positive_int("validation laps", laps)
         if track_map.centerline is None:
-            raise SupsafeError(f"map '{track_map.name}' has no centerline: validation laps need one")
+            raise SupsafeError(f"map '{track_map.name}' has no centerline: validation laps need one; "
+                               + missing_centerline_hint(track_map.yaml_path))
         self.env, self.track_map, self.supervisor = env, track_map, supervisor
         length = float(track_map.centerline.length)
         # Own stream (not the training's): validation never changes what training draws.

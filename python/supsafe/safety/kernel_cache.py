@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Optional, Union
 
 from .. import _core
+from ..cache import default_cache_dir  # the folder it shares with extracted centerlines
 from ..errors import SupsafeError
 from ..track.maps import TrackMap
 from .coverage import centerline_coverage
@@ -37,15 +38,6 @@ __all__ = ["default_cache_dir", "kernel_cache_path", "choice_cache_path", "get_k
 Say = Optional[Callable[[str], None]]
 
 PathLike = Union[str, "os.PathLike[str]"]
-
-
-def default_cache_dir() -> Path:
-    """``$SUPSAFE_CACHE_DIR``, else ``$XDG_CACHE_HOME/supsafe/kernels``, else ``~/.cache/supsafe/kernels``."""
-    env = os.environ.get("SUPSAFE_CACHE_DIR")
-    if env:
-        return Path(env).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "supsafe" / "kernels"
 
 
 def _to_stderr(line: str) -> None:

@@ -37,7 +37,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..errors import SupsafeError
-from ..track.maps import DEFAULT_MAP, TrackMap, load_map
+from ..track.maps import DEFAULT_MAP, TrackMap, load_map, missing_centerline_hint
 from .drive_command import DriveCommand
 from .env_options import EnvOptions
 from .render import display_available
@@ -65,7 +65,8 @@ def load_track(map: Any = None, track_map: Optional[TrackMap] = None) -> TrackMa
     if tm.centerline is None:
         raise SupsafeError(
             f"{tm.yaml_path}: map '{tm.name}' has no centerline ({tm.yaml_path.stem}_centerline.csv with "
-            "x, y, w_right, w_left per line): progress, laps and start poses need one"
+            "x, y, w_right, w_left per line): progress, laps and start poses need one; "
+            + missing_centerline_hint(tm.yaml_path)
         )
     return tm
 

@@ -25,6 +25,7 @@ import numpy as np
 from .. import _core
 from .._core import CollisionRule, LidarParams, Simulator, SimulatorConfig, VehicleParams
 from ..errors import SupsafeError
+from ..track.maps import missing_centerline_hint
 from ..validation import float_in_range, int_in_range
 from .vehicle import commands_array, integrator_from_name, params_from_dict, state_at_rest
 
@@ -172,7 +173,8 @@ def start_pose(track_map, rng: Optional[np.random.Generator] = None, random: boo
     arc length drawn uniformly from ``rng``, facing along the centerline."""
     cl = track_map.centerline
     if cl is None:
-        raise SupsafeError(f"map '{track_map.name}' has no centerline: no start pose along it")
+        raise SupsafeError(f"map '{track_map.name}' has no centerline: no start pose along it; "
+                           + missing_centerline_hint(getattr(track_map, "yaml_path", track_map.name)))
     if not random:
         return track_map.start_pose
     if rng is None:

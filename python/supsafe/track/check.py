@@ -3,7 +3,9 @@
 :func:`check_map` loads a map (or takes a loaded one) and reports its centerline length, the
 narrowest passage and the tightest curve (with where they are, in map coordinates), the unknown
 area, whether the centerline closes, free space touching the image border, and warnings (SLAM grey
-made drivable by the thresholds, unknown yaml keys, a centerline outside the free space). The
+made drivable by the thresholds and unknown yaml keys, as :func:`~supsafe.track.maps.map_warnings`
+words them for ``load_map``; a centerline outside the free space or not closing, by the figures of
+:mod:`~supsafe.track.centerline_checks`, which refuses such a centerline before a kernel build). The
 centerline is the map's csv when it has one, else the extracted one (``centerline_source``); the
 widths are always measured from the map. :func:`write_check_png` draws the map with the centerline,
 its widths and the two marked spots.
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings as warnings_module
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Union
@@ -20,19 +23,16 @@ from typing import Union
 import numpy as np
 import yaml
 
-from ..errors import SupsafeError
+from ..errors import SupsafeError, SupsafeWarning
+from .centerline_checks import closure
 from .centerline_extraction import centerline_widths, extract_centerline
 from .maps import TrackMap, load_map
 
-__all__ = ["KNOWN_YAML_KEYS", "MapReport", "check_map", "write_check_png"]
+__all__ = ["MapReport", "check_map", "write_check_png"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-#: Keys map_server reads; anything else in a map yaml is probably a typo (``free_thres``).
-KNOWN_YAML_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
-_SLAM_GREY = 205  # map_saver's unknown
 _CURVE_BASE = 0.5  # [m] half-chord of the three-point curvature: pixel steps are not curves
-_NOT_CLOSED_FACTOR = 3.0  # a closing gap over this many times the median spacing: the csv is not a loop
 
 
 @dataclass
@@ -132,33 +132,18 @@ def _resample_closed(xy: np.ndarray, spacing: float) -> np.ndarray:
     return np.column_stack([np.interp(t, s, closed[:, 0]), np.interp(t, s, closed[:, 1])])
 
 
-def _segment_in_free(track_map: TrackMap, a: np.ndarray, b: np.ndarray) -> bool:
-    n = max(2, int(math.ceil(np.hypot(*(b - a)) / (0.5 * track_map.resolution))))
-    for t in np.linspace(0.0, 1.0, n):
-        cell = track_map.grid.world_to_cell(*(a + t * (b - a)))
-        if cell is None or not track_map.grid.is_free(*cell):
-            return False
-    return True
-
-
 def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False) -> MapReport:
     """Check a map (a :class:`TrackMap`, a yaml path or a shipped map's name); see the module docstring.
     Raises :class:`SupsafeError` only when no centerline can be had (none in a csv, none extractable)."""
-    m = track_map if isinstance(track_map, TrackMap) else load_map(track_map)
+    if isinstance(track_map, TrackMap):
+        m = track_map
+    else:
+        with warnings_module.catch_warnings():  # the report lists them: not twice
+            warnings_module.simplefilter("ignore", SupsafeWarning)
+            m = load_map(track_map)
     meta = _raw_yaml(m.yaml_path)
-    warnings = []
-    unknown_keys = sorted(set(meta) - set(KNOWN_YAML_KEYS))
-    if unknown_keys:
-        warnings.append(
-            f"unknown yaml key(s) {', '.join(unknown_keys)} (map_server reads {', '.join(KNOWN_YAML_KEYS)})"
-        )
+    warnings = list(m.warnings)
     free_img = np.asarray(m.free)[::-1]
-    grey_free = int(np.count_nonzero(free_img & (np.asarray(m.image) == _SLAM_GREY)))
-    if grey_free:
-        warnings.append(
-            f"{grey_free} grey ({_SLAM_GREY}, SLAM unknown) pixels count as free with free_thresh "
-            f"{meta.get('free_thresh', 0.196)}: use free_thresh 0.196 or lower to keep unknown space undrivable"
-        )
     occupied, unknown = _occupied_and_unknown(m, meta)
     border = np.concatenate([free_img[0], free_img[-1], free_img[1:-1, 0], free_img[1:-1, -1]])
     border_free = int(np.count_nonzero(border))
@@ -169,17 +154,15 @@ def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False) -> Map
         source, xy = "file", m.centerline_array[:, :2]
     else:
         source, xy = "extracted", extract_centerline(m, clockwise=clockwise)[:, :2]
-    spacing = np.hypot(*np.diff(xy, axis=0).T)
-    closing_gap = float(np.hypot(*(xy[0] - xy[-1])))
-    closes = closing_gap <= _NOT_CLOSED_FACTOR * float(np.median(spacing)) and _segment_in_free(m, xy[-1], xy[0])
+    closes, closing_gap, across_wall = closure(m.grid, xy)
     if not closes:
         warnings.append(
             f"the centerline does not close: {closing_gap:.2f} m from its last point to its first"
-            + ("" if _segment_in_free(m, xy[-1], xy[0]) else ", across a wall")
+            + (", across a wall" if across_wall else "")
             + " (a corridor, not a loop?)"
         )
     widths = centerline_widths(m, xy)
-    outside = int(np.count_nonzero(widths.sum(axis=1) == 0.0))
+    outside = int(np.count_nonzero(widths.sum(axis=1) == 0.0))  # noise speckles removed, unlike outside_free
     if outside:
         yaw = m.origin[2]
         warnings.append(

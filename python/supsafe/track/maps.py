@@ -4,7 +4,13 @@ A map is the usual F1Tenth triple beside each other::
 
     NAME.yaml              image, resolution, origin [x, y, yaw], negate, occupied_thresh, free_thresh
     NAME.png (or .pgm)     the image the yaml names (relative to the yaml)
-    NAME_centerline.csv    optional: x, y, w_right, w_left per line (driving order, loop not repeated)
+    NAME_centerline.csv    optional: x, y, w_right, w_left per line (driving order, loop not repeated);
+                           x, y alone also works: the widths are then measured from the map
+
+``--map`` may also be a folder holding the yaml (``D/D.yaml``, or the folder's only yaml). A map
+without a csv uses the centerline extracted for it earlier (``--extract-centerline``), which is kept
+in the cache folder (:func:`supsafe.cache.default_cache_dir`), keyed by the map's content, so a
+read-only map folder works; see :mod:`supsafe.track.centerline_cache`.
 
 Binarisation (which cells are drivable) follows one of two rules:
 
@@ -17,14 +23,20 @@ Binarisation (which cells are drivable) follows one of two rules:
 - ``binarize="gym"``: f1tenth_gym's rule, pixel > 128 is free (negate/thresholds ignored).
 
 Images are flipped vertically so grid row j = 0 is the bottom image row, the row at the origin.
-Every bad input raises :class:`~supsafe.errors.SupsafeError` naming the file and the problem.
+Every bad input raises :class:`~supsafe.errors.SupsafeError` naming the file and the problem. What
+loads but is probably a mistake (a misspelt yaml key, thresholds that make SLAM grey drivable) is a
+:class:`~supsafe.errors.SupsafeWarning`, one line each. With ``require_centerline`` (the caller will
+drive on it) the centerline is checked against the map first (:func:`~supsafe.track.centerline_checks.validate_track`).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import numbers
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Union
@@ -34,14 +46,21 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from .._core import Centerline, OccupancyGrid
-from ..errors import SupsafeError
+from ..cache import default_cache_dir
+from ..errors import SupsafeError, SupsafeWarning
+from .centerline_checks import validate_track
 
 __all__ = [
     "DEFAULT_MAP",
     "TrackMap",
+    "KNOWN_YAML_KEYS",
+    "SLAM_GREY",
     "binarize_image",
+    "centerline_cache_path",
     "load_centerline_csv",
     "load_map",
+    "map_warnings",
+    "missing_centerline_hint",
     "resolve_map",
     "shipped_maps",
 ]
@@ -57,6 +76,10 @@ _MODES = ("trinary", "scale", "raw")
 _DEFAULT_OCCUPIED_THRESH = 0.65
 _DEFAULT_FREE_THRESH = 0.196
 _GYM_FREE_ABOVE = 128  # f1tenth_gym: pixel > 128 is free
+#: Keys map_server reads; anything else in a map yaml is probably a typo (``free_thres``).
+KNOWN_YAML_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
+SLAM_GREY = 205  #: map_saver's unknown
+_CENTERLINE_CACHE_VERSION = 1  # bump when the extractor's output changes: old cached files are then not used
 
 
 @dataclass(frozen=True)
@@ -72,6 +95,8 @@ class TrackMap:
     centerline_array: Optional[np.ndarray]  #: [N, 4]: x, y, w_right, w_left [m]
     resolution: float
     origin: tuple
+    warnings: tuple = ()  #: the load-time warnings (see :func:`map_warnings`), each already issued once
+    centerline_path: Optional[Path] = None  #: the csv the centerline came from (beside the map or cached)
 
     @property
     def free(self) -> np.ndarray:
@@ -82,7 +107,10 @@ class TrackMap:
     def start_pose(self) -> tuple:
         """(x, y, yaw) of the centerline's first point, facing the driving direction."""
         if self.centerline is None:
-            raise SupsafeError(f"{self.yaml_path}: map '{self.name}' has no centerline, so no start pose")
+            raise SupsafeError(
+                f"{self.yaml_path}: map '{self.name}' has no centerline, so no start pose; "
+                + missing_centerline_hint(self.yaml_path)
+            )
         x, y = self.centerline_array[0, :2]
         return float(x), float(y), float(self.centerline.heading_at(0.0))
 
@@ -115,20 +143,35 @@ def shipped_maps() -> dict:
 
 
 def resolve_map(name_or_path: PathLike) -> Path:
-    """The yaml of a shipped map by name, or a yaml path (a directory ``D`` means ``D/D.yaml``)."""
+    """The yaml of a shipped map by name, or a yaml path; a directory ``D`` means ``D/D.yaml``, else
+    the one yaml in it (several: an error listing them)."""
     text = os.fspath(name_or_path)
     maps = shipped_maps()
     if text in maps:
         return maps[text]
     p = Path(text).expanduser()
-    if p.is_dir() and (p / f"{p.name}.yaml").is_file():
-        return p / f"{p.name}.yaml"
+    if p.is_dir():
+        return _yaml_in_folder(p)
     if p.is_file():
         return p
     known = ", ".join(sorted(maps)) or "(none found)"
     if p.suffix.lower() in (".yaml", ".yml") or os.sep in text or "/" in text:
         raise SupsafeError(f"{text}: map file not found (shipped maps: {known})")
     raise SupsafeError(f"unknown map '{text}': not a shipped map (shipped maps: {known}) and not a path")
+
+
+def _yaml_in_folder(folder: Path) -> Path:
+    named = folder / f"{folder.name}.yaml"
+    if named.is_file():
+        return named
+    found = sorted(f for f in folder.iterdir() if f.suffix.lower() in (".yaml", ".yml") and f.is_file())
+    if len(found) == 1:
+        return found[0]
+    if not found:
+        raise SupsafeError(f"{folder}: a folder with no map yaml in it (expected NAME.yaml beside its image)")
+    raise SupsafeError(
+        f"{folder}: {len(found)} yaml files in the folder ({', '.join(f.name for f in found)}): name the map's yaml"
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,13 +299,40 @@ def binarize_image(
     return free
 
 
+def map_warnings(meta: dict, image: np.ndarray, free: np.ndarray) -> list:
+    """What in a map loads but is probably a mistake, one line each: yaml keys map_server does not read
+    (a misspelt ``free_thres`` is silently ignored), and thresholds under which SLAM grey (205, unknown)
+    is drivable when the image has grey pixels (the paper tracks' ``free_thresh: 0.2`` with trinary
+    mode: p(205) = 50/255 = 0.196 < 0.2). ``meta`` is the yaml as read, ``free`` the drivable mask in
+    the image's orientation."""
+    out = []
+    unknown_keys = sorted(str(k) for k in set(meta) - set(KNOWN_YAML_KEYS))
+    if unknown_keys:
+        out.append(f"unknown yaml key(s) {', '.join(unknown_keys)}: ignored (map_server reads "
+                   f"{', '.join(KNOWN_YAML_KEYS)})")
+    grey = np.asarray(image) == SLAM_GREY
+    grey_free = int(np.count_nonzero(free & grey))
+    if grey_free:
+        negate = bool(meta.get("negate", 0))
+        p_grey = SLAM_GREY / 255.0 if negate else (255.0 - SLAM_GREY) / 255.0
+        free_thresh = meta.get("free_thresh", _DEFAULT_FREE_THRESH)
+        out.append(
+            f"{grey_free} grey ({SLAM_GREY}, SLAM unknown) pixels count as free: occupancy {p_grey:.3f} is below "
+            f"free_thresh {free_thresh}{' with negate' if negate else ''}; use free_thresh "
+            f"{math.floor(p_grey * 1000) / 1000:g} or lower to keep unknown space undrivable"
+        )
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # centerline csv
 
 
-def load_centerline_csv(path: PathLike) -> np.ndarray:
+def load_centerline_csv(path: PathLike, grid: Optional[OccupancyGrid] = None) -> np.ndarray:
     """[N, 4] array (x, y, w_right, w_left) from a csv; ``#`` comments and one header line allowed.
-    A last point repeating the first (an explicitly closed loop) is dropped."""
+    A last point repeating the first (an explicitly closed loop) is dropped. A csv of x, y alone gets
+    its widths measured from ``grid`` (:func:`~supsafe.track.centerline_extraction.centerline_widths`);
+    without a grid it is an error."""
     path = Path(path)
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
@@ -285,21 +355,31 @@ def load_centerline_csv(path: PathLike) -> np.ndarray:
                 continue
             raise SupsafeError(f"{path}:{lineno}: malformed centerline row {raw.strip()!r}: not numbers") from None
         seen_data = True
-        if len(values) != 4:
+        columns = len(rows[0]) if rows else len(values)
+        if len(values) != columns or columns not in (2, 4):
             raise SupsafeError(
-                f"{path}:{lineno}: malformed centerline row: expected 4 columns (x, y, w_right, w_left), "
-                f"got {len(values)}"
+                f"{path}:{lineno}: malformed centerline row: expected 4 columns (x, y, w_right, w_left) or 2 (x, y) "
+                f"in every row, got {len(values)}" + (f" after {columns}" if len(values) != columns else "")
             )
         if not all(math.isfinite(x) for x in values):
             raise SupsafeError(f"{path}:{lineno}: malformed centerline row: non-finite value in {raw.strip()!r}")
-        if values[2] < 0 or values[3] < 0:
+        if columns == 4 and (values[2] < 0 or values[3] < 0):
             raise SupsafeError(f"{path}:{lineno}: malformed centerline row: negative half-width")
         rows.append(values)
     if len(rows) >= 2 and rows[-1][:2] == rows[0][:2]:
         rows.pop()
     if len(rows) < 3:
         raise SupsafeError(f"{path}: malformed centerline csv: needs at least 3 points, found {len(rows)}")
-    return np.array(rows, dtype=np.float64)
+    arr = np.array(rows, dtype=np.float64)
+    if arr.shape[1] == 4:
+        return arr
+    if grid is None:
+        raise SupsafeError(f"{path}: a centerline of x, y alone: its widths are measured from the map (load it with "
+                           "load_map, or add w_right, w_left columns)")
+    # scipy and scikit-image take about a second to import: only a csv without widths needs them
+    from .centerline_extraction import centerline_widths
+
+    return np.column_stack([arr, centerline_widths(grid, arr)])
 
 
 def _is_number(text: str) -> bool:
@@ -317,6 +397,27 @@ def _centerline_from_array(arr: np.ndarray, path: Path) -> Centerline:
         raise SupsafeError(f"{path}: malformed centerline: {str(exc).removeprefix('supsafe: ')}") from None
 
 
+def missing_centerline_hint(yaml_path: PathLike) -> str:
+    """How to make a map's missing centerline, for every "has no centerline" message."""
+    return (f"make one with: supsafe map centerline {yaml_path} (writes it beside the map), or pass "
+            "--extract-centerline (keeps it in the cache)")
+
+
+def centerline_cache_path(grid: OccupancyGrid) -> Path:
+    """Where the centerline extracted for a map is cached: beside the kernels, named by a digest of the
+    map's content (occupancy hash, size, resolution, origin), not of its name or folder, so a read-only
+    map folder, a copy or a renamed map finds it."""
+    key = {
+        "map_hash": int(grid.hash),
+        "shape": list(grid.shape),
+        "resolution": float(grid.resolution),
+        "origin": [float(v) for v in grid.origin],
+        "extractor": _CENTERLINE_CACHE_VERSION,
+    }
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+    return default_cache_dir() / f"centerline-{digest}.csv"
+
+
 # ---------------------------------------------------------------------------------------------
 # the loader
 
@@ -331,14 +432,19 @@ def load_map(
     """Load a map_server yaml + image (+ centerline csv) as a :class:`TrackMap`.
 
     ``yaml_path`` may also name a shipped map (see :func:`resolve_map`). ``centerline`` is a csv
-    path; by default ``<yaml stem>_centerline.csv`` beside the yaml is used when it exists (a path
-    given explicitly must exist). With ``require_centerline`` a missing centerline is an error.
+    path; by default ``<yaml stem>_centerline.csv`` beside the yaml is used when it exists, else the
+    one extracted for this map earlier (:func:`centerline_cache_path`); a path given explicitly must
+    exist. With ``require_centerline`` a missing centerline is an error, and the centerline must suit
+    the map (:func:`~supsafe.track.centerline_checks.validate_track`: the same frame, a closed loop).
+    Each of :func:`map_warnings` is issued as a :class:`~supsafe.errors.SupsafeWarning`.
     An all-occupied map loads: an empty track is reported by whoever needs free space.
     """
     if binarize not in _BINARIZE:
         raise SupsafeError(f"binarize must be one of {', '.join(_BINARIZE)}, got {binarize!r}")
-    path = resolve_map(yaml_path) if not Path(os.fspath(yaml_path)).suffix else Path(yaml_path)
-    meta = _parse_meta(_read_yaml(path), path)
+    given = Path(os.fspath(yaml_path)).expanduser()
+    path = given if given.suffix.lower() in (".yaml", ".yml") and not given.is_dir() else resolve_map(yaml_path)
+    raw_meta = _read_yaml(path)
+    meta = _parse_meta(raw_meta, path)
     image_path = (path.parent / meta["image"]).resolve()
     image, alpha = _read_image(image_path, path)
     free = binarize_image(
@@ -352,6 +458,9 @@ def load_map(
     )
     # Grid row j = 0 is the bottom image row (the one at the origin).
     grid = OccupancyGrid(np.ascontiguousarray(free[::-1]), meta["resolution"], meta["origin"])
+    found = map_warnings(raw_meta, image, free)
+    for line in found:
+        warnings.warn(f"{path}: {line}", SupsafeWarning, stacklevel=2)
 
     if centerline is not None:
         cl_path = Path(centerline)
@@ -359,16 +468,18 @@ def load_map(
             raise SupsafeError(f"{cl_path}: centerline csv not found")
     else:
         cl_path = path.with_name(f"{path.stem}_centerline.csv")
+        if not cl_path.is_file() and centerline_cache_path(grid).is_file():
+            cl_path = centerline_cache_path(grid)
     cl_array = cl = None
     if cl_path.is_file():
-        cl_array = load_centerline_csv(cl_path)
+        cl_array = load_centerline_csv(cl_path, grid)
         cl = _centerline_from_array(cl_array, cl_path)
     elif require_centerline:
         raise SupsafeError(
-            f"{path}: map '{path.stem}' has no centerline: expected {cl_path} (x, y, w_right, w_left per line); "
-            f"make one from the map with: supsafe map centerline {path}"
+            f"{path}: map '{path.stem}' has no centerline: expected {path.with_name(f'{path.stem}_centerline.csv')} "
+            "(x, y, w_right, w_left per line); " + missing_centerline_hint(path)
         )
-    return TrackMap(
+    track_map = TrackMap(
         name=path.stem,
         yaml_path=path,
         image=image,
@@ -377,4 +488,9 @@ def load_map(
         centerline_array=cl_array,
         resolution=meta["resolution"],
         origin=meta["origin"],
+        warnings=tuple(found),
+        centerline_path=cl_path if cl is not None else None,
     )
+    if require_centerline:
+        validate_track(track_map)
+    return track_map
