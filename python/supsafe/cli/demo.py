@@ -22,7 +22,18 @@ from ..output_dir import prepare_output_dir
 from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig
 from ..track.maps import DEFAULT_MAP
 from . import format as fmt
-from .options import add_force, add_json, add_kernel_options, add_map, add_out, add_seed, add_steps, load_kernel_option
+from .options import (
+    add_extract_centerline,
+    add_force,
+    add_json,
+    add_kernel_options,
+    add_map,
+    add_out,
+    add_seed,
+    add_steps,
+    extract_centerline_if_asked,
+    load_kernel_option,
+)
 from .options import int_option as _int
 
 DEFAULT_OUT = "supsafe-demo"
@@ -52,6 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_out(p, "output directory", required=False, default=DEFAULT_OUT)
     add_map(p, default_text=f"{DEFAULT_MAP}, the lab map")
+    add_extract_centerline(p)
     add_steps(p, "training steps", default=str(DEFAULT_STEPS))
     p.add_argument("--laps", default=str(DEFAULT_LAPS), metavar="N", help="test laps (default: %(default)s)")
     add_seed(p)
@@ -66,6 +78,7 @@ def _say(msg: str) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
+    extract_centerline_if_asked(args, args.map or DEFAULT_MAP)
     result = run_demo(
         out=args.out, map_name=args.map, steps=_int("steps", args.steps), laps=_int("laps", args.laps),
         seed=_int("seed", args.seed, minimum=0), kernel_profile=args.kernel_profile, kernel=args.kernel,

@@ -14,12 +14,14 @@ from ..errors import SupsafeError
 from . import format as fmt
 from .options import (
     MAP_HELP,
+    add_extract_centerline,
     add_force,
     add_json,
     add_kernel_options,
     add_map,
     add_out,
     add_seed,
+    extract_centerline_if_asked,
     int_option,
     refuse_to_replace,
 )
@@ -36,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Builds the viability kernel of MAP (a map yaml or a shipped map name) and writes FILE.",
     )
     add_map(b, positional=True)
+    add_extract_centerline(b)
     add_out(b, "kernel file to write", metavar="FILE")
     add_kernel_options(b, kernel_file=False, profile_aliases=("--profile",))
     b.add_argument("--cells-per-metre", type=float, metavar="N",
@@ -111,6 +114,7 @@ def _build(args: argparse.Namespace) -> int:
     from ..safety.coverage import centerline_coverage
     from ..safety.kernel import build_kernel, kernel_params, kernel_summary
     from ..safety.kernel_choice import DEFAULT_TARGET_COVERAGE, choose_kernel_params, empty_kernel_message
+    from ..track.centerline_checks import validate_track
     from ..track.maps import load_map
 
     params = kernel_params(
@@ -122,7 +126,9 @@ def _build(args: argparse.Namespace) -> int:
         transition_time=args.transition_time,
         margin=args.margin,
     )
+    extract_centerline_if_asked(args, args.map)
     track = load_map(args.map)
+    validate_track(track)  # a centerline in another frame: one line now, not after the build
     refuse_to_replace(args.out, args.force)
     t0 = time.perf_counter()
     choice = None

@@ -26,7 +26,7 @@ import numpy as np
 
 from .._core import ViabilityKernel
 from ..errors import SupsafeError
-from ..track.maps import TrackMap
+from ..track.maps import TrackMap, missing_centerline_hint
 
 __all__ = ["CURVATURE_WINDOW", "Coverage", "Place", "Stretch", "centerline_coverage", "centerline_samples"]
 
@@ -104,8 +104,8 @@ class Coverage:
 def centerline_samples(track_map: TrackMap, spacing: float) -> tuple:
     """``(xy, heading, curvature, width)`` of the closed centerline resampled every ~``spacing`` m."""
     if track_map.centerline_array is None:
-        raise SupsafeError(f"map '{track_map.name}' has no centerline: its coverage cannot be measured "
-                           f"(make one with: supsafe map centerline {track_map.yaml_path})")
+        raise SupsafeError(f"map '{track_map.name}' has no centerline: its coverage cannot be measured; "
+                           + missing_centerline_hint(track_map.yaml_path))
     arr = np.asarray(track_map.centerline_array, dtype=np.float64)
     closed = np.vstack([arr, arr[:1]])
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(closed[:, :2], axis=0).T))])

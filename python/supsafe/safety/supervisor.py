@@ -8,7 +8,7 @@ from typing import Optional, Union
 
 from .. import _core
 from ..errors import SupsafeError
-from ..track.maps import load_map
+from ..track.maps import load_map, missing_centerline_hint
 from .kernel import load_kernel
 from .kernel_cache import get_kernel
 from .kernel_choice import empty_kernel_message
@@ -38,7 +38,8 @@ def make_supervisor(
     if not hasattr(track_map, "grid"):
         track_map = load_map(track_map, require_centerline=True)
     if track_map.centerline is None:
-        raise SupsafeError(f"map '{track_map.name}' has no centerline: the supervisor's fallback needs one")
+        raise SupsafeError(f"map '{track_map.name}' has no centerline: the supervisor's fallback needs one; "
+                           + missing_centerline_hint(track_map.yaml_path))
     if kernel is None:
         kernel, _ = get_kernel(track_map, params, profile=profile, cache_dir=cache_dir)
     elif isinstance(kernel, (str, os.PathLike)):
