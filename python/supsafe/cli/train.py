@@ -140,9 +140,10 @@ def _train(args: argparse.Namespace) -> int:
     config.out_dir = args.out
     config.progress = not args.no_progress and sys.stderr.isatty()
     extract_centerline_if_asked(args, config.map)
+    # The map and its centerline checked before anything is written or built.
+    track_map = load_map(config.map, require_centerline=True)
     if args.kernel is not None:
         # The given kernel replaces the cached one, in training and in validation; its file says its profile.
-        track_map = load_map(config.map, require_centerline=True)
         kernel = load_kernel_option(args.kernel, track_map, args.kernel_profile)
         config.kernel_profile = kernel.params.to_dict()["profile"]
     config.validate()
