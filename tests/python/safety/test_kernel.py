@@ -319,10 +319,14 @@ def test_cli_build_audit_export_show(tmp_path, capsys):
 def test_cli_empty_map_and_errors(tmp_path, capsys):
     yaml_path = _write_map(tmp_path, np.zeros((30, 40), bool), name="walls")
     out = tmp_path / "walls.kernel"
-    assert main(["kernel", "build", str(yaml_path), "-o", str(out), "--json"]) == 0
+    # An empty kernel is an error (issue 12): one line saying why, exit 2, no file written.
+    assert main(["kernel", "build", str(yaml_path), "-o", str(out), "--json"]) == 2
     captured = capsys.readouterr()
-    assert "EMPTY" in captured.out
-    assert json.loads(captured.out.strip().splitlines()[-1])["safe_fraction"] == 0.0
+    assert "is empty: no state of the car fits on the track" in captured.err and not out.exists()
+    assert len([line for line in captured.err.splitlines() if line.startswith("supsafe: error")]) == 1
+    kernel = _core.ViabilityKernel.build(load_map(yaml_path).grid, _core.KernelParams.robust())
+    assert kernel.stats["safe_fraction"] == 0.0
+    kernel.save(str(out))
 
     # Errors are one line on stderr and exit status 2, never a traceback.
     other = _write_map(tmp_path, np.asarray(open_square().free_cells, bool), name="other")
