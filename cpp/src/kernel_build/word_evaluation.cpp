@@ -103,7 +103,9 @@ class WordEvaluator final : public RowEvaluator {
     const Tap* tp[kTapKinds];
     const std::uint32_t* st[kTapKinds];
     for (int kind = 0; kind < kTapKinds; ++kind) {
-      at[kind] = f.base[kind] + (kind < kEndpointKinds ? idx : idx0);
+      // A set this build does not fill (no taps read it) is an empty vector: a null base, and an
+      // offset from null is undefined behaviour even unread (clang's UBSan reports it).
+      at[kind] = f.base[kind] ? f.base[kind] + (kind < kEndpointKinds ? idx : idx0) : nullptr;
       tp[kind] = f.tp[kind];
       st[kind] = f.st[kind];
     }
