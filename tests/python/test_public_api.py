@@ -32,7 +32,7 @@ def test_the_readme_example_with_public_names_only(tmp_path, monkeypatch):
     assert isinstance(act, supsafe.SupervisedAction) and act.status == "safe" and not act.intervened
     assert act.agent_steer == pytest.approx(0.1) and act.steer == pytest.approx(0.04)
     refused = supervise_action(supervisor, state, [float("nan")], max_steer=0.4, speed=2.0)
-    assert refused.status == "no_safe_action" and refused.fallback == "stop" and refused.speed == 0.0
+    assert refused.status == "invalid_input" and refused.fallback == "stop" and refused.speed == 0.0
 
 
 def test_every_public_name_resolves():

@@ -48,7 +48,8 @@ def test_nan_and_off_map_stop_without_raising(lab17):
     sup = _core.Supervisor(kernel, track.centerline)
     s = start_state(track)
     d = sup.supervise(s, float("nan"), 2.0)
-    assert d.status == _core.SupervisorStatus.NO_SAFE_ACTION and d.fallback == _core.Fallback.STOP
+    # invalid input has its own status (issue 12); the car still stops
+    assert d.status == _core.SupervisorStatus.INVALID_INPUT and d.fallback == _core.Fallback.STOP
     assert d.speed == 0.0 and math.isfinite(d.steer)
     off = s.copy()
     off[0] += 1000.0
