@@ -12,7 +12,7 @@ stops coming.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Optional
+from typing import Any, Callable
 
 from ..errors import SupsafeError
 from . import messages as C
@@ -35,9 +35,9 @@ class MessageBridge:
     class (None: a plain object) and its frame.
     """
 
-    def __init__(self, trainer, *, beams: Optional[int] = None, fov: float = 4.7, range_scale: float = 10.0,
+    def __init__(self, trainer, *, beams: int | None = None, fov: float = 4.7, range_scale: float = 10.0,
                  window: int = 2, stamp_source: str = "header", use_twist: str = "auto",
-                 drive_type: Optional[Callable[[], Any]] = None, frame_id: str = "base_link") -> None:
+                 drive_type: Callable[[], Any] | None = None, frame_id: str = "base_link") -> None:
         if stamp_source not in STAMP_SOURCES:
             raise SupsafeError(f"stamp_source must be one of {STAMP_SOURCES}, got {stamp_source!r}")
         if use_twist not in TWIST_USES:
@@ -49,9 +49,9 @@ class MessageBridge:
         self.drive_type, self.frame_id = drive_type, frame_id
         self.scans = self.poses = 0
         self.rejected_scans = self.rejected_poses = 0
-        self.last_error: Optional[str] = None
+        self.last_error: str | None = None
 
-    def on_scan(self, msg: Any, now: Optional[float] = None) -> bool:
+    def on_scan(self, msg: Any, now: float | None = None) -> bool:
         """A LaserScan arrived (``now``: arrival time on the trainer's time base). False when it was
         rejected."""
         try:
@@ -66,7 +66,7 @@ class MessageBridge:
         self.scans += 1
         return True
 
-    def on_odom(self, msg: Any, now: Optional[float] = None) -> bool:
+    def on_odom(self, msg: Any, now: float | None = None) -> bool:
         """An Odometry arrived. False when it was rejected."""
         try:
             p = C.odometry_to_pose(msg)
@@ -84,7 +84,7 @@ class MessageBridge:
         self.poses += 1
         return True
 
-    def tick(self, now: float, started: Optional[float] = None):
+    def tick(self, now: float, started: float | None = None):
         """The trainer's tick: returns ``(command, drive message)``."""
         cmd = self.trainer.tick(now=now, started=started)
         return cmd, C.make_drive(cmd.steer, cmd.speed, now, self.frame_id, self.drive_type)
@@ -93,7 +93,7 @@ class MessageBridge:
         """A stop (speed 0, the last steering held) as a drive message: for shutdown and failures."""
         return C.make_drive(self.trainer.estimator.steer_command_at(now), 0.0, now, self.frame_id, self.drive_type)
 
-    def _now(self, now: Optional[float]) -> float:
+    def _now(self, now: float | None) -> float:
         if now is None:
             raise SupsafeError("stamp_source='arrival' needs the arrival time")
         return float(now)

@@ -5,7 +5,7 @@ share them)."""
 from __future__ import annotations
 
 import time
-from typing import Callable, Optional
+from typing import Callable
 
 from .. import _core
 from ..safety.kernel import kernel_params, load_kernel
@@ -21,7 +21,7 @@ from .trainer import OnlineTrainer
 __all__ = ["car_vehicle_params", "car_supervisor", "make_trainer"]
 
 
-def car_vehicle_params(overrides: Optional[dict] = None):
+def car_vehicle_params(overrides: dict | None = None):
     """The vehicle model the supervisor assumes on a real car: f1tenth_gym's parameters with the
     authors' conservative car values (μ 0.523, m 3.47 kg, a_max 8.5 m/s²), then ``overrides``."""
     return params_from_dict({**CAR_MODEL, **(overrides or {})})
@@ -50,7 +50,7 @@ def car_supervisor(track_map, *, profile: str = "robust", vehicle=None, kernel=N
     return make_supervisor(track_map, k, supervisor_params=params)
 
 
-def make_trainer(agent, supervisor, track_map, config: Optional[OnlineConfig] = None, *, vehicle=None,
+def make_trainer(agent, supervisor, track_map, config: OnlineConfig | None = None, *, vehicle=None,
                  buffer=None, predict: bool = True, clock: Callable[[], float] = time.perf_counter) -> OnlineTrainer:
     """An :class:`OnlineTrainer` whose state estimator rolls late poses forward (``predict``) with
     ``vehicle`` (default :func:`car_vehicle_params`: the model the car supervisor's kernel uses)."""

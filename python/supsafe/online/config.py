@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Optional
 
 from ..errors import SupsafeError
 from ..validation import non_negative_float, non_negative_int, positive_float, positive_int
@@ -62,12 +61,12 @@ class OnlineConfig:
     """False: drive only (no transitions, no updates, no exploration)."""
     explore: bool = True
     """Add the agent's exploration noise while training."""
-    learning_starts: Optional[int] = None
+    learning_starts: int | None = None
     """Steps with uniformly random actions before the policy acts (None: the agent's
     ``TD3Config.learning_starts``)."""
     update_margin_s: float = 0.003
     """:meth:`OnlineTrainer.train_until` stops this long before its end time."""
-    worker_switch_interval_s: Optional[float] = 0.0005
+    worker_switch_interval_s: float | None = 0.0005
     """While the background worker runs, ``sys.setswitchinterval`` is set to this (None: leave
     it): how long the worker may hold the GIL when a tick wants it."""
     log_capacity: int = 65536
@@ -75,7 +74,7 @@ class OnlineConfig:
     10 Hz). They live in preallocated arrays, so a long run neither grows its memory nor gives the
     garbage collector more objects to scan; counters cover the whole run."""
 
-    def validate(self) -> "OnlineConfig":
+    def validate(self) -> OnlineConfig:
         if self.schedule not in SCHEDULES:
             raise SupsafeError(f"unknown schedule {self.schedule!r} (expected one of: {', '.join(SCHEDULES)})")
         for name in ("period_s", "deadline_s", "watchdog_s", "max_steer", "stop_speed", "update_margin_s"):
@@ -89,7 +88,8 @@ class OnlineConfig:
         if self.worker_switch_interval_s is not None:
             positive_float("OnlineConfig.worker_switch_interval_s", self.worker_switch_interval_s)
         if self.deadline_s >= self.period_s:
-            raise SupsafeError(f"OnlineConfig.deadline_s ({self.deadline_s}) must be shorter than period_s ({self.period_s})")
+            raise SupsafeError(
+                f"OnlineConfig.deadline_s ({self.deadline_s}) must be shorter than period_s ({self.period_s})")
         return self
 
     def to_dict(self) -> dict:

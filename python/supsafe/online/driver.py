@@ -23,7 +23,7 @@ from __future__ import annotations
 import gc
 import math
 import time
-from typing import Callable, Optional
+from typing import Callable
 
 import numpy as np
 
@@ -35,9 +35,9 @@ from .trainer import OnlineTrainer
 from .tuning import GC_MODES, AppliedTuning, LoopTuning, collect_after_tick
 
 # The recording and tuning names stay importable from here (their home until the split).
-__all__ = ["MODES", "GC_MODES", "LoopTuning", "collect_after_tick", "RealtimeDriver", "SimulatedClock", "save_recording",
-           "load_recording", "RECORDING_COLUMNS", "TIMING_COLUMNS", "LATE_CAUSES", "lateness", "export_driver_bundle",
-           "write_columns"]
+__all__ = ["MODES", "GC_MODES", "LoopTuning", "collect_after_tick", "RealtimeDriver", "SimulatedClock",
+           "save_recording", "load_recording", "RECORDING_COLUMNS", "TIMING_COLUMNS", "LATE_CAUSES", "lateness",
+           "export_driver_bundle", "write_columns"]
 
 #: How training runs between ticks: a worker thread, time-sliced in the control loop, or a child process.
 MODES = ("thread", "interleaved", "process")
@@ -93,8 +93,8 @@ class RealtimeDriver:
     when it is a :class:`SimulatedClock`. ``tuning``: see :class:`LoopTuning` (default: its
     defaults; on a simulated clock only its collector mode applies — nothing waits there)."""
 
-    def __init__(self, env, bridge, *, mode: str = "thread", sleep: Optional[Callable[[float], None]] = None,
-                 jitter_seed: int = 0, tuning: Optional[LoopTuning] = None) -> None:
+    def __init__(self, env, bridge, *, mode: str = "thread", sleep: Callable[[float], None] | None = None,
+                 jitter_seed: int = 0, tuning: LoopTuning | None = None) -> None:
         if mode not in MODES:
             raise SupsafeError(f"mode must be one of {MODES}, got {mode!r}")
         if not hasattr(env, "advance") or not hasattr(env, "laser_scan") or not hasattr(env, "odometry"):
@@ -117,8 +117,8 @@ class RealtimeDriver:
         self._trajectory = Ring(cap, 7)  # time, x, y, yaw, speed, steer (true state), collided
         self._timing = Ring(cap, len(TIMING_COLUMNS))
 
-    def run(self, *, laps: Optional[float] = None, seconds: Optional[float] = None,
-            max_ticks: Optional[int] = None, on_tick: Optional[Callable[[int, object], None]] = None) -> dict:
+    def run(self, *, laps: float | None = None, seconds: float | None = None,
+            max_ticks: int | None = None, on_tick: Callable[[int, object], None] | None = None) -> dict:
         """Drive until ``laps`` laps were driven (progress along the centerline), ``seconds`` of
         wall time passed, ``max_ticks`` ticks ran, or the car crashed. Returns the trainer's
         summary plus ``wall_s``, ``laps``, ``progress_m``, ``crashed``, ``overruns`` (ticks more than
@@ -264,7 +264,8 @@ class RealtimeDriver:
 def lateness(timing: np.ndarray, deadline_s: float) -> dict:
     """Where the latency of ``timing``'s ticks ([ticks, TIMING_COLUMNS]) arose, in milliseconds:
     ``late_wake_*`` how late the wait returned (the platform: the loop's thread was not running when
-    its time came), ``latency_less_late_wake_p99_ms`` (the latency without that lateness), ``training_overrun_*`` (interleaved: ticks an update ran into), ``collect_*``
+    its time came), ``latency_less_late_wake_p99_ms`` (the latency without that lateness),
+    ``training_overrun_*`` (interleaved: ticks an update ran into), ``collect_*``
     (the loop's own collections, outside ticks), and ``late_causes``: for each tick later than
     ``deadline_s``, its largest share of the latency (:data:`LATE_CAUSES`). Empty for no ticks."""
     T = np.asarray(timing, dtype=np.float64).reshape(-1, len(TIMING_COLUMNS))

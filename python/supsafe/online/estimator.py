@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import collections
 import math
-from typing import Optional
 
 import numpy as np
 
@@ -38,15 +37,15 @@ class StateEstimator:
         # (time, steer command, speed command), oldest first; the first entry's steer is taken as
         # the steering angle at its time (the integration's initial condition).
         self._commands: collections.deque = collections.deque()
-        self._meas: Optional[np.ndarray] = None  # state at the stamp
+        self._meas: np.ndarray | None = None  # state at the stamp
         self._stamp = -math.inf
-        self._prev_pose: Optional[tuple] = None   # (stamp, x, y) for speed from pose differences
+        self._prev_pose: tuple | None = None   # (stamp, x, y) for speed from pose differences
         self._speed_estimate = 0.0
 
     # ---- inputs ----------------------------------------------------------------------------
-    def observe(self, x: float, y: float, yaw: float, stamp: float, speed: Optional[float] = None,
-                yaw_rate: Optional[float] = None, slip: Optional[float] = None,
-                steer: Optional[float] = None) -> None:
+    def observe(self, x: float, y: float, yaw: float, stamp: float, speed: float | None = None,
+                yaw_rate: float | None = None, slip: float | None = None,
+                steer: float | None = None) -> None:
         """A pose measurement taken at ``stamp``. Non-finite values raise and change nothing."""
         vals = [x, y, yaw, stamp] + [v for v in (speed, yaw_rate, slip, steer) if v is not None]
         if not all(math.isfinite(float(v)) for v in vals):

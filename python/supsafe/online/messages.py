@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from types import SimpleNamespace
-from typing import Any, Callable, Optional
+from typing import Any, Callable
 
 import numpy as np
 
@@ -169,7 +169,7 @@ def scan_to_observation(msg: Any, beams: int = 20, fov: float = 4.7, range_scale
 
 
 def make_laser_scan(ranges, angle_min: float, angle_increment: float, range_min: float, range_max: float,
-                    stamp: float, frame_id: str = "laser", msg_type: Optional[Callable[[], Any]] = None) -> Any:
+                    stamp: float, frame_id: str = "laser", msg_type: Callable[[], Any] | None = None) -> Any:
     """A LaserScan (``msg_type()`` when given, e.g. ``sensor_msgs.msg.LaserScan``; else a plain
     object with the same fields)."""
     msg = msg_type() if msg_type is not None else SimpleNamespace(
@@ -221,7 +221,7 @@ def odometry_to_pose(msg: Any) -> dict:
 
 def make_odometry(x: float, y: float, yaw: float, stamp: float, vx: float = 0.0, vy: float = 0.0,
                   yaw_rate: float = 0.0, frame_id: str = "map", child_frame_id: str = "base_link",
-                  msg_type: Optional[Callable[[], Any]] = None) -> Any:
+                  msg_type: Callable[[], Any] | None = None) -> Any:
     """An Odometry (``msg_type()`` when given; else a plain object with the same fields)."""
     if msg_type is not None:
         msg = msg_type()
@@ -255,7 +255,7 @@ def make_odometry(x: float, y: float, yaw: float, stamp: float, vx: float = 0.0,
 
 
 def make_drive(steer: float, speed: float, stamp: float, frame_id: str = "base_link",
-               msg_type: Optional[Callable[[], Any]] = None) -> Any:
+               msg_type: Callable[[], Any] | None = None) -> Any:
     """An AckermannDriveStamped with ``drive.steering_angle`` and ``drive.speed`` set (the rates
     and acceleration 0: the car's controllers' defaults)."""
     steer, speed = float(steer), float(speed)

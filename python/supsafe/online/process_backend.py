@@ -81,13 +81,17 @@ class ProcessBackend:
         n_par = int(agent.actor.data.numel())
         self._shm = [shared_memory.SharedMemory(create=True, size=max(1, size)) for size in
                      (_RING_ROWS * self._width * 4, n_par * 4, 8 * 8)]
-        self._ring = np.ndarray((_RING_ROWS, self._width), np.float32, buffer=self._shm[0].buf)
-        self._par = np.ndarray((n_par,), np.float32, buffer=self._shm[1].buf)
-        self._ctr = np.ndarray((8,), np.int64, buffer=self._shm[2].buf)
-        self._ctr[:] = 0
-        self._par[:] = agent.actor.data.detach().cpu().numpy()
-        self.actor = ActorView(self._par, self._ctr, [agent.obs_dim, *agent.config.hidden_sizes, agent.act_dim],
-                                agent.config.exploration_noise, agent.config.seed)
+        # Views of the shared memory; stop() drops them (None) before it unmaps the memory.
+        ring = np.ndarray((_RING_ROWS, self._width), np.float32, buffer=self._shm[0].buf)
+        par = np.ndarray((n_par,), np.float32, buffer=self._shm[1].buf)
+        ctr = np.ndarray((8,), np.int64, buffer=self._shm[2].buf)
+        ctr[:] = 0
+        par[:] = agent.actor.data.detach().cpu().numpy()
+        self._ring: np.ndarray | None = ring
+        self._par: np.ndarray | None = par
+        self._ctr: np.ndarray | None = ctr
+        self.actor = ActorView(par, ctr, [agent.obs_dim, *agent.config.hidden_sizes, agent.act_dim],
+                               agent.config.exploration_noise, agent.config.seed)
         ctx = mp.get_context("spawn")
         self._wake = ctx.Event()
         self._conn, child = ctx.Pipe()
@@ -107,28 +111,36 @@ class ProcessBackend:
         self._final = (0, 0, 0)
 
     # control-process side ------------------------------------------------------------------
+    def _counters(self) -> np.ndarray:
+        if self._ctr is None:
+            raise SupsafeError("the online trainer's process was stopped")
+        return self._ctr
+
     def push(self, obs, action, reward, next_obs, terminated) -> bool:
-        w = int(self._ctr[_C_WRITTEN])
-        if w - int(self._ctr[_C_STORED]) >= _RING_ROWS:
+        ctr, ring = self._counters(), self._ring
+        assert ring is not None  # released only with the counters
+        w = int(ctr[_C_WRITTEN])
+        if w - int(ctr[_C_STORED]) >= _RING_ROWS:
             return False  # the trainer is more than _RING_ROWS transitions behind: it is not running
-        row = self._ring[w % _RING_ROWS]
+        row = ring[w % _RING_ROWS]
         L = self._layout
         row[L.obs] = obs
         row[L.action] = action
         row[L.reward] = reward
         row[L.next_obs] = next_obs
         row[L.terminated] = float(terminated)
-        self._ctr[_C_WRITTEN] = w + 1  # after the row: the trainer reads only complete rows
+        ctr[_C_WRITTEN] = w + 1  # after the row: the trainer reads only complete rows
         return True
 
     def grant(self, n: int, cap: bool) -> None:
-        g = int(self._ctr[_C_GRANTED]) + n
+        ctr = self._counters()
+        g = int(ctr[_C_GRANTED]) + n
         if cap:
-            done = int(self._ctr[_C_DONE])
+            done = int(ctr[_C_DONE])
             if g - done > self._limit:
                 self.dropped += g - done - self._limit
                 g = done + self._limit
-        self._ctr[_C_GRANTED] = g
+        ctr[_C_GRANTED] = g
         self._wake.set()
 
     def pending(self) -> int:
@@ -147,11 +159,14 @@ class ProcessBackend:
         return self.dropped + (int(self._ctr[_C_DROPPED]) if self._ctr is not None else self._final[2])
 
     def alive(self) -> bool:
-        return self._proc.is_alive() and not self._ctr[_C_ERROR]
+        return self._proc.is_alive() and not self._counters()[_C_ERROR]
 
     @property
     def pid(self) -> int:
-        return self._proc.pid
+        pid = self._proc.pid
+        if pid is None:  # only before start(), which the constructor calls
+            raise SupsafeError("the online trainer's process has not started")
+        return pid
 
     def checkpoint(self, path, extra: dict, wait: bool) -> None:
         self._conn.send(("checkpoint", str(path), extra))
@@ -170,8 +185,9 @@ class ProcessBackend:
     def stop(self, agent, buffer) -> dict:
         """Stop the child after it stored every transition; its agent and buffer replace ``agent``'s
         and ``buffer``'s state. Returns the last update's losses."""
+        ctr = self._counters()
         try:
-            self._ctr[_C_STOP] = 1
+            ctr[_C_STOP] = 1
             self._wake.set()
             while True:  # checkpoint acknowledgements may still be queued before the final state
                 if not self._conn.poll(120.0):
@@ -190,10 +206,11 @@ class ProcessBackend:
                 self._proc.kill()
             self._conn.close()
             # Keep the final counts, then drop every view of the shared memory before unmapping it.
-            self.dropped += max(0, int(self._ctr[_C_GRANTED]) - int(self._ctr[_C_DONE]))  # granted, never run
-            self._final = (int(self._ctr[_C_DONE]), int(self._ctr[_C_STORED]), int(self._ctr[_C_DROPPED]))
+            self.dropped += max(0, int(ctr[_C_GRANTED]) - int(ctr[_C_DONE]))  # granted, never run
+            self._final = (int(ctr[_C_DONE]), int(ctr[_C_STORED]), int(ctr[_C_DROPPED]))
+            del ctr
             self._ring = self._par = self._ctr = None
-            self.actor = None
+            del self.actor  # its copies of the views too
             for s in self._shm:
                 s.close()
                 s.unlink()

@@ -8,7 +8,6 @@ import csv
 import json
 import shutil
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import yaml
@@ -79,7 +78,7 @@ def load_recording(path) -> dict:
     return out
 
 
-def export_driver_bundle(track_map, out_dir, *, kernel=None, step_log: Optional[dict] = None) -> dict:
+def export_driver_bundle(track_map, out_dir, *, kernel=None, step_log: dict | None = None) -> dict:
     """Write what a C++ driver (``examples/cpp/kernel_driver.cpp``, ``supsafe/map_io.hpp``) loads:
     ``<name>.pgm`` (the map image as stored, 8-bit P5) with ``<name>.yaml`` naming it (the other keys
     as in the map's own yaml), ``<name>_centerline.csv``, ``<name>.grid.json`` (the grid's size,

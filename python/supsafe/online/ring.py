@@ -14,8 +14,8 @@ class Ring:
 
     def __init__(self, capacity: int, width: int, obs_dim: int = 0) -> None:
         self.capacity = int(capacity)
-        self.rows = np.empty((self.capacity, int(width)), dtype=np.float64)
-        self.obs = np.empty((self.capacity, int(obs_dim)), dtype=np.float32) if obs_dim else None
+        self.rows: np.ndarray = np.empty((self.capacity, int(width)), dtype=np.float64)
+        self.obs: np.ndarray | None = np.empty((self.capacity, int(obs_dim)), dtype=np.float32) if obs_dim else None
         self.count = 0  #: rows written over the whole run
 
     def next_index(self) -> int:
@@ -37,6 +37,8 @@ class Ring:
         return self._order(self.rows)
 
     def ordered_obs(self) -> np.ndarray:
+        if self.obs is None:
+            raise ValueError("this ring keeps no observations (it was made with obs_dim=0)")
         return self._order(self.obs)
 
     def column(self, k: int) -> np.ndarray:

@@ -46,7 +46,7 @@ import math
 import sys
 import threading
 import time
-from typing import Callable, Optional
+from typing import Callable
 
 import numpy as np
 
@@ -85,8 +85,8 @@ class OnlineTrainer:
     :meth:`train_until` between ticks. :meth:`summary`, :meth:`tick_log` and :meth:`step_log` report.
     """
 
-    def __init__(self, agent, supervisor, centerline, config: Optional[OnlineConfig] = None, *, buffer=None,
-                 estimator: Optional[StateEstimator] = None, clock: Callable[[], float] = time.perf_counter,
+    def __init__(self, agent, supervisor, centerline, config: OnlineConfig | None = None, *, buffer=None,
+                 estimator: StateEstimator | None = None, clock: Callable[[], float] = time.perf_counter,
                  pure_pursuit_params=None) -> None:
         self.config = cfg = (config or OnlineConfig()).validate()
         if agent is None:
@@ -108,21 +108,21 @@ class OnlineTrainer:
         self._obs_dim = int(agent.obs_dim)
 
         # latest inputs
-        self._obs: Optional[np.ndarray] = None
+        self._obs: np.ndarray | None = None
         self._scan_stamp = -math.inf
         # the transition waiting for its next observation: (obs, action, reward, terminated)
-        self._pending: Optional[tuple] = None
+        self._pending: tuple | None = None
         self._queue: collections.deque = collections.deque()
         # training state
         self._lock = threading.Lock()          # credits and counters shared with the worker
         self._update_lock = threading.Lock()   # one update (or checkpoint) at a time
         self._credits = 0
         self._wake = threading.Event()
-        self._thread: Optional[threading.Thread] = None
+        self._thread: threading.Thread | None = None
         self._stopping = False
-        self._old_switch: Optional[float] = None
-        self._worker_error: Optional[BaseException] = None
-        self._checkpoint_request: Optional[tuple] = None
+        self._old_switch: float | None = None
+        self._worker_error: BaseException | None = None
+        self._checkpoint_request: tuple | None = None
         # paper schedule
         self._since_pause = 0
         self._pausing = False
@@ -134,7 +134,7 @@ class OnlineTrainer:
         self._updates = 0
         self._dropped = 0           # updates granted but dropped (backlog cap, or not ready to learn)
         self.lost_transitions = 0   # process mode: the ring was full (the trainer process stalled)
-        self._backend: Optional[ProcessBackend] = None
+        self._backend: ProcessBackend | None = None
         self.interventions = 0
         self.no_safe_action = 0
         self.missed_deadlines = 0
@@ -178,11 +178,12 @@ class OnlineTrainer:
         """A full 7-D state measured at ``stamp`` (a simulator's true state, or a state estimator's)."""
         s = np.asarray(state, dtype=np.float64).reshape(-1)
         if s.shape != (7,):
-            raise SupsafeError(f"state must have 7 values [x, y, steer, speed, yaw, yaw_rate, slip], got {np.shape(state)}")
+            raise SupsafeError(
+                f"state must have 7 values [x, y, steer, speed, yaw, yaw_rate, slip], got {np.shape(state)}")
         self.estimator.observe(s[0], s[1], s[4], stamp, speed=s[3], yaw_rate=s[5], slip=s[6], steer=s[2])
 
     # ---- the tick --------------------------------------------------------------------------
-    def tick(self, now: Optional[float] = None, started: Optional[float] = None) -> Command:
+    def tick(self, now: float | None = None, started: float | None = None) -> Command:
         """One control period: the command to send now. ``now``: the time base of the stamps
         (default: ``clock()``); ``started``: when the tick began on ``clock`` (default: now on
         ``clock``; a scheduler passes the tick's scheduled time so that waking up late counts)."""
@@ -299,7 +300,8 @@ class OnlineTrainer:
         row = ring.rows[i]
         row[:8] = (k, now, agent_steer, steer, speed, intervened, reward, pending_before)
         row[8:] = state
-        ring.obs[i] = obs
+        if ring.obs is not None:  # always: the step ring is made with the agent's obs_dim
+            ring.obs[i] = obs
         return self._finish(cmd, c0, now, state)
 
     def _finish(self, cmd: Command, c0: float, now: float, state) -> Command:
@@ -339,14 +341,17 @@ class OnlineTrainer:
         self._wake.set()
 
     def _drain(self) -> None:
-        q = self._queue
+        q, buffer = self._queue, self.buffer
+        if buffer is None:  # not training (config.train off): nothing is ever queued
+            return
         while q:
             o, a, r, o2, term = q.popleft()
-            self.buffer.add(o, a, r, o2, term)
+            buffer.add(o, a, r, o2, term)
             self._stored += 1
 
     def _ready(self) -> bool:
-        return len(self.buffer) > 0 and self._stored >= max(self._learning_starts, 1)
+        buffer = self.buffer
+        return buffer is not None and len(buffer) > 0 and self._stored >= max(self._learning_starts, 1)
 
     def _update_once(self) -> bool:
         """Drain the queue and run one update if one is granted; False when there was none to run."""
@@ -496,7 +501,7 @@ class OnlineTrainer:
             raise SupsafeError(f"the online trainer's worker failed: {type(exc).__name__}: {exc}") from exc
 
     # ---- checkpoints -----------------------------------------------------------------------
-    def checkpoint(self, path, extra: Optional[dict] = None, wait: bool = True) -> None:
+    def checkpoint(self, path, extra: dict | None = None, wait: bool = True) -> None:
         """Save the agent and replay buffer (:meth:`supsafe.rl.td3.TD3.save`). With a
         worker running the save happens between its updates; ``wait`` blocks until it is written
         (never call that from a tick). Without a worker it is written now."""
@@ -549,12 +554,14 @@ class OnlineTrainer:
 
         if n:
             src = ring.column(C("source"))
-            driving = int(np.isin(src, [COMMAND_SOURCES.index(s) for s in ("agent", "intervened", "no_safe_action")]).sum())
+            driving_sources = [COMMAND_SOURCES.index(s) for s in ("agent", "intervened", "no_safe_action")]
+            driving = int(np.isin(src, driving_sources).sum())
             gc_s = ring.column(C("gc_s"))
         else:
             driving, gc_s = 0, np.zeros(0)
         if ring.count > n:  # older ticks were dropped from the records: rate from the kept ones
-            upt = (float(ring.column(C("updates")).max() - ring.column(C("updates")).min()) / driving) if driving else 0.0
+            kept_updates = ring.column(C("updates"))
+            upt = (float(kept_updates.max() - kept_updates.min()) / driving) if driving else 0.0
         else:
             upt = self.updates / driving if driving else 0.0
         return {

@@ -10,7 +10,6 @@ import gc
 import math
 import os
 from dataclasses import asdict, dataclass
-from typing import Optional
 
 from ..errors import SupsafeError
 
@@ -33,18 +32,18 @@ class LoopTuning:
     late (in a virtual machine especially)."""
     gc: str = "manual"
     """See :data:`GC_MODES`."""
-    priority: Optional[int] = 50
+    priority: int | None = 50
     """SCHED_FIFO priority (1-99) of the tick thread while the loop runs (needs root or
     CAP_SYS_NICE); None leaves the scheduling policy alone."""
     lock_memory: bool = True
     """``mlockall(MCL_CURRENT | MCL_FUTURE)`` while the loop runs: no page fault in a tick."""
-    tick_cpu: Optional[int] = None
+    tick_cpu: int | None = None
     """Pin the tick thread to this CPU, and the trainer (worker thread or child process) to the
     others; None: no pinning."""
     trainer_nice: int = 10
     """Niceness of the trainer's worker thread or child process: the tick wins the CPU."""
 
-    def validate(self) -> "LoopTuning":
+    def validate(self) -> LoopTuning:
         if not (isinstance(self.spin_s, (int, float)) and not isinstance(self.spin_s, bool)
                 and math.isfinite(self.spin_s) and 0.0 <= self.spin_s <= 0.05):
             raise SupsafeError(f"LoopTuning.spin_s must be in [0, 0.05] s, got {self.spin_s!r}")
@@ -56,12 +55,13 @@ class LoopTuning:
         if self.tick_cpu is not None and (isinstance(self.tick_cpu, bool) or not isinstance(self.tick_cpu, int)
                                           or self.tick_cpu < 0):
             raise SupsafeError(f"LoopTuning.tick_cpu must be None or a CPU number, got {self.tick_cpu!r}")
-        if isinstance(self.trainer_nice, bool) or not isinstance(self.trainer_nice, int) or not 0 <= self.trainer_nice <= 19:
+        nice = self.trainer_nice
+        if isinstance(nice, bool) or not isinstance(nice, int) or not 0 <= nice <= 19:
             raise SupsafeError(f"LoopTuning.trainer_nice must be an integer in [0, 19], got {self.trainer_nice!r}")
         return self
 
     @classmethod
-    def plain(cls, **overrides) -> "LoopTuning":
+    def plain(cls, **overrides) -> LoopTuning:
         """Nothing asked of the system: Python's collector, normal priority, no locking or
         pinning, the wait spinning its last 0.5 ms (the driver's behaviour before tuning existed)."""
         return cls(**{"spin_s": 0.0005, "gc": "auto", "priority": None, "lock_memory": False, "tick_cpu": None,
@@ -95,7 +95,7 @@ class AppliedTuning:
         self.applied: dict = {}
         self._undo: list = []
 
-    def __enter__(self) -> "AppliedTuning":
+    def __enter__(self) -> AppliedTuning:
         t, a = self.tuning, self.applied
         if t.gc == "manual":
             was = gc.isenabled()

@@ -121,12 +121,12 @@ def test_dropouts_are_filled_from_neighbours_or_read_as_nothing_seen():
 
 def test_bridge_counts_bad_messages_and_the_watchdog_stops_the_car():
     from supsafe import _core
-    from supsafe.track.maps import load_map
+    from supsafe.online.bridge import MessageBridge
     from supsafe.online.car import make_trainer
     from supsafe.online.config import OnlineConfig
-    from supsafe.online.bridge import MessageBridge
-    from supsafe.safety.kernel import kernel_params
     from supsafe.rl.td3 import TD3, TD3Config
+    from supsafe.safety.kernel import kernel_params
+    from supsafe.track.maps import load_map
 
     track = load_map("lab17")
     kernel = _core.ViabilityKernel.build(track.grid, kernel_params("paper"))
@@ -171,8 +171,8 @@ def test_supsafe_imports_without_rclpy_and_the_cli_says_so():
 
 def test_node_session_builds_runs_and_saves_without_ros(tmp_path, monkeypatch):
     from supsafe.rl.checkpoint import load_checkpoint
-    from supsafe.track.maps import load_map
     from supsafe.ros2.node import DEFAULTS, build_session
+    from supsafe.track.maps import load_map
 
     monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "kernels"))
     t = [0.0]

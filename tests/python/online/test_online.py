@@ -6,16 +6,15 @@ import math
 import numpy as np
 import pytest
 
+from lab17_fixtures import lab17_paper_kernel, lab17_track  # noqa: F401 (fixtures: kernel, track)
 from supsafe import _core
-from supsafe.sim.env import F1TenthEnv
 from supsafe.errors import SupsafeError
 from supsafe.online.car import make_trainer
 from supsafe.online.config import OnlineConfig
 from supsafe.online.estimator import StateEstimator
 from supsafe.online.trainer import OnlineTrainer
 from supsafe.rl.td3 import TD3, TD3Config
-
-from lab17_fixtures import lab17_paper_kernel, lab17_track  # noqa: F401 (fixtures: kernel, track)
+from supsafe.sim.env import F1TenthEnv
 
 
 class FakeClock:

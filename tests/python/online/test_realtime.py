@@ -9,6 +9,7 @@ import os
 import numpy as np
 import pytest
 
+from lab17_fixtures import lab17_paper_kernel, lab17_track  # noqa: F401 (fixtures: kernel, track)
 from supsafe import _core
 from supsafe.errors import SupsafeError
 from supsafe.online.bridge import MessageBridge
@@ -16,10 +17,8 @@ from supsafe.online.config import OnlineConfig
 from supsafe.online.driver import LATE_CAUSES, TIMING_COLUMNS, RealtimeDriver, SimulatedClock, lateness
 from supsafe.online.trainer import OnlineTrainer
 from supsafe.online.tuning import AppliedTuning, LoopTuning
-from supsafe.sim.reality import RealityEnv, RealityProfile
 from supsafe.rl.td3 import TD3, TD3Config
-
-from lab17_fixtures import lab17_paper_kernel, lab17_track  # noqa: F401 (fixtures: kernel, track)
+from supsafe.sim.reality import RealityEnv, RealityProfile
 
 
 def make_driver(kernel, track, mode="interleaved", tuning=None, **cfg):
