@@ -11,12 +11,14 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable
 
 import numpy as np
 
+from ..errors import SupsafeError
 from ..sim.wrappers import snapshot_env
 from .evaluation import Validator
 from .step_log import StepLog
@@ -52,14 +54,14 @@ class RunState:
     obs: np.ndarray  #: the observation the next step acts on
     needs_reset: bool = False  #: the last step ended an episode
     counters: Counters = field(default_factory=Counters)
-    log: Optional[StepLog] = None
-    files: Optional[dict] = None  #: :func:`~supsafe.rl.run_dir.run_files` (None: nothing on disk)
-    out_dir: Optional[Path] = None
+    log: StepLog | None = None
+    files: dict | None = None  #: :func:`~supsafe.rl.run_dir.run_files` (None: nothing on disk)
+    out_dir: Path | None = None
     reward: float = 0.0  #: the latest step's reward
     intervened: bool = False  #: whether the supervisor replaced the latest step's action
-    stats: Optional[dict] = None  #: the losses of the updates run after the latest step (None: none ran)
+    stats: dict | None = None  #: the losses of the updates run after the latest step (None: none ran)
     writer: Any = None  #: a TensorBoard ``SummaryWriter`` (None: off)
-    selection: Optional["AgentSelection"] = None
+    selection: AgentSelection | None = None
     wall_before: float = 0.0  #: wall time of earlier segments of a resumed run
     started: float = field(default_factory=time.perf_counter)
 
@@ -83,7 +85,7 @@ class Callback:
 class CallbackList(Callback):
     """Callbacks called in order (None entries are skipped)."""
 
-    def __init__(self, callbacks: Sequence[Optional[Callback]]) -> None:
+    def __init__(self, callbacks: Sequence[Callback | None]) -> None:
         self.callbacks = [c for c in callbacks if c is not None]
 
     def on_training_start(self, run: RunState) -> None:
@@ -145,7 +147,7 @@ class ProgressBar(Callback):
 
     def __init__(self, enabled: bool, desc: str) -> None:
         self.enabled, self.desc = enabled, desc
-        self._bar: Optional[_Bar] = None
+        self._bar: _Bar | None = None
         self._pending = 0
 
     def on_training_start(self, run: RunState) -> None:
@@ -154,7 +156,7 @@ class ProgressBar(Callback):
     def on_step(self, run: RunState, t: int, info: dict) -> None:
         c = run.counters
         self._pending += 1
-        if self._pending >= 50 or c.step == run.config.steps:
+        if self._bar is not None and (self._pending >= 50 or c.step == run.config.steps):
             self._bar.update(self._pending, crashes=c.crashes, interventions=c.interventions)
             self._pending = 0
 
@@ -244,7 +246,7 @@ class AgentSelection(Callback):
         for which in ("online", "target"):
             params = agent.actor_params(which)
             policy = agent.with_actor(params)
-            entry = {"step": int(step), "actor": which, **self.validator.score(lambda o, p=policy: p.act(o))}
+            entry = {"step": int(step), "actor": which, **self.validator.score(policy.act)}
             entries.append(entry)
             self.history.append(entry)
             if self.best is None or self.key(entry) > self.key(self.best):
@@ -294,6 +296,8 @@ class Checkpointing(Callback):
 
     @staticmethod
     def save(run: RunState) -> None:
+        if run.files is None:
+            raise SupsafeError("a run without an output directory has no checkpoint to write")
         run.update_wall()
         log_bytes = run.log.flush() if run.log is not None else 0
         extra = {

@@ -19,7 +19,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Callable
 
 import numpy as np
 
@@ -46,18 +46,18 @@ class EvalConfig:
     """Test laps to drive."""
     with_supervisor: bool = False
     """Keep the supervisor on (the paper removes it for testing)."""
-    time_limit_s: Optional[float] = None
+    time_limit_s: float | None = None
     """Time limit of one lap [s]; None: 3x the centerline length at the driving speed."""
     spread_starts: bool = True
     """Start lap k at arc length k·L/laps (True) or every lap at the map's start pose (False)."""
-    start_s: Optional[tuple] = None
+    start_s: tuple | None = None
     """Arc lengths [m] of the lap starts, one lap each (overrides ``laps`` and ``spread_starts``):
     the validation laps of a training run start at places the test laps do not."""
     lap_fraction: float = 1.0
     """Fraction of the centerline a lap must cover to count as completed (1: a full lap; the
     validation laps of agent selection drive shorter ones from more starts)."""
 
-    def validate(self) -> "EvalConfig":
+    def validate(self) -> EvalConfig:
         if self.start_s is not None:
             s = np.asarray(self.start_s, dtype=np.float64).reshape(-1) if len(self.start_s) else np.zeros(0)
             if s.size == 0 or not np.isfinite(s).all():
@@ -258,7 +258,7 @@ class Validator:
     full lap's limit (scaled by ``lap_fraction``; None: 3x the lap's length at the driving speed)."""
 
     def __init__(self, env, track_map, supervisor=None, laps: int = 20, seed: int = 0,
-                 time_limit_s: Optional[float] = None, lap_fraction: float = 0.25) -> None:
+                 time_limit_s: float | None = None, lap_fraction: float = 0.25) -> None:
         positive_int("validation laps", laps)
         if track_map.centerline is None:
             raise SupsafeError(f"map '{track_map.name}' has no centerline: validation laps need one; "
@@ -304,7 +304,8 @@ def save_laps(path, laps: list[LapResult]) -> Path:
     arrays["completed"] = np.array([lap.completed for lap in laps])
     arrays["crashed"] = np.array([lap.crashed for lap in laps])
     arrays["time_s"] = np.array([lap.time_s for lap in laps])
-    np.savez_compressed(path, **arrays)
+    # numpy's stub lets **kwds fill the keyword allow_pickle: bool (numpy >= 2 only; our floor is 1.22).
+    np.savez_compressed(path, **arrays)  # type: ignore[arg-type]
     return path
 
 
@@ -381,7 +382,7 @@ def evaluate_run(
     finally:
         env.close()
     out_path = None
-    if write and run.is_dir():
+    if write and config is not None:  # a run directory (its config was loaded): write beside it
         same_map = map_name is None or map_name == config.map
         suffix = (("-last" if last else "") + ("" if same_map else f"-{track_map.name}")
                   + ("-supervised" if with_supervisor else ""))

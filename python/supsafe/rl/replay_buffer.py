@@ -58,7 +58,7 @@ class RowLayout:
     width: int
 
     @staticmethod
-    def of(obs_dim: int, act_dim: int) -> "RowLayout":
+    def of(obs_dim: int, act_dim: int) -> RowLayout:
         o, a = obs_dim, act_dim
         return RowLayout(
             obs=slice(0, o),
@@ -221,7 +221,7 @@ class ReplayBuffer:
         self._size, self._ptr, self._rng = size, ptr, rng
 
     @classmethod
-    def from_state_dict(cls, state: dict) -> "ReplayBuffer":
+    def from_state_dict(cls, state: dict) -> ReplayBuffer:
         if not isinstance(state, dict) or state.get("format") != _FORMAT:
             raise SupsafeError("replay buffer: not a supsafe replay-buffer state")
         buf = cls(state["obs_dim"], state["act_dim"], state["capacity"])
@@ -239,7 +239,7 @@ class ReplayBuffer:
         tmp.replace(path)
 
     @classmethod
-    def load(cls, path: str | Path) -> "ReplayBuffer":
+    def load(cls, path: str | Path) -> ReplayBuffer:
         import ast
 
         path = Path(path)

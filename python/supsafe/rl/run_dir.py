@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional
 
 from ..errors import SupsafeError
 from ..output_dir import prepare_output_dir
@@ -63,7 +62,7 @@ def load_run_config(out_dir: str | Path) -> TrainConfig:
     return TrainConfig.from_dict(values)
 
 
-def prepare_run_dir(config: TrainConfig, resume: bool, force: bool) -> Optional[Path]:
+def prepare_run_dir(config: TrainConfig, resume: bool, force: bool) -> Path | None:
     """The run directory of ``config`` ready for training (None when the run keeps nothing on disk):
     with ``resume``, an existing run started with the same settings; else an empty (or, with
     ``force``, cleared) folder."""

@@ -34,9 +34,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -108,11 +109,11 @@ class TD3Config:
     are zero either way for learning; results stay deterministic."""
 
     @classmethod
-    def car(cls, **overrides: Any) -> "TD3Config":
+    def car(cls, **overrides: Any) -> TD3Config:
         """The paper's on-car settings (batch 40)."""
         return cls(**{"batch_size": 40, **overrides})
 
-    def validate(self) -> "TD3Config":
+    def validate(self) -> TD3Config:
         """Raise :class:`SupsafeError` naming the first invalid field; return self."""
 
         def bad(name: str, why: str) -> SupsafeError:
@@ -165,7 +166,7 @@ class TD3Config:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, values: dict) -> "TD3Config":
+    def from_dict(cls, values: dict) -> TD3Config:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(values) - names
         if unknown:
@@ -208,7 +209,7 @@ class _FlatNet:
     def __init__(self, sizes: Sequence[int], twin: bool, device: torch.device) -> None:
         self.sizes = tuple(sizes)
         self.twin = twin
-        shapes = []
+        shapes: list[tuple[int, ...]] = []
         for n_in, n_out in zip(sizes[:-1], sizes[1:]):
             if twin:
                 shapes += [(_TWIN, n_in, n_out), (_TWIN, 1, n_out)]
@@ -260,9 +261,10 @@ class _FlatAdam:
     def step(self) -> None:
         self.step_count += 1
         g, p = self.net.grad, self.net.data
-        if self.use_fused:
+        fused = self._fused
+        if self.use_fused and fused is not None:  # use_fused: off by choice, or no kernel in this torch
             self._step_t.fill_(self.step_count)  # the kernel reads the step, the caller counts
-            self._fused(
+            fused(
                 [p], [g], [self.exp_avg], [self.exp_avg_sq], [], [self._step_t],
                 lr=self.lr, beta1=self.beta1, beta2=self.beta2, weight_decay=0.0, eps=self.eps,
                 amsgrad=False, maximize=False,
@@ -341,9 +343,9 @@ class _Pass:
 
     def forward(self) -> torch.Tensor:
         h, last = self.x, len(self.W) - 1
-        for l in range(last + 1):
-            out = self.affine(self.b[l], h, self.W[l], out=self.outs[l])
-            if l < last:
+        for layer in range(last + 1):
+            out = self.affine(self.b[layer], h, self.W[layer], out=self.outs[layer])
+            if layer < last:
                 torch.relu_(out)
             h = out
         if self.tanh_out:
@@ -358,15 +360,15 @@ class _Pass:
             torch.mul(y, y, out=self.g_out)
             g = torch.addcmul(g_out, g_out, self.g_out, value=-1.0, out=self.g_out)
         sum_dim = 1 if self.twin else 0
-        for l in range(len(self.W) - 1, -1, -1):
+        for layer in range(len(self.W) - 1, -1, -1):
             if self.weight_grads is not None:
-                gW, gb = self.weight_grads[l]
-                self.matmul(self.h_prev_t[l], g, out=gW)
+                gW, gb = self.weight_grads[layer]
+                self.matmul(self.h_prev_t[layer], g, out=gW)
                 torch.sum(g, dim=sum_dim, keepdim=self.twin, out=gb)
-            if l > 0:
-                gh = self.g_hidden[l - 1]
-                self.matmul(g, self.W_t[l], out=gh)
-                _relu_backward(gh, self.outs[l - 1], 0.0, grad_input=gh)  # in place: gh[h <= 0] = 0
+            if layer > 0:
+                gh = self.g_hidden[layer - 1]
+                self.matmul(g, self.W_t[layer], out=gh)
+                _relu_backward(gh, self.outs[layer - 1], 0.0, grad_input=gh)  # in place: gh[h <= 0] = 0
                 g = gh
             elif self.W_in_t is not None:
                 return self.matmul(g, self.W_in_t, out=self.g_input)
@@ -376,7 +378,7 @@ class _Pass:
 class _Workspace:
     """Every tensor one update of batch size B needs, allocated once, and the bound passes."""
 
-    def __init__(self, agent: "TD3", B: int) -> None:
+    def __init__(self, agent: TD3, B: int) -> None:
         o, a, dev = agent.obs_dim, agent.act_dim, agent.device
         layout = RowLayout.of(o, a)
         self.size = B
@@ -489,14 +491,14 @@ class TD3:
         last = len(self._infer_layers) - 1
         with self._infer_lock:
             h = x
-            for l, (W, b) in enumerate(self._infer_layers):
+            for layer, (W, b) in enumerate(self._infer_layers):
                 if single:
-                    out = np.matmul(h, W, out=self._infer_bufs[l])
+                    out = np.matmul(h, W, out=self._infer_bufs[layer])
                     out += b
                 else:
                     out = h @ W
                     out += b
-                if l < last:
+                if layer < last:
                     np.maximum(out, 0.0, out=out)
                 h = out
             action = np.tanh(h)  # a new array: the caller may keep it
@@ -646,12 +648,12 @@ class TD3:
         """A standalone ``nn.Sequential`` copy of the actor (for export, e.g. TorchScript/ONNX)."""
         mods: list[torch.nn.Module] = []
         last = len(self.actor.layers) - 1
-        for l, (W, b) in enumerate(self.actor.layers):
+        for layer, (W, b) in enumerate(self.actor.layers):
             lin = torch.nn.Linear(W.shape[0], W.shape[1])
             with torch.no_grad():
                 lin.weight.copy_(W.t())
                 lin.bias.copy_(b)
-            mods += [lin, torch.nn.ReLU() if l < last else torch.nn.Tanh()]
+            mods += [lin, torch.nn.ReLU() if layer < last else torch.nn.Tanh()]
         return torch.nn.Sequential(*mods)
 
     # ------------------------------------------------------------------ deployable policies
@@ -667,7 +669,7 @@ class TD3:
             return self.actor_target.detach().to("cpu", copy=True)
         raise SupsafeError(f"TD3: unknown actor {which!r} (expected one of: {', '.join(self.ACTORS)})")
 
-    def with_actor(self, params: torch.Tensor | str) -> "TD3":
+    def with_actor(self, params: torch.Tensor | str) -> TD3:
         """A copy of this agent whose (online) actor has ``params`` (from :meth:`actor_params`, or
         ``"online"``/``"target"``): the deployable policy of a training snapshot. Critics,
         optimiser state and generators are copied as they are."""
@@ -729,7 +731,8 @@ class TD3:
         for key, n in (("actor", self.actor.data.numel()), ("critic", self.critic.data.numel())):
             for name in (key, f"{key}_target"):
                 if tuple(state[name].shape) != (n,):
-                    raise SupsafeError(f"TD3: checkpoint tensor {name} has shape {tuple(state[name].shape)}, expected ({n},)")
+                    raise SupsafeError(
+                        f"TD3: checkpoint tensor {name} has shape {tuple(state[name].shape)}, expected ({n},)")
         np_rng = np.random.default_rng()
         np_rng.bit_generator.state = state["np_rng"]
         self.actor.data.copy_(state["actor"])
@@ -762,7 +765,7 @@ class TD3:
         return save_state(path, payload, kind=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION)
 
     @classmethod
-    def load(cls, path: str | Path, obs_dim: int | None = None, act_dim: int | None = None, **overrides) -> "TD3":
+    def load(cls, path: str | Path, obs_dim: int | None = None, act_dim: int | None = None, **overrides) -> TD3:
         """The agent of a checkpoint; ``obs_dim``/``act_dim`` given are checked against it.
         ``overrides`` replace run-time config fields (``device``, ``torch_threads``)."""
         payload = load_state(path, kind=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION, what="checkpoint")
@@ -770,7 +773,7 @@ class TD3:
 
     @classmethod
     def from_state_dict(cls, state: dict, obs_dim: int | None = None, act_dim: int | None = None, *,
-                        source: str | Path = "the state", **overrides: Any) -> "TD3":
+                        source: str | Path = "the state", **overrides: Any) -> TD3:
         """A new agent restored from :meth:`state_dict`. ``obs_dim``/``act_dim``, when given (the
         environment's sizes), must match the state's, else :class:`SupsafeError` says which differs
         (naming ``source``, e.g. the checkpoint's path). ``overrides`` replace config fields that do

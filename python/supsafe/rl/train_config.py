@@ -8,7 +8,7 @@ import math
 import os
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any
 
 from ..errors import SupsafeError
 from ..track.maps import DEFAULT_MAP
@@ -58,7 +58,7 @@ class TrainConfig:
     """Environment steps (10 Hz planner periods) to train for."""
     seed: int = 0
     """Seed of the agent, its replay buffer and the environment."""
-    out_dir: Optional[str] = None
+    out_dir: str | None = None
     """Run directory; ``None`` keeps nothing on disk (no log, no checkpoints)."""
     td3: Any = field(default_factory=_td3_default)
     """:class:`~supsafe.rl.td3.TD3Config` (the paper's hyperparameters by default). Its ``seed`` is
@@ -74,13 +74,13 @@ class TrainConfig:
     between steps (see the study's settings)."""
     kernel_profile: str = "robust"
     """Viability-kernel profile of the supervisor: ``"robust"`` (sound) or ``"paper"``."""
-    kernel_cache_dir: Optional[str] = None
+    kernel_cache_dir: str | None = None
     """Where built kernels are cached (default: :func:`supsafe.safety.kernel_cache.default_cache_dir`)."""
     baseline_max_episode_steps: int = 3000
     """Baseline only: an episode is truncated (and the car reset) after this many steps."""
     eval_laps: int = 20
     """Test laps run by ``supsafe evaluate`` / the study after training."""
-    eval_time_limit_s: Optional[float] = None
+    eval_time_limit_s: float | None = None
     """Time limit of one test lap [s]; ``None``: 3x the centerline length at the driving speed."""
     log_format: str = "csv"
     """Per-step log format: ``"csv"`` or ``"jsonl"``."""
@@ -90,7 +90,7 @@ class TrainConfig:
     """Show a progress bar (tqdm when installed, else a line every few seconds)."""
     tensorboard: bool = True
     """Write TensorBoard scalars to ``<out_dir>/tensorboard`` when tensorboard is installed."""
-    exploration_noise_final: Optional[float] = None
+    exploration_noise_final: float | None = None
     """Exploration schedule: the noise's std goes linearly from ``td3.exploration_noise`` (the
     paper's 0.1) at the first step to this value at the last; None keeps it constant (the paper).
     With the sound kernel, noise near its boundary keeps causing interventions late in a run."""
@@ -101,11 +101,11 @@ class TrainConfig:
     """Validation laps each candidate policy drives in a selection round."""
     select_lap_fraction: float = 0.25
     """Length of a validation lap as a fraction of the centerline (short laps from many starts)."""
-    select_with_supervisor: Optional[bool] = None
+    select_with_supervisor: bool | None = None
     """Validation laps with the supervisor on (True) or off (False); None: on for the supervised
     method, off for the baseline."""
 
-    def validate(self) -> "TrainConfig":
+    def validate(self) -> TrainConfig:
         """Raise :class:`SupsafeError` naming the first bad field; return self."""
         from .td3 import TD3Config  # torch, see _td3_default
 
@@ -178,7 +178,7 @@ class TrainConfig:
         return d
 
     @classmethod
-    def from_dict(cls, values: dict) -> "TrainConfig":
+    def from_dict(cls, values: dict) -> TrainConfig:
         from .td3 import TD3Config  # torch, see _td3_default
 
         names = {f.name for f in dataclasses.fields(cls)}

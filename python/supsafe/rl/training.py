@@ -13,19 +13,19 @@ Two update schedules: ``"every_step"`` (one TD3 update after every environment s
 study) and ``"paper"`` (collect ``car_period`` steps, then ``car_period`` updates — the real car stopped
 every 20 steps to train; ``"car"``, its old name, is deprecated).
 
-Agent selection (``select_every`` > 0; off by default, as in the paper, where the agent trained
-last is the result): TD3's actor changes a lot from one update to the next, and a policy that
-drove well a few hundred steps ago can fail a corner after the next updates (measured on MCO, seed
-2: the last actor completed 0 of 20 test laps, the snapshots taken every 500 steps from step 1500
-to 5500 all completed 20 of 20). Every ``select_every`` steps, and at the end, two candidate
-policies drive ``select_laps`` validation laps of ``select_lap_fraction`` of the track
-(:class:`~supsafe.rl.evaluation.Validator`, starts drawn from the seed, not the test laps' starts): the online actor and the target actor (its
-Polyak average, tau = 0.005, i.e. over about the last 200 actor updates). The best-ranked
-candidate of the run is kept: most laps completed alone, then fewest interventions per lap, then
-the longest drive alone, then the latest. The supervised method validates with the supervisor on
-(no crash; an intervention-free lap is exactly the lap the policy drives alone), so the protocol
-runs on a real car too; the baseline validates without it (it trains in simulation, where a crash
-costs nothing).
+Agent selection (``select_every`` > 0; off by default, as in the paper, where the agent trained last
+is the result): TD3's actor changes a lot from one update to the next, and a policy that drove well
+a few hundred steps ago can fail a corner after the next updates (measured on MCO, seed 2: the last
+actor completed 0 of 20 test laps, the snapshots taken every 500 steps from step 1500 to 5500 all
+completed 20 of 20). Every ``select_every`` steps, and at the end, two candidate policies drive
+``select_laps`` validation laps of ``select_lap_fraction`` of the track
+(:class:`~supsafe.rl.evaluation.Validator`, starts drawn from the seed, not the test laps' starts):
+the online actor and the target actor (its Polyak average, tau = 0.005, i.e. over about the last 200
+actor updates). The best-ranked candidate of the run is kept: most laps completed alone, then fewest
+interventions per lap, then the longest drive alone, then the latest. The supervised method
+validates with the supervisor on (no crash; an intervention-free lap is exactly the lap the policy
+drives alone), so the protocol runs on a real car too; the baseline validates without it (it trains
+in simulation, where a crash costs nothing).
 
 A run directory holds ``config.json``, the per-step log (``log.csv`` or ``log.jsonl``: agent action,
 applied action, intervention, reward, pose, ...), ``checkpoint.pt`` (agent, replay buffer, RNG
@@ -33,7 +33,8 @@ states, the environment's state, the selection so far and the log's offset, writ
 ``checkpoint_every`` steps), ``agent.pt`` (the result: the selected agent, or the last one when
 selection is off), ``agent_last.pt`` (the last agent, when selection is on) and ``summary.json``.
 The layout is :mod:`supsafe.rl.run_dir`'s, the log :mod:`supsafe.rl.step_log`'s; progress,
-TensorBoard, selection and checkpoints run as :mod:`supsafe.rl.callbacks`. An interrupted run resumed with ``train(config, resume=True)`` continues from its last checkpoint:
+TensorBoard, selection and checkpoints run as :mod:`supsafe.rl.callbacks`. An interrupted run
+resumed with ``train(config, resume=True)`` continues from its last checkpoint:
 the log is cut back to what that checkpoint had written, so no logged step is lost or duplicated,
 and the continuation (selection included) is the same as an uninterrupted run's.
 """
@@ -44,7 +45,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Callable
 
 import numpy as np
 
@@ -54,15 +55,23 @@ from ..safety.supervisor import make_supervisor
 from ..sim.env import F1TenthEnv
 from ..sim.wrappers import BaselineReward, SupervisorWrapper, restore_env
 from ..track.maps import load_map
-from .callbacks import (AgentSelection, CallbackList, Checkpointing, Counters, ProgressBar, RunState, StepFunction,
-                        TensorboardScalars, tensorboard_writer)
+from .callbacks import (
+    AgentSelection,
+    CallbackList,
+    Checkpointing,
+    Counters,
+    ProgressBar,
+    RunState,
+    StepFunction,
+    TensorboardScalars,
+    tensorboard_writer,
+)
 from .checkpoint import load_checkpoint
 from .evaluation import Validator
 from .run_dir import load_run_config, prepare_run_dir, run_files
 from .step_log import LOG_COLUMNS, StepLog, read_log
 from .td3 import TD3
-from .train_config import (DEFAULT_SELECT_ROUNDS, METHODS, SCHEDULES, SUPERVISED_UPDATE_EVERY, TrainConfig,
-                           select_every)
+from .train_config import DEFAULT_SELECT_ROUNDS, METHODS, SCHEDULES, SUPERVISED_UPDATE_EVERY, TrainConfig, select_every
 
 __all__ = [
     "METHODS",
@@ -93,15 +102,13 @@ def make_training_env(config: TrainConfig, track_map=None, supervisor=None, kern
     # No time limit: a supervised car drives on for the whole run, and the baseline's episodes are
     # truncated by its wrapper.
     env = F1TenthEnv(track_map=track_map, time_limit=None)
-    if config.method == "supervisor":
-        if supervisor is None:
-            supervisor = make_supervisor(
-                track_map, kernel, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir
-            )
-        env = SupervisorWrapper(env, supervisor)
-    else:
-        env = BaselineReward(env, max_episode_steps=config.baseline_max_episode_steps)
-    return env, supervisor
+    if config.method != "supervisor":
+        return BaselineReward(env, max_episode_steps=config.baseline_max_episode_steps), supervisor
+    if supervisor is None:
+        supervisor = make_supervisor(
+            track_map, kernel, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir
+        )
+    return SupervisorWrapper(env, supervisor), supervisor
 
 
 def make_validator(config: TrainConfig, track_map=None, kernel=None):
@@ -190,34 +197,21 @@ def train(
     return _finish_run(run)
 
 
-def _start_run(config: TrainConfig, env, out: Optional[Path], resume: bool,
-               selection: Optional[AgentSelection]) -> RunState:
-    """A new run's state, or the state of the run's last checkpoint when resuming."""
+def _start_run(config: TrainConfig, env, out: Path | None, resume: bool,
+               selection: AgentSelection | None) -> RunState:
+    """A new run's state, or the state of the run's last checkpoint when resuming (``out`` is not
+    None then: :func:`~supsafe.rl.run_dir.prepare_run_dir` refuses to resume without it)."""
     files = run_files(out, config.log_format) if out is not None else None
     obs_dim = int(np.prod(env.observation_space.shape))
     act_dim = int(np.prod(env.action_space.shape))
-    if resume and files["checkpoint"].is_file():
-        ckpt = load_checkpoint(files["checkpoint"], obs_dim=obs_dim, act_dim=act_dim,
-                               torch_threads=config.td3.torch_threads)
-        if ckpt.buffer is None:
-            raise SupsafeError(f"{files['checkpoint']}: checkpoint has no replay buffer; cannot resume")
-        extra = ckpt.extra
-        counters = Counters(**extra["counters"])
-        log = StepLog(files["log"], config.log_format, offset=int(extra["log_bytes"]))
-        env.reset(seed=int(config.seed))  # builds the episode machinery; the state is then restored
-        restore_env(env, extra["env"])
-        if selection is not None and extra.get("selection") is not None:
-            selection.restore(extra["selection"])
-        return RunState(config=config, agent=ckpt.agent, buffer=ckpt.buffer, env=env,
-                        obs=np.asarray(extra["obs"], dtype=np.float32), needs_reset=bool(extra["needs_reset"]),
-                        counters=counters, log=log, files=files, out_dir=out, selection=selection,
-                        writer=_writer(config, out), wall_before=counters.wall_s)
-    if resume and files["log"].is_file():
+    if resume and files is not None and files["checkpoint"].is_file():
+        return _resumed_run(config, env, out, files, selection, obs_dim, act_dim)
+    if resume and files is not None and files["log"].is_file():
         raise SupsafeError(f"{out}: the run has a log but no checkpoint; it cannot be resumed (use --force to restart)")
     agent = TD3(obs_dim, act_dim, config.agent_config())
     buffer = agent.make_buffer(min(config.td3.buffer_size, max(config.steps, 1)))
     log = None
-    if out is not None:
+    if files is not None:
         files["config"].write_text(json.dumps(config.to_dict(), indent=2) + "\n", encoding="utf-8")
         log = StepLog(files["log"], config.log_format)
     obs, _ = env.reset(seed=int(config.seed))
@@ -225,7 +219,27 @@ def _start_run(config: TrainConfig, env, out: Optional[Path], resume: bool,
                     selection=selection, writer=_writer(config, out))
 
 
-def _writer(config: TrainConfig, out: Optional[Path]):
+def _resumed_run(config: TrainConfig, env, out: Path | None, files: dict, selection: AgentSelection | None,
+                 obs_dim: int, act_dim: int) -> RunState:
+    """The state of the run's last checkpoint, ``env`` restored to it and the log cut back to it."""
+    ckpt = load_checkpoint(files["checkpoint"], obs_dim=obs_dim, act_dim=act_dim,
+                           torch_threads=config.td3.torch_threads)
+    if ckpt.buffer is None:
+        raise SupsafeError(f"{files['checkpoint']}: checkpoint has no replay buffer; cannot resume")
+    extra = ckpt.extra
+    counters = Counters(**extra["counters"])
+    log = StepLog(files["log"], config.log_format, offset=int(extra["log_bytes"]))
+    env.reset(seed=int(config.seed))  # builds the episode machinery; the state is then restored
+    restore_env(env, extra["env"])
+    if selection is not None and extra.get("selection") is not None:
+        selection.restore(extra["selection"])
+    return RunState(config=config, agent=ckpt.agent, buffer=ckpt.buffer, env=env,
+                    obs=np.asarray(extra["obs"], dtype=np.float32), needs_reset=bool(extra["needs_reset"]),
+                    counters=counters, log=log, files=files, out_dir=out, selection=selection,
+                    writer=_writer(config, out), wall_before=counters.wall_s)
+
+
+def _writer(config: TrainConfig, out: Path | None):
     if out is None or not config.tensorboard:
         return None
     return tensorboard_writer(run_files(out)["tensorboard"])
@@ -314,13 +328,14 @@ def _finish_run(run: RunState) -> dict:
         summary["selection"] = selection.summary(config)
         if selection.best_params is not None:
             result = agent.with_actor(selection.best_params)
-    if run.out_dir is not None:
+    files, log = run.files, run.log
+    if files is not None and log is not None:  # the run keeps its files (an out_dir was given)
         Checkpointing.save(run)
-        run.log.close()
-        result.save(run.files["agent"], extra={"summary": summary, "config": config.to_dict()})
+        log.close()
+        result.save(files["agent"], extra={"summary": summary, "config": config.to_dict()})
         if selection is not None:
-            agent.save(run.files["agent_last"], extra={"summary": summary, "config": config.to_dict()})
-        run.files["summary"].write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+            agent.save(files["agent_last"], extra={"summary": summary, "config": config.to_dict()})
+        files["summary"].write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     summary["agent"] = result
     summary["last_agent"] = agent
     return summary

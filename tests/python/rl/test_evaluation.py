@@ -5,11 +5,11 @@ import json
 
 import numpy as np
 import pytest
-from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
 from supsafe.rl.evaluation import EvalConfig, LapResult, evaluate_run, run_laps, start_poses, summarise
 from supsafe.rl.td3 import TD3, TD3Config
+from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
 
 
 def _straight(obs):
@@ -128,8 +128,8 @@ def test_pure_pursuit_as_the_agent_completes_laps_on_a_shipped_map():
     pytest.importorskip("supsafe.sim.env")
     from supsafe import _core
     from supsafe.sim.env import F1TenthEnv
-    from supsafe.track.maps import load_map
     from supsafe.sim.wrappers import true_state
+    from supsafe.track.maps import load_map
 
     track = load_map("lab17", require_centerline=True)
     env = F1TenthEnv(track_map=track)

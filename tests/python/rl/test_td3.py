@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from supsafe.rl.checkpoint import load_checkpoint, save_checkpoint
 from supsafe.errors import SupsafeError
+from supsafe.rl.checkpoint import load_checkpoint, save_checkpoint
 from supsafe.rl.replay_buffer import Batch
 from supsafe.rl.td3 import TD3, TD3Config, scale_action, td_target, unscale_action
 
@@ -48,7 +48,7 @@ def _random_batch(n: int, seed: int, terminated=None) -> Batch:
 def _linear_stack(layers, index=None, out_act=None):
     """nn.Sequential from (W [in, out], b [out]) pairs; ``index`` picks one of the twin critics."""
     mods = []
-    for l, (W, b) in enumerate(layers):
+    for layer, (W, b) in enumerate(layers):
         W = W[index] if index is not None else W
         b = b[index].reshape(-1) if index is not None else b
         lin = torch.nn.Linear(W.shape[0], W.shape[1])
@@ -56,7 +56,7 @@ def _linear_stack(layers, index=None, out_act=None):
             lin.weight.copy_(W.t())
             lin.bias.copy_(b)
         mods.append(lin)
-        mods.append(torch.nn.ReLU() if l < len(layers) - 1 else (out_act or torch.nn.Identity()))
+        mods.append(torch.nn.ReLU() if layer < len(layers) - 1 else (out_act or torch.nn.Identity()))
     return torch.nn.Sequential(*mods)
 
 

@@ -6,12 +6,12 @@ import json
 
 import numpy as np
 import pytest
-from train_fakes import FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
 from supsafe.rl.td3 import TD3, TD3Config
 from supsafe.rl.training import LOG_COLUMNS, TrainConfig, load_run_config, read_log, train
 from supsafe.sim.wrappers import BaselineReward, SupervisorWrapper
+from train_fakes import FakeCorridorEnv, FakeSupervisor
 
 SMALL = TD3Config(hidden_sizes=(16, 16), learning_starts=50, batch_size=32)
 
