@@ -1,4 +1,5 @@
-"""Simulation: the vehicle model, the simulator, the gymnasium environments and their wrappers, the emulated reality gap, rendering."""
+"""Simulation: the vehicle model, the simulator, the gymnasium environments and their wrappers, the
+emulated reality gap, rendering."""
 
 import importlib
 import warnings

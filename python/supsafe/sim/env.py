@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any, Optional
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -46,7 +46,7 @@ from .start_state import RESET_OPTIONS, reset_state
 
 __all__ = ["F1TenthEnv", "load_track"]
 
-def load_track(map: Any = None, track_map: Optional[TrackMap] = None) -> TrackMap:
+def load_track(map: Any = None, track_map: TrackMap | None = None) -> TrackMap:
     """The :class:`TrackMap` an environment drives on: ``track_map`` as given, else ``map`` (a
     shipped map's name or a map_server yaml path; default :data:`supsafe.track.maps.DEFAULT_MAP`),
     which must have a centerline."""
@@ -91,9 +91,9 @@ class F1TenthEnv(gym.Env):
         self,
         map: Any = None,
         *,
-        track_map: Optional[TrackMap] = None,
-        render_mode: Optional[str] = None,
-        options: Optional[EnvOptions] = None,
+        track_map: TrackMap | None = None,
+        render_mode: str | None = None,
+        options: EnvOptions | None = None,
         **option_fields: Any,
     ) -> None:
         super().__init__()
@@ -132,7 +132,7 @@ class F1TenthEnv(gym.Env):
 
     # ---- gymnasium API ------------------------------------------------------------------------
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
         """New episode. ``options``: ``pose`` (x, y, yaw), ``speed`` (initial m/s), ``random``
         (bool, overrides random_start), or ``state`` (a full 7-D state) with optional ``pending``
         (the steering FIFO, next applied first)."""
@@ -215,7 +215,8 @@ class F1TenthEnv(gym.Env):
         counts as driving (for a hardware loop feeding back the measured state)."""
         s = np.asarray(state, dtype=np.float64).reshape(-1)
         if s.shape != (7,) or not np.isfinite(s).all():
-            raise SupsafeError(f"state must be 7 finite numbers [x, y, steer, speed, yaw, yaw_rate, slip], got {state!r}")
+            raise SupsafeError(
+                f"state must be 7 finite numbers [x, y, steer, speed, yaw, yaw_rate, slip], got {state!r}")
         self._sim.set_state(0, s, self.pending_steer() if pending is None else pending)
 
     def observation(self) -> np.ndarray:
@@ -288,7 +289,7 @@ class F1TenthEnv(gym.Env):
             flat = a.reshape(-1)
         except (TypeError, ValueError):
             raise SupsafeError(f"action must be an array of shape {self.action_space.shape}, got {action!r}") from None
-        if flat.shape[0] != self.action_space.shape[0]:
+        if (flat.shape[0],) != self.action_space.shape:
             raise SupsafeError(f"action must have shape {self.action_space.shape}, got {np.shape(action)}")
         a0 = float(flat[0])
         if not math.isfinite(a0):

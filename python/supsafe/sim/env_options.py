@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any, Optional
+from typing import Any
 
 from ..errors import SupsafeError
 from ..validation import float_in_range, int_in_range
@@ -32,7 +32,7 @@ class EnvOptions:
     speed_action: bool = False           #: a second action entry in [-1, 1] maps linearly onto speed_range
     speed_range: tuple = (0.5, 4.0)      #: [m/s], with speed_action
     substeps: int = 10                   #: physics steps per env step
-    time_limit: Optional[float] = 100.0  #: truncate after this many simulated seconds (None: never)
+    time_limit: float | None = 100.0  #: truncate after this many simulated seconds (None: never)
     start_pose: Any = None               #: (x, y, yaw); None: the centerline's start facing along it
     random_start: bool = False           #: draw the start along the centerline at each reset
     # The simulator (unused when ``settings`` is given):
@@ -43,7 +43,7 @@ class EnvOptions:
     footprint_margin: float = 0.0        #: [m]
     gym_compat: bool = False             #: f1tenth_gym's TTC rule, collision response and beam-angle table
     num_threads: int = 1                 #: threads over the cars of a vector env (0: all hardware threads)
-    settings: Optional[SimSettings] = None  #: a full SimSettings instead of the simulator options above
+    settings: SimSettings | None = None  #: a full SimSettings instead of the simulator options above
 
     def __post_init__(self) -> None:
         settings = self.sim_settings()
@@ -84,7 +84,7 @@ class EnvOptions:
         return replace(self, **changes)
 
     @classmethod
-    def of(cls, options: Optional[EnvOptions] = None, **fields) -> EnvOptions:
+    def of(cls, options: EnvOptions | None = None, **fields) -> EnvOptions:
         """``options`` with ``fields`` changed (the defaults when ``options`` is None): what an
         environment's constructor does with its ``options=`` and keyword arguments."""
         if options is None:

@@ -34,7 +34,7 @@ from __future__ import annotations
 import collections
 import math
 from dataclasses import asdict, dataclass, replace
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -107,9 +107,10 @@ class RealityProfile:
     @classmethod
     def nominal(cls, **overrides) -> RealityProfile:
         """Every gap off: the nominal simulator's car (f1tenth_gym's parameters)."""
-        values = dict(mu_range=(1.0489, 1.0489), friction_zones=1, mass=3.74, a_max=9.51, extra_steer_delay_steps=0,
-                      servo_offset=0.0, speed_lag_s=0.0, lidar_noise=0.0, lidar_dropout=0.0, pose_noise_xy=0.0,
-                      pose_noise_yaw=0.0, twist_noise=0.0, pose_latency_s=0.0, period_jitter_s=0.0)
+        values: dict[str, Any] = dict(
+            mu_range=(1.0489, 1.0489), friction_zones=1, mass=3.74, a_max=9.51, extra_steer_delay_steps=0,
+            servo_offset=0.0, speed_lag_s=0.0, lidar_noise=0.0, lidar_dropout=0.0, pose_noise_xy=0.0,
+            pose_noise_yaw=0.0, twist_noise=0.0, pose_latency_s=0.0, period_jitter_s=0.0)
         values.update(overrides)
         return cls(**values)
 
@@ -127,7 +128,7 @@ class RealityEnv(F1TenthEnv):
     docstring). Every other keyword is the base env's (``settings`` must not be given: the profile
     makes them)."""
 
-    def __init__(self, map: Any = None, *, profile: Optional[RealityProfile] = None, scan_window: int = 2,
+    def __init__(self, map: Any = None, *, profile: RealityProfile | None = None, scan_window: int = 2,
                  **kwargs) -> None:
         if "settings" in kwargs:
             raise SupsafeError("RealityEnv makes its own simulator settings from the profile; do not pass settings")
@@ -150,7 +151,8 @@ class RealityEnv(F1TenthEnv):
         # One simulator per zone (the first is the base env's); the car moves between them.
         self._sims = [self._sim] + [make_simulator(self.track_map, s, 1, 0) for s in self._settings_of[1:]]
         self._zone = 0
-        self._zone_len = self.track_map.centerline.length / len(self._sims)
+        self._lap_length = self._sim.centerline_length  # the track map's centerline (the base env requires one)
+        self._zone_len = self._lap_length / len(self._sims)
         self._rng = np.random.default_rng(np.random.SeedSequence([int(prof.seed), 0x5E45]))
         self._alpha = 1.0 if prof.speed_lag_s <= 0 else 1.0 - math.exp(-self.settings.dt / prof.speed_lag_s)
         self._steer_cmd = 0.0
@@ -177,7 +179,7 @@ class RealityEnv(F1TenthEnv):
         return self._zone
 
     def _zone_of(self, s: float) -> int:
-        return min(int((s % self.track_map.centerline.length) / self._zone_len), len(self._sims) - 1)
+        return min(int((s % self._lap_length) / self._zone_len), len(self._sims) - 1)
 
     def _enter_zone(self, z: int) -> None:
         if z == self._zone:
@@ -190,7 +192,7 @@ class RealityEnv(F1TenthEnv):
         self._zone = z
 
     # ---- gymnasium API -----------------------------------------------------------------------
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             self._rng = np.random.default_rng(np.random.SeedSequence([int(self.profile.seed), 0x5E45, int(seed)]))
         obs, info = super().reset(seed=seed, options=options)

@@ -32,7 +32,8 @@ _KERNEL_WINDOW = 8.0     # side of the square drawn around the car [m]
 
 def display_available() -> bool:
     """Whether a window can be opened (a display and an interactive matplotlib backend)."""
-    if os.name != "nt" and sys.platform != "darwin" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    has_display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if os.name != "nt" and sys.platform != "darwin" and not has_display:
         return False
     backend = os.environ.get("MPLBACKEND", "").lower()
     return backend not in ("agg", "pdf", "ps", "svg", "cairo", "template")
@@ -75,7 +76,8 @@ class Renderer:
         w, h = max(1, round(self._nx * self._scale)), max(1, round(self._ny * self._scale))
         free = np.asarray(grid.free_cells, dtype=bool)[::-1]  # row 0 of the image = top
         rgb = np.where(free[..., None], np.array(_FREE, np.uint8), np.array(_WALL, np.uint8)).astype(np.uint8)
-        base = Image.fromarray(rgb, "RGB").resize((w, h), Image.NEAREST)
+        # Pillow's stub names the filter only as Image.Resampling.NEAREST (Pillow >= 9.1; our floor is 9.0).
+        base = Image.fromarray(rgb, "RGB").resize((w, h), Image.NEAREST)  # type: ignore[attr-defined]
         draw = ImageDraw.Draw(base)
         cl = track_map.centerline_array
         if cl is not None and len(cl) > 1:
@@ -83,7 +85,9 @@ class Renderer:
             draw.line(pts + [pts[0]], fill=_CENTERLINE, width=1)
         self._base = base
         self._human = human
-        self._fig = None
+        self._fig: Any = None  # matplotlib's Figure and Axes once a window is open (imported only then)
+        self._ax: Any = None
+        self._im: Any = None
         if human:
             self._open_window()
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -168,7 +168,7 @@ def observation_beams(n: int, num_beams: int = 1080) -> np.ndarray:
     return np.round(np.linspace(0, num_beams - 1, n)).astype(np.int32)
 
 
-def start_pose(track_map, rng: Optional[np.random.Generator] = None, random: bool = False) -> tuple:
+def start_pose(track_map, rng: np.random.Generator | None = None, random: bool = False) -> tuple:
     """(x, y, yaw): the centerline's first point facing along it, or with ``random`` a point at an
     arc length drawn uniformly from ``rng``, facing along the centerline."""
     cl = track_map.centerline
@@ -194,8 +194,8 @@ class ReplayResult:
 
     states: np.ndarray                 #: (N, 7) [x, y, steer, speed, yaw, yaw_rate, slip]
     collision: np.ndarray              #: (N,) bool, the step's collision flag
-    scans: Optional[np.ndarray] = None  #: (K, num_beams) full scans, noise included
-    scan_step: Optional[np.ndarray] = None  #: (K,) index of the step each scan was taken after
+    scans: np.ndarray | None = None  #: (K, num_beams) full scans, noise included
+    scan_step: np.ndarray | None = None  #: (K,) index of the step each scan was taken after
 
 
 def replay(
@@ -231,7 +231,7 @@ def replay(
     states = np.empty((n, 7))
     collision = np.zeros(n, dtype=bool)
     scan_steps = np.arange(0, n, scans_every) if scans_every else np.zeros(0, dtype=np.int64)
-    scans = np.empty((len(scan_steps), sim.num_beams)) if scans_every else None
+    scans = np.empty((len(scan_steps), sim.num_beams))  # no rows without scans_every
     q = 0
     for k in range(n):
         take = scans_every > 0 and k % scans_every == 0
@@ -241,4 +241,4 @@ def replay(
         if take:
             scans[q] = sim.last_scan(0)
             q += 1
-    return ReplayResult(states, collision, scans, scan_steps if scans_every else None)
+    return ReplayResult(states, collision, scans if scans_every else None, scan_steps if scans_every else None)

@@ -5,7 +5,6 @@ single env seeded ``seed + i`` does)."""
 from __future__ import annotations
 
 import math
-from typing import Optional
 
 import numpy as np
 
@@ -24,7 +23,7 @@ START_TRIES = 100
 
 
 def reset_state(track_map: TrackMap, sim: Simulator, rng: np.random.Generator, options: dict,
-                fixed_pose: Optional[tuple], random_start: bool) -> np.ndarray:
+                fixed_pose: tuple | None, random_start: bool) -> np.ndarray:
     """The 7-D state a reset with ``options`` starts from: ``state`` as given, else the car at
     ``pose`` (or a random pose along the centerline, or ``fixed_pose``, or the centerline's start)
     at ``speed``. The car's footprint must be clear of the map's walls; ``sim`` (car 0's map) checks it."""

@@ -16,7 +16,7 @@ neither flag set. ``reset(options={"reset_mask": mask})`` resets only the masked
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -45,8 +45,8 @@ class F1TenthVectorEnv(VectorEnv):
         map: Any = None,
         *,
         track_map=None,
-        render_mode: Optional[str] = None,
-        options: Optional[EnvOptions] = None,
+        render_mode: str | None = None,
+        options: EnvOptions | None = None,
         **option_fields: Any,
     ) -> None:
         if render_mode is not None:
@@ -78,9 +78,9 @@ class F1TenthVectorEnv(VectorEnv):
         self._obs = np.zeros((n, o.beams), dtype=np.float32)
         self._info = np.zeros((n, len(INFO_COLUMNS)))
         self._prev_progress = np.zeros(n)
-        self._autoreset = np.zeros(n, dtype=bool)
+        self._autoreset: np.ndarray = np.zeros(n, dtype=bool)
         self._lap_time = np.full(n, np.nan)
-        self._laps = np.zeros(n, dtype=np.int64)
+        self._laps: np.ndarray = np.zeros(n, dtype=np.int64)
         self._started = False
 
     @property
@@ -90,7 +90,7 @@ class F1TenthVectorEnv(VectorEnv):
 
     # ---- VectorEnv API --------------------------------------------------------------------------
 
-    def reset(self, *, seed: int | Sequence[Optional[int]] | None = None, options: Optional[dict] = None):
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
         """Reset all cars (or ``options["reset_mask"]``). ``seed``: an int (car i gets seed + i), a list
         of per-car seeds (None entries keep their generator), or None. Other options as F1TenthEnv's."""
         n = self.num_envs
@@ -99,9 +99,12 @@ class F1TenthVectorEnv(VectorEnv):
         mask = np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(-1)
         if mask.shape != (n,):
             raise SupsafeError(f"reset_mask must have {n} flags, got shape {np.shape(options.get('reset_mask'))}")
+        seeds: list[int | None]
         if seed is None:
             seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        elif isinstance(seed, bool):
+            raise SupsafeError(f"seed must be an int or {n} seeds, got {seed!r}")
+        elif isinstance(seed, (int, np.integer)):
             seeds = [int(seed) + i for i in range(n)]
         else:
             seeds = list(seed)
@@ -162,7 +165,7 @@ class F1TenthVectorEnv(VectorEnv):
 
     # ---- internals --------------------------------------------------------------------------
 
-    def _reset_car(self, i: int, seed: Optional[int], options: dict) -> None:
+    def _reset_car(self, i: int, seed: int | None, options: dict) -> None:
         if seed is not None or self._rngs[i] is None:
             self._rngs[i], _ = seeding.np_random(seed)
             self._sim.seed(i, int(self._rngs[i].integers(0, 2**63)))
@@ -188,7 +191,7 @@ class F1TenthVectorEnv(VectorEnv):
             "collision": info[:, INFO_INDEX["collided"]] > 0,
             "time": info[:, INFO_INDEX["time"]].copy(),
         }
-        everyone = np.ones(self.num_envs, dtype=bool)
+        everyone: np.ndarray = np.ones(self.num_envs, dtype=bool)
         for key in list(out):
             out["_" + key] = everyone
         return out

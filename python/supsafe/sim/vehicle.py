@@ -242,7 +242,7 @@ def one_step_predictions(
     return out
 
 
-def _load(source: Union[str, os.PathLike, Mapping]) -> Mapping:
+def _load(source: str | os.PathLike | Mapping) -> Mapping:
     if isinstance(source, Mapping):
         return source
     try:
@@ -268,7 +268,7 @@ def recording_params(rec: Mapping) -> VehicleParams:
     return params_from_dict(raw)
 
 
-def replay_recording(source: Union[str, os.PathLike, Mapping], gym_compat: bool = True) -> np.ndarray:
+def replay_recording(source: str | os.PathLike | Mapping, gym_compat: bool = True) -> np.ndarray:
     """:func:`replay` of an f1tenth_gym recording (a ``.npz`` path or a mapping with its keys).
 
     Uses ``action``, ``pose0``, ``integrator``, ``timestep`` and ``params`` from the recording, and its

@@ -81,7 +81,7 @@ class SupervisorWrapper(gym.Wrapper):
         self.steps = 0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if self._continue and seed is None and not options:
+        if self._continue and self._last_obs is not None and seed is None and not options:
             self._continue = False
             return self._last_obs.copy(), {"continued": True}
         obs, info = self.env.reset(seed=seed, options=_at_speed(options, float(self.supervisor.speed)))

@@ -100,7 +100,7 @@ def test_fixed_start_is_the_centerline_start(track):
 def test_collision_terminates(track):
     env = F1TenthEnv(track_map=track, time_limit=None)
     env.reset(seed=0)
-    for k in range(300):
+    for _ in range(300):
         obs, r, term, trunc, info = env.step(np.array([1.0], np.float32))  # full lock: into the wall
         if term:
             break
