@@ -3,8 +3,8 @@ so it never touches pyplot's global state or needs a display; nothing here runs 
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -106,14 +106,17 @@ def plot_lap_metrics(results: Sequence[Mapping], path, paper: Mapping | None = N
     for k, (key, label) in enumerate(metrics):
         ax = fig.add_subplot(1, 2, k + 1)
         for m_idx, method in enumerate(("baseline", "supervisor")):
-            means, lo, hi = [], [], []
+            means: list[float] = []
+            lo: list[float] = []
+            hi: list[float] = []
             for name in maps:
-                vals = [r[key] for r in results if r["map"] == name and r["method"] == method and r.get(key) is not None]
+                vals = [r[key] for r in results
+                        if r["map"] == name and r["method"] == method and r.get(key) is not None]
                 vals = [v for v in vals if np.isfinite(v)]
                 if vals:
-                    means.append(np.mean(vals))
-                    lo.append(np.mean(vals) - np.min(vals))
-                    hi.append(np.max(vals) - np.mean(vals))
+                    means.append(float(np.mean(vals)))
+                    lo.append(float(np.mean(vals) - np.min(vals)))
+                    hi.append(float(np.max(vals) - np.mean(vals)))
                 else:
                     means.append(np.nan)
                     lo.append(0.0)

@@ -35,7 +35,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Any, Callable
 
 import numpy as np
 
@@ -54,7 +54,8 @@ PAPER_REAL = {
 }
 
 _METRICS = (("distance_m", "distance [m]", ".1f"), ("lap_time_s", "lap time [s]", ".1f"),
-            ("mean_abs_steering", "mean abs steering [rad]", ".3f"), ("total_curvature", "total curvature [1/m]", ".1f"))
+            ("mean_abs_steering", "mean abs steering [rad]", ".3f"),
+            ("total_curvature", "total curvature [1/m]", ".1f"))
 _WORLDS = ("simulation", "reality")
 
 
@@ -118,13 +119,13 @@ class RealStudyConfig:
     """Marks the reduced version (:meth:`quick_version`)."""
 
     @classmethod
-    def quick_version(cls, **overrides) -> "RealStudyConfig":
+    def quick_version(cls, **overrides) -> RealStudyConfig:
         """A few-minute version of the same pipeline: a short baseline, one training lap, 2 test laps."""
-        values = dict(baseline_steps=3000, train_laps=1.0, test_laps=2, quick=True)
+        values: dict[str, Any] = dict(baseline_steps=3000, train_laps=1.0, test_laps=2, quick=True)
         values.update(overrides)
         return cls(**values)
 
-    def validate(self) -> "RealStudyConfig":
+    def validate(self) -> RealStudyConfig:
         for name in ("baseline_steps", "test_laps", "updates_per_tick"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
@@ -168,8 +169,8 @@ def _train_baseline(config: RealStudyConfig, out: Path, log) -> tuple:
                      out_dir=str(out / "baseline"), td3=TD3Config(torch_threads=1, buffer_size=config.baseline_steps),
                      checkpoint_every=max(config.baseline_steps // 4, 1000), progress=False, tensorboard=False)
     from ..sim.env import F1TenthEnv
-    from ..track.maps import load_map
     from ..sim.wrappers import BaselineReward
+    from ..track.maps import load_map
 
     # The training loop's own environment, with this study's observation scale.
     env = BaselineReward(F1TenthEnv(track_map=load_map(config.env1, require_centerline=True), time_limit=None,
@@ -184,20 +185,21 @@ def _train_baseline(config: RealStudyConfig, out: Path, log) -> tuple:
 
 def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out: Path, log) -> tuple:
     """One supervised agent trained online on the reality profile; returns (agent, summary)."""
+    from ..online.bridge import MessageBridge
     from ..online.car import car_vehicle_params, make_trainer
     from ..online.config import OnlineConfig
-    from ..sim.reality import RealityEnv
     from ..online.driver import LATE_CAUSES, RealtimeDriver, SimulatedClock
     from ..online.recording import save_recording, write_columns
-    from ..online.bridge import MessageBridge
     from ..rl.td3 import TD3, TD3Config
+    from ..sim.reality import RealityEnv
 
     run = out / f"online-{schedule}"
     run.mkdir(parents=True, exist_ok=True)
     env = RealityEnv(track_map=track, profile=config.profile(), speed=config.train_speed, time_limit=None,
                      range_scale=config.range_scale)
     env.reset(seed=config.seed)  # at rest at the start line, as a car is put down
-    agent = TD3(env.observation_space.shape[0], 1, TD3Config.car(learning_starts=0, seed=config.seed, torch_threads=1))
+    obs_dim = int(np.prod(env.observation_space.shape))
+    agent = TD3(obs_dim, 1, TD3Config.car(learning_starts=0, seed=config.seed, torch_threads=1))
     clock = SimulatedClock() if config.simulated_clock else time.perf_counter
     mode = "interleaved" if config.simulated_clock else config.mode
     ocfg = OnlineConfig(schedule=schedule, speed=config.train_speed, updates_per_tick=config.updates_per_tick)
@@ -207,8 +209,8 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
     driven = 0.0
     crashes = 0
     wall = 0.0
-    segments = []
-    trajectory = []
+    segments: list[dict] = []
+    trajectory: list[np.ndarray] = []
     while driven < config.train_laps * length - 1e-6:
         driver = RealtimeDriver(env, bridge, mode=mode, jitter_seed=config.seed + len(segments))
         res = driver.run(laps=(config.train_laps * length - driven) / length)
@@ -250,8 +252,8 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
 
 
 def _test(agent, track, speed: float, world: str, config: RealStudyConfig) -> tuple:
-    from ..sim.env import F1TenthEnv
     from ..rl.evaluation import EvalConfig, evaluate_agent
+    from ..sim.env import F1TenthEnv
     from ..sim.reality import RealityEnv
 
     if world == "simulation":
@@ -273,9 +275,9 @@ def _test(agent, track, speed: float, world: str, config: RealStudyConfig) -> tu
 
 def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Callable[[str], None] = print) -> dict:
     """Run the study into ``out``; returns ``{"report", "results", "figures", "wall_s"}``."""
+    from ..online.car import car_supervisor
     from ..rl.evaluation import save_laps
     from ..track.maps import load_map
-    from ..online.car import car_supervisor
 
     config.validate()
     out = prepare_output_dir(out, REAL_STUDY_DIR_ENTRIES, force=force, kind="study")
@@ -362,7 +364,7 @@ def _read_columns(path: Path) -> dict:
     return out
 
 
-def plot_paths(track, paths: dict, path: Path, title: str, crashes: Optional[dict] = None) -> Path:
+def plot_paths(track, paths: dict, path: Path, title: str, crashes: dict | None = None) -> Path:
     """Driven paths over the map image, one colour per agent (keys of ``_AGENT_LABELS``), crash
     points marked x."""
     return plot_trajectories(track, paths, path, crashes=crashes, title=title, colours=_AGENT_COLOURS,
@@ -421,7 +423,8 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
         "",
         "## Online training (reality profile, environment 1)",
         "",
-        "| agent | steps | laps | driving time [s] | interventions | crashes | updates | updates / driving tick | stops to train | tick p50 [ms] | tick p99 [ms] | missed deadlines |",
+        "| agent | steps | laps | driving time [s] | interventions | crashes | updates | updates / driving tick "
+        "| stops to train | tick p50 [ms] | tick p99 [ms] | missed deadlines |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name in agents[1:]:
@@ -429,7 +432,8 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
         lines.append(
             f"| {_AGENT_LABELS[name]} | {s['steps']} | {s['laps']:.2f} | {s['wall_s']:.0f} | {s['interventions']} | "
             f"**{s['crashes']}** | {s['updates']} | {s['updates_per_driving_tick']:.1f} | {s['training_stops']} | "
-            f"{format_value(s['tick_p50_ms'], '.2f')} | {format_value(s['tick_p99_ms'], '.2f')} | {s['missed_deadlines']} |")
+            f"{format_value(s['tick_p50_ms'], '.2f')} | {format_value(s['tick_p99_ms'], '.2f')} | "
+            f"{s['missed_deadlines']} |")
     b = results["training"]["baseline"]
     lines.append("")
     for name in agents[1:]:
@@ -443,7 +447,8 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
             + (f". Loop tuning: {', '.join(f'{k} {v}' for k, v in applied.items())}" if applied else "") + ".")
     lines += ["", f"Baseline training (nominal simulator): {b['steps']} steps, {b['training_crashes']} crashes.", ""]
     lines += ["## Test laps (supervisor removed)", ""]
-    header = "| agent | metric | env 1 simulation | env 1 reality | env 2 simulation | env 2 reality | paper (env 1, car) |"
+    header = ("| agent | metric | env 1 simulation | env 1 reality | env 2 simulation | env 2 reality "
+              "| paper (env 1, car) |")
     lines += [header, "|---|---|---|---|---|---|---|"]
     for name in agents:
         rows = list(_METRICS) + [("success_rate", "success rate", ".0%"), ("crashes", "crashes", "d")]
@@ -451,7 +456,8 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
             vals = [format_value(tests[(name, e, w)].get(key), f) for e in ("env1", "env2") for w in _WORLDS]
             paper_key = "supervisor" if name.startswith("supervisor") else "baseline"
             paper = PAPER_REAL[paper_key].get(key)
-            lines.append(f"| {_AGENT_LABELS[name]} | {label} | " + " | ".join(vals) + f" | {format_value(paper, f) if paper is not None else '—'} |")
+            paper_cell = format_value(paper, f) if paper is not None else "—"
+            lines.append(f"| {_AGENT_LABELS[name]} | {label} | " + " | ".join(vals) + f" | {paper_cell} |")
     lines += ["", "Metrics are means over the completed test laps (all laps when none completed); mean |steering| "
               "over every step driven; distance and total curvature from the driven path (`supsafe.rl.metrics`).", ""]
     lines += ["## Against the paper's figures", ""]
@@ -474,10 +480,12 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
                 if vb is None or vs is None:
                     parts.append(f"{label}: n/a")
                     continue
-                parts.append(f"{label} {vs:.3g} {'<' if vs < vb else '≥'} {vb:.3g} ({'as the paper' if vs < vb else 'not reached'})")
+                verdict = "as the paper" if vs < vb else "not reached"
+                parts.append(f"{label} {vs:.3g} {'<' if vs < vb else '≥'} {vb:.3g} ({verdict})")
             lines.append(f"- {_AGENT_LABELS[name]} vs baseline, {e} reality: " + "; ".join(parts) + ".")
     lines += ["", "The paper (environment 1, real car, baseline vs supervisor): distance 65.7 vs 61.6 m, lap time "
-              "35.5 vs 32.5 s, mean |steering| 0.22 vs 0.06 rad, total curvature 207.5 vs 86.3 1/m.", "", "## Figures", ""]
+              "35.5 vs 32.5 s, mean |steering| 0.22 vs 0.06 rad, total curvature 207.5 vs 86.3 1/m.", "",
+              "## Figures", ""]
     for key, fig in figures.items():
         lines += [f"![{key}]({Path(fig).relative_to(path.parent).as_posix()})", ""]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

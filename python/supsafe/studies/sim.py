@@ -24,14 +24,15 @@ import json
 import multiprocessing as mp
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Any
 
 from ..errors import SupsafeError
 from ..output_dir import prepare_output_dir
-from .tables import format_stats, value_stats
 from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY
+from .tables import format_stats, value_stats
 
 __all__ = ["PAPER_MAPS", "PAPER_RESULTS", "StudyConfig", "shared_maps_dir", "run_study"]
 
@@ -39,7 +40,7 @@ PAPER_MAPS = ("aut", "esp", "gbr", "mco")
 
 #: What the paper reports for the simulation study (as given in the design brief). Only these are
 #: quoted as numbers; the rest of the paper's claims are qualitative.
-PAPER_RESULTS = {
+PAPER_RESULTS: dict[str, Any] = {
     "success_rate": {("mco", "supervisor"): 0.95, ("mco", "baseline"): 0.70},
     "mean_lap_time_s": {"aut": 46.7, "esp": 116.4, "gbr": 100.2, "mco": 86.6},
     "claims": [
@@ -69,13 +70,13 @@ class StudyConfig:
     """Training steps of each supervised agent (the paper: 6k)."""
     eval_laps: int = 20
     """Test laps per agent, supervisor removed (the paper: 20)."""
-    jobs: Optional[int] = None
+    jobs: int | None = None
     """Worker processes (default: the CPU count)."""
     kernel_profile: str = "robust"
     """Kernel profile of the supervisor."""
     schedule: str = "every_step"
     """Update schedule of every run."""
-    shared_dir: Optional[str] = None
+    shared_dir: str | None = None
     """Directory holding ``maps/`` (default ``<repo>/../shared``)."""
     supervisor_update_every: int = SUPERVISED_UPDATE_EVERY
     """Supervised runs: one TD3 update every this many steps. The paper gives no ratio for
@@ -85,7 +86,7 @@ class StudyConfig:
     baseline_update_every: int = 1
     """Baseline runs: one TD3 update per step (its best measured: 1 per 4 steps lowered its
     selected agents' mean success over the 4 maps from 88 % to 80 %)."""
-    exploration_noise_final: Optional[float] = None
+    exploration_noise_final: float | None = None
     """Both methods: the exploration noise's std falls linearly from the paper's 0.1 to this value
     over each run; None (default): the paper's constant 0.1 (a fall to 0 did not change the late
     intervention rate measurably: 3.7 vs 4.2 per 1k steps over 32 runs)."""
@@ -99,13 +100,13 @@ class StudyConfig:
     """Marks the reduced version (:meth:`quick_version`)."""
 
     @classmethod
-    def quick_version(cls, **overrides) -> "StudyConfig":
+    def quick_version(cls, **overrides) -> StudyConfig:
         """A few-minute version of the same pipeline: every map, 2 seeds, short training, 5 laps."""
-        values = dict(seeds=2, baseline_steps=4000, supervisor_steps=2000, eval_laps=5, quick=True)
+        values: dict[str, Any] = dict(seeds=2, baseline_steps=4000, supervisor_steps=2000, eval_laps=5, quick=True)
         values.update(overrides)
         return cls(**values)
 
-    def validate(self) -> "StudyConfig":
+    def validate(self) -> StudyConfig:
         if not self.maps:
             raise SupsafeError("the study needs at least one map")
         for name in ("seeds", "baseline_steps", "supervisor_steps", "eval_laps", "select_laps",
@@ -120,14 +121,16 @@ class StudyConfig:
         return self
 
 
-def shared_maps_dir(shared_dir: Optional[str] = None) -> Path:
+def shared_maps_dir(shared_dir: str | None = None) -> Path:
     """``<shared>/maps``: from ``shared_dir``, ``$SUPSAFE_SHARED_DIR`` or ``<repo>/../shared``."""
     if shared_dir is None:
         shared_dir = os.environ.get("SUPSAFE_SHARED_DIR")
-    if shared_dir is None:
+    if shared_dir is not None:
+        shared = Path(shared_dir)
+    else:
         repo = Path(__file__).resolve().parents[3]
-        shared_dir = repo.parent / "shared"
-    maps = Path(shared_dir) / "maps"
+        shared = repo.parent / "shared"
+    maps = shared / "maps"
     if not maps.is_dir():
         raise SupsafeError(
             f"the paper's maps are not available: {maps} does not exist (the study reads aut/esp/gbr/mco from "
@@ -136,7 +139,7 @@ def shared_maps_dir(shared_dir: Optional[str] = None) -> Path:
     return maps
 
 
-def _map_path(name: str, maps_dir: Optional[Path]) -> str:
+def _map_path(name: str, maps_dir: Path | None) -> str:
     from ..track.maps import shipped_maps
 
     if maps_dir is not None:
@@ -146,7 +149,8 @@ def _map_path(name: str, maps_dir: Optional[Path]) -> str:
     if name in shipped_maps():
         return name
     where = f" in {maps_dir}" if maps_dir is not None else ""
-    raise SupsafeError(f"unknown map '{name}': not found{where} and not a shipped map ({', '.join(sorted(shipped_maps()))})")
+    shipped = ", ".join(sorted(shipped_maps()))
+    raise SupsafeError(f"unknown map '{name}': not found{where} and not a shipped map ({shipped})")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -158,16 +162,18 @@ def _run_job(job: dict) -> dict:
 
     torch.set_num_threads(1)
     from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
-    from ..track.maps import load_map
     from ..rl.training import TrainConfig, train
+    from ..track.maps import load_map
 
     config = TrainConfig.from_dict(job["config"])
+    if config.out_dir is None:  # every job's config names its run directory (run_study)
+        raise SupsafeError(f"study job {job['name']!r} has no run directory")
+    run_dir = Path(config.out_dir)
     start = time.perf_counter()
     summary = train(config, force=True)
     agent, last = summary.pop("agent"), summary.pop("last_agent")
     track_map = load_map(config.map, require_centerline=True)
-    run_dir = Path(config.out_dir)
-    evals = {}
+    evals: dict[str, dict] = {}
     for key, who in (("eval", agent), ("eval_last", last)):
         if key == "eval_last" and who is agent:
             evals[key] = evals["eval"]  # no selection: the agent is the last one
@@ -189,7 +195,7 @@ def _run_job(job: dict) -> dict:
     }
 
 
-def _jobs(config: StudyConfig, out: Path, maps_dir: Optional[Path]) -> list[dict]:
+def _jobs(config: StudyConfig, out: Path, maps_dir: Path | None) -> list[dict]:
     from ..rl.td3 import TD3Config
     from ..rl.training import TrainConfig, select_every
 
@@ -221,9 +227,9 @@ def _jobs(config: StudyConfig, out: Path, maps_dir: Optional[Path]) -> list[dict
 
 def run_study(config: StudyConfig, out, *, force: bool = False, log=print) -> dict:
     """Run the study into ``out``; returns ``{"report": path, "results": [...], "wall_s": ...}``."""
-    from ..track.maps import load_map
     from ..safety.kernel import kernel_params
     from ..safety.kernel_cache import get_kernel
+    from ..track.maps import load_map
 
     config.validate()
     out = prepare_output_dir(out, STUDY_DIR_ENTRIES, force=force, kind="study")
@@ -273,7 +279,8 @@ def _log_result(log, res: dict, k: int, n: int) -> None:
     e, t = res["eval"], res["train"]
     last = res.get("eval_last") or e
     sel = t.get("selection") or {}
-    picked = f" (selected {sel['actor']} actor at step {sel['step']}; last agent {last['success_rate']:.0%})" if sel.get("step") else ""
+    picked = (f" (selected {sel['actor']} actor at step {sel['step']}; last agent {last['success_rate']:.0%})"
+              if sel.get("step") else "")
     log(
         f"[{k}/{n}] {res['name']}: {t['steps']} steps in {t['wall_s']:.0f} s, {t['training_crashes']} crashes, "
         f"{t['interventions']} interventions; test success {e['success_rate']:.0%}{picked}"
@@ -292,19 +299,21 @@ def _config_dict(config: StudyConfig) -> dict:
 # figures and report
 
 
-def make_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Optional[Path] = None) -> dict:
+def make_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Path | None = None) -> dict:
     """The study's figures; returns name -> path."""
     from ..rl.evaluation import load_laps
-    from ..track.maps import load_map
-    from .plots import plot_lap_metrics, plot_steering, plot_trajectories, plot_training_rewards
     from ..rl.training import read_log
+    from ..track.maps import load_map
+    from .plots import plot_lap_metrics, plot_steering, plot_training_rewards, plot_trajectories
 
     fig_dir = Path(fig_dir)
     logs = {r["name"]: read_log(r["run_dir"]) for r in results}
-    runs = [{"map": r["map"], "method": r["method"], "seed": r["seed"], "reward": logs[r["name"]]["reward"]} for r in results]
+    runs = [{"map": r["map"], "method": r["method"], "seed": r["seed"], "reward": logs[r["name"]]["reward"]}
+            for r in results]
     figures = {"training_rewards": plot_training_rewards(runs, fig_dir / "training_rewards.png")}
     lap_rows = [{"map": r["map"], "method": r["method"], **r["eval"]} for r in results]
-    figures["lap_metrics"] = plot_lap_metrics(lap_rows, fig_dir / "lap_metrics.png", paper=PAPER_RESULTS["success_rate"])
+    figures["lap_metrics"] = plot_lap_metrics(lap_rows, fig_dir / "lap_metrics.png",
+                                              paper=PAPER_RESULTS["success_rate"])
     sup = [r for r in results if r["method"] == "supervisor"]
     if sup:
         first = sup[0]
@@ -371,7 +380,8 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
         "",
         "## Training",
         "",
-        "| map | method | steps | crashes during training | interventions | intervention reward / 20 steps, last 1k steps | selected (step, actor) per seed |",
+        "| map | method | steps | crashes during training | interventions "
+        "| intervention reward / 20 steps, last 1k steps | selected (step, actor) per seed |",
         "|---|---|---|---|---|---|---|",
     ]
     for name in maps:
@@ -381,7 +391,8 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
                 continue
             crashes = [r["train"]["training_crashes"] for r in group]
             inter = [r["train"]["interventions"] for r in group]
-            late = value_stats([_late_intervention_reward(r["run_dir"]) for r in group]) if method == "supervisor" else None
+            late = (value_stats([_late_intervention_reward(r["run_dir"]) for r in group])
+                    if method == "supervisor" else None)
             lines.append(
                 f"| {name.upper()} | {method} | {group[0]['train']['steps']} | {sum(crashes)} (per seed {crashes}) | "
                 f"{'—' if method == 'baseline' else format_stats(value_stats(inter), '.0f')} | "
@@ -391,7 +402,8 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
         "",
         "## Test laps (supervisor removed)",
         "",
-        "| map | method | success rate | paper success | normalised lap time | lap time [s] | distance [m] | mean abs steering [rad] | total curvature [1/m] | crashes |",
+        "| map | method | success rate | paper success | normalised lap time | lap time [s] | distance [m] "
+        "| mean abs steering [rad] | total curvature [1/m] | crashes |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     checks = []
@@ -406,7 +418,8 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
             per_method[method] = sr
             paper = PAPER_RESULTS["success_rate"].get((name, method))
             lines.append(
-                f"| {name.upper()} | {method} | {format_stats(sr, pct=True)} | {'—' if paper is None else f'{paper:.0%}'} | "
+                f"| {name.upper()} | {method} | {format_stats(sr, pct=True)} | "
+                f"{'—' if paper is None else f'{paper:.0%}'} | "
                 f"{format_stats(value_stats([e['normalised_lap_time'] for e in ev]), '.3f')} | "
                 f"{format_stats(value_stats([e['lap_time_s'] for e in ev]), '.1f')} | "
                 f"{format_stats(value_stats([e['distance_m'] for e in ev]), '.1f')} | "
@@ -414,8 +427,9 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
                 f"{format_stats(value_stats([e['total_curvature'] for e in ev]), '.0f')} | "
                 f"{sum(e['crashes'] for e in ev)} |"
             )
-        if "supervisor" in per_method and "baseline" in per_method and per_method["supervisor"] and per_method["baseline"]:
-            checks.append((name, per_method["supervisor"][0], per_method["baseline"][0]))
+        supervised, baseline = per_method.get("supervisor"), per_method.get("baseline")
+        if supervised and baseline:
+            checks.append((name, supervised[0], baseline[0]))
     sup_crashes = sum(r["train"]["training_crashes"] for r in results if r["method"] == "supervisor")
     n_sup = sum(1 for r in results if r["method"] == "supervisor")
     lines += [
@@ -442,13 +456,16 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
         ]
         for name in maps:
             for method in ("baseline", "supervisor"):
-                ev = [r["eval_last"] for r in results if r["map"] == name and r["method"] == method and r.get("eval_last")]
+                ev = [r["eval_last"] for r in results
+                      if r["map"] == name and r["method"] == method and r.get("eval_last")]
                 if not ev:
                     continue
                 lines.append(
-                    f"| {name.upper()} | {method} | {format_stats(value_stats([e['success_rate'] for e in ev]), pct=True)} | "
+                    f"| {name.upper()} | {method} | "
+                    f"{format_stats(value_stats([e['success_rate'] for e in ev]), pct=True)} | "
                     f"{format_stats(value_stats([e['normalised_lap_time'] for e in ev]), '.3f')} | "
-                    f"{format_stats(value_stats([e['mean_abs_steering'] for e in ev]), '.3f')} | {sum(e['crashes'] for e in ev)} |"
+                    f"{format_stats(value_stats([e['mean_abs_steering'] for e in ev]), '.3f')} | "
+                    f"{sum(e['crashes'] for e in ev)} |"
                 )
     lines += ["", "The paper's qualitative claims:", ""] + [f"- {c}" for c in PAPER_RESULTS["claims"]]
     lines += ["", "## Figures", ""]

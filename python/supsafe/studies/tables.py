@@ -4,14 +4,14 @@ there is none."""
 from __future__ import annotations
 
 import math
-from typing import Iterable, Optional
+from collections.abc import Iterable
 
 import numpy as np
 
 __all__ = ["value_stats", "format_value", "format_stats"]
 
 
-def value_stats(values: Iterable) -> Optional[tuple[float, float, float]]:
+def value_stats(values: Iterable) -> tuple[float, float, float] | None:
     """(mean, min, max) of the finite values (None and NaN skipped); None when there are none."""
     vals = [v for v in values if v is not None and np.isfinite(v)]
     if not vals:
@@ -24,7 +24,7 @@ def format_value(v, spec: str) -> str:
     return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
 
 
-def format_stats(s: Optional[tuple], spec: str = ".2f", pct: bool = False) -> str:
+def format_stats(s: tuple | None, spec: str = ".2f", pct: bool = False) -> str:
     """``mean [min, max]`` of :func:`value_stats`' result (``pct``: as percentages), "n/a" for None."""
     if s is None:
         return "n/a"

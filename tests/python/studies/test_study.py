@@ -6,14 +6,14 @@ import json
 
 import numpy as np
 import pytest
-from train_fakes import FakeCorridorEnv, FakeSupervisor
 
 from supsafe.errors import SupsafeError
 from supsafe.rl.evaluation import EvalConfig, Validator, run_laps, save_laps, summarise
-from supsafe.studies.sim import PAPER_MAPS, StudyConfig, make_figures, shared_maps_dir, write_report
 from supsafe.rl.td3 import TD3Config
 from supsafe.rl.training import TrainConfig, train
 from supsafe.sim.wrappers import BaselineReward, SupervisorWrapper
+from supsafe.studies.sim import PAPER_MAPS, StudyConfig, make_figures, shared_maps_dir, write_report
+from train_fakes import FakeCorridorEnv, FakeSupervisor
 
 
 def test_quick_version_is_the_same_pipeline_smaller():
@@ -49,8 +49,8 @@ def _fake_results(tmp_path):
                               select_every=60, select_laps=2)
             base = FakeCorridorEnv()
             env = SupervisorWrapper(base, FakeSupervisor()) if method == "supervisor" else BaselineReward(base, 100)
-            validator = Validator(FakeCorridorEnv(), base.track_map, FakeSupervisor() if method == "supervisor" else None,
-                                  laps=2, seed=seed)
+            validator = Validator(FakeCorridorEnv(), base.track_map,
+                                  FakeSupervisor() if method == "supervisor" else None, laps=2, seed=seed)
             summary = train(cfg, env=env, validator=validator)
             evals = {}
             for key, who in (("eval", summary.pop("agent")), ("eval_last", summary.pop("last_agent"))):
@@ -94,11 +94,13 @@ def test_cli_reproduce_without_shared_maps(tmp_path, capsys):
     assert rc != 0 and "maps are not available" in err and len(err.strip().splitlines()) == 1
 
 
-@pytest.mark.parametrize("args, message", [(["--seeds", "0"], "--seeds must be a positive integer"),
-                                           (["--jobs", "x"], "--jobs must be an integer"),
-                                           (["--select-rounds", "-1"], "--select-rounds must be a non-negative integer"),
-                                           (["--select-laps", "0"], "--select-laps must be a positive integer"),
-                                           (["--noise-final", "loud"], "--noise-final must be a non-negative number")])
+@pytest.mark.parametrize("args, message", [
+    (["--seeds", "0"], "--seeds must be a positive integer"),
+    (["--jobs", "x"], "--jobs must be an integer"),
+    (["--select-rounds", "-1"], "--select-rounds must be a non-negative integer"),
+    (["--select-laps", "0"], "--select-laps must be a positive integer"),
+    (["--noise-final", "loud"], "--noise-final must be a non-negative number"),
+])
 def test_cli_reproduce_bad_numbers(tmp_path, capsys, args, message):
     from supsafe.cli.main import main
 
