@@ -137,7 +137,11 @@ double Supervisor::braking_steer(const State& state, double hold_steer) const no
 
 Decision Supervisor::supervise(const State& state, const Action& agent) noexcept {
   Decision d;
-  const double hold_steer = std::isfinite(pending_steer_) ? pending_steer_ : 0.0;
+  // The steering a stop holds. The FIFO may hold more than the command limit (a measured
+  // steering up to the actuator's s_max given to reset()); the command never exceeds it.
+  const double max_command = params_.pure_pursuit.max_steer;
+  const double hold_steer =
+      std::isfinite(pending_steer_) ? std::clamp(pending_steer_, -max_command, max_command) : 0.0;
   auto apply = [&](double steer, SupervisorStatus status, Fallback fallback, int mode, double certified) {
     d.applied = {steer, speed_};
     d.status = status;

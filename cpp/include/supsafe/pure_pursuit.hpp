@@ -26,6 +26,8 @@ class PurePursuit {
 
   /// Steering command [rad] for pose (x, y, yaw); 0 for a non-finite pose.
   double steer(double x, double y, double yaw) const noexcept;
+  /// Forget the cached foot point: the next call searches the whole centerline (after a jump).
+  void reset() noexcept { hint_segment_ = -1; }
 
   const Centerline& centerline() const noexcept { return centerline_; }
   const PurePursuitParams& params() const noexcept { return params_; }

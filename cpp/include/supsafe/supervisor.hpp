@@ -108,6 +108,7 @@ class Supervisor {
   void reset(double pending_steer = 0.0) noexcept {
     pending_steer_ = pending_steer;
     committed_remaining_ = 0.0;
+    pure_pursuit_.reset();  // a reset is a jump: the decisions are those of a fresh supervisor
   }
   void set_pending_steer(double pending_steer) noexcept { pending_steer_ = pending_steer; }
   double pending_steer() const noexcept { return pending_steer_; }

@@ -2,8 +2,8 @@
 map, a state outside the kernel, any steering and speed:
 
 - the decision is finite and within the actuator limits (|steer| <= max_steer; speed 0 or the kernel's;
-  a pending steering beyond the limits given to reset() breaks this — a known bug, xfail);
-- it is deterministic (the same inputs give the same decisions; after a reset too — a known bug, xfail);
+  also when the pending steering given to reset() lies beyond the limits);
+- it is deterministic (the same inputs give the same decisions; after a reset too);
 - it is never the agent's action when that action fails the supervisor's own check (is_action_safe;
   an agent asking for speed 0 may get the supervisor's own stop, which is the same command), and it
   is reported as the agent's own (SAFE) only when it is exactly the agent's action;
@@ -123,9 +123,6 @@ REPLAY = [
 ]
 
 
-@pytest.mark.xfail(strict=True, reason="known bug: Supervisor.reset() keeps pure pursuit's cached foot point, so "
-                   "after a reset its fallback steers from the previous episode's position (-0.4 rad here, "
-                   "-0.013 rad from a fresh supervisor)")
 def test_decisions_after_reset_are_those_of_a_fresh_supervisor(setup):
     def run(sup):
         return [tuple(getattr(d, f) for f in ("steer", "speed", "status", "fallback", "mode"))
@@ -146,8 +143,6 @@ def test_a_pending_steer_within_limits_keeps_the_decision_within_limits(setup, p
 
 
 # Not a hypothesis test: hypothesis' failure report trips the suite's warnings-as-errors on this machine.
-@pytest.mark.xfail(strict=True, reason="known bug: a stop applies the pending steering given to reset() "
-                   "unclamped, so reset(0.41) then a stop commands 0.41 rad > max_steer 0.4")
 @pytest.mark.parametrize("pending", [0.41, -0.45, 1e9])
 def test_a_pending_steer_beyond_the_limits_keeps_a_stop_within_limits(setup, pending):
     sup = _supervisor(setup)
