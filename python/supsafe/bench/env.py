@@ -64,7 +64,7 @@ class _Clock:
         self.cpu += time.process_time() - self._c
 
 
-def planner_steps_per_s(track, steps: int, seed: int) -> float:
+def planner_steps_per_s(track, steps: int, seed: int) -> tuple[int, float, float]:
     import gymnasium as gym
 
     env = gym.make("supsafe/F1Tenth-v0", track_map=track, random_start=True)
@@ -81,7 +81,7 @@ def planner_steps_per_s(track, steps: int, seed: int) -> float:
     return steps, clock.wall, clock.cpu
 
 
-def vector_planner_steps_per_s(track, num_envs: int, threads: int, steps: int, seed: int) -> float:
+def vector_planner_steps_per_s(track, num_envs: int, threads: int, steps: int, seed: int) -> tuple[int, float, float]:
     from ..sim.vector_env import F1TenthVectorEnv
 
     env = F1TenthVectorEnv(num_envs, track_map=track, random_start=True, num_threads=threads)
@@ -95,7 +95,7 @@ def vector_planner_steps_per_s(track, num_envs: int, threads: int, steps: int, s
     return steps * num_envs, clock.wall, clock.cpu
 
 
-def physics_steps_per_s_1080(track, num_envs: int, threads: int, steps: int, seed: int) -> float:
+def physics_steps_per_s_1080(track, num_envs: int, threads: int, steps: int, seed: int) -> tuple[int, float, float]:
     from ..sim.simulator import SimSettings, make_simulator, start_pose
 
     sim = make_simulator(track, SimSettings(num_threads=threads, freeze_on_collision=False), num_envs, seed)

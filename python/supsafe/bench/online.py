@@ -43,7 +43,6 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from typing import Optional
 
 import numpy as np
 
@@ -61,7 +60,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--updates-per-tick", type=int, default=20,
                         help="updates granted per tick (default: %(default)s)")
     parser.add_argument("--deadline-ms", type=float, default=20.0, help="tick deadline [ms] (default: %(default)s)")
-    parser.add_argument("--nominal", action="store_true", help="drive the nominal simulator instead of the reality profile")
+    parser.add_argument("--nominal", action="store_true",
+                        help="drive the nominal simulator instead of the reality profile")
     add_seed(parser, default=0, type=int)
     t = parser.add_argument_group("loop tuning (default: supsafe.online.tuning.LoopTuning's defaults)")
     t.add_argument("--plain", action="store_true",
@@ -111,7 +111,7 @@ def _one(args, mode: str) -> dict:
     profile = RealityProfile.nominal(seed=args.seed) if args.nominal else RealityProfile(seed=args.seed)
     env = RealityEnv(track_map=track, profile=profile, time_limit=None)
     env.reset(seed=args.seed, options={"speed": 2.0})
-    agent = TD3(env.observation_space.shape[0], 1, TD3Config.car(learning_starts=0, seed=args.seed))
+    agent = TD3(int(np.prod(env.observation_space.shape)), 1, TD3Config.car(learning_starts=0, seed=args.seed))
     cfg = OnlineConfig(schedule="continuous", updates_per_tick=args.updates_per_tick,
                        deadline_s=args.deadline_ms / 1e3)
     trainer = make_trainer(agent, supervisor, track, cfg, vehicle=car_vehicle_params())
@@ -160,7 +160,7 @@ def _one(args, mode: str) -> dict:
     }
 
 
-def _cpu_times() -> Optional[dict]:
+def _cpu_times() -> dict | None:
     """Machine-wide CPU time from /proc/stat (busy = user + nice + system + irq + softirq; steal:
     time the host ran something else while a CPU of this machine wanted to run) and this process
     tree's own CPU time, in seconds; None where /proc/stat does not exist."""
@@ -178,7 +178,7 @@ def _cpu_times() -> Optional[dict]:
             "own": own, "t": time.perf_counter()}
 
 
-def _machine_share(before: Optional[dict], after: Optional[dict]) -> dict:
+def _machine_share(before: dict | None, after: dict | None) -> dict:
     """Over a run: the share of the machine's CPU time other processes used, and the share the
     host reported as stolen (per CPU-second)."""
     if before is None or after is None:
@@ -189,8 +189,9 @@ def _machine_share(before: Optional[dict], after: Optional[dict]) -> dict:
             "steal_share": round((after["steal"] - before["steal"]) / cap, 3)}
 
 
-def _update_ms(agent, trainer) -> float:
-    """One update alone, median of 200 on the trained agent's buffer (batch 40) [ms]."""
+def _update_ms(agent, trainer) -> float | None:
+    """One update alone, median of 200 on the trained agent's buffer (batch 40) [ms]; None when the
+    buffer is empty."""
     if trainer.buffer is None or len(trainer.buffer) == 0:
         return None
     times = []
@@ -221,7 +222,8 @@ def _idle_loop(seconds: float, tuning) -> dict:
             late.append((time.perf_counter() - t) * 1e3)
     machine = _machine_share(before, _cpu_times())
     a = np.array(late)
-    return {"idle_loop_p50_ms": round(float(np.median(a)), 3), "idle_loop_p99_ms": round(float(np.percentile(a, 99)), 3),
+    return {"idle_loop_p50_ms": round(float(np.median(a)), 3),
+            "idle_loop_p99_ms": round(float(np.percentile(a, 99)), 3),
             "idle_loop_max_ms": round(float(a.max()), 3),
             "idle_loop_over_10ms": int((a > 10.0).sum()), "idle_loop_wakeups": len(a),
             **{f"idle_loop_{k}": v for k, v in machine.items()}}

@@ -71,13 +71,15 @@ def supervised_drive(track, supervisor, n: int, seed: int) -> tuple[np.ndarray, 
 def run(args: argparse.Namespace) -> dict:
     if args.calls <= 0 or args.python_calls <= 0:
         raise ValueError("--calls and --python-calls must be > 0")
-    track = load_map(args.map)
+    track = load_map(args.map, require_centerline=True)
+    centerline = track.centerline
+    assert centerline is not None  # require_centerline: load_map raised otherwise
     if args.kernel is not None:
         kernel = load_kernel_option(args.kernel, track, args.kernel_profile)
     else:
         params = _core.KernelParams.paper() if args.kernel_profile == "paper" else _core.KernelParams.robust()
         kernel = _core.ViabilityKernel.build(track.grid, params)
-    supervisor = _core.Supervisor(kernel, track.centerline)
+    supervisor = _core.Supervisor(kernel, centerline)
     states, actions = supervised_drive(track, supervisor, 4096, args.seed)
     cpp = _core.time_supervisor(supervisor, states, actions, args.calls)
     r_states, r_actions = sample_inputs(track, 4096, args.seed)

@@ -115,7 +115,9 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     out = prepare_output_dir(out, _DEMO_FILES, force=force, kind="demo",
                              exists_hint="use --force to replace it, or --out DIR")
     run_dir = out / "run"
-    say(f"map {track_map.name}: {track_map.centerline.length:.1f} m loop")
+    centerline = track_map.centerline
+    assert centerline is not None  # require_centerline: load_map raised otherwise
+    say(f"map {track_map.name}: {centerline.length:.1f} m loop")
 
     if kernel is None:
         # The robust default is chosen per map (kernel_choice; lab65 keeps 9 modes at 2 m/s).

@@ -115,12 +115,12 @@ def _info(args: argparse.Namespace) -> int:
     print(f"origin         ({', '.join(fmt.number(v, 4) for v in m.origin)})")
     print(f"free cells     {int(free.sum()):,} ({fmt.percent(free.mean())})")
     print(f"hash           {g.hash:016x}")
-    if m.centerline is None:
+    c, points = m.centerline, m.centerline_array
+    if c is None or points is None:  # loaded together: both or neither
         print("centerline     none")
         return 0
-    c = m.centerline
     # Clearance of the centerline: distance-field value at each point.
-    clear = np.array([g.distance(x, y) for x, y in m.centerline_array[:, :2]])
+    clear = np.array([g.distance(x, y) for x, y in points[:, :2]])
     print(f"centerline     {c.size} points, {fmt.metres(c.length)} ({c.length / 2.0:.1f} s at 2 m/s)")
     print(f"start pose     ({', '.join(fmt.number(v + 0.0, 4) for v in m.start_pose)})")
     print(f"clearance      min {fmt.metres(float(clear.min()))}, mean {fmt.metres(float(clear.mean()))} "

@@ -100,6 +100,6 @@ def _replay(args: argparse.Namespace) -> int:
         raise SupsafeError(f"cannot write output: {exc}") from None
     first = np.flatnonzero(result.collision)
     note = f", first collision after step {first[0]}" if first.size else ", no collision"
-    print(f"wrote {out} ({len(result.states)} states{note})"
-          + (f" and {args.scans_out} ({len(result.scans)} scans)" if args.scans_out else ""))
+    scans = f" and {args.scans_out} ({len(result.scans)} scans)" if result.scans is not None else ""
+    print(f"wrote {out} ({len(result.states)} states{note}){scans}")
     return 0

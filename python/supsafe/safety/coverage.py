@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -70,8 +69,8 @@ class Coverage:
     covered: int
     spacing: float  #: sample spacing along the centerline (the kernel's cell size) [m]
     narrowest_passage: Place  #: the narrowest place of the whole centerline
-    longest_uncovered: Optional[Stretch]  #: None when everything is covered
-    narrowest_uncovered: Optional[Place]  #: None when everything is covered
+    longest_uncovered: Stretch | None  #: None when everything is covered
+    narrowest_uncovered: Place | None  #: None when everything is covered
     mask: np.ndarray = field(repr=False)  #: bool per sample
     points: np.ndarray = field(repr=False)  #: (samples, 2) x, y
 
@@ -84,7 +83,7 @@ class Coverage:
                 f"longest uncovered stretch {self.longest_uncovered}")
 
     def to_dict(self) -> dict:
-        def place(p: Optional[Place]):
+        def place(p: Place | None):
             return None if p is None else {"x": p.x, "y": p.y, "width": p.width}
 
         longest = self.longest_uncovered

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Callable, Optional, Union
+from typing import Callable, Union
 
 import numpy as np
 
@@ -89,8 +89,8 @@ def build_kernel(
     profile: str = "robust",
     *,
     threads: int = 0,
-    progress: Optional[Callable[[int, int], None]] = None,
-    params: Optional[KernelParams] = None,
+    progress: Callable[[int, int], None] | None = None,
+    params: KernelParams | None = None,
     **overrides,
 ) -> ViabilityKernel:
     """Build the kernel of a map (a TrackMap, an OccupancyGrid, or a map yaml path / shipped name).
@@ -107,7 +107,7 @@ def build_kernel(
         raise SupsafeError(_clean(exc)) from None
 
 
-def load_kernel(path: PathLike, track_map: MapLike, *, params: Optional[KernelParams] = None) -> ViabilityKernel:
+def load_kernel(path: PathLike, track_map: MapLike, *, params: KernelParams | None = None) -> ViabilityKernel:
     """The one loader of kernel files (written by ``kernel.save``). It must have been built for this map (and,
     with ``params``, with exactly these parameters); any mismatch, truncation or corruption raises
     SupsafeError naming it."""
@@ -193,10 +193,10 @@ def export_npz(kernel: ViabilityKernel, path: PathLike) -> Path:
 
 def plot_kernel(
     kernel: ViabilityKernel,
-    track_map: Union[TrackMap, OccupancyGrid],
+    track_map: TrackMap | OccupancyGrid,
     path: PathLike,
     *,
-    headings: Optional[list] = None,
+    headings: list | None = None,
 ) -> Path:
     """Save a PNG of the kernel over the track for a few headings (like the paper's figure: the
     kernel shrinks in from the walls, differently for each direction of travel). Headings are world
@@ -214,7 +214,7 @@ def plot_kernel(
     safe = kernel.safe_array(crop=True) if bw and bh else np.zeros((1, 1, kernel.headings), bool)
     drivable = kernel.drivable_array(crop=True) if bw and bh else safe
     res = grid.resolution
-    free = grid.free_cells.astype(bool)
+    free: np.ndarray = grid.free_cells.astype(bool)
     ox, oy, _ = grid.origin
     map_extent = [ox, ox + grid.nx * res, oy, oy + grid.ny * res]
     cs = kernel.cell_size

@@ -57,7 +57,7 @@ def _warn_unwritable(root: Path, exc: OSError, say: Say) -> None:
             "only (set SUPSAFE_CACHE_DIR to a writable folder to keep it)")
 
 
-def _digest(track_map: TrackMap, params: _core.KernelParams, extra: Optional[dict] = None) -> str:
+def _digest(track_map: TrackMap, params: _core.KernelParams, extra: dict | None = None) -> str:
     grid = track_map.grid
     key = {
         "map_hash": int(grid.hash),
@@ -72,24 +72,24 @@ def _digest(track_map: TrackMap, params: _core.KernelParams, extra: Optional[dic
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _root(cache_dir: Optional[PathLike]) -> Path:
+def _root(cache_dir: PathLike | None) -> Path:
     return Path(cache_dir) if cache_dir is not None else default_cache_dir()
 
 
-def kernel_cache_path(track_map: TrackMap, params: _core.KernelParams, cache_dir: Optional[PathLike] = None) -> Path:
+def kernel_cache_path(track_map: TrackMap, params: _core.KernelParams, cache_dir: PathLike | None = None) -> Path:
     """Where the kernel of ``track_map`` with ``params`` is cached (named by content, not by map name)."""
     profile = params.to_dict()["profile"]
     return _root(cache_dir) / f"{profile}-{_digest(track_map, params)}.kernel"
 
 
 def choice_cache_path(track_map: TrackMap, base: _core.KernelParams, target: float,
-                      cache_dir: Optional[PathLike] = None) -> Path:
+                      cache_dir: PathLike | None = None) -> Path:
     """Where the per-map choice of the robust kernel's parameters (from ``base``) is cached."""
     return _root(cache_dir) / f"choice-{_digest(track_map, base, {'target': float(target)})}.json"
 
 
-def get_kernel(track_map: TrackMap, params: Optional[_core.KernelParams] = None, *, profile: str = "robust",
-               cache_dir: Optional[PathLike] = None, use_cache: bool = True, threads: int = 0,
+def get_kernel(track_map: TrackMap, params: _core.KernelParams | None = None, *, profile: str = "robust",
+               cache_dir: PathLike | None = None, use_cache: bool = True, threads: int = 0,
                say: Say = _to_stderr, target_coverage: float = DEFAULT_TARGET_COVERAGE):
     """The kernel of ``track_map``: loaded from the cache when a valid file exists, else built (and
     cached). Returns ``(kernel, info)`` where ``info`` has ``path``, ``cached`` and ``build_s``.
@@ -170,7 +170,7 @@ def _chosen_kernel(track_map: TrackMap, base: _core.KernelParams, *, cache_dir, 
     return choice.kernel, info
 
 
-def _read_record(path: Optional[Path]) -> Optional[dict]:
+def _read_record(path: Path | None) -> dict | None:
     if path is None or not path.is_file():
         return None
     try:

@@ -29,7 +29,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Optional
 
 from .._core import KernelParams, ViabilityKernel
 from ..errors import SupsafeError
@@ -136,7 +135,7 @@ def describe_params(params: KernelParams) -> str:
     return text if params.cells_per_metre == 40.0 else f"{text}, {params.cells_per_metre:g} cells/m"
 
 
-def candidate_params(base: Optional[KernelParams] = None) -> list:
+def candidate_params(base: KernelParams | None = None) -> list:
     """The parameters tried, in order: ``base`` with each (speed, modes) of the module docstring's
     order that is no faster and no coarser than ``base`` (``base`` itself first)."""
     base = base if base is not None else KernelParams.robust()
@@ -171,10 +170,10 @@ def _build_fresh(track_map: TrackMap) -> Build:
 def choose_kernel_params(
     track_map: TrackMap,
     *,
-    base: Optional[KernelParams] = None,
+    base: KernelParams | None = None,
     target_coverage: float = DEFAULT_TARGET_COVERAGE,
-    progress: Optional[Callable[[str], None]] = None,
-    build: Optional[Build] = None,
+    progress: Callable[[str], None] | None = None,
+    build: Build | None = None,
 ) -> KernelChoice:
     """Choose the robust kernel's modes and speed for ``track_map`` (it needs a centerline; see the
     module docstring). ``progress(line)`` hears about each candidate before and after its build;
@@ -188,7 +187,7 @@ def choose_kernel_params(
     build = build if build is not None else _build_fresh(track_map)
     say = progress if progress is not None else (lambda line: None)
     attempts: list = []
-    best: Optional[tuple] = None
+    best: tuple | None = None
     for params in candidate_params(base):
         say(f"building the robust kernel of {track_map.name} with {describe_params(params)} ...")
         kernel, info = build(params)
@@ -202,6 +201,7 @@ def choose_kernel_params(
         if coverage.fraction >= target_coverage:
             return KernelChoice(params, kernel, coverage, tuple(attempts),
                                 tuple(a.describe() for a in attempts), target_coverage)
+    assert best is not None  # candidate_params always gives candidates: the loop ran
     raise KernelChoiceError(_nothing_covers(track_map, base, target_coverage, attempts, best[2]), tuple(attempts))
 
 
@@ -209,7 +209,8 @@ def _help(base: KernelParams, slowest: float) -> str:
     helps = [f"a speed below {slowest:.1f} m/s (--speed)", "a wider passage there"]
     if base.margin > 0:
         helps.append(f"a smaller margin than {base.margin:g} m (--margin)")
-    helps.append(f"finer cells than {max(CHOICE_CELLS[-1], float(base.cells_per_metre)):g} per metre (--cells-per-metre)")
+    finest = max(CHOICE_CELLS[-1], float(base.cells_per_metre))
+    helps.append(f"finer cells than {finest:g} per metre (--cells-per-metre)")
     return ", ".join(helps[:-1]) + " or " + helps[-1]
 
 

@@ -228,12 +228,13 @@ def _fleet(track_map, kernel, config: SoakConfig):
 
 def run_soak(track_map, kernel=None, config: SoakConfig | None = None,
              *, kernel_profile: str = "robust", progress=None) -> dict:
-    """Soak ``track_map`` (a :class:`~supsafe.track.maps.TrackMap`) under ``kernel`` (a
-    ViabilityKernel or a kernel file; default: the cached kernel of ``kernel_profile``). Returns a dict: ``steps`` (planner steps), ``physics_steps``
-    (poses checked), ``contacts`` (poses touching a wall), ``contact_poses`` (the first few, with
-    car and step), ``sim_collisions`` (the simulator's own flag, a cross-check), ``interventions``,
-    ``no_safe_action``, ``stops`` (cars that came to rest under a stop), ``episodes``, ``wall_s``
-    and the settings. ``progress(done_steps)`` is called now and then."""
+    """Soak ``track_map`` (a :class:`~supsafe.track.maps.TrackMap`) under ``kernel`` (a ViabilityKernel
+    or a kernel file; default: the cached kernel of ``kernel_profile``). Returns a dict: ``steps``
+    (planner steps), ``physics_steps`` (poses checked), ``contacts`` (poses touching a wall),
+    ``contact_poses`` (the first few, with car and step), ``sim_collisions`` (the simulator's own
+    flag, a cross-check), ``interventions``, ``no_safe_action``, ``stops`` (cars that came to rest
+    under a stop), ``episodes``, ``wall_s`` and the settings. ``progress(done_steps)`` is called now
+    and then."""
     config = (config or SoakConfig()).validate()
     if kernel is None:
         kernel, _ = get_kernel(track_map, profile=kernel_profile)
@@ -253,8 +254,8 @@ def run_soak(track_map, kernel=None, config: SoakConfig | None = None,
     counts = {"interventions": 0, "no_safe_action": 0, "stops": 0, "episodes": 0, "sim_collisions": 0,
               "contacts": 0}
     contact_poses: list = []
-    age = np.zeros(config.cars, dtype=np.int64)
-    stopping = np.zeros(config.cars, dtype=bool)
+    age: np.ndarray = np.zeros(config.cars, dtype=np.int64)
+    stopping: np.ndarray = np.zeros(config.cars, dtype=bool)
 
     def restart(cars) -> None:
         for k, state in zip(cars, starts.draw(len(cars), rng)):

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -53,7 +52,7 @@ def normalised_steer(action) -> float:
     return min(max(value, -1.0), 1.0) if math.isfinite(value) else math.nan
 
 
-def supervise_action(supervisor, state, action, *, max_steer: float, speed: Optional[float] = None) -> SupervisedAction:
+def supervise_action(supervisor, state, action, *, max_steer: float, speed: float | None = None) -> SupervisedAction:
     """Check the agent's normalised ``action`` with ``supervisor`` (a :class:`supsafe._core.Supervisor`)
     from the car's true 7-D ``state``; ``max_steer`` [rad] scales it. ``speed`` [m/s] is a speed the
     agent asked for; ``None`` (an agent that does not choose its speed) asks for the supervisor's own.

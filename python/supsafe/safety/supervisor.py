@@ -4,7 +4,7 @@ kernel (built, or reused from the on-disk cache of :mod:`supsafe.safety.kernel_c
 from __future__ import annotations
 
 import os
-from typing import Optional, Union
+from typing import Union
 
 from .. import _core
 from ..errors import SupsafeError
@@ -23,7 +23,7 @@ def make_supervisor(
     kernel=None,
     *,
     profile: str = "robust",
-    cache_dir: Optional[PathLike] = None,
+    cache_dir: PathLike | None = None,
     params=None,
     supervisor_params=None,
 ):

@@ -121,7 +121,8 @@ SYNTHETIC = [
 @pytest.mark.parametrize(
     "make,profile,nontrivial",
     SYNTHETIC,
-    ids=["ring-paper", "ring-robust", "sbend-paper", "sbend-robust", "dead_end-paper", "dead_end-robust", "open-robust"],
+    ids=["ring-paper", "ring-robust", "sbend-paper", "sbend-robust", "dead_end-paper", "dead_end-robust",
+         "open-robust"],
 )
 def test_fast_build_equals_reference_on_synthetic_tracks(make, profile, nontrivial):
     _assert_equals_reference(make(), profile, nontrivial)
