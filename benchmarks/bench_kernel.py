@@ -83,15 +83,18 @@ def main(argv=None) -> int:
                 row = bench_track(track, profile, max(1, args.repeats), args.samples, args.threads, Path(tmp))
                 rows.append(row)
                 print(
-                    f"{track:>4} {profile:>6}: build {row['build_s_median']:7.2f} s (median of {len(row['build_s_runs'])}) "
+                    f"{track:>4} {profile:>6}: build {row['build_s_median']:7.2f} s "
+                    f"(median of {len(row['build_s_runs'])}) "
                     f"peak {row['peak_rss_mb_max']:7.0f} MB  file {row['file_mb']:6.2f} MB  "
-                    f"safe {100 * row['safe_fraction']:5.1f} % of drivable ({100 * row['safe_fraction_of_free']:5.1f} % of free)"
+                    f"safe {100 * row['safe_fraction']:5.1f} % of drivable "
+                    f"({100 * row['safe_fraction_of_free']:5.1f} % of free)"
                     + (f"  audit {row['audit_violations']:>7,}/{row['audit_samples']:,} = "
                        f"{100 * row['audit_violation_rate']:.4f} %" if "audit_samples" in row else ""),
                     flush=True,
                 )
     print()
-    header = f"{'track':>5} {'profile':>7} {'build s':>8} {'peak MB':>8} {'file MB':>8} {'safe %':>7} {'sweeps':>6} {'violations':>12}"
+    header = (f"{'track':>5} {'profile':>7} {'build s':>8} {'peak MB':>8} {'file MB':>8} {'safe %':>7} "
+              f"{'sweeps':>6} {'violations':>12}")
     print(header)
     print("-" * len(header))
     for r in rows:

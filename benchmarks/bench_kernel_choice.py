@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from supsafe.errors import SupsafeError
-from supsafe.safety.kernel import build_kernel, kernel_params
+from supsafe.safety.kernel import build_kernel
 from supsafe.safety.kernel_choice import KernelChoiceError, choose_kernel_params, describe_params
 from supsafe.track.maps import load_map
 from supsafe.track.narrow import NARROW_TRACKS, write_narrow_tracks
@@ -57,7 +57,8 @@ def _row(path, samples: int, threads: int) -> dict:
                                       progress=lambda line: print(f"  {line}", file=sys.stderr, flush=True))
     except KernelChoiceError as exc:
         first = exc.attempts[0].coverage
-        row.update(narrowest=first.narrowest_passage.width, where=[first.narrowest_passage.x, first.narrowest_passage.y],
+        narrowest = first.narrowest_passage
+        row.update(narrowest=narrowest.width, where=[narrowest.x, narrowest.y],
                    default_coverage=first.fraction, chosen=None, coverage=None, builds=len(builds),
                    choice_s=time.perf_counter() - t0, error=str(exc))
         return row

@@ -15,8 +15,8 @@ import json
 
 import numpy as np
 
-from supsafe.track.maps import load_map
 from supsafe.safety.kernel_cache import get_kernel
+from supsafe.track.maps import load_map
 
 
 def table_stats(profile: str) -> dict:

@@ -13,14 +13,14 @@ driver that loads the same map and kernel reproduces every decision.
 import argparse
 
 from supsafe import _core
-from supsafe.sim.env import F1TenthEnv
-from supsafe.track.maps import load_map
 from supsafe.online.config import OnlineConfig
 from supsafe.online.driver import SimulatedClock
 from supsafe.online.recording import export_driver_bundle
 from supsafe.online.trainer import OnlineTrainer
-from supsafe.safety.kernel import kernel_params
 from supsafe.rl.td3 import TD3, TD3Config
+from supsafe.safety.kernel import kernel_params
+from supsafe.sim.env import F1TenthEnv
+from supsafe.track.maps import load_map
 
 
 def main() -> None:

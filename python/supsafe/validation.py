@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Iterable
-from typing import Any, Optional, TypeVar
+from typing import Any, TypeVar
 
 from .errors import SupsafeError
 
@@ -45,8 +45,8 @@ def finite_float(name: str, value: Any) -> float:
     return float(value)
 
 
-def float_in_range(name: str, value: Any, *, lo: Optional[float] = None, lo_open: bool = False,
-                   hi: Optional[float] = None, hi_open: bool = False) -> float:
+def float_in_range(name: str, value: Any, *, lo: float | None = None, lo_open: bool = False,
+                   hi: float | None = None, hi_open: bool = False) -> float:
     """A finite float within the bounds given (``lo``/``hi`` inclusive unless ``*_open``)."""
     v = finite_float(name, value)
     if lo is not None and (v < lo or (lo_open and v == lo)):
@@ -88,7 +88,7 @@ def non_negative_int(name: str, value: Any) -> int:
     return int(value)
 
 
-def int_in_range(name: str, value: Any, lo: int, hi: Optional[int] = None) -> int:
+def int_in_range(name: str, value: Any, lo: int, hi: int | None = None) -> int:
     """An integer in ``[lo, hi]`` (no upper bound when ``hi`` is None)."""
     if not _is_int(value):
         raise SupsafeError(f"{name} must be an integer, got {value!r}")

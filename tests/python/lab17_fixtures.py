@@ -5,8 +5,8 @@ receive `track` (lab17) and `kernel` (its paper-profile kernel, fast to build), 
 import pytest
 
 from supsafe import _core
-from supsafe.track.maps import load_map
 from supsafe.safety.kernel import kernel_params
+from supsafe.track.maps import load_map
 
 
 @pytest.fixture(scope="module", name="track")

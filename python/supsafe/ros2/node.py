@@ -30,7 +30,7 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 from ..errors import SupsafeError
 
@@ -99,7 +99,7 @@ class Session:
     params: dict
     trainer: Any
     bridge: Any
-    out_dir: Optional[Path]
+    out_dir: Path | None
     tuning: Any = None  #: the :class:`~supsafe.online.tuning.LoopTuning` of the node's loop
 
     def save(self, final: bool = False) -> None:
@@ -113,7 +113,8 @@ class Session:
             return
         self.out_dir.mkdir(parents=True, exist_ok=True)
         if self.role == "train":
-            tr.checkpoint(self.out_dir / "checkpoint.pt", extra={"ros_params": self.params}, wait=final or not tr.running)
+            tr.checkpoint(self.out_dir / "checkpoint.pt", extra={"ros_params": self.params},
+                          wait=final or not tr.running)
         if final:
             write_columns(self.out_dir / "ticks.csv", tr.tick_log())
             steps = tr.step_log()
@@ -144,13 +145,13 @@ def _check(params: dict) -> dict:
     return p
 
 
-def build_session(role: str, params: Optional[dict] = None, *, clock=time.perf_counter) -> Session:
+def build_session(role: str, params: dict | None = None, *, clock=time.perf_counter) -> Session:
     """The trainer and bridge a node with these parameters runs (see :data:`DEFAULTS`)."""
-    from ..rl.checkpoint import load_checkpoint
-    from ..track.maps import load_map
     from ..online.car import car_supervisor, car_vehicle_params, make_trainer
     from ..online.config import OnlineConfig
+    from ..rl.checkpoint import load_checkpoint
     from ..rl.td3 import TD3, TD3Config
+    from ..track.maps import load_map
     from .bridge import MessageBridge
 
     if role not in ROLES:
@@ -181,13 +182,13 @@ def build_session(role: str, params: Optional[dict] = None, *, clock=time.perf_c
     return Session(role, p, trainer, bridge, out, tuning)
 
 
-def run_node(role: str, overrides: Optional[dict] = None, ros_args: Optional[list] = None) -> int:
+def run_node(role: str, overrides: dict | None = None, ros_args: list | None = None) -> int:
     """Start rclpy, run the node until shutdown (Ctrl-C), save, and return 0."""
     rclpy, LaserScan, Odometry, AckermannDriveStamped = _require_rclpy()
     from rclpy.node import Node
+    from rclpy.qos import qos_profile_sensor_data
 
     from ..online.tuning import AppliedTuning, collect_after_tick
-    from rclpy.qos import qos_profile_sensor_data
 
     rclpy.init(args=ros_args)
 
@@ -261,11 +262,11 @@ def run_node(role: str, overrides: Optional[dict] = None, ros_args: Optional[lis
     return 0
 
 
-def main_train(argv: Optional[list] = None) -> int:
+def main_train(argv: list | None = None) -> int:
     """Console entry point of the colcon package: ``ros2 run supsafe_ros train``."""
     return run_node("train", ros_args=argv)
 
 
-def main_drive(argv: Optional[list] = None) -> int:
+def main_drive(argv: list | None = None) -> int:
     """Console entry point of the colcon package: ``ros2 run supsafe_ros drive``."""
     return run_node("drive", ros_args=argv)

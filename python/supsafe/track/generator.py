@@ -25,7 +25,7 @@ import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Union
+from typing import Union
 
 import numpy as np
 from PIL import Image
@@ -281,7 +281,7 @@ def _fmt(x: float) -> str:
 
 
 def write_track(
-    track: GeneratedTrack, out: PathLike, *, force: bool = False, command: Optional[str] = None
+    track: GeneratedTrack, out: PathLike, *, force: bool = False, command: str | None = None
 ) -> list:
     """Write ``out``.yaml, ``out``.png and ``out``_centerline.csv (``out`` = DIR/NAME); returns the paths.
 

@@ -25,7 +25,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Union
+from typing import Union
 
 import numpy as np
 
@@ -287,7 +287,7 @@ def make_narrow_track(name: str) -> GeneratedTrack:
     return factory()
 
 
-def write_narrow_tracks(out_dir: PathLike, names: Optional[Sequence[str]] = None, *, force: bool = False) -> list:
+def write_narrow_tracks(out_dir: PathLike, names: Sequence[str] | None = None, *, force: bool = False) -> list:
     """Write the named narrow tracks (default: all) as ``out_dir/NAME.yaml`` + png + centerline csv;
     returns the yaml paths."""
     out = Path(os.fspath(out_dir))

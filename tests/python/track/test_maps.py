@@ -312,7 +312,8 @@ def test_bad_resolution(tmp_path, value):
         load_map(write_map(tmp_path, resolution=value))
 
 
-@pytest.mark.parametrize("value", ["[0, 0]", "[0, 0, 0, 0]", "[0, .nan, 0]", "[0, .inf, 0]", "[a, 0, 0]", "5", "[0, true, 0]"])
+@pytest.mark.parametrize("value", ["[0, 0]", "[0, 0, 0, 0]", "[0, .nan, 0]", "[0, .inf, 0]", "[a, 0, 0]", "5",
+                                   "[0, true, 0]"])
 def test_bad_origin(tmp_path, value):
     with expect_error("origin must be 3 finite numbers", "m.yaml"):
         load_map(write_map(tmp_path, origin=value))

@@ -10,7 +10,15 @@ import pytest
 
 from supsafe.errors import SupsafeError
 from supsafe.track.maps import load_map
-from supsafe.track.narrow import MIN_GAP, NARROW_TRACKS, Box, hairpin_loop, hallway_loop, make_narrow_track, write_narrow_tracks
+from supsafe.track.narrow import (
+    MIN_GAP,
+    NARROW_TRACKS,
+    Box,
+    hairpin_loop,
+    hallway_loop,
+    make_narrow_track,
+    write_narrow_tracks,
+)
 
 
 @pytest.fixture(scope="module")
