@@ -1257,7 +1257,7 @@ class Simulator:
     `actions` are (num_cars, 2) float64 [steer rad, speed m/s]. Errors raise ValueError/IndexError.
     """
     INFO_COLUMNS: typing.ClassVar[list] = ['x', 'y', 'steer', 'speed', 'yaw', 'yaw_rate', 'slip', 'collision', 'collided', 'time', 's', 'lateral', 'progress', 'laps', 'last_lap_time', 'steps']
-    def __init__(self, grid: OccupancyGrid, centerline: Centerline = None, config: SimulatorConfig = ..., num_cars: typing.SupportsInt | typing.SupportsIndex = 1, seed: typing.SupportsInt | typing.SupportsIndex = 0) -> None:
+    def __init__(self, grid: OccupancyGrid, centerline: Centerline | None = None, config: SimulatorConfig = ..., num_cars: typing.SupportsInt | typing.SupportsIndex = 1, seed: typing.SupportsInt | typing.SupportsIndex = 0) -> None:
         ...
     def collides_at(self, x: typing.SupportsFloat | typing.SupportsIndex, y: typing.SupportsFloat | typing.SupportsIndex, yaw: typing.SupportsFloat | typing.SupportsIndex) -> bool:
         """

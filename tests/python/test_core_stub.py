@@ -89,3 +89,21 @@ def test_each_class_has_the_same_public_members_in_the_stub(name):
 def test_the_stub_states_the_module_version():
     node = STUB_TOP["__version__"]
     assert isinstance(node, ast.AnnAssign) and ast.literal_eval(node.value) == _core.__version__
+
+
+def test_a_parameter_that_defaults_to_none_is_typed_to_take_none():
+    """mypy cannot check this in the stub (its "assignment" code is off there for the generator's
+    ``__hash__: ClassVar[None] = None``); pybind11 names a pointer argument without ``| None``, so a
+    regenerated stub needs ``Simulator(centerline: Centerline | None = None)`` edited back."""
+    implicit = []
+    for fn in (n for n in ast.walk(STUB_TREE) if isinstance(n, ast.FunctionDef)):
+        args = fn.args.posonlyargs + fn.args.args
+        pairs = list(zip(args[len(args) - len(fn.args.defaults):], fn.args.defaults))
+        pairs += [(a, d) for a, d in zip(fn.args.kwonlyargs, fn.args.kw_defaults) if d is not None]
+        for arg, default in pairs:
+            if not (isinstance(default, ast.Constant) and default.value is None) or arg.annotation is None:
+                continue
+            annotation = ast.unparse(arg.annotation)
+            if "None" not in annotation and annotation not in ("typing.Any", "object"):
+                implicit.append(f"{fn.name}({arg.arg}: {annotation} = None)")
+    assert implicit == []
