@@ -19,15 +19,11 @@ figures, which ``supsafe map check`` reports as warnings instead.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._core import OccupancyGrid
 from ..errors import SupsafeError
-
-if TYPE_CHECKING:
-    from .maps import TrackMap
 
 __all__ = [
     "CLOSING_FACTOR",
@@ -73,9 +69,10 @@ def closure(grid: OccupancyGrid, xy: np.ndarray) -> tuple:
     return gap <= CLOSING_FACTOR * spacing and not across_wall, gap, across_wall
 
 
-def validate_track(track_map: TrackMap) -> None:
-    """Raise :class:`SupsafeError` (one line) unless the map's centerline, if it has one, is in the
-    map's frame, has plausible clearance and closes (see the module docstring)."""
+def validate_track(track_map) -> None:
+    """Raise :class:`SupsafeError` (one line) unless the centerline of ``track_map`` (a
+    :class:`~supsafe.track.maps.TrackMap`, which imports this module), if it has one, is in the map's
+    frame, has plausible clearance and closes (see the module docstring)."""
     arr = track_map.centerline_array
     if arr is None:
         return

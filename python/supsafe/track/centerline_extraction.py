@@ -35,7 +35,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Union
+from typing import Protocol, Union
 
 import numpy as np
 from PIL import Image, ImageDraw
@@ -48,7 +48,6 @@ from skimage.morphology import disk, skeletonize
 
 from .._core import OccupancyGrid
 from ..errors import SupsafeError
-from .maps import TrackMap
 
 __all__ = [
     "DEFAULT_SPACING",
@@ -75,7 +74,18 @@ _MAX_RAY = 20.0  # [m] width reported on a side that has no wall at all
 
 _EIGHT = np.ones((3, 3), bool)
 
-MapLike = Union[TrackMap, OccupancyGrid]
+class _LoadedMap(Protocol):
+    """What is used of a :class:`~supsafe.track.maps.TrackMap` (not imported: maps.load_map measures a
+    plain x, y centerline with this module)."""
+
+    @property
+    def grid(self) -> OccupancyGrid: ...
+
+    @property
+    def yaml_path(self) -> Path: ...
+
+
+MapLike = Union[_LoadedMap, OccupancyGrid]
 
 
 @dataclass(frozen=True)
@@ -100,8 +110,9 @@ class _Frame:
 
 
 def _grid_of(track_map: MapLike) -> tuple:
-    """(grid, name) of a TrackMap or an OccupancyGrid."""
-    if isinstance(track_map, TrackMap):
+    """(grid, name) of a TrackMap (anything with an OccupancyGrid ``grid`` and a ``yaml_path``) or an
+    OccupancyGrid."""
+    if isinstance(getattr(track_map, "grid", None), OccupancyGrid) and hasattr(track_map, "yaml_path"):
         return track_map.grid, str(track_map.yaml_path)
     if isinstance(track_map, OccupancyGrid):
         return track_map, "map"

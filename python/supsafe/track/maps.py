@@ -39,7 +39,7 @@ import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Union
+from typing import Union
 
 import numpy as np
 import yaml
@@ -91,12 +91,12 @@ class TrackMap:
     yaml_path: Path
     image: np.ndarray
     grid: OccupancyGrid
-    centerline: Optional[Centerline]
-    centerline_array: Optional[np.ndarray]  #: [N, 4]: x, y, w_right, w_left [m]
+    centerline: Centerline | None
+    centerline_array: np.ndarray | None  #: [N, 4]: x, y, w_right, w_left [m]
     resolution: float
     origin: tuple
     warnings: tuple = ()  #: the load-time warnings (see :func:`map_warnings`), each already issued once
-    centerline_path: Optional[Path] = None  #: the csv the centerline came from (beside the map or cached)
+    centerline_path: Path | None = None  #: the csv the centerline came from (beside the map or cached)
 
     @property
     def free(self) -> np.ndarray:
@@ -280,7 +280,7 @@ def binarize_image(
     negate: bool = False,
     occupied_thresh: float = _DEFAULT_OCCUPIED_THRESH,
     free_thresh: float = _DEFAULT_FREE_THRESH,
-    alpha: Optional[np.ndarray] = None,
+    alpha: np.ndarray | None = None,
 ) -> np.ndarray:
     """Drivable mask (bool, same orientation as ``image``) of a uint8 luminance image; see the module
     docstring for the rules."""
@@ -328,7 +328,7 @@ def map_warnings(meta: dict, image: np.ndarray, free: np.ndarray) -> list:
 # centerline csv
 
 
-def load_centerline_csv(path: PathLike, grid: Optional[OccupancyGrid] = None) -> np.ndarray:
+def load_centerline_csv(path: PathLike, grid: OccupancyGrid | None = None) -> np.ndarray:
     """[N, 4] array (x, y, w_right, w_left) from a csv; ``#`` comments and one header line allowed.
     A last point repeating the first (an explicitly closed loop) is dropped. A csv of x, y alone gets
     its widths measured from ``grid`` (:func:`~supsafe.track.centerline_extraction.centerline_widths`);
@@ -376,8 +376,9 @@ def load_centerline_csv(path: PathLike, grid: Optional[OccupancyGrid] = None) ->
     if grid is None:
         raise SupsafeError(f"{path}: a centerline of x, y alone: its widths are measured from the map (load it with "
                            "load_map, or add w_right, w_left columns)")
-    # scipy and scikit-image take about a second to import: only a csv without widths needs them
-    from .centerline_extraction import centerline_widths
+    # scipy and scikit-image take about a second to import: only a csv without widths needs them. Absolute:
+    # the old module path supsafe.maps aliases this module, and a relative import would then warn.
+    from supsafe.track.centerline_extraction import centerline_widths
 
     return np.column_stack([arr, centerline_widths(grid, arr)])
 
@@ -426,7 +427,7 @@ def load_map(
     yaml_path: PathLike,
     *,
     binarize: str = "yaml",
-    centerline: Optional[PathLike] = None,
+    centerline: PathLike | None = None,
     require_centerline: bool = False,
 ) -> TrackMap:
     """Load a map_server yaml + image (+ centerline csv) as a :class:`TrackMap`.
