@@ -53,6 +53,7 @@ class _AliasLoader(importlib.abc.Loader):
 
     def __init__(self, new_name: str) -> None:
         self.new_name = new_name
+        self.own_spec: importlib.machinery.ModuleSpec | None = None
 
     def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
         warnings.warn(
@@ -60,10 +61,15 @@ class _AliasLoader(importlib.abc.Loader):
             DeprecationWarning,
             stacklevel=2,
         )
-        return importlib.import_module(self.new_name)
+        module = importlib.import_module(self.new_name)
+        self.own_spec = module.__spec__
+        return module
 
     def exec_module(self, module: ModuleType) -> None:
-        pass  # the module is the new one, already executed
+        # The module is the new one, already executed. The import system has just stamped the
+        # alias's spec on it; give it back its own, or its relative imports would resolve against
+        # the old name's package (and warn that __package__ != __spec__.parent).
+        module.__spec__ = self.own_spec
 
 
 class _MovedModuleFinder(importlib.abc.MetaPathFinder):

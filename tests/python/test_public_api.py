@@ -58,6 +58,7 @@ def test_old_module_paths_work_with_a_deprecation_warning(old, new, monkeypatch)
     with pytest.warns(DeprecationWarning, match=f"{old} moved to {new}"):
         module = importlib.import_module(old)
     assert module is importlib.import_module(new)
+    assert module.__spec__.name == new  # the new module keeps its own spec (its relative imports work)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert importlib.import_module(old) is module  # once per process: the alias is cached
