@@ -79,6 +79,14 @@ def unquoted(annotation):
     return _Annotation(annotation) if isinstance(annotation, str) else annotation
 
 
+def by_name(default):
+    """A function or class default shown by its name (its repr has a memory address: the page would
+    change with every run)."""
+    if default is not inspect.Parameter.empty and (inspect.isroutine(default) or inspect.isclass(default)):
+        return _Annotation(default.__name__)
+    return default
+
+
 def signature_of(obj, *, bound: bool = False, returns: bool = True) -> str:
     """``(a: int, b: str = 'x') -> T``; ``bound`` drops a method's self/cls, ``returns`` keeps the return type."""
     try:
@@ -88,7 +96,7 @@ def signature_of(obj, *, bound: bool = False, returns: bool = True) -> str:
     params = list(sig.parameters.values())
     if bound and params and params[0].name in ("self", "cls"):
         params = params[1:]
-    params = [p.replace(annotation=unquoted(p.annotation)) for p in params]
+    params = [p.replace(annotation=unquoted(p.annotation), default=by_name(p.default)) for p in params]
     return_annotation = unquoted(sig.return_annotation) if returns else inspect.Signature.empty
     return str(sig.replace(parameters=params, return_annotation=return_annotation))
 
