@@ -72,7 +72,7 @@ _RECENTRE_MAX = 0.05  # [m] per pass
 _RECENTRE_SMOOTHING = 0.15  # [m] σ after each pass
 _MAX_RAY = 20.0  # [m] width reported on a side that has no wall at all
 
-_EIGHT = np.ones((3, 3), bool)
+_EIGHT: np.ndarray = np.ones((3, 3), bool)
 
 class _LoadedMap(Protocol):
     """What is used of a :class:`~supsafe.track.maps.TrackMap` (not imported: maps.load_map measures a
@@ -112,10 +112,10 @@ class _Frame:
 def _grid_of(track_map: MapLike) -> tuple:
     """(grid, name) of a TrackMap (anything with an OccupancyGrid ``grid`` and a ``yaml_path``) or an
     OccupancyGrid."""
-    if isinstance(getattr(track_map, "grid", None), OccupancyGrid) and hasattr(track_map, "yaml_path"):
-        return track_map.grid, str(track_map.yaml_path)
     if isinstance(track_map, OccupancyGrid):
         return track_map, "map"
+    if isinstance(getattr(track_map, "grid", None), OccupancyGrid) and hasattr(track_map, "yaml_path"):
+        return track_map.grid, str(track_map.yaml_path)
     raise SupsafeError(f"expected a TrackMap or an OccupancyGrid, got {type(track_map).__name__}")
 
 
@@ -231,7 +231,8 @@ def _skeleton_graph(free: np.ndarray) -> tuple:
     ids[rows, cols] = np.arange(rows.size)
     heads, tails, weights = [], [], []
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        r2, c2 = rows + dr, cols + dc
+        r2: np.ndarray = rows + dr
+        c2: np.ndarray = cols + dc
         ok = (r2 < skeleton.shape[0]) & (c2 >= 0) & (c2 < skeleton.shape[1])
         ok[ok] &= skeleton[r2[ok], c2[ok]]
         heads.append(ids[rows[ok], cols[ok]])

@@ -51,8 +51,8 @@ class MapReport:
     tightest: tuple  #: (radius [m], x, y)
     unknown_fraction: float  #: cells neither free nor occupied
     border_free_cells: int  #: free cells on the image's edge
+    centerline: np.ndarray = field(repr=False)  #: (N, 4) with widths measured from the map
     warnings: list = field(default_factory=list)
-    centerline: np.ndarray = field(default=None, repr=False)  #: (N, 4) with widths measured from the map
     track_map: TrackMap | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:

@@ -39,7 +39,7 @@ import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 import yaml
@@ -106,12 +106,13 @@ class TrackMap:
     @property
     def start_pose(self) -> tuple:
         """(x, y, yaw) of the centerline's first point, facing the driving direction."""
-        if self.centerline is None:
+        points = self.centerline_array
+        if self.centerline is None or points is None:  # loaded together: both or neither
             raise SupsafeError(
                 f"{self.yaml_path}: map '{self.name}' has no centerline, so no start pose; "
                 + missing_centerline_hint(self.yaml_path)
             )
-        x, y = self.centerline_array[0, :2]
+        x, y = points[0, :2]
         return float(x), float(y), float(self.centerline.heading_at(0.0))
 
 
@@ -131,7 +132,7 @@ def _shipped_dirs() -> list:
 
 def shipped_maps() -> dict:
     """Name -> yaml path of each map shipped with supsafe (``maps/<name>/<name>.yaml``)."""
-    found = {}
+    found: dict[str, Path] = {}
     for root in _shipped_dirs():
         if not root.is_dir():
             continue
@@ -220,7 +221,7 @@ def _parse_meta(meta: dict, path: Path) -> dict:
         or any(isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) for v in origin)
     ):
         raise SupsafeError(f"{path}: origin must be 3 finite numbers [x, y, yaw], got {origin!r}")
-    out = {"image": meta["image"], "resolution": res, "origin": tuple(float(v) for v in origin)}
+    out: dict[str, Any] = {"image": meta["image"], "resolution": res, "origin": tuple(float(v) for v in origin)}
     for key, default in (("occupied_thresh", _DEFAULT_OCCUPIED_THRESH), ("free_thresh", _DEFAULT_FREE_THRESH)):
         v = _number(meta, key, path) if key in meta else default
         if not (0.0 <= v <= 1.0):
@@ -340,7 +341,7 @@ def load_centerline_csv(path: PathLike, grid: OccupancyGrid | None = None) -> np
         raise SupsafeError(f"{path}: centerline csv not found") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise SupsafeError(f"{path}: cannot read centerline csv: {exc}") from None
-    rows = []
+    rows: list[list[float]] = []
     seen_data = False
     for lineno, raw in enumerate(lines, start=1):
         line = raw.split("#", 1)[0].strip()
