@@ -13,6 +13,9 @@ from ..errors import SupsafeError
 
 __all__ = ["StateEstimator"]
 
+#: Above this speed [m/s] the car moves a measurable distance between two poses (2.5 mm at 40 Hz).
+_MOVING_SPEED = 0.1
+
 
 class StateEstimator:
     """The supervisor's 7-D state [x, y, δ, v, ψ, r, β] at a tick's time from the latest pose.
@@ -62,6 +65,13 @@ class StateEstimator:
         s[2] = self.steer_at(stamp) if steer is None else float(steer)
         self._meas = s
         self._stamp = stamp
+
+    def repeats_while_moving(self, x: float, y: float, yaw: float, stamp: float) -> bool:
+        """Whether (x, y, yaw) equals the latest measurement exactly, stamped later, while that
+        measurement had the car moving: a localisation that froze and restamps its last pose."""
+        m = self._meas
+        return (m is not None and float(stamp) > self._stamp and abs(m[3]) > _MOVING_SPEED
+                and (float(x), float(y), float(yaw)) == (m[0], m[1], m[4]))
 
     def command(self, t: float, steer: float, speed: float) -> None:
         """Record the command sent at time ``t`` (it holds until the next one)."""

@@ -4,9 +4,12 @@ replayed by the example drivers), plain column CSVs, and the bundle a C++ driver
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
+import os
 import shutil
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -24,12 +27,26 @@ RECORDING_COLUMNS = ("tick", "time", "x", "y", "steer", "speed", "yaw", "yaw_rat
 
 
 
+@contextlib.contextmanager
+def _atomic_text(path: Path) -> Iterator:
+    """A text file beside ``path`` that replaces it only once written whole: a run killed while it
+    writes keeps the previous file."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            yield fh
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
 def write_columns(path, cols: dict) -> Path:
     """Equal-length columns (name -> array) as a CSV with a header line."""
     path = Path(path)
     names = list(cols)
     n = len(cols[names[0]]) if names else 0
-    with open(path, "w", newline="", encoding="utf-8") as fh:
+    with _atomic_text(path) as fh:
         w = csv.writer(fh)
         w.writerow(names)
         for i in range(n):
@@ -45,7 +62,7 @@ def save_recording(path, step_log: dict) -> Path:
     obs = np.asarray(step_log["obs"])
     n = len(step_log["tick"])
     header = list(RECORDING_COLUMNS) + [f"obs_{k}" for k in range(obs.shape[1] if obs.ndim == 2 else 0)]
-    with open(path, "w", newline="", encoding="utf-8") as fh:
+    with _atomic_text(path) as fh:
         w = csv.writer(fh)
         w.writerow(header)
         for i in range(n):

@@ -123,6 +123,8 @@ class OnlineTrainer:
         self._old_switch: float | None = None
         self._worker_error: BaseException | None = None
         self._checkpoint_request: tuple | None = None
+        self.failed_checkpoints = 0     # checkpoints that raised OSError (a full disk): training went on
+        self.last_checkpoint_error: str | None = None
         # paper schedule
         self._since_pause = 0
         self._pausing = False
@@ -171,7 +173,11 @@ class OnlineTrainer:
         self._scan_stamp = float(stamp)
 
     def observe_pose(self, x, y, yaw, stamp, speed=None, yaw_rate=None, slip=None) -> None:
-        """The latest pose (and optional twist) taken at ``stamp``; see :class:`StateEstimator`."""
+        """The latest pose (and optional twist) taken at ``stamp``; see :class:`StateEstimator`. A pose
+        that repeats the last one exactly, stamped later while the car moves, is a localisation that
+        froze: it raises and changes nothing (the watchdog then stops the car)."""
+        if self.estimator.repeats_while_moving(x, y, yaw, stamp):
+            raise SupsafeError(f"the pose repeats exactly while the car moves (stamp {stamp}): the localisation froze")
         self.estimator.observe(x, y, yaw, stamp, speed=speed, yaw_rate=yaw_rate, slip=slip)
 
     def observe_state(self, state, stamp) -> None:
@@ -197,7 +203,11 @@ class OnlineTrainer:
         cfg = self.config
         k = self.ticks
         self.ticks += 1
-        self._raise_worker_error()
+        try:
+            self._raise_worker_error()
+        except SupsafeError:
+            self._pending = None  # the caller sends a stop: the pending step gets no next observation
+            raise
 
         # --- watchdog: stale or missing inputs stop the car, and break the transition chain
         scan_age = now - self._scan_stamp
@@ -514,11 +524,14 @@ class OnlineTrainer:
             self._do_checkpoint()
             return
         done = threading.Event()
+        failed = self.failed_checkpoints
         self._checkpoint_request = (path, extra, done)
         self._wake.set()
         if wait:
             done.wait()
             self._raise_worker_error()
+            if self.failed_checkpoints > failed:
+                raise SupsafeError(f"checkpoint failed: {self.last_checkpoint_error}")
 
     def _do_checkpoint(self) -> None:
         req, self._checkpoint_request = self._checkpoint_request, None
@@ -530,6 +543,11 @@ class OnlineTrainer:
                 self._drain()
                 self.agent.save(path, buffer=self.buffer,
                                 extra={"online": self.summary(), "config": self.config.to_dict(), **(extra or {})})
+        except OSError as exc:  # a full disk fails this checkpoint (the last one stays whole), not the worker
+            self.failed_checkpoints += 1
+            self.last_checkpoint_error = f"{path}: {exc}"
+            if done is None:  # the caller saves in its own thread: it hears of it now
+                raise
         finally:
             if done is not None:
                 done.set()
@@ -581,6 +599,7 @@ class OnlineTrainer:
             "late_ticks": self.late_ticks,
             "late_ticks_cpu_within_deadline": self.late_ticks_cpu_ok,
             "watchdog_stops": self.watchdog_stops,
+            "failed_checkpoints": self.failed_checkpoints,
             "training_stops": self.training_stops,
             "episodes": self.episodes,
             "ticks_in_stats": n,
