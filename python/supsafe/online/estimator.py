@@ -15,6 +15,8 @@ __all__ = ["StateEstimator"]
 
 #: Above this speed [m/s] the car moves a measurable distance between two poses (2.5 mm at 40 Hz).
 _MOVING_SPEED = 0.1
+#: A pose received again within this time [s] of the same pose is a repeat, not a measurement.
+_REPEAT_WINDOW_S = 1.0
 
 
 class StateEstimator:
@@ -44,6 +46,7 @@ class StateEstimator:
         self._stamp = -math.inf
         self._prev_pose: tuple | None = None   # (stamp, x, y) for speed from pose differences
         self._speed_estimate = 0.0
+        self._seen: tuple | None = None  # (stamp, x, y, yaw) of the previous pose received, accepted or not
 
     # ---- inputs ----------------------------------------------------------------------------
     def observe(self, x: float, y: float, yaw: float, stamp: float, speed: float | None = None,
@@ -67,11 +70,13 @@ class StateEstimator:
         self._stamp = stamp
 
     def repeats_while_moving(self, x: float, y: float, yaw: float, stamp: float) -> bool:
-        """Whether (x, y, yaw) equals the latest measurement exactly, stamped later, while that
-        measurement had the car moving: a localisation that froze and restamps its last pose."""
+        """Whether (x, y, yaw) equals the previous pose received exactly, stamped later (within
+        ``_REPEAT_WINDOW_S``), while the latest measurement had the car moving: a localisation that
+        froze and restamps its last pose. Remembers this pose as the previous one received."""
+        seen, self._seen = self._seen, (float(stamp), float(x), float(y), float(yaw))
         m = self._meas
-        return (m is not None and float(stamp) > self._stamp and abs(m[3]) > _MOVING_SPEED
-                and (float(x), float(y), float(yaw)) == (m[0], m[1], m[4]))
+        return (seen is not None and m is not None and abs(m[3]) > _MOVING_SPEED
+                and 0.0 < self._seen[0] - seen[0] <= _REPEAT_WINDOW_S and seen[1:] == self._seen[1:])
 
     def command(self, t: float, steer: float, speed: float) -> None:
         """Record the command sent at time ``t`` (it holds until the next one)."""
@@ -88,6 +93,7 @@ class StateEstimator:
         self._stamp = -math.inf
         self._prev_pose = None
         self._speed_estimate = 0.0
+        self._seen = None
 
     # ---- outputs ---------------------------------------------------------------------------
     @property

@@ -50,7 +50,10 @@ def test_a_frozen_pose_is_refused_while_the_car_moves_not_while_it_stands(kernel
     with pytest.raises(SupsafeError, match="froze"):
         tr.observe_pose(1.0, 2.0, 0.3, 0.025, speed=2.0)
     assert tr.estimator.stamp == 0.0  # changed nothing: the watchdog ages the last real pose
-    tr.observe_pose(1.05, 2.0, 0.3, 0.05, speed=2.0)  # it moves again: accepted
+    with pytest.raises(SupsafeError, match="froze"):
+        tr.observe_pose(1.0, 2.0, 0.3, 0.05, speed=2.0)  # still frozen: a refused repeat does not end it
+    tr.observe_pose(1.05, 2.0, 0.3, 0.075, speed=2.0)  # it moves again: accepted
+    tr.observe_pose(1.05, 2.0, 0.3, 5.0, speed=2.0)  # the same pose seconds later is a measurement
     still = trainer_of(kernel, track)
     still.observe_pose(1.0, 2.0, 0.3, 0.0, speed=0.0)
     still.observe_pose(1.0, 2.0, 0.3, 0.025, speed=0.0)  # a car standing still repeats its pose
