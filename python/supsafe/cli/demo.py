@@ -23,6 +23,7 @@ from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, Tr
 from ..track.maps import DEFAULT_MAP
 from . import format as fmt
 from .options import (
+    add_despeckle,
     add_extract_centerline,
     add_force,
     add_json,
@@ -31,6 +32,7 @@ from .options import (
     add_out,
     add_seed,
     add_steps,
+    despeckle_option,
     extract_centerline_if_asked,
     load_kernel_option,
 )
@@ -64,6 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_out(p, "output directory", required=False, default=DEFAULT_OUT)
     add_map(p, default_text=f"{DEFAULT_MAP}, the lab map")
     add_extract_centerline(p)
+    add_despeckle(p)
     add_steps(p, "training steps", default=str(DEFAULT_STEPS))
     p.add_argument("--laps", default=str(DEFAULT_LAPS), metavar="N", help="test laps (default: %(default)s)")
     add_seed(p)
@@ -82,7 +85,7 @@ def _demo(args: argparse.Namespace) -> int:
     result = run_demo(
         out=args.out, map_name=args.map, steps=_int("steps", args.steps), laps=_int("laps", args.laps),
         seed=_int("seed", args.seed, minimum=0), kernel_profile=args.kernel_profile, kernel=args.kernel,
-        force=args.force, progress=sys.stderr.isatty(), say=_say,
+        force=args.force, progress=sys.stderr.isatty(), say=_say, despeckle=despeckle_option(args),
     )
     if args.json:
         print(json.dumps(result))
@@ -92,10 +95,11 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_LAPS, seed=0,
-             kernel_profile=None, kernel=None, force=False, progress=False, say=_say) -> dict:
+             kernel_profile=None, kernel=None, force=False, progress=False, say=_say, despeckle=None) -> dict:
     """Run the demo into ``out``; returns a dict of its figures (``report`` is the markdown path).
     ``kernel_profile`` None means robust; ``kernel``, a kernel file built for the map, replaces the
-    cached kernel (its profile must agree with ``kernel_profile`` when both are given)."""
+    cached kernel (its profile must agree with ``kernel_profile`` when both are given). ``despeckle``
+    is load_map's."""
     from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
     from ..rl.training import make_training_env, make_validator, read_log, select_every, train
     from ..safety.kernel import kernel_params
@@ -107,7 +111,7 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     started = time.perf_counter()
     # Inputs first, then the output folder, then the work: bad input fails before anything is written.
     params = kernel_params(kernel_profile or "robust")
-    track_map = load_map(map_name or DEFAULT_MAP, require_centerline=True)
+    track_map = load_map(map_name or DEFAULT_MAP, despeckle=despeckle, require_centerline=True)
     if kernel is not None:
         kernel_file = kernel
         kernel = load_kernel_option(kernel_file, track_map, kernel_profile)
@@ -128,7 +132,8 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
         f"drivable states safe ({kinfo['path']})")
     supervisor = make_supervisor(track_map, kernel)
 
-    config = TrainConfig(map=str(track_map.yaml_path), method="supervisor", steps=steps, seed=seed,
+    config = TrainConfig(map=str(track_map.yaml_path), despeckle=track_map.despeckle, method="supervisor",
+                         steps=steps, seed=seed,
                          out_dir=str(run_dir), kernel_profile=kernel_profile, eval_laps=laps,
                          progress=progress, tensorboard=False,
                          select_every=select_every(steps, DEFAULT_SELECT_ROUNDS),

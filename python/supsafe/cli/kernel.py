@@ -14,6 +14,7 @@ from ..errors import SupsafeError
 from . import format as fmt
 from .options import (
     MAP_HELP,
+    add_despeckle,
     add_extract_centerline,
     add_force,
     add_json,
@@ -21,6 +22,7 @@ from .options import (
     add_map,
     add_out,
     add_seed,
+    despeckle_option,
     extract_centerline_if_asked,
     int_option,
     refuse_to_replace,
@@ -39,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_map(b, positional=True)
     add_extract_centerline(b)
+    add_despeckle(b)
     add_out(b, "kernel file to write", metavar="FILE")
     add_kernel_options(b, kernel_file=False, profile_aliases=("--profile",))
     b.add_argument("--cells-per-metre", type=float, metavar="N",
@@ -61,6 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     a = cmds.add_parser("audit", help="measure a kernel's soundness by simulation")
     a.add_argument("kernel", metavar="KERNEL", help="kernel file")
     add_map(a, required=True, help=MAP_HELP + ": the map the kernel was built for")
+    add_despeckle(a)
     a.add_argument("--samples", type=int, default=100000, metavar="N",
                    help="continuous states to sample (default: %(default)s)")
     add_seed(a)
@@ -72,12 +76,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("kernel", metavar="KERNEL", help="kernel file")
     add_out(e, "npz file to write", metavar="FILE.npz")
     add_map(e, default_text="no check", help=MAP_HELP + ": check the kernel against this map first")
+    add_despeckle(e)
     add_force(e)
     e.set_defaults(func=_export)
 
     s = cmds.add_parser("show", help="plot a kernel over its track for a few headings")
     s.add_argument("kernel", metavar="KERNEL", help="kernel file")
     add_map(s, required=True, help=MAP_HELP + ": the map the kernel was built for")
+    add_despeckle(s)
     add_out(s, "image to write", metavar="PNG")
     s.add_argument("--headings", default="0,90,180,270", metavar="DEGREES",
                    help="world headings in degrees (default: %(default)s)")
@@ -127,7 +133,7 @@ def _build(args: argparse.Namespace) -> int:
         margin=args.margin,
     )
     extract_centerline_if_asked(args, args.map)
-    track = load_map(args.map)
+    track = load_map(args.map, despeckle=despeckle_option(args))
     validate_track(track)  # a centerline in another frame: one line now, not after the build
     refuse_to_replace(args.out, args.force)
     t0 = time.perf_counter()
@@ -215,7 +221,7 @@ def _audit(args: argparse.Namespace) -> int:
     if args.samples < 0:
         raise SupsafeError(f"--samples must be >= 0, got {args.samples}")
     seed = int_option("seed", args.seed, minimum=0)
-    track = load_map(args.map)
+    track = load_map(args.map, despeckle=despeckle_option(args))
     kernel = load_kernel(args.kernel, track)
     if kernel.empty:
         # Vacuously "0 violations" is no evidence: an empty kernel is never reported sound.
@@ -245,12 +251,12 @@ def _audit(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_any(path: str, map_arg):
+def _read_any(path: str, map_arg, despeckle: int | None = None):
     from ..safety.kernel import load_kernel, read_kernel
     from ..track.maps import load_map
 
     if map_arg:
-        return load_kernel(path, load_map(map_arg))
+        return load_kernel(path, load_map(map_arg, despeckle=despeckle))
     return read_kernel(path)
 
 
@@ -258,7 +264,7 @@ def _export(args: argparse.Namespace) -> int:
     from ..safety.kernel import export_npz
 
     refuse_to_replace(args.out, args.force)
-    kernel = _read_any(args.kernel, args.map)
+    kernel = _read_any(args.kernel, args.map, despeckle_option(args))
     out = export_npz(kernel, args.out)
     print(f"wrote {out}: safe {list(kernel.safe.shape)} bool, origin, cell_size, headings")
     return 0
@@ -275,7 +281,7 @@ def _show(args: argparse.Namespace) -> int:
     if not degs:
         raise SupsafeError("--headings is empty")
     refuse_to_replace(args.out, args.force)
-    track = load_map(args.map)
+    track = load_map(args.map, despeckle=despeckle_option(args))
     kernel = load_kernel(args.kernel, track)
     out = plot_kernel(kernel, track, args.out, headings=degs)
     print(f"wrote {out}")

@@ -11,7 +11,16 @@ from pathlib import Path
 import numpy as np
 
 from . import format as fmt
-from .options import SEED_HELP, add_force, add_json, add_map, add_out, refuse_to_replace
+from .options import (
+    SEED_HELP,
+    add_despeckle,
+    add_force,
+    add_json,
+    add_map,
+    add_out,
+    despeckle_option,
+    refuse_to_replace,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -56,6 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     cen.add_argument("--clockwise", action="store_true", help="drive clockwise (default: counter-clockwise)")
     cen.add_argument("--start", nargs=2, type=float, metavar=("X", "Y"),
                      help="start point (map coordinates [m]); also picks the loop where there are several")
+    add_despeckle(cen)
     add_force(cen)
     cen.set_defaults(func=_centerline)
 
@@ -63,6 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_map(chk, positional=True)
     add_out(chk, "also draw the map, centerline and widths into this PNG", metavar="PNG", required=False,
             default_text="no picture")
+    add_despeckle(chk)
     add_json(chk)
     add_force(chk)
     chk.set_defaults(func=_check)
@@ -135,7 +146,8 @@ def _centerline(args: argparse.Namespace) -> int:
     path = resolve_map(args.map)
     out = Path(args.out) if args.out else path.with_name(f"{path.stem}_centerline.csv")
     refuse_to_replace(out, args.force)
-    cl = extract_centerline(load_map(path), clockwise=args.clockwise, start=args.start)
+    cl = extract_centerline(load_map(path, despeckle=despeckle_option(args)), clockwise=args.clockwise,
+                            start=args.start)
     length = float(np.hypot(*np.diff(np.vstack([cl[:, :2], cl[:1, :2]]), axis=0).T).sum())
     command = "supsafe map centerline " + " ".join(shlex.quote(a) for a in [
         str(path), *(["--clockwise"] if args.clockwise else []),
@@ -154,7 +166,7 @@ def _check(args: argparse.Namespace) -> int:
 
     path = resolve_map(args.map)
     refuse_to_replace(args.out, args.force)
-    report = check_map(path)
+    report = check_map(path, despeckle=despeckle_option(args))
     if args.out:
         write_check_png(report, args.out)
     if args.json:

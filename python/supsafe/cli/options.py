@@ -30,6 +30,10 @@ FORCE_HELP = "replace an existing output (in a folder: only the files supsafe wr
 EXTRACT_CENTERLINE_HELP = ("for a map without a centerline csv: extract one from its free space (as `supsafe map "
                            "centerline` does) and keep it in the cache, beside the kernels (the map folder may be "
                            "read-only); later commands on the map find it there")
+DESPECKLE_HELP = ("treat isolated blobs of at most CELLS non-drivable cells in the map's free space (not touching a "
+                  "wall, unknown space or the image edge) as SLAM noise and make them drivable; walls and larger "
+                  "obstacles stay exactly as they are. Such a blob may be a real thin obstacle (a chair leg) that "
+                  "the supervisor then ignores (default: the map yaml's despeckle, else 0: off)")
 
 
 class HelpFormatter(argparse.HelpFormatter):
@@ -129,6 +133,12 @@ def add_extract_centerline(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--extract-centerline", action="store_true", help=EXTRACT_CENTERLINE_HELP)
 
 
+def add_despeckle(parser: argparse.ArgumentParser) -> None:
+    """``--despeckle CELLS``, on the commands that load a map for a kernel or a centerline; the value
+    (:func:`despeckle_option`) goes to load_map's ``despeckle``."""
+    parser.add_argument("--despeckle", default=None, metavar="CELLS", help=DESPECKLE_HELP)
+
+
 # ---- checks
 
 
@@ -165,16 +175,24 @@ def refuse_to_replace(path, force: bool) -> None:
     check_output_location(p)
 
 
-def extract_centerline_if_asked(args: argparse.Namespace, map_name_or_path) -> None:
+def extract_centerline_if_asked(args: argparse.Namespace, map_name_or_path, *, despeckle: int | None = None) -> None:
     """With ``--extract-centerline`` and a map without a centerline: extract it into the cache (one
-    line on stderr says where), so the command's own load_map finds it."""
+    line on stderr says where), so the command's own load_map finds it; from the map loaded with
+    ``despeckle`` (default: ``--despeckle``), as the command loads it."""
     if not getattr(args, "extract_centerline", False):
         return
     from ..track.centerline_cache import ensure_centerline  # scipy and scikit-image: only when asked
 
-    path, made = ensure_centerline(map_name_or_path)
+    if despeckle is None:
+        despeckle = despeckle_option(args)
+    path, made = ensure_centerline(map_name_or_path, despeckle=despeckle)
     if made:
         print(f"supsafe: extracted the centerline of {map_name_or_path} into {path}", file=sys.stderr, flush=True)
+
+
+def despeckle_option(args: argparse.Namespace) -> int | None:
+    """``--despeckle``: a number of cells >= 0, or None when not given (the map yaml's then)."""
+    return optional_int_option("despeckle", getattr(args, "despeckle", None), minimum=0)
 
 
 def int_option(name: str, text, minimum: int = 1) -> int:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SupsafeError
-from .options import add_force, add_map, add_out, refuse_to_replace
+from .options import add_despeckle, add_force, add_map, add_out, despeckle_option, refuse_to_replace
 
 STATE_HEADER = "x,y,delta,v,yaw,yaw_rate,slip"
 
@@ -35,6 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     rp.add_argument("--gym-compat", action="store_true",
                     help="f1tenth_gym's quirks: reset's zero-action step, TTC collision rule and its state "
                          "zeroing, quantised beam angles, pixel > 128 map binarisation")
+    add_despeckle(rp)
     add_out(rp, "states csv to write", metavar="STATES.csv")
     rp.add_argument("--scans-every", type=int, default=0, metavar="K",
                     help="keep the full scan after steps 0, K, 2K, ... (needs --scans-out)")
@@ -87,7 +88,7 @@ def _replay(args: argparse.Namespace) -> int:
     actions = read_actions(Path(args.actions))
     for path in (args.out, args.scans_out):
         refuse_to_replace(path, args.force)
-    track = load_map(args.map, binarize="gym" if args.gym_compat else "yaml")
+    track = load_map(args.map, binarize="gym" if args.gym_compat else "yaml", despeckle=despeckle_option(args))
     result = replay(track, actions, args.pose, integrator=args.integrator, gym_compat=args.gym_compat,
                     scans_every=args.scans_every)
     out = Path(args.out)

@@ -13,12 +13,14 @@ from ..safety.soak import AGENTS, PROFILES, SoakConfig, run_soak
 from ..track.maps import load_map
 from .format import count, seconds
 from .options import (
+    add_despeckle,
     add_extract_centerline,
     add_json,
     add_kernel_options,
     add_map,
     add_seed,
     add_steps,
+    despeckle_option,
     extract_centerline_if_asked,
     int_option,
     load_kernel_option,
@@ -36,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "a supervised car touched a wall.")
     add_map(parser, required=True)
     add_extract_centerline(parser)
+    add_despeckle(parser)
     add_steps(parser, "planner steps (0.1 s each), all cars together", default=str(DEFAULTS.steps))
     parser.add_argument("--agent", choices=AGENTS, default=DEFAULTS.agent,
                         help="random steering, or full lock at the nearest wall (default: %(default)s)")
@@ -62,7 +65,7 @@ def _soak(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.mu_scale) and args.mu_scale > 0):
         raise SupsafeError(f"--mu-scale must be a positive number, got {args.mu_scale}")
     extract_centerline_if_asked(args, args.map)
-    track_map = load_map(args.map, require_centerline=True)
+    track_map = load_map(args.map, despeckle=despeckle_option(args), require_centerline=True)
     kernel = load_kernel_option(args.kernel, track_map, None) if args.kernel else None
     config = SoakConfig(steps=steps, agent=args.agent, profile=args.sim_profile, mu_scale=args.mu_scale, seed=seed,
                         cars=cars, supervised=not args.no_supervisor)

@@ -16,6 +16,7 @@ from ..track.maps import DEFAULT_MAP
 from . import format as fmt
 from .options import (
     MAP_HELP,
+    add_despeckle,
     add_extract_centerline,
     add_force,
     add_json,
@@ -24,6 +25,7 @@ from .options import (
     add_out,
     add_seed,
     add_steps,
+    despeckle_option,
     extract_centerline_if_asked,
     load_kernel_option,
 )
@@ -39,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_map(p, default_text=f"{DEFAULT_MAP}, the lab map")
     add_extract_centerline(p)
+    add_despeckle(p)
     p.add_argument("--method", default=None, help="supervisor or baseline (default: supervisor)")
     add_steps(p, "environment steps to train for", default_text=str(TrainConfig.steps))
     add_seed(p)
@@ -76,6 +79,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("run_dir", metavar="DIR", help="a training run directory (or an agent .pt file)")
     add_map(e, default_text="the training map", help=MAP_HELP + " to test on")
     add_extract_centerline(e)
+    add_despeckle(e)
     e.add_argument("--laps", default=None, metavar="N", help="test laps (default: the run's eval_laps, 20)")
     e.add_argument("--with-supervisor", action="store_true", help="keep the supervisor on during the test laps")
     e.add_argument("--last", action="store_true",
@@ -109,7 +113,8 @@ def _train(args: argparse.Namespace) -> int:
         config = saved
         if args.steps is not None:
             config.steps = _int("steps", args.steps)
-        for flag, name in ((args.map, "map"), (args.method, "method")):
+        despeckle = despeckle_option(args)
+        for flag, name in ((args.map, "map"), (args.method, "method"), (despeckle, "despeckle")):
             if flag is not None and flag != getattr(saved, name):
                 raise SupsafeError(
                     f"{args.out}: the run was started with {name}={getattr(saved, name)!r}, not {flag!r}")
@@ -124,6 +129,7 @@ def _train(args: argparse.Namespace) -> int:
             update_every = SUPERVISED_UPDATE_EVERY if method == "supervisor" and args.schedule == "every_step" else 1
         config = TrainConfig(
             map=map_name,
+            despeckle=despeckle_option(args),
             method=method,
             update_every=update_every,
             steps=steps,
@@ -139,9 +145,9 @@ def _train(args: argparse.Namespace) -> int:
         )
     config.out_dir = args.out
     config.progress = not args.no_progress and sys.stderr.isatty()
-    extract_centerline_if_asked(args, config.map)
+    extract_centerline_if_asked(args, config.map, despeckle=config.despeckle)
     # The map and its centerline checked before anything is written or built.
-    track_map = load_map(config.map, require_centerline=True)
+    track_map = load_map(config.map, despeckle=config.despeckle, require_centerline=True)
     if args.kernel is not None:
         # The given kernel replaces the cached one, in training and in validation; its file says its profile.
         kernel = load_kernel_option(args.kernel, track_map, args.kernel_profile)
@@ -184,7 +190,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         extract_centerline_if_asked(args, map_name)
     result = evaluate_run(
         args.run_dir, map_name=args.map, laps=laps, with_supervisor=args.with_supervisor,
-        kernel_profile=args.kernel_profile, kernel=args.kernel, last=args.last,
+        kernel_profile=args.kernel_profile, kernel=args.kernel, last=args.last, despeckle=despeckle_option(args),
     )
     metrics = result["metrics"]
     if args.json:

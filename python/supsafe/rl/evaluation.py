@@ -332,12 +332,14 @@ def evaluate_run(
     kernel=None,
     last: bool = False,
     write: bool = True,
+    despeckle: int | None = None,
 ) -> dict:
     """Evaluate the agent of a training run directory (``agent.pt``, the run's result, else
     ``checkpoint.pt``; with ``last``, ``agent_last.pt``, the agent trained last of a run with agent
     selection) or of a checkpoint file. Writes ``eval[-last][-MAP][-supervised].json`` and the
     laps' ``.npz`` beside it. Returns ``{"metrics", "laps", "path"}``. ``kernel`` (a kernel file or a
-    loaded kernel) is the supervisor's with ``with_supervisor``, instead of the cached one of the profile."""
+    loaded kernel) is the supervisor's with ``with_supervisor``, instead of the cached one of the profile.
+    ``despeckle`` is load_map's (None: the run's, on the run's map)."""
     run = Path(run_dir)
     config = None
     if run.is_dir():
@@ -362,7 +364,9 @@ def evaluate_run(
     name = map_name or (config.map if config is not None else None)
     if name is None:
         raise SupsafeError(f"{run}: an agent file alone does not say its map: give --map")
-    track_map = load_map(name, require_centerline=True)
+    if despeckle is None and config is not None and name == config.map:
+        despeckle = config.despeckle
+    track_map = load_map(name, despeckle=despeckle, require_centerline=True)
     env = F1TenthEnv(track_map=track_map, time_limit=None)  # run_laps applies its own limit
     try:
         obs_dim = int(np.prod(env.observation_space.shape))

@@ -52,6 +52,9 @@ class TrainConfig:
 
     map: str = DEFAULT_MAP
     """Shipped map name or path to a map yaml (the map needs a centerline)."""
+    despeckle: int | None = None
+    """Isolated blobs of at most this many cells in the map's free space are made drivable
+    (:func:`~supsafe.track.maps.load_map`'s ``despeckle``); None: the map yaml's (0 when it says none)."""
     method: str = "supervisor"
     """``"supervisor"`` (the paper's reformulation) or ``"baseline"`` (conventional shaped reward)."""
     steps: int = 6000
@@ -127,6 +130,8 @@ class TrainConfig:
             positive_int(name, getattr(self, name))
         for name in ("seed", "select_every"):
             non_negative_int(name, getattr(self, name))
+        if self.despeckle is not None:
+            non_negative_int("despeckle", self.despeckle)
         if self.schedule == "paper" and self.update_every != 1:
             raise SupsafeError("update_every applies to the every_step schedule (the paper schedule runs car_period "
                                "updates every car_period steps)")

@@ -98,7 +98,7 @@ def make_training_env(config: TrainConfig, track_map=None, supervisor=None, kern
     """The environment a run trains on, wrapped for its method; returns ``(env, supervisor)``.
     ``kernel`` (a loaded :class:`~supsafe._core.ViabilityKernel`) saves loading it again."""
     if track_map is None:
-        track_map = load_map(config.map, require_centerline=True)
+        track_map = load_map(config.map, despeckle=config.despeckle, require_centerline=True)
     # No time limit: a supervised car drives on for the whole run, and the baseline's episodes are
     # truncated by its wrapper.
     env = F1TenthEnv(track_map=track_map, time_limit=None)
@@ -116,7 +116,7 @@ def make_validator(config: TrainConfig, track_map=None, kernel=None):
     (and its own supervisor, so validation never touches the training car's state), the run's
     seed, ``select_laps`` laps, with or without the supervisor as the config says."""
     if track_map is None:
-        track_map = load_map(config.map, require_centerline=True)
+        track_map = load_map(config.map, despeckle=config.despeckle, require_centerline=True)
     supervisor = None
     if config.validates_with_supervisor:
         supervisor = make_supervisor(track_map, kernel, profile=config.kernel_profile,
@@ -128,7 +128,7 @@ def make_validator(config: TrainConfig, track_map=None, kernel=None):
 
 def _default_env(config: TrainConfig, selection: bool):
     """The training environment and, when ``selection``, the validator, sharing one kernel."""
-    track_map = load_map(config.map, require_centerline=True)
+    track_map = load_map(config.map, despeckle=config.despeckle, require_centerline=True)
     kernel = None
     if config.method == "supervisor" or (selection and config.validates_with_supervisor):
         kernel, _ = get_kernel(track_map, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir)

@@ -25,13 +25,14 @@ __all__ = ["ensure_centerline"]
 PathLike = Union[str, "os.PathLike[str]"]
 
 
-def ensure_centerline(map_name_or_path: PathLike, *, binarize: str = "yaml") -> tuple:
+def ensure_centerline(map_name_or_path: PathLike, *, binarize: str = "yaml", despeckle: int | None = None) -> tuple:
     """``(csv path, made)``: the map's own centerline csv or the cached extracted one (``made``
-    False), else a new extraction written into the cache (``made`` True). Raises
+    False), else a new extraction written into the cache (``made`` True). ``despeckle`` is
+    load_map's: the cache is keyed by the grid, so the later load must use the same value. Raises
     :class:`SupsafeError` when the map has no single loop or the cache folder cannot be written."""
     with warnings.catch_warnings():  # the command's own load_map that follows says them
         warnings.simplefilter("ignore", SupsafeWarning)
-        track_map = load_map(map_name_or_path, binarize=binarize)
+        track_map = load_map(map_name_or_path, binarize=binarize, despeckle=despeckle)
     if track_map.centerline_path is not None:
         return track_map.centerline_path, False
     centerline = extract_centerline(track_map)

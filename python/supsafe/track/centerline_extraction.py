@@ -6,7 +6,9 @@ cells (its own thresholds; unknown cells are *not* drivable; the image edge coun
 1. **Speckles.** Blobs of non-drivable cells in which no disc of diameter ``speckle`` (0.15 m) fits
    are removed: an opening of the obstacles *by reconstruction*, so a blob either survives whole or
    goes whole. Walls keep their exact shape (the track is not shrunk) and only blobs enclosed by free
-   space and smaller than ``4 * speckle`` across are ever removed.
+   space and smaller than ``4 * speckle`` across are ever removed. (For the centerline only: the
+   kernel sees such a blob as a wall unless the map is loaded with ``despeckle``, see
+   :mod:`supsafe.track.despeckle`, whose blob labelling this shares.)
 2. **Topology.** Each free part (4-connected) and its holes (8-connected blobs of obstacle it
    encloses). A hole of at least ``WALL_MIN_AREA`` m² and ``WALL_FRACTION`` of its part's largest
    hole is a *wall* the track goes around; a smaller one is an *obstacle in the corridor* (a box, a
@@ -48,6 +50,7 @@ from skimage.morphology import disk, skeletonize
 
 from .._core import OccupancyGrid
 from ..errors import SupsafeError
+from .despeckle import obstacle_blobs
 
 __all__ = [
     "DEFAULT_SPACING",
@@ -134,15 +137,15 @@ def _remove_speckles(free: np.ndarray, resolution: float, speckle: float) -> np.
     diameter_px = speckle / resolution
     if diameter_px < 2.0:
         return free.copy()  # speckles are below a pixel or two: nothing to remove
-    blocked = np.pad(~free, 1, constant_values=True)  # the image edge is a wall
-    labels, count = ndimage.label(blocked, structure=_EIGHT)
+    labels, count, border = obstacle_blobs(free)  # padded: the image edge is a wall
+    blocked = labels > 0
     if count <= 1:
         return free.copy()
     radius = max(1, int(round((diameter_px - 1.0) / 2.0)))
     survivors = np.unique(labels[ndimage.binary_erosion(blocked, structure=disk(radius), border_value=1)])
     keep = np.zeros(count + 1, bool)
     keep[survivors] = True
-    keep[labels[0, 0]] = True  # the outer wall, which holds the padding
+    keep[border] = True  # the outer wall, which holds the padding
     max_px = 4.0 * diameter_px
     for index, box in enumerate(ndimage.find_objects(labels), start=1):
         if box is not None and max(box[0].stop - box[0].start, box[1].stop - box[1].start) > max_px:

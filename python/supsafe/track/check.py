@@ -132,15 +132,16 @@ def _resample_closed(xy: np.ndarray, spacing: float) -> np.ndarray:
     return np.column_stack([np.interp(t, s, closed[:, 0]), np.interp(t, s, closed[:, 1])])
 
 
-def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False) -> MapReport:
-    """Check a map (a :class:`TrackMap`, a yaml path or a shipped map's name); see the module docstring.
+def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False, despeckle: int | None = None) -> MapReport:
+    """Check a map (a :class:`TrackMap`, a yaml path or a shipped map's name, loaded with load_map's
+    ``despeckle``); see the module docstring.
     Raises :class:`SupsafeError` only when no centerline can be had (none in a csv, none extractable)."""
     if isinstance(track_map, TrackMap):
         m = track_map
     else:
         with warnings_module.catch_warnings():  # the report lists them: not twice
             warnings_module.simplefilter("ignore", SupsafeWarning)
-            m = load_map(track_map)
+            m = load_map(track_map, despeckle=despeckle)
     meta = _raw_yaml(m.yaml_path)
     warnings = list(m.warnings)
     free_img = np.asarray(m.free)[::-1]

@@ -24,9 +24,15 @@ Binarisation (which cells are drivable) follows one of two rules:
 
 Images are flipped vertically so grid row j = 0 is the bottom image row, the row at the origin.
 Every bad input raises :class:`~supsafe.errors.SupsafeError` naming the file and the problem. What
-loads but is probably a mistake (a misspelt yaml key, thresholds that make SLAM grey drivable) is a
-:class:`~supsafe.errors.SupsafeWarning`, one line each. With ``require_centerline`` (the caller will
-drive on it) the centerline is checked against the map first (:func:`~supsafe.track.centerline_checks.validate_track`).
+loads but is probably a mistake (a misspelt yaml key, thresholds that make SLAM grey drivable, tiny
+isolated blobs in the free space) is a :class:`~supsafe.errors.SupsafeWarning`, one line each. With
+``require_centerline`` (the caller will drive on it) the centerline is checked against the map first
+(:func:`~supsafe.track.centerline_checks.validate_track`).
+
+Noise speckles (:mod:`supsafe.track.despeckle`): ``despeckle=K`` (``--despeckle K``, or the yaml's own
+``despeckle: K``, the one key supsafe reads beyond map_server's) makes every isolated blob of at most
+K non-drivable cells in the free space drivable; every wall and larger obstacle stays as it was. Off
+by default: such a blob may be a chair leg, and the supervisor knows only the map.
 """
 
 from __future__ import annotations
@@ -55,11 +61,14 @@ __all__ = [
     "TrackMap",
     "KNOWN_YAML_KEYS",
     "SLAM_GREY",
+    "SPECKLE_WARN_CELLS",
+    "SUPSAFE_YAML_KEYS",
     "binarize_image",
     "centerline_cache_path",
     "load_centerline_csv",
     "load_map",
     "map_warnings",
+    "unknown_cells",
     "missing_centerline_hint",
     "resolve_map",
     "shipped_maps",
@@ -78,6 +87,10 @@ _DEFAULT_FREE_THRESH = 0.196
 _GYM_FREE_ABOVE = 128  # f1tenth_gym: pixel > 128 is free
 #: Keys map_server reads; anything else in a map yaml is probably a typo (``free_thres``).
 KNOWN_YAML_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
+#: Keys supsafe reads beyond map_server's: ``despeckle: K`` (see the module docstring).
+SUPSAFE_YAML_KEYS = ("despeckle",)
+#: Blobs of at most this many cells (2 x 2 px) in the free space are reported when not removed.
+SPECKLE_WARN_CELLS = 4
 SLAM_GREY = 205  #: map_saver's unknown
 _CENTERLINE_CACHE_VERSION = 1  # bump when the extractor's output changes: old cached files are then not used
 
@@ -97,6 +110,8 @@ class TrackMap:
     origin: tuple
     warnings: tuple = ()  #: the load-time warnings (see :func:`map_warnings`), each already issued once
     centerline_path: Path | None = None  #: the csv the centerline came from (beside the map or cached)
+    despeckle: int = 0  #: blobs of at most this many cells in the free space were made drivable
+    speckles_removed: int = 0  #: ... and this many there were
 
     @property
     def free(self) -> np.ndarray:
@@ -239,6 +254,10 @@ def _parse_meta(meta: dict, path: Path) -> dict:
     if mode not in _MODES:
         raise SupsafeError(f"{path}: mode must be one of {', '.join(_MODES)}, got {mode!r}")
     out["mode"] = mode
+    speckle = meta.get("despeckle")  # None: not said
+    if speckle is not None and (isinstance(speckle, bool) or not isinstance(speckle, numbers.Integral) or speckle < 0):
+        raise SupsafeError(f"{path}: despeckle must be a non-negative integer (cells), got {speckle!r}")
+    out["despeckle"] = None if speckle is None else int(speckle)
     return out
 
 
@@ -300,6 +319,31 @@ def binarize_image(
     return free
 
 
+def unknown_cells(
+    image: np.ndarray,
+    free: np.ndarray,
+    *,
+    rule: str = "yaml",
+    mode: str = "trinary",
+    negate: bool = False,
+    occupied_thresh: float = _DEFAULT_OCCUPIED_THRESH,
+    alpha: np.ndarray | None = None,
+) -> np.ndarray:
+    """Cells that are neither drivable (``free``, from :func:`binarize_image`) nor occupied: map_server's
+    unknown (f1tenth_gym's rule has none)."""
+    v = np.asarray(image)
+    if rule == "gym":
+        return np.zeros(v.shape, bool)
+    if mode == "raw":
+        occupied = (v <= 100) & (v.astype(np.float64) / 100.0 > occupied_thresh)
+    else:
+        p = (v.astype(np.float64) / 255.0) if negate else ((255.0 - v) / 255.0)
+        occupied = p > occupied_thresh
+        if mode == "scale" and alpha is not None:
+            occupied &= alpha == 255
+    return ~np.asarray(free, dtype=bool) & ~occupied
+
+
 def map_warnings(meta: dict, image: np.ndarray, free: np.ndarray) -> list:
     """What in a map loads but is probably a mistake, one line each: yaml keys map_server does not read
     (a misspelt ``free_thres`` is silently ignored), and thresholds under which SLAM grey (205, unknown)
@@ -307,7 +351,7 @@ def map_warnings(meta: dict, image: np.ndarray, free: np.ndarray) -> list:
     mode: p(205) = 50/255 = 0.196 < 0.2). ``meta`` is the yaml as read, ``free`` the drivable mask in
     the image's orientation."""
     out = []
-    unknown_keys = sorted(str(k) for k in set(meta) - set(KNOWN_YAML_KEYS))
+    unknown_keys = sorted(str(k) for k in set(meta) - set(KNOWN_YAML_KEYS) - set(SUPSAFE_YAML_KEYS))
     if unknown_keys:
         out.append(f"unknown yaml key(s) {', '.join(unknown_keys)}: ignored (map_server reads "
                    f"{', '.join(KNOWN_YAML_KEYS)})")
@@ -430,6 +474,7 @@ def load_map(
     binarize: str = "yaml",
     centerline: PathLike | None = None,
     require_centerline: bool = False,
+    despeckle: int | None = None,
 ) -> TrackMap:
     """Load a map_server yaml + image (+ centerline csv) as a :class:`TrackMap`.
 
@@ -440,6 +485,10 @@ def load_map(
     the map (:func:`~supsafe.track.centerline_checks.validate_track`: the same frame, a closed loop).
     Each of :func:`map_warnings` is issued as a :class:`~supsafe.errors.SupsafeWarning`.
     An all-occupied map loads: an empty track is reported by whoever needs free space.
+    ``despeckle`` (cells; None: the yaml's ``despeckle``, else 0) makes the isolated blobs of at most
+    that many cells in the free space drivable (:func:`~supsafe.track.despeckle.despeckle`); when
+    neither says and the map has blobs of up to :data:`SPECKLE_WARN_CELLS` cells, a warning says so
+    (an explicit 0 keeps them as obstacles without it).
     """
     if binarize not in _BINARIZE:
         raise SupsafeError(f"binarize must be one of {', '.join(_BINARIZE)}, got {binarize!r}")
@@ -458,9 +507,27 @@ def load_map(
         free_thresh=meta["free_thresh"],
         alpha=alpha,
     )
+    found = map_warnings(raw_meta, image, free)
+    # scipy.ndimage (a quarter of a second to import) labels the blobs: imported by the loader, not by
+    # `import supsafe`. Absolute, as for centerline_widths below.
+    from supsafe.track.despeckle import despeckle as remove_speckles
+    from supsafe.track.despeckle import speckle_warning
+
+    said = meta["despeckle"] if despeckle is None else despeckle
+    if isinstance(said, bool) or (said is not None and (not isinstance(said, numbers.Integral) or said < 0)):
+        raise SupsafeError(f"despeckle must be a non-negative number of cells, got {said!r}")
+    speckle = 0 if said is None else int(said)
+    unknown = unknown_cells(image, free, rule=binarize, mode=meta["mode"], negate=meta["negate"],
+                            occupied_thresh=meta["occupied_thresh"], alpha=alpha)
+    removed = 0
+    if speckle > 0:
+        free, removed = remove_speckles(free, speckle, unknown=unknown)
+    elif said is None:
+        line = speckle_warning(free, SPECKLE_WARN_CELLS, unknown)
+        if line is not None:
+            found.append(line)
     # Grid row j = 0 is the bottom image row (the one at the origin).
     grid = OccupancyGrid(np.ascontiguousarray(free[::-1]), meta["resolution"], meta["origin"])
-    found = map_warnings(raw_meta, image, free)
     for line in found:
         warnings.warn(f"{path}: {line}", SupsafeWarning, stacklevel=2)
 
@@ -492,6 +559,8 @@ def load_map(
         origin=meta["origin"],
         warnings=tuple(found),
         centerline_path=cl_path if cl is not None else None,
+        despeckle=speckle,
+        speckles_removed=removed,
     )
     if require_centerline:
         validate_track(track_map)

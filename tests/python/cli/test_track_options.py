@@ -39,6 +39,13 @@ def run(capsys, *argv):
     return status, out, err.splitlines()
 
 
+def without_speckle_warning(err):
+    """``err`` less load_map's one warning about the SLAM-like map's noise speckles (said once at most)."""
+    speckles = [line for line in err if "isolated blobs of ≤ 4 cells" in line]
+    assert len(speckles) <= 1, err
+    return [line for line in err if line not in speckles]
+
+
 def cached_centerlines(cache):
     return sorted(cache.glob("centerline-*.csv")) if cache.is_dir() else []
 
@@ -51,6 +58,7 @@ def test_extract_centerline_is_offered_where_a_centerline_is_needed(capsys, comm
 
 def test_missing_centerline_error_says_how_to_make_one(tmp_path, slam_yaml, cache, capsys):
     status, _, err = run(capsys, "train", "--map", slam_yaml, "--steps", "10", "--out", tmp_path / "run")
+    err = without_speckle_warning(err)
     assert status == 2 and len(err) == 1
     assert "has no centerline" in err[0] and "supsafe map centerline" in err[0] and "--extract-centerline" in err[0]
     assert not (tmp_path / "run").exists() and not cache.exists()  # refused before any work
@@ -79,6 +87,7 @@ def test_train_extracts_into_the_cache(tmp_path, slam_yaml, cache, capsys):
 def test_every_command_extracts_before_its_own_work(tmp_path, slam_yaml, cache, capsys, argv):
     (tmp_path / "exists.kernel").write_text("")  # kernel build refuses to replace it, after the extraction
     status, _, err = run(capsys, *(a.format(tmp=tmp_path, map=slam_yaml) for a in argv))
+    err = without_speckle_warning(err)
     assert status == 2 and err[0].startswith("supsafe: extracted the centerline of"), err
     assert len(err) == 2 and err[1].startswith("supsafe: error:")
     assert len(cached_centerlines(cache)) == 1

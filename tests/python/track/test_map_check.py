@@ -14,6 +14,9 @@ from supsafe.track.generator import generate_track
 from supsafe.track.maps import load_centerline_csv, load_map
 from supsafe.track.slamlike import slamlike_from_generated, write_slamlike
 
+# SLAM-like maps have noise speckles: load_map's "isolated blobs" warning (tests/python/track/test_despeckle.py)
+pytestmark = pytest.mark.filterwarnings("ignore:.*isolated blob:supsafe.errors.SupsafeWarning")
+
 
 @pytest.fixture(scope="module")
 def narrow_loop():
@@ -48,7 +51,8 @@ def test_check_slamlike_map_extracts_and_draws(tmp_path, slam_yaml, narrow_loop)
     r = check_map(slam_yaml)
     assert r.centerline_source == "extracted" and r.closes
     assert r.length == pytest.approx(narrow_loop.length, rel=0.03)
-    assert r.unknown_fraction > 0.3 and r.warnings == []
+    assert r.unknown_fraction > 0.3 and [w for w in r.warnings if 'isolated blob' not in w] == []
+    assert any('isolated blobs of ≤ 4 cells in the free space' in w for w in r.warnings)  # the speckles
     assert r.narrowest[0] < narrow_loop.width  # the box narrows the corridor
     d = json.loads(json.dumps(r.to_dict()))
     assert d["centerline_source"] == "extracted" and d["closes"] is True

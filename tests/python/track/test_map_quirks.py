@@ -14,6 +14,9 @@ from supsafe.track.generator import generate_track
 from supsafe.track.maps import load_map
 from supsafe.track.slamlike import FREE, UNKNOWN, slamlike_from_generated, slamlike_from_map, write_slamlike
 
+# SLAM-like maps have noise speckles: load_map's "isolated blobs" warning (tests/python/track/test_despeckle.py)
+pytestmark = pytest.mark.filterwarnings("ignore:.*isolated blob:supsafe.errors.SupsafeWarning")
+
 CLEARANCE = 0.15  # [m] the extracted centerline keeps at least this far from every wall cell
 
 

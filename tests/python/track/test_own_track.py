@@ -15,6 +15,9 @@ from supsafe.track.generator import generate_track, write_track
 from supsafe.track.maps import centerline_cache_path, load_centerline_csv, load_map, resolve_map
 from supsafe.track.slamlike import slamlike_from_generated, write_slamlike
 
+# SLAM-like maps have noise speckles: load_map's "isolated blobs" warning (tests/python/track/test_despeckle.py)
+pytestmark = pytest.mark.filterwarnings("ignore:.*isolated blob:supsafe.errors.SupsafeWarning")
+
 
 @pytest.fixture(scope="module")
 def loop():
