@@ -79,7 +79,7 @@ def load_recording(path) -> dict:
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
-    except OSError as exc:
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise SupsafeError(f"{path}: cannot read the recording ({exc})") from None
     if not rows or tuple(rows[0][: len(RECORDING_COLUMNS)]) != RECORDING_COLUMNS:
         raise SupsafeError(f"{path}: not a supsafe recording (expected the header {','.join(RECORDING_COLUMNS)},...)")

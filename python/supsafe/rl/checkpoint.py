@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..errors import SupsafeError
 from .replay_buffer import ReplayBuffer
 from .serialization import from_storable, load_state
 from .td3 import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, TD3
@@ -44,8 +45,15 @@ def load_checkpoint(
     the checkpoint's, else :class:`SupsafeError` says which differs. ``overrides`` replace config
     fields that do not change the learned function (``device``, ``torch_threads``)."""
     payload = load_state(path, kind=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION, what="checkpoint")
-    agent = TD3.from_state_dict(payload["agent"], obs_dim, act_dim, source=Path(path), **overrides)
+    agent = TD3.from_state_dict(payload.get("agent", {}), obs_dim, act_dim, source=Path(path), **overrides)
     buffer = None
-    if payload.get("buffer") is not None:
-        buffer = ReplayBuffer.from_state_dict(from_storable(payload["buffer"]))
-    return Checkpoint(agent=agent, buffer=buffer, extra=from_storable(payload.get("extra") or {}))
+    try:
+        if payload.get("buffer") is not None:
+            buffer = ReplayBuffer.from_state_dict(from_storable(payload["buffer"]))
+        extra = from_storable(payload.get("extra") or {})
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:  # parts missing or mistyped
+        detail = " ".join(f"{type(exc).__name__}: {exc}".split())
+        raise SupsafeError(f"checkpoint: {path} holds a damaged replay buffer or loop state ({detail})") from None
+    if not isinstance(extra, dict):
+        raise SupsafeError(f"checkpoint: {path} holds a damaged loop state (not a mapping)")
+    return Checkpoint(agent=agent, buffer=buffer, extra=extra)

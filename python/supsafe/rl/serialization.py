@@ -59,6 +59,14 @@ def save_state(path: str | Path, payload: dict, *, kind: str, version: int) -> P
     return path
 
 
+def _one_line(exc: Exception) -> str:
+    """torch.load's error as one line; its multi-paragraph weights-only report shrinks to the reason."""
+    text = str(exc)
+    if "WeightsUnpickler error:" in text:
+        text = "damaged or not weights-only: " + text.split("WeightsUnpickler error:", 1)[1].split("Check the doc")[0]
+    return " ".join(text.split())
+
+
 def load_state(path: str | Path, *, kind: str, version: int, what: str) -> dict:
     """Read a file :func:`save_state` wrote with this ``kind`` and ``version``. ``what`` names the
     file in errors ("checkpoint"); a missing, unreadable or foreign file raises :class:`SupsafeError`."""
@@ -68,7 +76,7 @@ def load_state(path: str | Path, *, kind: str, version: int, what: str) -> dict:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any unpickling failure means "not such a file"
-        raise SupsafeError(f"{what}: {path} is not a readable supsafe {what} ({exc})") from None
+        raise SupsafeError(f"{what}: {path} is not a readable supsafe {what} ({_one_line(exc)})") from None
     if not isinstance(payload, dict) or payload.get("format") != kind:
         raise SupsafeError(f"{what}: {path} is not a supsafe {what}")
     if payload.get("version") != version:

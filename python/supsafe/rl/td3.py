@@ -778,6 +778,8 @@ class TD3:
         environment's sizes), must match the state's, else :class:`SupsafeError` says which differs
         (naming ``source``, e.g. the checkpoint's path). ``overrides`` replace config fields that do
         not change the learned function (``device``, ``torch_threads``)."""
+        if not isinstance(state, dict):
+            raise SupsafeError(f"checkpoint: {source} holds no agent state")
         for name, want in (("obs_dim", obs_dim), ("act_dim", act_dim)):
             if want is not None and state.get(name) != want:
                 what = "observations" if name == "obs_dim" else "actions"
@@ -788,9 +790,13 @@ class TD3:
         allowed = {"device", "torch_threads"}
         if set(overrides) - allowed:
             raise SupsafeError(f"checkpoint: only {sorted(allowed)} can be overridden, got {sorted(overrides)}")
-        config = TD3Config.from_dict({**state["config"], **overrides})
-        agent = cls(state["obs_dim"], state["act_dim"], config)
-        agent.load_state_dict(state)
+        try:
+            config = TD3Config.from_dict({**state["config"], **overrides})
+            agent = cls(state["obs_dim"], state["act_dim"], config)
+            agent.load_state_dict(state)
+        except (KeyError, TypeError, ValueError, IndexError, RuntimeError) as exc:  # parts missing or mistyped
+            detail = " ".join(f"{type(exc).__name__}: {exc}".split())
+            raise SupsafeError(f"checkpoint: {source} holds a damaged agent state ({detail})") from None
         return agent
 
 
