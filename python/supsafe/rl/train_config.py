@@ -52,9 +52,6 @@ class TrainConfig:
 
     map: str = DEFAULT_MAP
     """Shipped map name or path to a map yaml (the map needs a centerline)."""
-    despeckle: int | None = None
-    """Isolated blobs of at most this many cells in the map's free space are made drivable
-    (:func:`~supsafe.track.maps.load_map`'s ``despeckle``); None: the map yaml's (0 when it says none)."""
     method: str = "supervisor"
     """``"supervisor"`` (the paper's reformulation) or ``"baseline"`` (conventional shaped reward)."""
     steps: int = 6000
@@ -107,6 +104,9 @@ class TrainConfig:
     select_with_supervisor: bool | None = None
     """Validation laps with the supervisor on (True) or off (False); None: on for the supervised
     method, off for the baseline."""
+    despeckle: int | None = None
+    """Isolated blobs of at most this many cells in the map's free space are made drivable
+    (:func:`~supsafe.track.maps.load_map`'s ``despeckle``); None: the map yaml's (0 when it says none)."""
 
     def validate(self) -> TrainConfig:
         """Raise :class:`SupsafeError` naming the first bad field; return self."""
