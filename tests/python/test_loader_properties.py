@@ -253,6 +253,8 @@ def test_checkpoint_without_agent_state_is_refused(tmp_path):
     torch.save({"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION}, tmp_path / "agent.pt")  # was KeyError
     with pytest.raises(SupsafeError, match="agent state"):
         load_checkpoint(tmp_path / "agent.pt")
+    with pytest.raises(SupsafeError, match="agent state"):
+        TD3.load(tmp_path / "agent.pt")
 
 
 def test_checkpoint_with_mistyped_agent_state_is_refused(tmp_path):

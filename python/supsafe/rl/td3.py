@@ -769,7 +769,7 @@ class TD3:
         """The agent of a checkpoint; ``obs_dim``/``act_dim`` given are checked against it.
         ``overrides`` replace run-time config fields (``device``, ``torch_threads``)."""
         payload = load_state(path, kind=CHECKPOINT_FORMAT, version=CHECKPOINT_VERSION, what="checkpoint")
-        return cls.from_state_dict(payload["agent"], obs_dim, act_dim, source=path, **overrides)
+        return cls.from_state_dict(payload.get("agent", {}), obs_dim, act_dim, source=path, **overrides)
 
     @classmethod
     def from_state_dict(cls, state: dict, obs_dim: int | None = None, act_dim: int | None = None, *,
