@@ -15,6 +15,8 @@
 // longest beam of the recorded scan (a stand-in for a policy running in C++).
 // --check (with --agent recorded): the recording's supervisor decisions must be reproduced exactly
 // (the recorded FIFO assumption is set before each check); any difference makes the exit status 1.
+// A bundle names the kernel profile its recording was made with ("kernel_profile" in MAP.grid.json):
+// --check with a kernel of another profile is refused (exit status 2): it could not reproduce them.
 // --rate HZ: ticks per second (default 10; 0 = as fast as possible). --speed: the speed the agent
 // asks for (default 2 m/s, the kernel's).
 //
@@ -105,6 +107,35 @@ double gap_steer(const std::vector<double>& obs) {
   return std::clamp(angle, -0.4, 0.4);
 }
 
+// The "kernel_profile" of a bundle's MAP.grid.json (a flat JSON object export_driver_bundle writes);
+// empty when the file or the key is absent (older bundles).
+std::string recorded_kernel_profile(const std::string& grid_json) {
+  std::ifstream in(grid_json);
+  if (!in) return "";
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string text = ss.str(), key = "\"kernel_profile\"";
+  const std::size_t at = text.find(key);
+  if (at == std::string::npos) return "";
+  const std::size_t open = text.find('"', text.find(':', at + key.size()));
+  const std::size_t close = open == std::string::npos ? open : text.find('"', open + 1);
+  return close == std::string::npos ? "" : text.substr(open + 1, close - open - 1);
+}
+
+// "paper" or "robust" when `params` are exactly that profile's, else "custom".
+std::string profile_of(const supsafe::KernelParams& params) {
+  if (params.first_difference(supsafe::KernelParams::paper()).empty()) return "paper";
+  if (params.first_difference(supsafe::KernelParams::robust()).empty()) return "robust";
+  return "custom";
+}
+
+// --check with a kernel of another profile than the recording's: its decisions differ by design.
+int refuse_profile(const std::string& recorded, const std::string& kernel) {
+  std::fprintf(stderr, "kernel_driver: the recording was made with the %s kernel; %s would not reproduce it\n",
+               recorded.c_str(), kernel.c_str());
+  return 2;
+}
+
 std::string stem_of(const std::string& path) {
   const std::size_t dot = path.find_last_of('.');
   return dot == std::string::npos ? path : path.substr(0, dot);
@@ -154,12 +185,20 @@ int main(int argc, char** argv) {
   std::unique_ptr<supsafe::Supervisor> supervisor;
   std::vector<Row> rows;
   try {
+    const std::string recorded = check ? recorded_kernel_profile(stem_of(map_yaml) + ".grid.json") : "";
+    std::ifstream probe(kernel_path);
+    const bool loading = !kernel_path.empty() && probe.good();
+    if (!recorded.empty() && !loading && build != recorded)  // refused before the build, not after it
+      return refuse_profile(recorded, "--build " + build);
     const supsafe::OccupancyGrid grid = supsafe::load_map_yaml(map_yaml);
     const supsafe::Centerline centerline = supsafe::load_centerline_csv(stem_of(map_yaml) + "_centerline.csv");
-    std::ifstream probe(kernel_path);
-    if (!kernel_path.empty() && probe.good()) {
+    if (loading) {
       kernel = std::make_shared<supsafe::ViabilityKernel>(supsafe::ViabilityKernel::load(kernel_path, grid));
       std::printf("kernel: loaded %s\n", kernel_path.c_str());
+      const std::string profile = profile_of(kernel->params());
+      if (!recorded.empty() && profile != recorded)
+        return refuse_profile(recorded, "the kernel " + kernel_path + " (" +
+                                            (profile == "custom" ? "custom parameters" : profile + " profile") + ")");
     } else if (!build.empty()) {
       const auto params = build == "paper" ? supsafe::KernelParams::paper() : supsafe::KernelParams::robust();
       auto built = std::make_shared<supsafe::ViabilityKernel>(supsafe::ViabilityKernel::build(grid, params));

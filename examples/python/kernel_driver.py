@@ -5,7 +5,8 @@ supervisor in a fixed-rate loop over recorded scans and poses.
                                             [--rate HZ] [--speed M_S] [--agent recorded|gap] [--check]
 
 Same arguments and output as the C++ driver (see there); --check exits 1 unless every recorded
-decision is reproduced.
+decision is reproduced, and 2 when the kernel is of another profile than the one the bundle says
+the recording was made with (``kernel_profile`` in MAP.grid.json): it could not reproduce them.
 """
 
 import argparse
@@ -16,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from supsafe import _core
-from supsafe.online.recording import load_recording
+from supsafe.errors import SupsafeError
+from supsafe.online.recording import bundle_kernel_profile, kernel_profile_of, load_recording
 from supsafe.safety.kernel import kernel_params
 from supsafe.track.maps import load_map
 
@@ -27,6 +29,13 @@ def gap_steer(obs: np.ndarray) -> float:
         return 0.0
     angle = -2.35 + 4.7 * int(np.argmax(obs)) / (obs.size - 1) if obs.size > 1 else 0.0
     return float(np.clip(angle, -0.4, 0.4))
+
+
+def refuse_profile(recorded: str, kernel: str) -> int:
+    """--check with a kernel of another profile: its decisions differ by design, not by a bug."""
+    print(f"kernel_driver: the recording was made with the {recorded} kernel; {kernel} would not reproduce it",
+          file=sys.stderr)
+    return 2
 
 
 def main() -> int:
@@ -45,10 +54,23 @@ def main() -> int:
     if args.check and args.agent != "recorded":
         ap.error("--check reproduces the recorded decisions: it needs --agent recorded")
 
+    try:
+        recorded = bundle_kernel_profile(args.map_yaml) if args.check else None
+    except SupsafeError as exc:
+        print(f"kernel_driver: {exc}", file=sys.stderr)
+        return 2
+    loading = bool(args.kernel and Path(args.kernel).is_file())
+    if recorded and not loading and args.build != recorded:  # refused before the build, not after it
+        return refuse_profile(recorded, f"--build {args.build}")
+
     track = load_map(args.map_yaml, require_centerline=True)
-    if args.kernel and Path(args.kernel).is_file():
+    if loading:
         kernel = _core.ViabilityKernel.load(args.kernel, track.grid)
         print(f"kernel: loaded {args.kernel}")
+        profile = kernel_profile_of(kernel.params)
+        if recorded and profile != recorded:
+            what = "custom parameters" if profile == "custom" else f"{profile} profile"
+            return refuse_profile(recorded, f"the kernel {args.kernel} ({what})")
     elif args.build:
         kernel = _core.ViabilityKernel.build(track.grid, kernel_params(args.build))
         print(f"kernel: built ({args.build} profile) in {kernel.stats['build_seconds']:.2f} s")

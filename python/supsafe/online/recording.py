@@ -17,9 +17,11 @@ import yaml
 from PIL import Image
 
 from ..errors import SupsafeError
+from ..safety.kernel import PROFILES, kernel_params
 from ..track.maps import load_map
 
-__all__ = ["RECORDING_COLUMNS", "save_recording", "load_recording", "write_columns", "export_driver_bundle"]
+__all__ = ["RECORDING_COLUMNS", "save_recording", "load_recording", "write_columns", "export_driver_bundle",
+           "kernel_profile_of", "bundle_kernel_profile"]
 
 #: Columns of a recording (:func:`save_recording`), then ``obs_0 .. obs_{n-1}``.
 RECORDING_COLUMNS = ("tick", "time", "x", "y", "steer", "speed", "yaw", "yaw_rate", "slip", "pending_steer",
@@ -95,11 +97,33 @@ def load_recording(path) -> dict:
     return out
 
 
-def export_driver_bundle(track_map, out_dir, *, kernel=None, step_log: dict | None = None) -> dict:
+def kernel_profile_of(params) -> str:
+    """The profile (``paper``, ``robust``) whose parameters ``params`` are, else ``custom``."""
+    return next((p for p in PROFILES if params == kernel_params(p)), "custom")
+
+
+def bundle_kernel_profile(map_yaml) -> str | None:
+    """The kernel profile a driver bundle's recording was made with (``kernel_profile`` in the
+    ``<name>.grid.json`` beside ``map_yaml``); None when the bundle does not say (older bundles)."""
+    path = Path(map_yaml).with_suffix(".grid.json")
+    if not path.is_file():
+        return None
+    try:
+        facts = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise SupsafeError(f"{path}: unreadable bundle facts ({exc})") from None
+    profile = facts.get("kernel_profile") if isinstance(facts, dict) else None
+    return profile if isinstance(profile, str) else None
+
+
+def export_driver_bundle(track_map, out_dir, *, kernel=None, step_log: dict | None = None,
+                         kernel_profile: str | None = None) -> dict:
     """Write what a C++ driver (``examples/cpp/kernel_driver.cpp``, ``supsafe/map_io.hpp``) loads:
     ``<name>.pgm`` (the map image as stored, 8-bit P5) with ``<name>.yaml`` naming it (the other keys
     as in the map's own yaml), ``<name>_centerline.csv``, ``<name>.grid.json`` (the grid's size,
-    free-cell count and hash, for checking a C++ loader), and optionally ``<name>.kernel``
+    free-cell count and hash, for checking a C++ loader, and ``kernel_profile``: the profile of the
+    kernel that supervised the recording, ``kernel_profile`` or else ``kernel``'s, so that a driver's
+    ``--check`` refuses a kernel of another profile), and optionally ``<name>.kernel``
     (``kernel.save``) and ``recording.csv`` (:func:`save_recording` of ``step_log``). Returns the
     paths. Raises when the PGM would not load as the same grid (e.g. a map that needs its alpha
     channel)."""
@@ -120,10 +144,15 @@ def export_driver_bundle(track_map, out_dir, *, kernel=None, step_log: dict | No
     if again.grid.hash != track_map.grid.hash:
         raise SupsafeError(f"{paths['yaml']}: the PGM export does not load as the same grid (hash differs)")
     g = track_map.grid
-    paths["grid"].write_text(json.dumps({
+    facts = {
         "nx": int(g.nx), "ny": int(g.ny), "resolution": float(g.resolution), "origin": list(g.origin),
         "free_cells": int(np.count_nonzero(g.free_cells)), "hash": f"{int(g.hash):016x}",
-    }, indent=2) + "\n", encoding="utf-8")
+    }
+    if kernel_profile is None and kernel is not None:
+        kernel_profile = kernel_profile_of(kernel.params)
+    if kernel_profile is not None:
+        facts["kernel_profile"] = kernel_profile
+    paths["grid"].write_text(json.dumps(facts, indent=2) + "\n", encoding="utf-8")
     if kernel is not None:
         paths["kernel"] = out / f"{name}.kernel"
         kernel.save(str(paths["kernel"]))
