@@ -26,3 +26,11 @@ run("${example_build}/supervised_loop")
 run("${example_build}/kernel_driver" "${SOURCE_DIR}/examples/data/lab17/lab17.yaml"
     "${SOURCE_DIR}/examples/data/lab17/recording.csv" --kernel "${BUILD_DIR}/_install_test/lab17.kernel"
     --build paper --rate 0 --check)
+# The recording was made with the paper kernel: checking it with the robust one is refused, in one
+# line and with exit 2, before anything is built.
+execute_process(COMMAND "${example_build}/kernel_driver" "${SOURCE_DIR}/examples/data/lab17/lab17.yaml"
+    "${SOURCE_DIR}/examples/data/lab17/recording.csv" --build robust --rate 0 --check
+    RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 2 OR NOT err MATCHES "recorded|recording was made with the paper kernel")
+  message(FATAL_ERROR "kernel_driver --build robust --check: expected exit 2 naming the paper kernel, got ${rc}\n${out}\n${err}")
+endif()
