@@ -11,6 +11,7 @@
 
 #include <unistd.h>
 
+#include "supsafe/detail/fnv1a.hpp"
 #include "supsafe/grid.hpp"
 #include "supsafe/kernel_params.hpp"
 
@@ -103,13 +104,6 @@ inline KernelParams fuzz_robust_params() {
 
 /// FNV-1a 64 (the kernel file's checksum): the target rewrites a mutated file's last 8 bytes with
 /// it, so mutations reach the parser behind the checksum instead of stopping at it.
-inline std::uint64_t fnv1a(const std::uint8_t* data, std::size_t n) {
-  std::uint64_t h = 1469598103934665603ULL;
-  for (std::size_t i = 0; i < n; ++i) {
-    h ^= data[i];
-    h *= 1099511628211ULL;
-  }
-  return h;
-}
+using detail::fnv1a;
 
 }  // namespace supsafe::fuzz

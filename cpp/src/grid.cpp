@@ -9,6 +9,8 @@
 #include <string>
 #include <utility>
 
+#include "supsafe/detail/fnv1a.hpp"
+
 namespace supsafe {
 
 namespace {
@@ -48,8 +50,8 @@ void dt_1d(const double* f, double* d, int n, int* v, double* z) {
 }
 
 // FNV-1a 64-bit, fed explicit little-endian bytes so the hash is the same on every platform.
-constexpr std::uint64_t kFnvOffset = 1469598103934665603ULL;
-constexpr std::uint64_t kFnvPrime = 1099511628211ULL;
+using detail::kFnvOffset;
+using detail::kFnvPrime;
 
 void fnv_byte(std::uint64_t& h, std::uint8_t b) noexcept {
   h ^= b;

@@ -22,22 +22,16 @@
 #include <stdexcept>
 
 #include "supsafe/detail/bits.hpp"
+#include "supsafe/detail/fnv1a.hpp"
 #include "supsafe/kernel.hpp"
 
 namespace supsafe {
 namespace {
 
+using detail::fnv1a;
+
 constexpr char kMagic[8] = {'S', 'U', 'P', 'S', 'A', 'F', 'E', 'K'};
 constexpr std::uint32_t kVersion = 1;
-
-std::uint64_t fnv1a(const std::uint8_t* data, std::size_t n) {
-  std::uint64_t h = 1469598103934665603ULL;
-  for (std::size_t i = 0; i < n; ++i) {
-    h ^= data[i];
-    h *= 1099511628211ULL;
-  }
-  return h;
-}
 
 std::string hex(std::uint64_t v) {
   std::ostringstream s;

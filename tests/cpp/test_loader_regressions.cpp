@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "supsafe/detail/fnv1a.hpp"
 #include "supsafe/kernel.hpp"
 #include "supsafe/map_io.hpp"
 
@@ -59,14 +60,7 @@ TEST(LoaderRegressionTest, PgmHeaderClaimingAHugeImageIsRefusedBeforeAllocating)
 
 // ---- kernel files ---------------------------------------------------------------------------------
 
-std::uint64_t fnv1a(const std::uint8_t* data, std::size_t n) {
-  std::uint64_t h = 1469598103934665603ULL;
-  for (std::size_t i = 0; i < n; ++i) {
-    h ^= data[i];
-    h *= 1099511628211ULL;
-  }
-  return h;
-}
+using supsafe::detail::fnv1a;
 
 /// Rewrites the trailing checksum, as a crafted (not a damaged) file would have it.
 void reseal(std::vector<std::uint8_t>& file) {
