@@ -9,9 +9,10 @@ given: ``name`` is the parameter as the user wrote it, with whatever prefix plac
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from typing import Any, TypeVar
 
 from .errors import SupsafeError
@@ -20,6 +21,7 @@ __all__ = [
     "finite_float",
     "float_in_range",
     "int_in_range",
+    "known_fields",
     "non_negative_float",
     "non_negative_int",
     "one_of",
@@ -104,3 +106,12 @@ def one_of(name: str, value: T, choices: Iterable[T]) -> T:
     if value not in options:
         raise SupsafeError(f"{name} must be one of {', '.join(map(str, options))}, got {value!r}")
     return value
+
+
+def known_fields(cls: type, values: Mapping[str, Any]) -> dict:
+    """A copy of ``values`` after checking that every key is a field of the dataclass ``cls`` (a
+    config read back from a file: a misspelt or stale field is an error, not silently dropped)."""
+    unknown = set(values) - {f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise SupsafeError(f"{cls.__name__}: unknown fields {sorted(unknown)}")
+    return dict(values)

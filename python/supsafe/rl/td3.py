@@ -43,6 +43,7 @@ import numpy as np
 import torch
 
 from ..errors import SupsafeError
+from ..validation import known_fields
 from .replay_buffer import Batch, ReplayBuffer, RowLayout
 from .serialization import load_state, save_state, to_storable
 
@@ -167,11 +168,7 @@ class TD3Config:
 
     @classmethod
     def from_dict(cls, values: dict) -> TD3Config:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(values) - names
-        if unknown:
-            raise SupsafeError(f"TD3Config: unknown fields {sorted(unknown)}")
-        values = dict(values)
+        values = known_fields(cls, values)
         for key in ("hidden_sizes", "adam_betas"):
             if key in values and isinstance(values[key], list):
                 values[key] = tuple(values[key])

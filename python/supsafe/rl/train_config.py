@@ -12,7 +12,7 @@ from typing import Any
 
 from ..errors import SupsafeError
 from ..track.maps import DEFAULT_MAP
-from ..validation import non_negative_int, positive_int
+from ..validation import known_fields, non_negative_int, positive_int
 
 __all__ = ["METHODS", "SCHEDULES", "LOG_FORMATS", "TrainConfig", "select_every", "DEFAULT_SELECT_ROUNDS",
            "SUPERVISED_UPDATE_EVERY"]
@@ -186,11 +186,7 @@ class TrainConfig:
     def from_dict(cls, values: dict) -> TrainConfig:
         from .td3 import TD3Config  # torch, see _td3_default
 
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(values) - names
-        if unknown:
-            raise SupsafeError(f"TrainConfig: unknown fields {sorted(unknown)}")
-        values = dict(values)
+        values = known_fields(cls, values)
         if isinstance(values.get("td3"), dict):
             values["td3"] = TD3Config.from_dict(values["td3"])
         return cls(**values).validate()
