@@ -19,6 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import SupsafeError
+from ..logs.mcap_step_log import McapStepLog
 from ..sim.wrappers import snapshot_env
 from .evaluation import Validator
 from .step_log import StepLog
@@ -54,7 +55,7 @@ class RunState:
     obs: np.ndarray  #: the observation the next step acts on
     needs_reset: bool = False  #: the last step ended an episode
     counters: Counters = field(default_factory=Counters)
-    log: StepLog | None = None
+    log: StepLog | McapStepLog | None = None
     files: dict | None = None  #: :func:`~supsafe.rl.run_dir.run_files` (None: nothing on disk)
     out_dir: Path | None = None
     reward: float = 0.0  #: the latest step's reward

@@ -1,7 +1,8 @@
 """The layout of a training run directory, which training writes and evaluation reads.
 
 A run directory holds ``config.json`` (the :class:`~supsafe.rl.train_config.TrainConfig`), the
-per-step log (``log.csv`` or ``log.jsonl``), ``checkpoint.pt`` (to resume), ``agent.pt`` (the
+per-step log (``log.csv``, ``log.jsonl``, or ``log.mcap`` with ``metadata.yaml``: the directory is
+then a ROS 2 bag), ``checkpoint.pt`` (to resume), ``agent.pt`` (the
 result), ``agent_last.pt`` (the agent trained last, with agent selection), ``summary.json``,
 ``tensorboard/``, and what evaluation adds (``eval*.json``, ``eval*_laps.npz``).
 """
@@ -26,7 +27,8 @@ SUMMARY_FILE = "summary.json"
 TENSORBOARD_DIR = "tensorboard"
 #: Every name a run directory may hold (glob patterns): what ``--force`` may delete.
 RUN_DIR_ENTRIES = (CONFIG_FILE, *(f"log.{fmt}" for fmt in LOG_FORMATS), CHECKPOINT_FILE, AGENT_FILE,
-                   LAST_AGENT_FILE, SUMMARY_FILE, TENSORBOARD_DIR, "eval*.json", "eval*_laps.npz")
+                   LAST_AGENT_FILE, SUMMARY_FILE, TENSORBOARD_DIR, "eval*.json", "eval*_laps.npz",
+                   "metadata.yaml", ".log.mcap.resume", "eval*_bag")  # the last three: --log-format mcap
 
 #: Fields a resumed run must share with the run it continues.
 _RESUME_FIELDS = ("map", "method", "seed", "schedule", "car_period", "kernel_profile", "log_format",

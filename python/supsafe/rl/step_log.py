@@ -1,4 +1,5 @@
-"""The per-step log of a training run (``log.csv`` or ``log.jsonl`` in the run directory): one row
+"""The per-step log of a training run (``log.csv`` or ``log.jsonl`` in the run directory; ``log.mcap``,
+a ROS 2 bag, is :mod:`supsafe.logs.mcap_step_log`'s): one row
 per environment step, written in blocks and cut back on resume so that no step is lost or logged
 twice."""
 
@@ -12,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SupsafeError
+from ..logs.mcap_step_log import read_bag_log
 from .train_config import LOG_FORMATS
 
 __all__ = ["LOG_COLUMNS", "StepLog", "read_log"]
@@ -104,7 +106,8 @@ _INT_COLUMNS = {"step", "episode", "intervened", "terminated", "truncated", "col
 
 
 def read_log(path: str | Path) -> dict:
-    """A run's per-step log as a dict of numpy arrays (``status`` as strings)."""
+    """A run's per-step log as a dict of numpy arrays (``status`` as strings); a run logged as a bag
+    (``log.mcap``) is read from its decisions."""
     path = Path(path)
     if path.is_dir():
         for fmt in LOG_FORMATS:
@@ -113,9 +116,11 @@ def read_log(path: str | Path) -> dict:
                 path = candidate
                 break
         else:
-            raise SupsafeError(f"{path}: no log.csv or log.jsonl in this run directory")
+            raise SupsafeError(f"{path}: no log.csv, log.jsonl or log.mcap in this run directory")
     if not path.is_file():
         raise SupsafeError(f"{path}: log not found")
+    if path.suffix == ".mcap":
+        return read_bag_log(path, LOG_COLUMNS)
     cols: dict[str, list] = {c: [] for c in LOG_COLUMNS}
     with open(path, encoding="utf-8") as fh:
         if path.suffix == ".csv":

@@ -24,7 +24,8 @@ METHODS = ("supervisor", "baseline")
 SCHEDULES = ("every_step", "paper")
 #: Old schedule names, accepted with a DeprecationWarning for one release.
 DEPRECATED_SCHEDULES = {"car": "paper"}
-LOG_FORMATS = ("csv", "jsonl")
+#: ``mcap``: a ROS 2 bag (``log.mcap`` + ``metadata.yaml``, :mod:`supsafe.logs.mcap_step_log`).
+LOG_FORMATS = ("csv", "jsonl", "mcap")
 
 #: Agent-selection rounds of `supsafe train` and of the study.
 DEFAULT_SELECT_ROUNDS = 12
@@ -83,7 +84,7 @@ class TrainConfig:
     eval_time_limit_s: float | None = None
     """Time limit of one test lap [s]; ``None``: 3x the centerline length at the driving speed."""
     log_format: str = "csv"
-    """Per-step log format: ``"csv"`` or ``"jsonl"``."""
+    """Per-step log format: ``"csv"``, ``"jsonl"`` or ``"mcap"`` (a ROS 2 bag, see docs/logs.md)."""
     checkpoint_every: int = 1000
     """Steps between checkpoints (and log flushes)."""
     progress: bool = True

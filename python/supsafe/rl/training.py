@@ -50,6 +50,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import SupsafeError
+from ..logs.mcap_step_log import McapStepLog
 from ..safety.kernel_cache import get_kernel
 from ..safety.supervisor import make_supervisor
 from ..sim.env import F1TenthEnv
@@ -213,7 +214,7 @@ def _start_run(config: TrainConfig, env, out: Path | None, resume: bool,
     log = None
     if files is not None:
         files["config"].write_text(json.dumps(config.to_dict(), indent=2) + "\n", encoding="utf-8")
-        log = StepLog(files["log"], config.log_format)
+        log = _open_log(files["log"], config.log_format)
     obs, _ = env.reset(seed=int(config.seed))
     return RunState(config=config, agent=agent, buffer=buffer, env=env, obs=obs, log=log, files=files, out_dir=out,
                     selection=selection, writer=_writer(config, out))
@@ -228,7 +229,7 @@ def _resumed_run(config: TrainConfig, env, out: Path | None, files: dict, select
         raise SupsafeError(f"{files['checkpoint']}: checkpoint has no replay buffer; cannot resume")
     extra = ckpt.extra
     counters = Counters(**extra["counters"])
-    log = StepLog(files["log"], config.log_format, offset=int(extra["log_bytes"]))
+    log = _open_log(files["log"], config.log_format, offset=int(extra["log_bytes"]), steps=counters.step)
     env.reset(seed=int(config.seed))  # builds the episode machinery; the state is then restored
     restore_env(env, extra["env"])
     if selection is not None and extra.get("selection") is not None:
@@ -237,6 +238,14 @@ def _resumed_run(config: TrainConfig, env, out: Path | None, files: dict, select
                     obs=np.asarray(extra["obs"], dtype=np.float32), needs_reset=bool(extra["needs_reset"]),
                     counters=counters, log=log, files=files, out_dir=out, selection=selection,
                     writer=_writer(config, out), wall_before=counters.wall_s)
+
+
+def _open_log(path: Path, fmt: str, offset: int | None = None, steps: int = 0):
+    """The run's per-step log: a :class:`StepLog`, or a bag (``mcap``). Resuming (``offset`` given)
+    keeps what the checkpoint had: the log's first ``offset`` bytes, or the bag's first ``steps`` steps."""
+    if fmt == "mcap":
+        return McapStepLog(path, LOG_COLUMNS, resume_below=None if offset is None else steps)
+    return StepLog(path, fmt, offset=offset)
 
 
 def _writer(config: TrainConfig, out: Path | None):
@@ -254,6 +263,9 @@ def _env_step(run: RunState, t: int) -> dict:
     obs = run.obs
     action = (agent.random_action() if t < config.td3.learning_starts
               else agent.act(obs, explore=True, noise=config.exploration_noise_at(t)))
+    bag = run.log if isinstance(run.log, McapStepLog) else None
+    if bag is not None:
+        bag.before_step(env, obs, action)  # the state and FIFO the supervisor is about to check
     next_obs, reward, terminated, truncated, info = env.step(action)
     run.buffer.add(obs, action, reward, next_obs, terminated)
     reward = float(reward)
@@ -270,7 +282,7 @@ def _env_step(run: RunState, t: int) -> dict:
         agent_action = info.get("agent_action", action)
         applied = info.get("applied_action", action)
         pose = info.get("pose", (math.nan, math.nan, math.nan))
-        run.log.add((
+        row = (
             t, c.episode,
             float(agent_action[0]) * max_steer, float(applied[0]) * max_steer,
             float(info.get("applied_speed", info.get("speed_command", math.nan))),
@@ -278,7 +290,11 @@ def _env_step(run: RunState, t: int) -> dict:
             int(terminated), int(truncated), int(collision),
             float(pose[0]), float(pose[1]), float(pose[2]), float(info.get("speed", math.nan)),
             int(info.get("laps", 0)), float(info.get("progress", math.nan)),
-        ))
+        )
+        if bag is not None:
+            bag.add_step(row, info)
+        else:
+            run.log.add(row)
     run.obs = next_obs
     if terminated or truncated:
         c.episode += 1
@@ -299,6 +315,8 @@ def _learn(run: RunState, t: int) -> None:
     if (t + 1) % every == 0:
         run.stats = run.agent.update(run.buffer, n)
         c.updates += n
+        if isinstance(run.log, McapStepLog):
+            run.log.add_updates(t, c.episode, n, run.stats)
 
 
 def _finish_run(run: RunState) -> dict:

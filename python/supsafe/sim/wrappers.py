@@ -113,6 +113,7 @@ class SupervisorWrapper(gym.Wrapper):
         info["intervened"] = act.intervened
         info["supervisor_status"] = act.status
         info["fallback"] = act.fallback
+        info["supervisor_mode"] = int(act.decision.mode)  # the kernel mode of a nearest_mode fallback, else -1
         info["lap_completed"] = laps > self._last_laps
         self._last_laps = laps
         self._last_obs = np.array(obs, copy=True)
