@@ -10,6 +10,7 @@ from typing import Any
 
 from ..studies.real import RealStudyConfig, run_real_study
 from ..studies.sim import PAPER_MAPS, StudyConfig, run_study
+from .backend_options import add_backend_options, backend_from_args
 from .options import add_force, add_json, add_kernel_options, add_out, add_seed, int_option
 from .options import optional_int_option as _int
 from .train import noise_final_option
@@ -27,7 +28,8 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
         "sim",
         help="the simulation study: 4 maps x seeds x {baseline, supervisor}, figures and a report",
         description="Trains every agent in parallel worker processes, tests each with the supervisor removed, "
-        "and writes DIR/report.md with figures. Reads the paper's maps from <repo>/../shared/maps.",
+        "and writes DIR/report.md with figures. Reads the paper's maps from <repo>/../shared/maps. Each run is a row "
+        "of DIR/results.json as soon as it ends: a second call on the same DIR skips the finished runs.",
     )
     add_out(p, "output directory")
     p.add_argument("--maps", nargs="+", default=None, metavar="MAP",
@@ -35,7 +37,8 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", default=None, metavar="N",
                    help=f"seeds per map and method (default: {_default(StudyConfig, 'seeds')})")
     p.add_argument("--quick", action="store_true", help="a few-minute version of the same pipeline")
-    p.add_argument("--jobs", default=None, metavar="N", help="worker processes (default: the CPU count)")
+    p.add_argument("--jobs", default=None, metavar="N",
+                   help="worker processes, or the CPUs of a local Ray cluster (default: the CPU count)")
     p.add_argument("--baseline-steps", default=None, metavar="N",
                    help=f"the baseline's training steps (default: {_default(StudyConfig, 'baseline_steps')})")
     p.add_argument("--supervisor-steps", default=None, metavar="N",
@@ -52,6 +55,7 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
                    help="exploration noise std at the end of each run, linear from 0.1; paper: a constant 0.1 "
                    "(default: paper)")
     p.add_argument("--shared", default=None, metavar="DIR", help="directory holding maps/ (default: <repo>/../shared)")
+    add_backend_options(p)
     add_force(p)
     add_json(p)
     p.set_defaults(func=_sim)
@@ -124,12 +128,15 @@ def _sim(args: argparse.Namespace) -> int:
     overrides["kernel_profile"] = args.kernel_profile
     overrides["shared_dir"] = args.shared
     config = StudyConfig.quick_version(**overrides) if args.quick else StudyConfig(**overrides)
-    result = run_study(config, args.out, force=args.force, log=_log)
+    backend = backend_from_args(args, config.jobs)
+    result = run_study(config, args.out, force=args.force, log=_log, backend=backend)
     if args.json:
-        print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"], "runs": len(result["results"])}))
+        print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"], "runs": len(result["results"]),
+                          "failed": len(result["failed"])}))
     else:
-        print(f"study done in {result['wall_s']:.0f} s; report: {result['report']}")
-    return 0
+        failed = f"; {len(result['failed'])} run(s) failed (see results.json)" if result["failed"] else ""
+        print(f"study done in {result['wall_s']:.0f} s; report: {result['report']}{failed}")
+    return 1 if result["failed"] else 0
 
 
 def _real(args: argparse.Namespace) -> int:

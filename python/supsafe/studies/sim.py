@@ -20,8 +20,6 @@ Layout of the output directory::
 
 from __future__ import annotations
 
-import json
-import multiprocessing as mp
 import os
 import time
 from collections.abc import Sequence
@@ -30,7 +28,13 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import SupsafeError
-from ..output_dir import prepare_output_dir
+from ..execution.backend import Backend
+from ..execution.local_backend import LocalBackend
+from ..execution.results_file import ResultsFile
+from ..execution.resumable_dir import prepare_resumable_dir
+from ..execution.run_spec import RunSpec
+from ..execution.runner import run_all
+from ..execution.train_task import TRAIN_AND_TEST, prepare_kernels
 from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY
 from .tables import format_stats, value_stats
 
@@ -154,52 +158,14 @@ def _map_path(name: str, maps_dir: Path | None) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-# one job (runs in a worker process)
+# the runs (each trained and tested by execution.train_task in a worker)
 
 
-def _run_job(job: dict) -> dict:
-    import torch
-
-    torch.set_num_threads(1)
-    from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
-    from ..rl.training import TrainConfig, train
-    from ..track.maps import load_map
-
-    config = TrainConfig.from_dict(job["config"])
-    if config.out_dir is None:  # every job's config names its run directory (run_study)
-        raise SupsafeError(f"study job {job['name']!r} has no run directory")
-    run_dir = Path(config.out_dir)
-    start = time.perf_counter()
-    summary = train(config, force=True)
-    agent, last = summary.pop("agent"), summary.pop("last_agent")
-    track_map = load_map(config.map, require_centerline=True)
-    evals: dict[str, dict] = {}
-    for key, who in (("eval", agent), ("eval_last", last)):
-        if key == "eval_last" and who is agent:
-            evals[key] = evals["eval"]  # no selection: the agent is the last one
-            continue
-        metrics, laps = evaluate_agent(who, track_map, EvalConfig(laps=config.eval_laps))
-        (run_dir / f"{key}.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-        save_laps(run_dir / f"{key}_laps.npz", laps)
-        evals[key] = metrics
-    return {
-        "name": job["name"],
-        "map": job["map"],
-        "method": config.method,
-        "seed": config.seed,
-        "run_dir": str(run_dir),
-        "train": summary,
-        "eval": evals["eval"],
-        "eval_last": evals["eval_last"],
-        "job_wall_s": time.perf_counter() - start,
-    }
-
-
-def _jobs(config: StudyConfig, out: Path, maps_dir: Path | None) -> list[dict]:
+def _run_specs(config: StudyConfig, maps_dir: Path | None) -> list[RunSpec]:
     from ..rl.td3 import TD3Config
     from ..rl.training import TrainConfig, select_every
 
-    jobs = []
+    specs = []
     for name in config.maps:
         path = _map_path(name, maps_dir)
         for method, steps, every in (("baseline", config.baseline_steps, config.baseline_update_every),
@@ -207,7 +173,7 @@ def _jobs(config: StudyConfig, out: Path, maps_dir: Path | None) -> list[dict]:
             for seed in range(config.seeds):
                 run = f"{name}-{method}-s{seed}"
                 tc = TrainConfig(
-                    map=path, method=method, steps=steps, seed=seed, out_dir=str(out / "runs" / run),
+                    map=path, method=method, steps=steps, seed=seed, out_dir=None,  # the worker names it
                     td3=TD3Config(torch_threads=1, buffer_size=max(steps, 1)), schedule=config.schedule,
                     kernel_profile=config.kernel_profile, eval_laps=config.eval_laps,
                     checkpoint_every=max(steps // 4, 1000), progress=False, tensorboard=False,
@@ -216,57 +182,45 @@ def _jobs(config: StudyConfig, out: Path, maps_dir: Path | None) -> list[dict]:
                     exploration_noise_final=config.exploration_noise_final,
                     update_every=every if config.schedule == "every_step" else 1,
                 )
-                jobs.append({"name": run, "map": name, "steps": steps, "config": tc.to_dict()})
-    jobs.sort(key=lambda j: -j["steps"])  # longest first: the pool finishes together
-    return jobs
+                specs.append(RunSpec(run, TRAIN_AND_TEST, {"name": run, "map": name, "config": tc.to_dict()},
+                                     cost=steps))  # longest first: the workers finish together
+    return specs
 
 
 # ---------------------------------------------------------------------------------------------
 # the study
 
 
-def run_study(config: StudyConfig, out, *, force: bool = False, log=print) -> dict:
-    """Run the study into ``out``; returns ``{"report": path, "results": [...], "wall_s": ...}``."""
-    from ..safety.kernel import kernel_params
-    from ..safety.kernel_cache import get_kernel
-    from ..track.maps import load_map
+def run_study(config: StudyConfig, out, *, force: bool = False, log=print, backend: Backend | None = None) -> dict:
+    """Run the study into ``out``; returns ``{"report": path, "results": [...], "wall_s": ...}``.
 
+    ``backend`` (:func:`supsafe.execution.make_backend`; default: a local pool of ``config.jobs``
+    processes) runs the training runs. A folder holding the ``results.json`` of an earlier call is
+    resumed: its finished runs are kept (``force`` starts again). A failed run is reported and left
+    out of ``results`` (and of ``results.json``'s ``runs``; it is listed under ``failed``)."""
     config.validate()
-    out = prepare_output_dir(out, STUDY_DIR_ENTRIES, force=force, kind="study")
+    out = prepare_resumable_dir(out, STUDY_DIR_ENTRIES, force=force, kind="study")
     needs_shared = any(not _is_shipped(m) for m in config.maps)
     maps_dir = shared_maps_dir(config.shared_dir) if needs_shared else None
     started = time.perf_counter()
 
+    specs = _run_specs(config, maps_dir)
     # Kernels first, in this process with every core, so workers only load them from the cache.
-    for name in config.maps:
-        track_map = load_map(_map_path(name, maps_dir), require_centerline=True)
-        _, info = get_kernel(track_map, kernel_params(config.kernel_profile))
-        how = "cached" if info["cached"] else "built in {:.1f} s".format(info["build_s"])
-        log(f"kernel {name}: {how} ({info['path']})")
-
-    jobs = _jobs(config, out, maps_dir)
-    n_jobs = config.jobs or os.cpu_count() or 1
-    log(f"{len(jobs)} runs on {min(n_jobs, len(jobs))} worker(s)")
-    results = []
-    if n_jobs == 1:
-        for job in jobs:
-            results.append(_run_job(job))
-            _log_result(log, results[-1], len(results), len(jobs))
-    else:
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(min(n_jobs, len(jobs))) as pool:
-            for res in pool.imap_unordered(_run_job, jobs):
-                results.append(res)
-                _log_result(log, res, len(results), len(jobs))
-    results.sort(key=lambda r: (r["map"], r["method"], r["seed"]))
+    prepare_kernels([s.payload for s in specs], log)
+    backend = backend if backend is not None else LocalBackend(config.jobs)
+    results_file = ResultsFile(out / "results.json")
+    header = {"config": _config_dict(config)}
+    done = run_all(specs, lambda s: out / "runs" / s.name, backend, results_file, header, force=force, log=log,
+                   describe=_describe_run)
+    results = sorted(done.runs, key=lambda r: (r["map"], r["method"], r["seed"]))
     wall = time.perf_counter() - started
-    (out / "results.json").write_text(
-        json.dumps({"config": _config_dict(config), "wall_s": wall, "runs": results}, indent=2) + "\n",
-        encoding="utf-8",
-    )
+    results_file.write({**header, "wall_s": wall, "runs": results, "failed": done.failed})
+    if not results:
+        raise SupsafeError(f"every run of the study failed (see {results_file.path}): {done.failed[0]['error']}")
     figures = make_figures(results, out / "figures", maps_dir)
-    report = write_report(config, results, figures, out / "report.md", wall)
-    return {"report": report, "results": results, "wall_s": wall, "figures": figures}
+    report = write_report(config, results, figures, out / "report.md", wall, failed=done.failed,
+                          ran=None if backend.name == "local" else backend.describe())
+    return {"report": report, "results": results, "wall_s": wall, "figures": figures, "failed": done.failed}
 
 
 def _is_shipped(name: str) -> bool:
@@ -275,16 +229,14 @@ def _is_shipped(name: str) -> bool:
     return name in shipped_maps() and name not in PAPER_MAPS
 
 
-def _log_result(log, res: dict, k: int, n: int) -> None:
+def _describe_run(res: dict) -> str:
     e, t = res["eval"], res["train"]
     last = res.get("eval_last") or e
     sel = t.get("selection") or {}
     picked = (f" (selected {sel['actor']} actor at step {sel['step']}; last agent {last['success_rate']:.0%})"
               if sel.get("step") else "")
-    log(
-        f"[{k}/{n}] {res['name']}: {t['steps']} steps in {t['wall_s']:.0f} s, {t['training_crashes']} crashes, "
-        f"{t['interventions']} interventions; test success {e['success_rate']:.0%}{picked}"
-    )
+    return (f"{t['steps']} steps in {t['wall_s']:.0f} s, {t['training_crashes']} crashes, "
+            f"{t['interventions']} interventions; test success {e['success_rate']:.0%}{picked}")
 
 
 def _config_dict(config: StudyConfig) -> dict:
@@ -304,7 +256,14 @@ def make_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Path | None =
     from ..rl.evaluation import load_laps
     from ..rl.training import read_log
     from ..track.maps import load_map
-    from .plots import plot_lap_metrics, plot_steering, plot_training_rewards, plot_trajectories
+    from .plots import (
+        plot_interventions,
+        plot_kernel_along_track,
+        plot_lap_metrics,
+        plot_steering,
+        plot_training_rewards,
+        plot_trajectories,
+    )
 
     fig_dir = Path(fig_dir)
     logs = {r["name"]: read_log(r["run_dir"]) for r in results}
@@ -331,7 +290,50 @@ def make_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Path | None =
         figures[f"trajectories_{name}"] = plot_trajectories(
             track_map, trajectories, fig_dir / f"trajectories_{name}.png", crashes=crashes
         )
+        supervised = [r for r in results if r["map"] == name and r["method"] == "supervisor"]
+        if supervised:  # where on the track: the interventions of every seed, the kernel at the track direction
+            figures[f"interventions_{name}"] = plot_interventions(
+                track_map, [logs[r["name"]] for r in supervised], fig_dir / f"interventions_{name}.png",
+                title=f"{name.upper()}, {len(supervised)} seed(s): interventions")
+            figures[f"kernel_along_track_{name}"] = plot_kernel_along_track(
+                _run_kernel(track_map, supervised[0]["run_dir"]), track_map,
+                fig_dir / f"kernel_along_track_{name}.png")
     return figures
+
+
+def _run_kernel(track_map, run_dir: str):
+    """The kernel a training run supervised with (its config's profile, from the kernel cache)."""
+    from ..rl.run_dir import load_run_config
+    from ..safety.kernel_cache import get_kernel
+
+    config = load_run_config(run_dir)
+    kernel, _ = get_kernel(track_map, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir)
+    return kernel
+
+
+def _intervention_place_rows(results: Sequence[dict], maps: Sequence[str]) -> list:
+    """The report's table of where along the track and when in training the supervised runs' interventions were."""
+    from ..rl.run_dir import load_run_config
+    from ..rl.training import read_log
+    from ..track.maps import load_map
+    from .intervention_places import intervention_places
+
+    rows = []
+    for name in maps:
+        supervised = [r for r in results if r["map"] == name and r["method"] == "supervisor"]
+        if not supervised:
+            continue
+        config = load_run_config(supervised[0]["run_dir"])
+        track_map = load_map(config.map, despeckle=config.despeckle, require_centerline=True)
+        assert track_map.centerline is not None  # require_centerline: load_map raised otherwise
+        places = intervention_places([read_log(r["run_dir"]) for r in supervised], track_map.centerline)
+        n_early = int(places.early.sum())
+        busiest = places.busiest()
+        where = "—" if busiest is None else (f"{busiest['count']} around s = {busiest['s']:.1f} m "
+                                              f"(x {busiest['x']:.1f}, y {busiest['y']:.1f})")
+        rows.append(f"| {name.upper()} | {len(supervised)} | {places.count} | {n_early} | {places.count - n_early} | "
+                    f"{where} |")
+    return rows
 
 
 def _late_intervention_reward(run_dir: str, last: int = 1000) -> float:
@@ -351,8 +353,10 @@ def _selected(group: Sequence[dict]) -> str:
     return ", ".join(picks)
 
 
-def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, path: Path, wall_s: float) -> Path:
-    """The study's markdown report."""
+def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, path: Path, wall_s: float,
+                 failed: Sequence[dict] = (), ran: str | None = None) -> Path:
+    """The study's markdown report (``failed``: the runs that failed, left out of every figure;
+    ``ran``: where the runs ran, e.g. ``"on the Ray cluster at ..."``)."""
     maps = sorted({r["map"] for r in results})
     lines = [
         f"# supsafe simulation study{' (quick version)' if config.quick else ''}",
@@ -360,7 +364,7 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
         f"Maps {', '.join(m.upper() for m in maps)}; {config.seeds} seed(s); baseline {config.baseline_steps} steps, "
         f"supervised {config.supervisor_steps} steps; {config.eval_laps} test laps per agent with the supervisor "
         f"removed; kernel profile `{config.kernel_profile}`; schedule `{config.schedule}`. Wall time {wall_s:.0f} s "
-        f"({wall_s / 60:.1f} min) with {config.jobs or os.cpu_count()} worker(s).",
+        f"({wall_s / 60:.1f} min) {ran or f'with {config.jobs or os.cpu_count()} worker(s)'}.",
         "",
         (f"Agent selection, both methods: {config.select_rounds} rounds per run; in each, the online and the target "
          f"actor drive {config.select_laps} validation laps of {config.select_lap_fraction:g} of the track from starts "
@@ -378,6 +382,11 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
         "",
         "Values are `mean [min, max]` over seeds.",
         "",
+    ]
+    if failed:
+        lines += [f"**{len(failed)} run(s) failed** and are left out of every table and figure:", ""]
+        lines += [f"- `{f['name']}`: {f['error']}" for f in failed] + [""]
+    lines += [
         "## Training",
         "",
         "| map | method | steps | crashes during training | interventions "
@@ -467,6 +476,20 @@ def write_report(config: StudyConfig, results: Sequence[dict], figures: dict, pa
                     f"{format_stats(value_stats([e['mean_abs_steering'] for e in ev]), '.3f')} | "
                     f"{sum(e['crashes'] for e in ev)} |"
                 )
+    place_rows = _intervention_place_rows(results, maps)
+    if place_rows:
+        lines += [
+            "",
+            "## Where the supervised runs' interventions were",
+            "",
+            "Summed over seeds; early: the first half of each run's steps; the busiest metre of the centerline "
+            "(arc length s from its first point). The figures `interventions_MAP` show them on the map and "
+            "`kernel_along_track_MAP` the kernel at the track direction.",
+            "",
+            "| map | seeds | interventions | early | late | busiest metre |",
+            "|---|---|---|---|---|---|",
+            *place_rows,
+        ]
     lines += ["", "The paper's qualitative claims:", ""] + [f"- {c}" for c in PAPER_RESULTS["claims"]]
     lines += ["", "## Figures", ""]
     for key, fig in figures.items():
