@@ -17,7 +17,12 @@ yaml), ``kernel`` (kernel file; empty: build or load the cached car kernel), ``k
 ``gc_mode`` (``manual``: no automatic garbage collection while spinning, the node collects right
 after each tick's command is published; ``auto``), ``realtime_priority`` (SCHED_FIFO priority of the
 node's thread, 0: leave it; needs root or CAP_SYS_NICE) and ``lock_memory`` (mlockall while
-spinning) — see :class:`supsafe.online.tuning.LoopTuning`; what took effect is logged. The per-tick logs
+spinning) — see :class:`supsafe.online.tuning.LoopTuning`; what took effect is logged. QoS:
+``scan_qos`` (default ``sensor_data``: best effort, hears any LiDAR driver), ``odom_qos`` and
+``drive_qos`` (default ``reliable``: the particle filter publishes reliably, the ackermann mux
+subscribes reliably) — the profiles of :mod:`supsafe.ros2.qos`. Rates: ``tick_on`` (``timer`` |
+``scan``), ``drive_rate_hz`` (each tick's command is sent again at this rate, at least 4 messages
+inside the mux's ``mux_timeout_s``) — :class:`supsafe.ros2.pacing.DrivePacer`. The per-tick logs
 keep the latest 65536 ticks (1.8 h at 10 Hz): a long run does not grow.
 
 rclpy is imported only inside :func:`run_node` and the node class factory: ``import supsafe.ros2.node``
@@ -33,6 +38,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import SupsafeError
+from .pacing import DrivePacer
+from .qos import QosSpec, qos_profile
 
 __all__ = ["DEFAULTS", "ROLES", "Session", "build_session", "rclpy_available", "run_node"]
 
@@ -65,6 +72,12 @@ DEFAULTS: dict = {
     "gc_mode": "manual",
     "realtime_priority": 0,
     "lock_memory": False,
+    "scan_qos": "sensor_data",
+    "odom_qos": "reliable",
+    "drive_qos": "reliable",
+    "drive_rate_hz": 20.0,
+    "mux_timeout_s": 0.2,
+    "tick_on": "timer",
 }
 
 
@@ -101,6 +114,7 @@ class Session:
     bridge: Any
     out_dir: Path | None
     tuning: Any = None  #: the :class:`~supsafe.online.tuning.LoopTuning` of the node's loop
+    pacer: Any = None  #: the :class:`~supsafe.ros2.pacing.DrivePacer`: when to tick, when to send again
 
     def save(self, final: bool = False) -> None:
         """Checkpoint (train) and logs. ``final``: also stops the trainer and writes the summary."""
@@ -142,6 +156,8 @@ def _check(params: dict) -> dict:
             raise SupsafeError(f"parameter {k} must be one of {', '.join(allowed)}, got {p[k]!r}")
     if not isinstance(p["realtime_priority"], int) or not 0 <= p["realtime_priority"] <= 99:
         raise SupsafeError(f"parameter realtime_priority must be an integer in [0, 99], got {p['realtime_priority']!r}")
+    for k in ("scan_qos", "odom_qos", "drive_qos"):
+        qos_profile(p[k], k)
     return p
 
 
@@ -157,6 +173,7 @@ def build_session(role: str, params: dict | None = None, *, clock=time.perf_coun
     if role not in ROLES:
         raise SupsafeError(f"role must be one of {ROLES}, got {role!r}")
     p = _check(dict(params or {}))
+    pacer = DrivePacer(p["rate_hz"], p["drive_rate_hz"], p["mux_timeout_s"], p["tick_on"])
     track = load_map(p["map"], require_centerline=True)
     supervisor = car_supervisor(track, profile=p["kernel_profile"], kernel=p["kernel"] or None)
     if p["agent"]:
@@ -179,18 +196,23 @@ def build_session(role: str, params: dict | None = None, *, clock=time.perf_coun
     # rclpy's timer does the waiting: nothing to spin; the trainer runs at a lower priority
     tuning = LoopTuning(spin_s=0.0, gc=p["gc_mode"], priority=p["realtime_priority"] or None,
                         lock_memory=p["lock_memory"], tick_cpu=None, trainer_nice=10).validate()
-    return Session(role, p, trainer, bridge, out, tuning)
+    return Session(role, p, trainer, bridge, out, tuning, pacer)
 
 
 def run_node(role: str, overrides: dict | None = None, ros_args: list | None = None) -> int:
     """Start rclpy, run the node until shutdown (Ctrl-C), save, and return 0."""
     rclpy, LaserScan, Odometry, AckermannDriveStamped = _require_rclpy()
     from rclpy.node import Node
-    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     from ..online.tuning import AppliedTuning, collect_after_tick
 
     rclpy.init(args=ros_args)
+
+    def qos(spec: QosSpec) -> QoSProfile:
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=spec.depth,
+                          reliability=ReliabilityPolicy.RELIABLE if spec.reliability == "reliable"
+                          else ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 
     class SupsafeNode(Node):
         def __init__(self) -> None:
@@ -200,10 +222,16 @@ def run_node(role: str, overrides: dict | None = None, ros_args: list | None = N
             params = {name: self.get_parameter(name).value for name in DEFAULTS}
             self.session = build_session(role, params)
             self.session.bridge.drive_type = AckermannDriveStamped
-            self._pub = self.create_publisher(AckermannDriveStamped, params["drive_topic"], 10)
-            self.create_subscription(LaserScan, params["scan_topic"], self._on_scan, qos_profile_sensor_data)
-            self.create_subscription(Odometry, params["odom_topic"], self._on_odom, 10)
-            self.create_timer(1.0 / params["rate_hz"], self._on_tick)
+            self.pacer = self.session.pacer
+            self._pub = self.create_publisher(AckermannDriveStamped, params["drive_topic"],
+                                              qos(qos_profile(params["drive_qos"])))
+            self.create_subscription(LaserScan, params["scan_topic"], self._on_scan, qos(qos_profile(params["scan_qos"])))
+            self.create_subscription(Odometry, params["odom_topic"], self._on_odom, qos(qos_profile(params["odom_qos"])))
+            # timer ticks every period; scan ticks come from the scan callback, this timer is their fallback
+            self._tick_timer = self.create_timer(
+                self.pacer.period_s if self.pacer.tick_on == "timer" else self.pacer.fallback_s, self._on_tick_timer)
+            # reset on every tick, so each repeat goes out one drive period after the last message
+            self._repeat_timer = self.create_timer(self.pacer.drive_period_s, self._on_repeat)
             if role == "train":
                 self.session.trainer.start(params["trainer_mode"])
                 if params["checkpoint_every_s"] > 0:
@@ -218,21 +246,40 @@ def run_node(role: str, overrides: dict | None = None, ros_args: list | None = N
             return self.get_clock().now().nanoseconds * 1e-9
 
         def _on_scan(self, msg) -> None:
-            if not self.session.bridge.on_scan(msg, self._now()):
+            now = self._now()
+            if not self.session.bridge.on_scan(msg, now):
                 self.get_logger().warn(self.session.bridge.last_error, throttle_duration_sec=1.0)
+            elif self.pacer.tick_on_scan(now):
+                self._tick_timer.reset()
+                self._on_tick()
+
+        def _on_tick_timer(self) -> None:
+            if self.pacer.tick_on == "timer" or self.pacer.timer_tick_due(self._now()):
+                self._on_tick()
+
+        def _on_repeat(self) -> None:
+            drive = self.pacer.repeat(self._now())
+            if drive is not None:
+                self._pub.publish(drive)
+
+        def _send(self, now: float, drive) -> None:
+            self._pub.publish(drive)
+            self.pacer.ticked(now, drive)
+            self._repeat_timer.reset()
 
         def _on_odom(self, msg) -> None:
             if not self.session.bridge.on_odom(msg, self._now()):
                 self.get_logger().warn(self.session.bridge.last_error, throttle_duration_sec=1.0)
 
         def _on_tick(self) -> None:
+            now = self._now()
             try:
-                cmd, drive = self.session.bridge.tick(self._now())
+                cmd, drive = self.session.bridge.tick(now)
             except SupsafeError as exc:  # the trainer's worker failed: stop the car, say why
-                self._pub.publish(self.session.bridge.drive_stop(self._now()))
+                self._send(now, self.session.bridge.drive_stop(now))
                 self.get_logger().error(str(exc), throttle_duration_sec=1.0)
                 return
-            self._pub.publish(drive)
+            self._send(now, drive)
             if self._manual_gc:  # the command is out: collect now, not inside the next tick
                 collect_after_tick(self._ticks)
             self._ticks += 1
