@@ -1,23 +1,39 @@
-"""`supsafe ros2 train|drive`: the ROS 2 node (online training on the car, or supervised driving of a
-trained agent). Needs ROS 2's rclpy; without it the command says so in one line. The defaults the
-help states are the node's (supsafe.ros2.node.DEFAULTS)."""
+"""`supsafe ros2 train|drive|wiretest`: the ROS 2 node (online training on the car, or supervised
+driving of a trained agent), and the wire test that runs the node over DDS against a simulated car.
+The node needs ROS 2's rclpy; without it the command says so in one line. The wire test needs the
+``cyclonedds`` package (``pip install supsafe[dds]``), not ROS. The defaults the help states are the
+node's (supsafe.ros2.node.DEFAULTS)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 
+from ..errors import SupsafeError
 from ..ros2.node import DEFAULTS
-from .options import add_kernel_options, add_map, add_out, add_seed, int_option
+from ..ros2.pacing import TICK_ON
+from ..ros2.qos import QOS_PROFILES
+from .options import add_json, add_kernel_options, add_map, add_out, add_seed, int_option
 
-# node-specific options: (flag, node parameter, type, metavar, help); the shared ones come from options.add_*
+_BOTH, _TRAIN = ("train", "drive"), ("train",)
+_QOS = tuple(QOS_PROFILES)
+
+# node-specific options: (flag, node parameter, type, choices, metavar, help, roles); the shared ones come
+# from options.add_*
 _OPTIONS = (
-    ("--speed", "speed", float, "M_PER_S", "speed [m/s]"),
-    ("--schedule", "schedule", str, "NAME", "continuous or paper"),
-    ("--updates-per-tick", "updates_per_tick", int, "N", "continuous schedule: updates per tick"),
-    ("--agent", "agent", str, "FILE", "checkpoint to start from; drive needs one"),
-    ("--scan-topic", "scan_topic", str, "TOPIC", "LaserScan topic"),
-    ("--odom-topic", "odom_topic", str, "TOPIC", "Odometry topic, /ego_racecar/odom in the F1Tenth sim"),
-    ("--drive-topic", "drive_topic", str, "TOPIC", "AckermannDriveStamped topic"),
+    ("--speed", "speed", float, None, "M_PER_S", "speed [m/s]", _BOTH),
+    ("--schedule", "schedule", str, ("continuous", "paper"), None, "training schedule", _TRAIN),
+    ("--updates-per-tick", "updates_per_tick", int, None, "N", "continuous schedule: updates per tick", _TRAIN),
+    ("--agent", "agent", str, None, "FILE", "checkpoint to start from", _TRAIN),
+    ("--scan-topic", "scan_topic", str, None, "TOPIC", "LaserScan topic", _BOTH),
+    ("--odom-topic", "odom_topic", str, None, "TOPIC", "Odometry topic, /ego_racecar/odom in the F1Tenth sim", _BOTH),
+    ("--drive-topic", "drive_topic", str, None, "TOPIC", "AckermannDriveStamped topic", _BOTH),
+    ("--scan-qos", "scan_qos", str, _QOS, None, "QoS of the scan subscription", _BOTH),
+    ("--odom-qos", "odom_qos", str, _QOS, None, "QoS of the odometry subscription; a reliable subscription never "
+     "hears a best-effort publisher", _BOTH),
+    ("--drive-qos", "drive_qos", str, _QOS, None, "QoS of the drive publisher; the ackermann mux subscribes "
+     "reliably", _BOTH),
+    ("--tick-on", "tick_on", str, TICK_ON, None, "what starts a tick: the node's timer, or a fresh scan", _BOTH),
 )
 
 # argparse dest -> node parameter, for the shared options
@@ -27,6 +43,10 @@ _SHARED = {"map": "map", "kernel": "kernel", "kernel_profile": "kernel_profile",
 def _default(param: str) -> str:
     value = DEFAULTS[param]
     return str(value) if value != "" else "none"
+
+
+def _dest(flag: str) -> str:
+    return flag.lstrip("-").replace("-", "_")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,21 +59,70 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "(see supsafe.ros2.node.DEFAULTS).")
         add_map(p, default_text=_default("map"))
         add_kernel_options(p, profile_default=None, profile_default_text=_default("kernel_profile"))
-        add_out(p, "run directory for checkpoints and logs", required=False, default_text=_default("out_dir"))
-        add_seed(p, default=None, default_text=_default("seed"))
-        for flag, param, kind, metavar, help_text in _OPTIONS:
-            p.add_argument(flag, type=kind, default=None, metavar=metavar,
-                           help=f"{help_text} (default: {_default(param)})")
+        add_out(p, "run directory for checkpoints and logs" if role == "train" else "run directory for the logs",
+                required=False, default_text=_default("out_dir"))
+        if role == "train":
+            add_seed(p, default=None, default_text=_default("seed"))
+        else:
+            p.add_argument("--agent", required=True, metavar="FILE", help="the trained agent: agent.pt or checkpoint.pt")
+        for flag, param, kind, choices, metavar, help_text, where in _OPTIONS:
+            if role in where:
+                p.add_argument(flag, type=kind, choices=choices, default=None, metavar=metavar,
+                               help=f"{help_text} (default: {_default(param)})")
         p.add_argument("ros_args", nargs=argparse.REMAINDER, help="--ros-args ... passed to rclpy")
         p.set_defaults(func=_run)
+    w = roles.add_parser("wiretest", help="the node over DDS against a simulated car, on the loopback interface",
+                         description="Run a simulated car (scans at 40 Hz, particle-filter poses) and the supervised "
+                         "trainer's node in two processes that talk ROS 2 over DDS on the loopback interface "
+                         "(needs the cyclonedds package: pip install supsafe[dds]); print the scan-to-drive "
+                         "latency, missed deadlines and the checks of the commands.")
+    w.add_argument("--seconds", type=float, default=10.0, metavar="S", help="measured seconds (default: 10.0)")
+    w.add_argument("--warmup", type=float, default=1.0, metavar="S",
+                   help="seconds from the car's start not counted (default: 1.0)")
+    add_map(w, default="lab17")
+    add_kernel_options(w, profile_default="paper", kernel_file=False)
+    w.add_argument("--tick-on", choices=TICK_ON, default="scan", help="what starts a tick (default: scan)")
+    w.add_argument("--updates-per-tick", type=int, default=DEFAULTS["updates_per_tick"], metavar="N",
+                   help=f"TD3 updates granted per tick (default: {DEFAULTS['updates_per_tick']})")
+    w.add_argument("--pose-hz", type=float, default=30.0, metavar="HZ",
+                   help="the particle filter's pose rate (default: 30.0)")
+    w.add_argument("--interface", default="lo", metavar="NAME", help="network interface (default: lo)")
+    add_json(w)
+    w.set_defaults(func=_run_wiretest)
 
 
 def _run(args: argparse.Namespace) -> int:
     from ..ros2.node import run_node  # says in one line when ROS 2 is missing
 
-    overrides = {param: getattr(args, dest) for dest, param in _SHARED.items()}
-    overrides.update({param: getattr(args, flag.lstrip("-").replace("-", "_")) for flag, param, *_ in _OPTIONS})
+    dests = {**_SHARED, **{_dest(flag): param for flag, param, *_, where in _OPTIONS if args.role in where}}
+    if args.role == "drive":
+        dests.pop("seed")
+        dests["agent"] = "agent"
+    overrides = {param: getattr(args, dest) for dest, param in dests.items()}
     overrides = {k: v for k, v in overrides.items() if v is not None}
     if "seed" in overrides:
         overrides["seed"] = int_option("seed", overrides["seed"], minimum=0)
     return run_node(args.role, overrides, ros_args=args.ros_args or None)
+
+
+def _run_wiretest(args: argparse.Namespace) -> int:
+    from ..ros2.dds import dds_available
+
+    if not dds_available():
+        raise SupsafeError("supsafe ros2 wiretest needs the cyclonedds package: pip install supsafe[dds]")
+    from ..ros2.dds.wiretest import run_wiretest
+
+    updates = int_option("updates-per-tick", args.updates_per_tick, minimum=0)
+    result = run_wiretest(args.seconds, map_name=args.map, kernel_profile=args.kernel_profile or "paper",
+                          tick_on=args.tick_on, pose_hz=args.pose_hz, warmup_s=args.warmup, interface=args.interface,
+                          node_params={"updates_per_tick": updates})
+    ms = lambda v: "n/a" if v is None else f"{v:.2f} ms"  # noqa: E731
+    print(f"{result['ticks']} ticks over DDS ({result['interface']}, domain {result['domain_id']}, tick on "
+          f"{result['tick_on']}): scan-to-drive p50 {ms(result['scan_to_drive_p50_ms'])}, p99 "
+          f"{ms(result['scan_to_drive_p99_ms'])}, max {ms(result['scan_to_drive_max_ms'])}; "
+          f"{result['missed_deadlines']} missed deadlines, {result['ticks_lost']} ticks lost, "
+          f"{result['commands_out_of_limits']} commands out of limits, longest drive gap "
+          f"{ms(result['drive_gap_max_ms'])}; targets {'met' if result['targets_met'] else 'not met'}")
+    if args.json:
+        print(json.dumps(result, default=float))
+    return 0
