@@ -14,7 +14,7 @@ from ..errors import SupsafeWarning
 from .options import CommandParser
 
 # Sub-command groups, each a module in this package exposing register(subparsers).
-_GROUPS = ("demo", "kernel", "map", "bench", "sim", "soak", "faults", "train", "reproduce", "ros2")
+_GROUPS = ("demo", "kernel", "map", "bench", "sim", "soak", "faults", "train", "reproduce", "sweep", "ros2", "bag")
 
 
 def build_parser() -> argparse.ArgumentParser:

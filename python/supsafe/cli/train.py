@@ -49,7 +49,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--schedule", default="every_step",
                    help="every_step, or paper: 20 steps, then 20 updates (default: %(default)s)")
     add_kernel_options(p, profile_default=None, profile_default_text="robust; with --kernel: the file's")
-    p.add_argument("--log-format", default="csv", help="csv or jsonl (default: %(default)s)")
+    p.add_argument("--log-format", default="csv",
+                   help="csv, jsonl, or mcap: the run directory becomes a ROS 2 bag (log.mcap, metadata.yaml; "
+                   "needs the mcap extra; docs/logs.md) (default: %(default)s)")
     p.add_argument("--checkpoint-every", default="1000", metavar="N",
                    help="steps between checkpoints (default: %(default)s)")
     p.add_argument("--select-rounds", default=str(DEFAULT_SELECT_ROUNDS), metavar="N",
@@ -85,6 +87,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--last", action="store_true",
                    help="test the agent trained last (agent_last.pt) instead of the selected one (agent.pt)")
     add_kernel_options(e, profile_default=None, profile_default_text="the run's; with --kernel: the file's")
+    e.add_argument("--log-format", default=None, choices=("mcap",),
+                   help="mcap: also record the laps as a ROS 2 bag, DIR/eval<suffix>_bag/ (default: none)")
     add_json(e)
     e.set_defaults(func=_evaluate)
 
@@ -191,6 +195,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     result = evaluate_run(
         args.run_dir, map_name=args.map, laps=laps, with_supervisor=args.with_supervisor,
         kernel_profile=args.kernel_profile, kernel=args.kernel, last=args.last, despeckle=despeckle_option(args),
+        log_format=args.log_format,
     )
     metrics = result["metrics"]
     if args.json:

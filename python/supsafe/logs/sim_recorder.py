@@ -89,10 +89,11 @@ class SimBagRecorder:
         self._angles = (0.0, 0.0, 30.0)
 
     # ---- before a step ---------------------------------------------------------------------
-    def capture(self, env, obs) -> StepInputs:
-        """The state, FIFO assumption, observation and full scan the step's check starts from."""
+    def capture(self, env, obs, supervisor=None) -> StepInputs:
+        """The state, FIFO assumption, observation and full scan the step's check starts from
+        (``supervisor``: the one checking the step, default the one in ``env``'s wrappers)."""
         base = env.unwrapped
-        supervisor = supervisor_of(env)
+        supervisor = supervisor if supervisor is not None else supervisor_of(env)
         state = true_state(env)
         pending = float(supervisor.pending_steer) if supervisor is not None else pending_steer(env)
         return StepInputs(state=state, pending_steer=pending, observation=np.asarray(obs, dtype=np.float32).copy(),

@@ -24,6 +24,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import SupsafeError
+from ..logs.eval_recorder import EvalBag
 from ..safety.supervised_action import normalised_steer, supervise_action
 from ..safety.supervisor import make_supervisor
 from ..sim.env import F1TenthEnv
@@ -121,9 +122,11 @@ def run_laps(
     track_map,
     config: EvalConfig | None = None,
     supervisor=None,
+    recorder=None,
 ) -> list[LapResult]:
     """Drive ``config.laps`` test laps with ``policy(obs) -> normalised action`` on ``env`` (an
-    unwrapped :class:`~supsafe.sim.env.F1TenthEnv`). With ``supervisor`` each action is checked first."""
+    unwrapped :class:`~supsafe.sim.env.F1TenthEnv`). With ``supervisor`` each action is checked first;
+    ``recorder`` (a :class:`~supsafe.logs.eval_recorder.EvalBag`) records every step."""
     config = (config or EvalConfig()).validate()
     base = env.unwrapped
     max_steer, speed, period = float(base.max_steer), float(base.speed), float(base.period)
@@ -137,6 +140,8 @@ def run_laps(
         obs, info = reset_pose(env, (x, y, yaw), speed)
         if supervisor is not None:
             supervisor.reset(0.0)
+        if recorder is not None:
+            recorder.begin_lap(s0)
         path = [(x, y)]
         steer_log, agent_log = [], []
         interventions = no_safe = 0
@@ -146,6 +151,9 @@ def run_laps(
         progress = alone = 0.0
         for k in range(max_steps):
             action = policy(obs)
+            if recorder is not None:
+                recorder.before_step(env, obs, supervisor)
+            sa = None
             if supervisor is not None:
                 sa = supervise_action(supervisor, true_state(env), action, max_steer=max_steer)  # steers only
                 if sa.intervened and first < 0:
@@ -163,6 +171,11 @@ def run_laps(
             path.append((px, py))
             progress = float(info.get("progress", progress))
             time_s = (k + 1) * period
+            if recorder is not None:
+                recorder.after_step(agent_steer=agent_steer, agent_speed=float(supervisor.speed) if sa is not None else cmd_speed,
+                                    steer=steer, speed=cmd_speed, supervised=sa, info=info,
+                                    crashed=bool(info.get("collision") or terminated),
+                                    lap_completed=not partial and int(info.get("laps", 0)) >= 1)
             if info.get("collision") or terminated:  # the environment terminates on collisions
                 crashed = True
                 break
@@ -216,8 +229,9 @@ def summarise(laps: list[LapResult], map_name: str | None = None, with_superviso
     }
 
 
-def evaluate_agent(agent, track_map, config: EvalConfig | None = None, supervisor=None, env=None):
-    """Test laps of a TD3 agent's deterministic policy; returns ``(metrics, laps)``."""
+def evaluate_agent(agent, track_map, config: EvalConfig | None = None, supervisor=None, env=None, recorder=None):
+    """Test laps of a TD3 agent's deterministic policy; returns ``(metrics, laps)``. ``recorder``: see
+    :func:`run_laps`."""
     config = (config or EvalConfig()).validate()
     own_env = env is None
     if env is None:
@@ -228,7 +242,8 @@ def evaluate_agent(agent, track_map, config: EvalConfig | None = None, superviso
             f"the agent was trained on observations of size {agent.obs_dim}, the environment gives {obs_dim}"
         )
     try:
-        laps = run_laps(lambda o: agent.act(o, explore=False), env, track_map, config, supervisor=supervisor)
+        laps = run_laps(lambda o: agent.act(o, explore=False), env, track_map, config, supervisor=supervisor,
+                        recorder=recorder)
     finally:
         if own_env:
             env.close()
@@ -333,13 +348,18 @@ def evaluate_run(
     last: bool = False,
     write: bool = True,
     despeckle: int | None = None,
+    log_format: str | None = None,
 ) -> dict:
     """Evaluate the agent of a training run directory (``agent.pt``, the run's result, else
     ``checkpoint.pt``; with ``last``, ``agent_last.pt``, the agent trained last of a run with agent
     selection) or of a checkpoint file. Writes ``eval[-last][-MAP][-supervised].json`` and the
     laps' ``.npz`` beside it. Returns ``{"metrics", "laps", "path"}``. ``kernel`` (a kernel file or a
     loaded kernel) is the supervisor's with ``with_supervisor``, instead of the cached one of the profile.
-    ``despeckle`` is load_map's (None: the run's, on the run's map)."""
+    ``despeckle`` is load_map's (None: the run's, on the run's map). ``log_format="mcap"`` records the
+    laps as a ROS 2 bag, ``eval<suffix>_bag/`` (:mod:`supsafe.logs.eval_recorder`; a run directory only)."""
+    if log_format not in (None, "mcap"):
+        raise SupsafeError(f"unknown evaluation log format {log_format!r} (expected mcap; the laps' own files are "
+                           "always written)")
     run = Path(run_dir)
     config = None
     if run.is_dir():
@@ -382,14 +402,24 @@ def evaluate_run(
             profile = kernel_profile or (config.kernel_profile if config is not None else "robust")
             supervisor = make_supervisor(track_map, kernel, profile=profile,
                                          cache_dir=config.kernel_cache_dir if config is not None else None)
-        metrics, lap_results = evaluate_agent(agent, track_map, ecfg, supervisor=supervisor, env=env)
+        same_map = config is None or map_name is None or map_name == config.map
+        suffix = (("-last" if last else "") + ("" if same_map else f"-{track_map.name}")
+                  + ("-supervised" if with_supervisor else ""))
+        recorder = None
+        if log_format == "mcap":
+            if not (write and config is not None):
+                raise SupsafeError(f"{run}: the laps' bag is written into a run directory: give one")
+            recorder = EvalBag(run / f"eval{suffix}_bag", f"eval{suffix}.mcap")
+        try:
+            metrics, lap_results = evaluate_agent(agent, track_map, ecfg, supervisor=supervisor, env=env,
+                                                  recorder=recorder)
+        finally:
+            if recorder is not None:
+                recorder.close()
     finally:
         env.close()
     out_path = None
     if write and config is not None:  # a run directory (its config was loaded): write beside it
-        same_map = map_name is None or map_name == config.map
-        suffix = (("-last" if last else "") + ("" if same_map else f"-{track_map.name}")
-                  + ("-supervised" if with_supervisor else ""))
         out_path = run / f"eval{suffix}.json"
         out_path.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         save_laps(run / f"eval{suffix}_laps.npz", lap_results)
