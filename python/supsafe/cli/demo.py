@@ -102,10 +102,18 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     is load_map's."""
     from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
     from ..rl.training import make_training_env, make_validator, read_log, select_every, train
+    from ..safety.along_track import kernel_along_track
     from ..safety.kernel import kernel_params
     from ..safety.kernel_cache import get_kernel
     from ..safety.supervisor import make_supervisor
-    from ..studies.plots import plot_steering, plot_training_rewards, plot_trajectories
+    from ..studies.intervention_places import intervention_places
+    from ..studies.plots import (
+        plot_interventions,
+        plot_kernel_along_track,
+        plot_steering,
+        plot_training_rewards,
+        plot_trajectories,
+    )
     from ..track.maps import load_map
 
     started = time.perf_counter()
@@ -170,9 +178,15 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
             track_map, {"supervisor": [lap.path for lap in lap_results]}, fig_dir / "trajectories.png",
             crashes={"supervisor": [lap.path[-1] for lap in lap_results if lap.crashed]}),
     }
+    # Where on the track: the interventions over the map, and the kernel at the track's direction.
+    places = intervention_places([log], centerline)
+    along = kernel_along_track(kernel, track_map)
+    figures["interventions"] = plot_interventions(track_map, [log], fig_dir / "interventions.png")
+    figures["kernel_along_track"] = plot_kernel_along_track(kernel, track_map, fig_dir / "kernel_along_track.png",
+                                                            along=along)
     wall = time.perf_counter() - started
     report = _write_report(out / "report.md", track_map, kernel_profile, kinfo, stats, summary, metrics, log,
-                           figures, wall)
+                           figures, wall, places=places, along=along)
     return {
         "report": str(report),
         "map": track_map.name,
@@ -202,7 +216,27 @@ def _selection_line(sel) -> str:
             "interventions per lap")
 
 
-def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metrics, log, figures, wall) -> Path:
+def _kernel_along_track_line(along) -> str:
+    """The report's line on the kernel at the track direction: how much of the track, thinnest where."""
+    thin = along.thinnest()
+    return (f"- at the track direction: {fmt.percent(float(along.any_safe.mean()), 0)} of the track's cells have a "
+            f"safe steering bin, {fmt.percent(float(along.fraction.mean()), 0)} of the bins on average; thinnest "
+            f"at s = {thin['s']:.1f} m (x {thin['x']:.1f}, y {thin['y']:.1f}): {thin['safe_width']:.2f} m of "
+            f"{thin['track_width']:.2f} m wide with a safe bin")
+
+
+def _intervention_places_line(places) -> str:
+    """The report's line on where along the track and when in training the interventions were."""
+    n_early = int(places.early.sum())
+    busiest = places.busiest()
+    return (f"- interventions on the track: {n_early} in the first half of training, {places.count - n_early} in "
+            "the second" + ("" if busiest is None else
+                            f"; most ({busiest['count']}) in the metre around s = {busiest['s']:.1f} m "
+                            f"(x {busiest['x']:.1f}, y {busiest['y']:.1f})"))
+
+
+def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metrics, log, figures, wall, *,
+                  places=None, along=None) -> Path:
     n = len(log["reward"])
     chunks = []
     for a in range(0, n, 1000):
@@ -221,6 +255,7 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
         f"- profile `{profile}`, {_kernel_origin(kinfo)}",
         f"- safe states: {kstats['safe_states']:,} of {kstats['drivable_states']:,} drivable "
         f"({fmt.percent(kstats['safe_fraction'])})",
+        *([] if along is None else [_kernel_along_track_line(along)]),
         "",
         "## Training (supervisor on)",
         "",
@@ -229,6 +264,7 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
         f"- interventions: {summary['interventions']} (no safe action: {summary['no_safe_action']})",
         f"- laps driven: {summary['laps']}",
         _selection_line(summary["selection"]),
+        *([] if places is None else [_intervention_places_line(places)]),
         "",
         "| steps | interventions | intervention reward per 20 steps |",
         "|---|---|---|",

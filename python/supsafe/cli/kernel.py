@@ -80,15 +80,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_force(e)
     e.set_defaults(func=_export)
 
-    s = cmds.add_parser("show", help="plot a kernel over its track for a few headings")
+    s = cmds.add_parser("show", help="plot a kernel over its track for a few headings, or along the track",
+                        description="Plots KERNEL over MAP: one panel per world heading (--headings), or, with "
+                        "--along-track, per cell the share of steering bins safe at the heading bin nearest the "
+                        "local track direction, and the width of the track with a safe bin along the centerline.")
     s.add_argument("kernel", metavar="KERNEL", help="kernel file")
     add_map(s, required=True, help=MAP_HELP + ": the map the kernel was built for")
     add_despeckle(s)
     add_out(s, "image to write", metavar="PNG")
-    s.add_argument("--headings", default="0,90,180,270", metavar="DEGREES",
-                   help="world headings in degrees (default: %(default)s)")
+    s.add_argument("--headings", default=None, metavar="DEGREES",
+                   help=f"world headings in degrees (default: {_SHOW_HEADINGS})")
+    s.add_argument("--along-track", action="store_true",
+                   help="slice along the track direction instead of at fixed headings (needs the map's centerline)")
     add_force(s)
     s.set_defaults(func=_show)
+
+
+_SHOW_HEADINGS = "0,90,180,270"
 
 
 def _profile_default(field: str) -> str:
@@ -274,10 +282,13 @@ def _show(args: argparse.Namespace) -> int:
     from ..safety.kernel import load_kernel, plot_kernel
     from ..track.maps import load_map
 
+    if args.along_track:
+        return _show_along_track(args)
+    headings = _SHOW_HEADINGS if args.headings is None else args.headings
     try:
-        degs = [float(x) for x in args.headings.split(",") if x.strip()]
+        degs = [float(x) for x in headings.split(",") if x.strip()]
     except ValueError:
-        raise SupsafeError(f"--headings must be comma-separated degrees, got {args.headings!r}") from None
+        raise SupsafeError(f"--headings must be comma-separated degrees, got {headings!r}") from None
     if not degs:
         raise SupsafeError("--headings is empty")
     refuse_to_replace(args.out, args.force)
@@ -285,4 +296,24 @@ def _show(args: argparse.Namespace) -> int:
     kernel = load_kernel(args.kernel, track)
     out = plot_kernel(kernel, track, args.out, headings=degs)
     print(f"wrote {out}")
+    return 0
+
+
+def _show_along_track(args: argparse.Namespace) -> int:
+    from ..safety.along_track import kernel_along_track
+    from ..safety.kernel import load_kernel
+    from ..studies.plots import plot_kernel_along_track
+    from ..track.maps import load_map
+
+    if args.headings is not None:
+        raise SupsafeError("--along-track slices at the track's own direction: give it or --headings, not both")
+    refuse_to_replace(args.out, args.force)
+    track = load_map(args.map, despeckle=despeckle_option(args))
+    kernel = load_kernel(args.kernel, track)
+    along = kernel_along_track(kernel, track)
+    out = plot_kernel_along_track(kernel, track, args.out, along=along)
+    thin = along.thinnest()
+    print(f"wrote {out}: {fmt.percent(float(along.any_safe.mean()), 0)} of the track's cells have a safe steering "
+          f"bin at the track direction; thinnest at ({thin['x']:.2f}, {thin['y']:.2f}), s = {thin['s']:.1f} m: "
+          f"{thin['safe_width']:.2f} m of {thin['track_width']:.2f} m wide")
     return 0

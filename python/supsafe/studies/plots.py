@@ -8,6 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import SupsafeError
+from ..safety.along_track import AlongTrack, kernel_along_track
+from .intervention_places import intervention_places
+
 __all__ = [
     "window_sums",
     "plot_training_rewards",
@@ -15,6 +19,8 @@ __all__ = [
     "plot_steering",
     "plot_trajectories",
     "plot_reward_windows",
+    "plot_interventions",
+    "plot_kernel_along_track",
 ]
 
 _COLOURS = {"baseline": "tab:red", "supervisor": "tab:blue"}
@@ -37,6 +43,39 @@ def _save(fig, path) -> Path:
     fig.tight_layout()
     fig.savefig(path)
     return path
+
+
+def _in_map_frame(ax, artist, origin) -> None:
+    """Draw ``artist`` (given in map-frame metres offset by the origin's x, y) rotated by the map
+    origin's yaw, as the world sees it."""
+    ox, oy, yaw = (float(v) for v in origin[:3])
+    if yaw:
+        from matplotlib.transforms import Affine2D
+
+        artist.set_transform(Affine2D().rotate_around(ox, oy, yaw) + ax.transData)
+
+
+def _draw_map(ax, track_map) -> None:
+    """The map image (free light, walls dark) and the centerline dashed, in world coordinates."""
+    img = np.asarray(track_map.image)
+    h, w = img.shape
+    ox, oy = track_map.origin[0], track_map.origin[1]
+    res = track_map.resolution
+    im = ax.imshow(img, cmap="gray", origin="upper", extent=(ox, ox + w * res, oy, oy + h * res), vmin=0, vmax=255)
+    _in_map_frame(ax, im, track_map.origin)
+    if track_map.centerline_array is not None:
+        c = track_map.centerline_array
+        ax.plot(np.r_[c[:, 0], c[0, 0]], np.r_[c[:, 1], c[0, 1]], "--", color="0.6", lw=0.6)
+
+
+def _zoom_to_track(ax, track_map, pad: float = 1.0) -> None:
+    """Axis limits around the centerline (the map image may hold much more than the track)."""
+    if track_map.centerline_array is None:
+        return
+    c = np.asarray(track_map.centerline_array)[:, :2]
+    width = float(np.max(track_map.centerline_array[:, 2:4])) if track_map.centerline_array.shape[1] >= 4 else 0.0
+    ax.set_xlim(c[:, 0].min() - width - pad, c[:, 0].max() + width + pad)
+    ax.set_ylim(c[:, 1].min() - width - pad, c[:, 1].max() + width + pad)
 
 
 def window_sums(values: np.ndarray, window: int = 20) -> tuple[np.ndarray, np.ndarray]:
@@ -180,14 +219,7 @@ def plot_trajectories(track_map, trajectories: Mapping[str, Sequence[np.ndarray]
     label_of = {**_AGENT_LABELS, **(labels or {})}
     fig = _figure(6.5, 5.5)
     ax = fig.add_subplot(1, 1, 1)
-    img = np.asarray(track_map.image)
-    h, w = img.shape
-    ox, oy = track_map.origin[0], track_map.origin[1]
-    res = track_map.resolution
-    ax.imshow(img, cmap="gray", origin="upper", extent=(ox, ox + w * res, oy, oy + h * res), vmin=0, vmax=255)
-    if track_map.centerline_array is not None:
-        c = track_map.centerline_array
-        ax.plot(np.r_[c[:, 0], c[0, 0]], np.r_[c[:, 1], c[0, 1]], "--", color="0.6", lw=0.6)
+    _draw_map(ax, track_map)
     cycle = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange"]
     all_pts = []
     for k, (label, paths) in enumerate(trajectories.items()):
@@ -228,4 +260,96 @@ def plot_reward_windows(rewards: Mapping[str, np.ndarray], path, *, title: str, 
     ax.set_ylabel(f"reward / {window} steps")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7, loc="lower right")
+    return _save(fig, path)
+
+
+def plot_interventions(track_map, logs: Sequence[Mapping], path, *, bin_m: float = 1.0,
+                       title: str = "interventions in training") -> Path:
+    """Where the supervisor intervened during training (``logs``: per-step logs of runs on
+    ``track_map``): left, each intervention on the map coloured by its training step over the
+    driven paths; right, interventions per ``bin_m`` metres of centerline, first half of training
+    against second half."""
+    if track_map.centerline is None:
+        raise SupsafeError(f"map '{track_map.name}' has no centerline: interventions cannot be placed along it")
+    places = intervention_places(logs, track_map.centerline)
+    fig = _figure(12.0, 5.0)
+    ax = fig.add_subplot(1, 2, 1)
+    _draw_map(ax, track_map)
+    for log in logs:
+        x, y = np.asarray(log["x"], dtype=float), np.asarray(log["y"], dtype=float)
+        jump = np.flatnonzero(np.hypot(np.diff(x), np.diff(y)) > 1.0) + 1  # a reset: no line across
+        ax.plot(np.insert(x, jump, np.nan), np.insert(y, jump, np.nan), color="tab:blue", lw=0.3, alpha=0.25)
+    if places.count:
+        dots = ax.scatter(places.xy[:, 0], places.xy[:, 1], c=places.step, cmap="viridis", s=9, zorder=3,
+                          vmin=0, vmax=max(places.steps - 1, 1), edgecolors="none")
+        fig.colorbar(dots, ax=ax, shrink=0.8, label="training step of the intervention")
+    _zoom_to_track(ax, track_map)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    n_early = int(places.early.sum())
+    ax.set_title(f"{title}: {places.count} ({n_early} early, {places.count - n_early} late)", fontsize=8)
+    hist = fig.add_subplot(1, 2, 2)
+    edges, early, late = places.histogram(bin_m)
+    widths = np.diff(edges)
+    hist.bar(edges[:-1], early, width=widths, align="edge", color="tab:orange", alpha=0.8,
+             label=f"first half of training ({n_early})")
+    hist.bar(edges[:-1], late, width=widths, align="edge", bottom=early, color="tab:purple", alpha=0.8,
+             label=f"second half ({places.count - n_early})")
+    hist.set_xlim(0.0, places.track_length)
+    hist.set_xlabel(f"arc length along the centerline [m] (bins of {widths[0]:.2f} m)")
+    hist.set_ylabel("interventions")
+    hist.legend(fontsize=7, loc="upper right")
+    busiest = places.busiest(bin_m)
+    if busiest is not None:
+        hist.set_title(f"most: {busiest['count']} around s = {busiest['s']:.1f} m "
+                       f"(x {busiest['x']:.1f}, y {busiest['y']:.1f})", fontsize=8)
+    return _save(fig, path)
+
+
+def plot_kernel_along_track(kernel, track_map, path, *, along: AlongTrack | None = None,
+                            bin_m: float = 0.5) -> Path:
+    """The kernel over the track, sliced along the track direction (:mod:`supsafe.safety.along_track`):
+    above, per cell the share of steering bins safe at the heading bin nearest the local track
+    direction (grey: none); below, along the centerline, the width of the track with a safe bin
+    against the track's width. ``along`` reuses a slice already computed."""
+    if along is None:
+        along = kernel_along_track(kernel, track_map)
+    fig = _figure(8.0, 8.5)
+    grid_spec = fig.add_gridspec(2, 1, height_ratios=(3.0, 1.1))
+    ax = fig.add_subplot(grid_spec[0])
+    _draw_map(ax, track_map)
+    nx, ny = along.shape
+    ox, oy = along.origin[0], along.origin[1]
+    cs = along.cell_size
+    extent = (ox, ox + nx * cs, oy, oy + ny * cs)
+    img = along.image().T
+    none = np.where(img == 0.0, 1.0, np.nan)  # track cells with no safe bin: grey, apart from the scale
+    grey = ax.imshow(none, origin="lower", extent=extent, cmap="Greys", vmin=0.0, vmax=2.0, interpolation="nearest")
+    share = ax.imshow(np.where(img > 0.0, img, np.nan), origin="lower", extent=extent, cmap="RdYlGn", vmin=0.0,
+                      vmax=1.0, interpolation="nearest")
+    _in_map_frame(ax, grey, along.origin)
+    _in_map_frame(ax, share, along.origin)
+    fig.colorbar(share, ax=ax, shrink=0.8, label=f"share of the {along.bins} steering bins safe at the track heading")
+    _zoom_to_track(ax, track_map, pad=0.5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    profile = kernel.params.to_dict()["profile"]
+    ax.set_title(f"{profile} kernel along the track direction: {100 * float(np.mean(along.any_safe)):.0f} % of "
+                 f"the track's cells have a safe bin (grey: none)", fontsize=9)
+    prof = along.profile(bin_m)
+    low = fig.add_subplot(grid_spec[1])
+    low.stairs(prof["track_width"], prof["edges"], fill=True, color="0.8", label="track width (cells)")
+    low.stairs(prof["safe_width"], prof["edges"], fill=True, color="tab:green", alpha=0.8,
+               label="width with a safe bin at the track heading")
+    thin = along.thinnest(bin_m)
+    low.axvline(thin["s"], color="tab:red", lw=0.8)
+    low.set_title(f"thinnest: {thin['safe_width']:.2f} m of {thin['track_width']:.2f} m at s = {thin['s']:.1f} m "
+                  f"(x {thin['x']:.1f}, y {thin['y']:.1f})", fontsize=8)
+    low.set_xlim(0.0, along.track_length)
+    low.set_ylim(bottom=0.0)
+    low.set_xlabel("arc length along the centerline [m]")
+    low.set_ylabel("width [m]")
+    low.legend(fontsize=7, loc="lower right")
     return _save(fig, path)

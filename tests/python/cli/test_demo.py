@@ -52,8 +52,9 @@ def test_demo_end_to_end_short(tmp_path, capsys, monkeypatch):
     assert result["report"] == str(report) and report.is_file()
     text = report.read_text()
     assert "**crashes: 0**" in text and "figures/trajectories.png" in text
-    for name in ("training_rewards", "steering", "trajectories"):
+    for name in ("training_rewards", "steering", "trajectories", "interventions", "kernel_along_track"):
         assert (tmp_path / "d" / "figures" / f"{name}.png").is_file()
+    assert "- interventions on the track: " in text and "- at the track direction: " in text
     # a second run reuses the cached kernel and needs --force for the same directory
     rc, _, err = _cli(capsys, "demo", "--out", str(tmp_path / "d"), "--steps", "50", "--laps", "1", *fast)
     assert rc != 0 and "exists" in err
