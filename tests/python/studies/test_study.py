@@ -62,10 +62,12 @@ def _fake_results(tmp_path):
     return results
 
 
-def test_figures_and_report_from_runs(tmp_path):
+def test_figures_and_report_from_runs(tmp_path, monkeypatch):
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))  # the kernel of the along-track figure
     results = _fake_results(tmp_path)
     figures = make_figures(results, tmp_path / "figures")
-    assert set(figures) >= {"training_rewards", "lap_metrics", "steering", "trajectories_lab17"}
+    assert set(figures) >= {"training_rewards", "lap_metrics", "steering", "trajectories_lab17",
+                            "interventions_lab17", "kernel_along_track_lab17"}
     for path in figures.values():
         assert path.is_file() and path.stat().st_size > 1000
     report = write_report(StudyConfig(maps=("lab17",), seeds=2), results, figures, tmp_path / "report.md", 12.0)
@@ -79,6 +81,10 @@ def test_figures_and_report_from_runs(tmp_path):
     assert "## Test laps of the agents trained last (no selection)" in text
     assert "constant N(0, 0.1) (the paper)" in text
     assert "one every 4 step(s) in supervised runs, one every 1 step(s) in baseline runs" in text
+    assert "## Where the supervised runs' interventions were" in text
+    hits = sum(int(r["train"]["interventions"]) for r in results if r["method"] == "supervisor")
+    assert f"| LAB17 | 2 | {hits} |" in text  # the table counts every intervention of the logs
+    assert "![interventions_lab17](figures/interventions_lab17.png)" in text
     json.dumps(results, default=str)
     plain = write_report(StudyConfig(maps=("lab17",), seeds=2, select_rounds=0, exploration_noise_final=0.0), results,
                          figures, tmp_path / "plain.md", 12.0).read_text()
