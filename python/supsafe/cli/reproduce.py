@@ -91,6 +91,10 @@ def _add_real(sub: argparse._SubParsersAction) -> None:
     add_seed(p)
     p.add_argument("--simulated-clock", action="store_true",
                    help="run the online phase on a simulated clock (fast, deterministic) instead of in real time")
+    p.add_argument("--jobs", default=None, metavar="N",
+                   help="agents trained at once (local worker processes, or a local Ray cluster's CPUs); more than "
+                   "1 makes the real-time online runs share the CPUs (default: 1, one after the other in this process)")
+    add_backend_options(p)
     add_force(p)
     add_json(p)
     p.set_defaults(func=_real)
@@ -148,9 +152,12 @@ def _real(args: argparse.Namespace) -> int:
     overrides.update(mode=args.mode, kernel_profile=args.kernel_profile, seed=int_option("seed", args.seed, minimum=0),
                      simulated_clock=bool(args.simulated_clock))
     config = RealStudyConfig.quick_version(**overrides) if args.quick else RealStudyConfig(**overrides)
-    result = run_real_study(config, args.out, force=args.force, log=_log)
+    backend = backend_from_args(args, _int("jobs", args.jobs) or 1)
+    result = run_real_study(config, args.out, force=args.force, log=_log, backend=backend)
     if args.json:
-        print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"]}))
+        print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"],
+                          "failed": len(result["failed"])}))
     else:
-        print(f"real-car study done in {result['wall_s']:.0f} s; report: {result['report']}")
-    return 0
+        failed = f"; {len(result['failed'])} agent run(s) failed (see results.json)" if result["failed"] else ""
+        print(f"real-car study done in {result['wall_s']:.0f} s; report: {result['report']}{failed}")
+    return 1 if result["failed"] else 0

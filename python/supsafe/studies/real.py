@@ -40,12 +40,17 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import SupsafeError
-from ..output_dir import prepare_output_dir
+from ..execution.backend import Backend
+from ..execution.local_backend import LocalBackend
+from ..execution.results_file import ResultsFile
+from ..execution.resumable_dir import prepare_resumable_dir
+from ..execution.run_spec import RunSpec
+from ..execution.runner import run_all
 from ..sim.reality import RealityProfile
 from .plots import plot_reward_windows, plot_trajectories
 from .tables import format_value
 
-__all__ = ["PAPER_REAL", "RealStudyConfig", "run_real_study"]
+__all__ = ["PAPER_REAL", "RealStudyConfig", "TRAIN_AND_TEST_AGENT", "run_real_study", "train_and_test_agent"]
 
 #: What the paper reports for environment 1 on the real car (baseline vs supervisor).
 PAPER_REAL = {
@@ -273,56 +278,103 @@ def _test(agent, track, speed: float, world: str, config: RealStudyConfig) -> tu
 # the study
 
 
-def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Callable[[str], None] = print) -> dict:
-    """Run the study into ``out``; returns ``{"report", "results", "figures", "wall_s"}``."""
+def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Callable[[str], None] = print,
+                   backend: Backend | None = None) -> dict:
+    """Run the study into ``out``; returns ``{"report", "results", "figures", "wall_s"}``.
+
+    Each agent (the baseline, one per online schedule) is a run: trained, then tested, by
+    :func:`train_and_test_agent` on ``backend`` (default: one after the other in this process, as
+    the online phase runs in real time; :func:`supsafe.execution.make_backend` for a pool or Ray).
+    A folder holding the ``results.json`` of an earlier call with the same config is resumed."""
     from ..online.car import car_supervisor
-    from ..rl.evaluation import save_laps
     from ..track.maps import load_map
 
     config.validate()
-    out = prepare_output_dir(out, REAL_STUDY_DIR_ENTRIES, force=force, kind="study")
+    header = {"config": config.to_dict()}
+    out = prepare_resumable_dir(out, REAL_STUDY_DIR_ENTRIES, force=force, kind="study", same=header)
     started = time.perf_counter()
     env1 = load_map(config.env1, require_centerline=True)
     env2 = load_map(config.env2, require_centerline=True)
     t = time.perf_counter()
-    supervisor = car_supervisor(env1, profile=config.kernel_profile)
+    car_supervisor(env1, profile=config.kernel_profile)  # its kernel built here, once: the runs load it
     log(f"car supervisor for {env1.name} ({config.kernel_profile} kernel, car model): {time.perf_counter() - t:.1f} s")
 
-    agents, training = {}, {}
-    agents["baseline"], training["baseline"] = _train_baseline(config, out, log)
-    for schedule in config.schedules:
-        name = f"supervisor-{schedule}"
-        agents[name], training[name] = _train_online(config, schedule, env1, supervisor, out, log)
-
-    tests = {}
-    (out / "tests").mkdir(exist_ok=True)
-    for name, agent in agents.items():
-        for env_key, track, speed in (("env1", env1, config.test_speed_env1), ("env2", env2, config.test_speed_env2)):
-            for world in _WORLDS:
-                metrics, laps = _test(agent, track, speed, world, config)
-                save_laps(out / "tests" / f"{name}-{env_key}-{world}_laps.npz", laps)
-                tests[(name, env_key, world)] = metrics
-                log(f"test {name} on {track.name} ({world}, {speed} m/s): success {metrics['success_rate']:.0%}, "
-                    f"distance {metrics['distance_m']:.1f} m, mean |steer| {metrics['mean_abs_steering']:.3f}, "
-                    f"curvature {metrics['total_curvature']:.1f}")
+    agent_names = ["baseline"] + [f"supervisor-{schedule}" for schedule in config.schedules]
+    specs = [RunSpec(name, TRAIN_AND_TEST_AGENT, {"agent": name, "config": config.to_dict()},
+                     cost=2.0 if name == "baseline" else 1.0) for name in agent_names]
+    backend = backend if backend is not None else LocalBackend(1)
+    results_file = ResultsFile(out / "results.json")
+    done = run_all(specs, lambda s: out / _agent_dir(s.name), backend, results_file, header, force=force, log=log,
+                   describe=lambda row: "\n  ".join(row["log"]))
+    if not any(row["name"] == "baseline" for row in done.runs):
+        raise SupsafeError(f"the baseline's run failed (see {results_file.path}): "
+                           + next(f["error"] for f in done.failed if f["name"] == "baseline"))
     wall = time.perf_counter() - started
+    ran = [row["name"] for row in done.runs]
     results = {
-        "config": config.to_dict(),
+        **header,
         "reality_profile": config.profile().to_dict(),
         "zone_mu_env1": None,
-        "training": training,
-        "tests": [{"agent": a, "env": e, "world": w, **m} for (a, e, w), m in tests.items()],
+        "training": {row["name"]: row["training"] for row in done.runs},
+        "tests": [t for row in done.runs for t in row["tests"]],
         "wall_s": wall,
+        "runs": done.runs,
+        "failed": done.failed,
     }
     from ..sim.reality import RealityEnv
 
     probe = RealityEnv(track_map=env1, profile=config.profile(), time_limit=None)
     results["zone_mu_env1"] = list(probe.zone_mu)
     probe.close()
-    (out / "results.json").write_text(json.dumps(results, indent=2, default=_json_default) + "\n", encoding="utf-8")
-    figures = make_figures(out, config, list(agents), env1, env2)
+    results_file.write(results)
+    figures = make_figures(out, config, ran, env1, env2)
     report = write_report(out / "report.md", config, results, figures)
-    return {"report": report, "results": results, "figures": figures, "wall_s": wall}
+    return {"report": report, "results": results, "figures": figures, "wall_s": wall, "failed": done.failed}
+
+
+#: The task name of :func:`train_and_test_agent` in a :class:`~supsafe.execution.run_spec.RunSpec`.
+TRAIN_AND_TEST_AGENT = "supsafe.studies.real:train_and_test_agent"
+
+
+def _agent_dir(agent: str) -> str:
+    return "baseline" if agent == "baseline" else f"online-{agent.removeprefix('supervisor-')}"
+
+
+def train_and_test_agent(payload: dict, run_dir: str) -> dict:
+    """One agent of the study (a run): ``payload`` = ``agent`` (``baseline`` or
+    ``supervisor-<schedule>``) and ``config`` (a :class:`RealStudyConfig` dict). Trains it into
+    ``run_dir``, tests it on both environments in both worlds (laps into ``<run_dir>/../tests``)
+    and returns its row: ``name``, ``training`` (summary), ``tests`` and ``log`` (lines)."""
+    from ..online.car import car_supervisor
+    from ..rl.evaluation import save_laps
+    from ..track.maps import load_map
+
+    values = dict(payload["config"])
+    values["schedules"] = tuple(values["schedules"])
+    config = RealStudyConfig(**values).validate()
+    name = payload["agent"]
+    out = Path(run_dir).parent
+    lines: list[str] = []
+    env1 = load_map(config.env1, require_centerline=True)
+    env2 = load_map(config.env2, require_centerline=True)
+    if name == "baseline":
+        agent, training = _train_baseline(config, out, lines.append)
+    else:
+        supervisor = car_supervisor(env1, profile=config.kernel_profile)  # from the kernel cache
+        agent, training = _train_online(config, name.removeprefix("supervisor-"), env1, supervisor, out,
+                                        lines.append)
+    tests = []
+    (out / "tests").mkdir(exist_ok=True)
+    for env_key, track, speed in (("env1", env1, config.test_speed_env1), ("env2", env2, config.test_speed_env2)):
+        for world in _WORLDS:
+            metrics, laps = _test(agent, track, speed, world, config)
+            save_laps(out / "tests" / f"{name}-{env_key}-{world}_laps.npz", laps)
+            tests.append({"agent": name, "env": env_key, "world": world, **metrics})
+            lines.append(f"test {name} on {track.name} ({world}, {speed} m/s): success {metrics['success_rate']:.0%}, "
+                         f"distance {metrics['distance_m']:.1f} m, mean |steer| {metrics['mean_abs_steering']:.3f}, "
+                         f"curvature {metrics['total_curvature']:.1f}")
+    return json.loads(json.dumps({"name": name, "training": training, "tests": tests, "log": lines},
+                                 default=_json_default))
 
 
 def _json_default(v):
@@ -375,7 +427,8 @@ def make_figures(out: Path, config: RealStudyConfig, agent_names, env1, env2) ->
     from ..rl.evaluation import load_laps
 
     fig_dir = out / "figures"
-    figures = {"training_rewards": plot_online_rewards(out, config.schedules, fig_dir / "training_rewards.png")}
+    schedules = [s for s in config.schedules if f"supervisor-{s}" in agent_names]  # the runs that did not fail
+    figures = {"training_rewards": plot_online_rewards(out, schedules, fig_dir / "training_rewards.png")}
     for env_key, track in (("env1", env1), ("env2", env2)):
         for world in _WORLDS:
             paths, crashes = {}, {}
@@ -389,7 +442,7 @@ def make_figures(out: Path, config: RealStudyConfig, agent_names, env1, env2) ->
                 "(supervisor removed; x: crashes over all test laps)", crashes)
     # what the supervised agents drove while learning (interventions included)
     online = {}
-    for schedule in config.schedules:
+    for schedule in schedules:
         traj = np.load(out / f"online-{schedule}" / "trajectory.npy")
         online[f"supervisor-{schedule}"] = [traj[:, 1:3]]
     figures["online_training_paths"] = plot_paths(env1, online, fig_dir / "online_training_paths.png",
@@ -399,7 +452,7 @@ def make_figures(out: Path, config: RealStudyConfig, agent_names, env1, env2) ->
 
 def write_report(path: Path, config: RealStudyConfig, results: dict, figures: dict) -> Path:
     tests = {(t["agent"], t["env"], t["world"]): t for t in results["tests"]}
-    agents = ["baseline"] + [f"supervisor-{s}" for s in config.schedules]
+    agents = [a for a in ["baseline"] + [f"supervisor-{s}" for s in config.schedules] if a in results["training"]]
     prof = results["reality_profile"]
     lines = [
         f"# supsafe real-car study, reality profile{' (quick version)' if config.quick else ''}",
@@ -488,6 +541,10 @@ def write_report(path: Path, config: RealStudyConfig, results: dict, figures: di
               "## Figures", ""]
     for key, fig in figures.items():
         lines += [f"![{key}]({Path(fig).relative_to(path.parent).as_posix()})", ""]
+    failed = results.get("failed") or []
+    if failed:  # right under the title: these agents are missing from every table and figure
+        lines[2:2] = [f"**{len(failed)} agent run(s) failed** and are left out below: "
+                      + "; ".join(f"`{f['name']}`: {f['error']}" for f in failed), ""]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 

@@ -195,11 +195,13 @@ def run_study(config: StudyConfig, out, *, force: bool = False, log=print, backe
     """Run the study into ``out``; returns ``{"report": path, "results": [...], "wall_s": ...}``.
 
     ``backend`` (:func:`supsafe.execution.make_backend`; default: a local pool of ``config.jobs``
-    processes) runs the training runs. A folder holding the ``results.json`` of an earlier call is
-    resumed: its finished runs are kept (``force`` starts again). A failed run is reported and left
+    processes) runs the training runs. A folder holding the ``results.json`` of an earlier call with
+    the same config is resumed: its finished runs are kept (``force`` starts again). A failed run is reported and left
     out of ``results`` (and of ``results.json``'s ``runs``; it is listed under ``failed``)."""
     config.validate()
-    out = prepare_resumable_dir(out, STUDY_DIR_ENTRIES, force=force, kind="study")
+    header = {"config": _config_dict(config)}
+    out = prepare_resumable_dir(out, STUDY_DIR_ENTRIES, force=force, kind="study", same=header,
+                                ignore=("jobs",))  # how many workers ran it changes no run
     needs_shared = any(not _is_shipped(m) for m in config.maps)
     maps_dir = shared_maps_dir(config.shared_dir) if needs_shared else None
     started = time.perf_counter()
@@ -209,7 +211,6 @@ def run_study(config: StudyConfig, out, *, force: bool = False, log=print, backe
     prepare_kernels([s.payload for s in specs], log)
     backend = backend if backend is not None else LocalBackend(config.jobs)
     results_file = ResultsFile(out / "results.json")
-    header = {"config": _config_dict(config)}
     done = run_all(specs, lambda s: out / "runs" / s.name, backend, results_file, header, force=force, log=log,
                    describe=_describe_run)
     results = sorted(done.runs, key=lambda r: (r["map"], r["method"], r["seed"]))
@@ -240,6 +241,7 @@ def _describe_run(res: dict) -> str:
 
 
 def _config_dict(config: StudyConfig) -> dict:
+    """The config as results.json keeps it."""
     from dataclasses import asdict
 
     d = asdict(config)
