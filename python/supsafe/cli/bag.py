@@ -39,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("bag", metavar="BAG", help="the bag: a rosbag2 directory, an .mcap file or a ROS 1 .bag file")
     add_map(p, default_text="the run's map when BAG is a training run directory", help=MAP_HELP)
     add_despeckle(p)
-    add_kernel_options(p, profile_default=None, profile_default_text="the run's, else robust; with --kernel: the file's")
+    add_kernel_options(p, profile_default=None,
+                       profile_default_text="the run's, else robust; with --kernel: the file's")
     p.add_argument("-o", "--out", default=None, metavar="PNG",
                    help="write a picture of the drive over the map: interventions and kernel exits (default: none)")
     p.add_argument("--scan-topic", default=None, metavar="TOPIC", help="the LaserScan topic (default: by type)")

@@ -47,7 +47,8 @@ class EvalBag:
             "agent_steer": float(agent_steer), "agent_speed": float(agent_speed),
             "applied_steer": float(steer), "applied_speed": float(speed),
             "reward": 0.0, "terminated": bool(crashed), "truncated": False, "collision": bool(crashed),
-            "x": float(pose[0]), "y": float(pose[1]), "yaw": float(pose[2]), "speed": float(info.get("speed", math.nan)),
+            "x": float(pose[0]), "y": float(pose[1]), "yaw": float(pose[2]),
+            "speed": float(info.get("speed", math.nan)),
             "laps": int(info.get("laps", 0)), "progress": float(info.get("progress", math.nan)),
         }
         t = self.step * self._period

@@ -32,7 +32,7 @@ from .bag_writer import QOS_RELIABLE, QOS_SENSOR_DATA, BagWriter
 from .ros_types import DECISION_TYPE, DRIVE_TYPE, EVENT_TYPE, ODOMETRY_TYPE, SCAN_TYPE, typestore
 
 __all__ = ["SCAN_TOPIC", "ODOM_TOPIC", "DRIVE_TOPIC", "DECISION_TOPIC", "EVENT_TOPIC", "TOPICS", "StepInputs",
-           "SimBagRecorder", "supervisor_of", "stamp_ns"]
+           "SimBagRecorder", "supervisor_of", "stamp_ns", "make_header"]
 
 SCAN_TOPIC = "/scan"
 ODOM_TOPIC = "/odom"
@@ -52,6 +52,15 @@ TOPICS = {
 def stamp_ns(seconds: float) -> int:
     """Seconds on the run's clock -> integer nanoseconds."""
     return int(round(float(seconds) * 1e9))
+
+
+def make_header(t: float, frame_id: str):
+    """A ``std_msgs/msg/Header`` stamped ``t`` seconds."""
+    T = typestore().types
+    ns = stamp_ns(t)
+    return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000,
+                                                                           nanosec=ns % 1_000_000_000),
+                                    frame_id=frame_id)
 
 
 def supervisor_of(env):
@@ -122,11 +131,7 @@ class SimBagRecorder:
 
     # ---- messages --------------------------------------------------------------------------
     def _header(self, t: float, frame_id: str):
-        T = self._types
-        ns = stamp_ns(t)
-        return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000,
-                                                                               nanosec=ns % 1_000_000_000),
-                                        frame_id=frame_id)
+        return make_header(t, frame_id)
 
     def write_step(self, t: float, step: int, inputs: StepInputs, decision: dict) -> None:
         """One step's four messages at time ``t``; ``decision``: the Decision fields beyond

@@ -159,6 +159,9 @@ class OnlineTrainer:
         self.late_ticks = 0              # command left after deadline_s
         self.late_ticks_cpu_ok = 0       # ... while the tick's own CPU time stayed within deadline_s
         self.missed_late_start = 0       # missed deadlines whose tick began too late to ask the agent
+        #: The latest tick's driving step for a recorder (supsafe.logs.online_recorder): (obs, state,
+        #: pending_before, agent_steer, SupervisedAction or None); None when the tick did not drive.
+        self.last_step: tuple | None = None
 
     # ---- inputs ----------------------------------------------------------------------------
     def observe_scan(self, obs, stamp: float) -> None:
@@ -203,6 +206,7 @@ class OnlineTrainer:
         cfg = self.config
         k = self.ticks
         self.ticks += 1
+        self.last_step = None
         try:
             self._raise_worker_error()
         except SupsafeError:
@@ -281,6 +285,7 @@ class OnlineTrainer:
             self._since_pause += 1  # the paper schedule's stop rhythm counts driving periods
             return self._finish(Command(steer, speed, "deadline", tick=k), c0, now, state)
 
+        sa = None
         if self.supervisor is None:  # drive mode without a supervisor: the agent's action goes out
             a_norm = normalised_steer(action)
             agent_steer = a_norm * cfg.max_steer
@@ -305,6 +310,7 @@ class OnlineTrainer:
             if cfg.schedule == "continuous":
                 self._grant(cfg.updates_per_tick, cap=True)
         cmd = Command(steer, speed, source, agent_steer=agent_steer, tick=k)
+        self.last_step = (obs, state, pending_before, agent_steer, sa)
         ring = self._step_ring
         i = ring.next_index()
         row = ring.rows[i]

@@ -172,9 +172,9 @@ def run_laps(
             progress = float(info.get("progress", progress))
             time_s = (k + 1) * period
             if recorder is not None:
-                recorder.after_step(agent_steer=agent_steer, agent_speed=float(supervisor.speed) if sa is not None else cmd_speed,
-                                    steer=steer, speed=cmd_speed, supervised=sa, info=info,
-                                    crashed=bool(info.get("collision") or terminated),
+                asked_speed = float(supervisor.speed) if sa is not None else cmd_speed
+                recorder.after_step(agent_steer=agent_steer, agent_speed=asked_speed, steer=steer, speed=cmd_speed,
+                                    supervised=sa, info=info, crashed=bool(info.get("collision") or terminated),
                                     lap_completed=not partial and int(info.get("laps", 0)) >= 1)
             if info.get("collision") or terminated:  # the environment terminates on collisions
                 crashed = True
