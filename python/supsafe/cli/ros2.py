@@ -64,7 +64,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         if role == "train":
             add_seed(p, default=None, default_text=_default("seed"))
         else:
-            p.add_argument("--agent", required=True, metavar="FILE", help="the trained agent: agent.pt or checkpoint.pt")
+            p.add_argument("--agent", required=True, metavar="FILE",
+                           help="the trained agent: agent.pt or checkpoint.pt")
         for flag, param, kind, choices, metavar, help_text, where in _OPTIONS:
             if role in where:
                 p.add_argument(flag, type=kind, choices=choices, default=None, metavar=metavar,

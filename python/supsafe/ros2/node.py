@@ -225,8 +225,10 @@ def run_node(role: str, overrides: dict | None = None, ros_args: list | None = N
             self.pacer = self.session.pacer
             self._pub = self.create_publisher(AckermannDriveStamped, params["drive_topic"],
                                               qos(qos_profile(params["drive_qos"])))
-            self.create_subscription(LaserScan, params["scan_topic"], self._on_scan, qos(qos_profile(params["scan_qos"])))
-            self.create_subscription(Odometry, params["odom_topic"], self._on_odom, qos(qos_profile(params["odom_qos"])))
+            self.create_subscription(LaserScan, params["scan_topic"], self._on_scan,
+                                     qos(qos_profile(params["scan_qos"])))
+            self.create_subscription(Odometry, params["odom_topic"], self._on_odom,
+                                     qos(qos_profile(params["odom_qos"])))
             # timer ticks every period; scan ticks come from the scan callback, this timer is their fallback
             self._tick_timer = self.create_timer(
                 self.pacer.period_s if self.pacer.tick_on == "timer" else self.pacer.fallback_s, self._on_tick_timer)

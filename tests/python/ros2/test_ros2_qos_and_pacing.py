@@ -25,7 +25,7 @@ def test_the_defaults_hear_the_f1tenth_stack_and_reach_its_mux():
     assert receives(QOS_PROFILES["sensor_data"], scan) and receives(RELIABLE, scan)  # any LiDAR driver
     assert PARTICLE_FILTER_POSE.reliability == "reliable" and receives(PARTICLE_FILTER_POSE, odom)
     assert receives(drive, ACKERMANN_MUX_DRIVE)
-    assert not receives(qos_profile("best_effort"), ACKERMANN_MUX_DRIVE)  # drive_qos:=best_effort: the mux hears nothing
+    assert not receives(qos_profile("best_effort"), ACKERMANN_MUX_DRIVE)  # drive_qos:=best_effort: the mux hears none
 
 
 def test_bad_qos_and_rates_are_refused_before_anything_is_built():

@@ -102,14 +102,16 @@ class SimulatedCar:
                 self.scan_writer.write(C.make_laser_scan(s["ranges"], s["angle_min"], s["angle_increment"],
                                                          s["range_min"], s["range_max"], clock(), msg_type=LaserScan))
                 scans += 1
-                next_scan = next_scan + self.scan_period if now - next_scan < self.scan_period else now + self.scan_period
+                late = now - next_scan >= self.scan_period  # more than a period late: no burst to catch up
+                next_scan = now + self.scan_period if late else next_scan + self.scan_period
             if now >= next_pose:
                 o = env.odometry()
                 speed = math.hypot(o["vx"], o["vy"])
                 self.odom_writer.write(C.make_odometry(o["x"], o["y"], o["yaw"], clock(), vx=speed, frame_id="map",
                                                        msg_type=Odometry))
                 poses += 1
-                next_pose = next_pose + self.pose_period if now - next_pose < self.pose_period else now + self.pose_period
+                late = now - next_pose >= self.pose_period
+                next_pose = now + self.pose_period if late else next_pose + self.pose_period
             collided = bool(env.simulator.status(0).collided)
         return {"start": t0, "end": clock(), "receipts": receipts, "scans": scans, "poses": poses, "collided": collided,
                 "progress_m": float(env.simulator.status(0).progress - start_s)}

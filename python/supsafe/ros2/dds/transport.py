@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from cyclonedds.core import Policy, Qos, ReadCondition, SampleState, ViewState, InstanceState
+from cyclonedds.core import InstanceState, Policy, Qos, ReadCondition, SampleState, ViewState
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader

@@ -99,6 +99,7 @@ def wiretest_report(ticks: list, receipts: list, *, car_start: float, car_end: f
         if scan_ns > 0:
             s2d.append(arrival - scan_ns / _NS)
     s2d_ms, t2d_ms = np.array(s2d) * 1e3, np.array(t2d) * 1e3
+    p99 = _pct(s2d_ms, 99)
     window = [r for r in receipts if r[0] >= car_start + warmup_s]
     lo, hi = steer_limits
     bad = [r for r in window if not (math.isfinite(r[2]) and math.isfinite(r[3]) and lo <= r[2] <= hi
@@ -111,7 +112,7 @@ def wiretest_report(ticks: list, receipts: list, *, car_start: float, car_end: f
         "ticks_received": len(kept) - lost,
         "ticks_lost": lost,
         "scan_to_drive_p50_ms": _pct(s2d_ms, 50),
-        "scan_to_drive_p99_ms": _pct(s2d_ms, 99),
+        "scan_to_drive_p99_ms": p99,
         "scan_to_drive_max_ms": float(s2d_ms.max()) if s2d_ms.size else None,
         "tick_to_drive_p50_ms": _pct(t2d_ms, 50),
         "tick_to_drive_p99_ms": _pct(t2d_ms, 99),
@@ -123,10 +124,8 @@ def wiretest_report(ticks: list, receipts: list, *, car_start: float, car_end: f
         "drive_gap_max_ms": float(gaps.max()) if gaps.size else None,
         "drive_gaps_over_mux_timeout": int((gaps > mux_timeout_s * 1e3).sum()),
     }
-    p99 = report["scan_to_drive_p99_ms"]
     report["targets_met"] = bool(p99 is not None and p99 <= TARGETS["scan_to_drive_p99_ms"]
-                                 and report["missed_deadlines"] <= TARGETS["missed_deadlines"]
-                                 and not bad and lost == 0)
+                                 and missed <= TARGETS["missed_deadlines"] and not bad and lost == 0)
     return report
 
 
@@ -175,11 +174,11 @@ def run_wiretest(seconds: float = 10.0, *, map_name: str = "lab17", kernel_profi
                 proc.join(timeout=5.0)
     errors = [v["error"] for v in got.values() if "error" in v]
     if errors or len(got) < 2:
-        raise SupsafeError("; ".join(errors) or f"the wire test's processes ended without results (got {sorted(got)})")
+        raise SupsafeError("; ".join(errors) or f"the wire test's processes ended without results ({sorted(got)})")
     node, car = got["node"], got["car"]
     vp = car_vehicle_params()
-    report = wiretest_report(node["ticks"], car["receipts"], car_start=car["start"], car_end=car["end"], warmup_s=warmup_s,
-                             speed=float(p["speed"]), steer_limits=(vp.s_min, vp.s_max),
+    report = wiretest_report(node["ticks"], car["receipts"], car_start=car["start"], car_end=car["end"],
+                             warmup_s=warmup_s, speed=float(p["speed"]), steer_limits=(vp.s_min, vp.s_max),
                              mux_timeout_s=float(p["mux_timeout_s"]))
     summary = node["summary"]
     return {
