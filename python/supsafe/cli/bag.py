@@ -68,7 +68,8 @@ def _run_config(bag: Path):
 
 
 def _check(args: argparse.Namespace) -> int:
-    from ..logs.bag_check import check_bag, plot_bag_check
+    from ..logs.bag_check import check_bag, plot_bag_check, select_topics
+    from ..logs.bag_reader import Bag
     from ..safety.kernel_cache import get_kernel
     from ..safety.supervisor import make_supervisor
     from ..track.maps import load_map
@@ -77,6 +78,9 @@ def _check(args: argparse.Namespace) -> int:
     if not bag.exists():
         raise SupsafeError(f"{bag}: no such bag")
     refuse_to_replace(args.out, args.force)
+    with Bag(bag) as opened:  # a bag that cannot be checked fails before any kernel is built
+        select_topics(opened, scan_topic=args.scan_topic, pose_topic=args.pose_topic, drive_topic=args.drive_topic,
+                      reconstruct=args.reconstruct)
     config = _run_config(bag) if args.map is None or args.kernel_profile is None else None
     map_name = args.map or (config.map if config is not None else None)
     if map_name is None:

@@ -35,7 +35,8 @@ from ..safety.supervised_action import STATUS_NAMES
 from .bag_reader import Bag, read_decisions
 from .ros_types import DECISION_TYPE, DRIVE_TYPE, ODOMETRY_TYPE, SCAN_TYPE
 
-__all__ = ["PREFERRED_TOPICS", "CommandCheck", "BagCheck", "check_bag", "pick_topic", "plot_bag_check"]
+__all__ = ["PREFERRED_TOPICS", "CommandCheck", "BagCheck", "check_bag", "pick_topic", "select_topics",
+           "plot_bag_check"]
 
 #: Topic names preferred when a bag has several topics of a type, best first.
 PREFERRED_TOPICS = {
@@ -120,6 +121,19 @@ def pick_topic(bag: Bag, type_name: str, given: str | None, role: str, required:
     return ""
 
 
+def select_topics(bag: Bag, *, scan_topic: str | None = None, pose_topic: str | None = None,
+                  drive_topic: str | None = None, reconstruct: bool = False) -> dict:
+    """The topic of each role (``scan``, ``pose``, ``drive``, ``decision``; "" when absent) a check of
+    ``bag`` reads; raises when a needed one is missing (poses and commands, unless the bag has
+    supsafe's decisions and ``reconstruct`` is off) or ambiguous."""
+    decisions = bag.topics_of_type(DECISION_TYPE)
+    needed = not decisions or reconstruct
+    return {"scan": pick_topic(bag, SCAN_TYPE, scan_topic, "scan", required=False),
+            "pose": pick_topic(bag, ODOMETRY_TYPE, pose_topic, "pose", required=needed),
+            "drive": pick_topic(bag, DRIVE_TYPE, drive_topic, "drive", required=needed),
+            "decision": decisions[0] if decisions else ""}
+
+
 def _listing(bag: Bag) -> str:
     return ", ".join(f"{t} [{ty}]" for t, ty in sorted(bag.topics.items())) or "none"
 
@@ -133,14 +147,12 @@ def check_bag(path, supervisor, kernel, *, scan_topic: str | None = None, pose_t
     is rebuilt from poses and commands by ``estimator``, default
     ``StateEstimator(predict=True)``)."""
     with Bag(path) as bag:
-        decision_topics = bag.topics_of_type(DECISION_TYPE)
-        scan = pick_topic(bag, SCAN_TYPE, scan_topic, "scan", required=False)
-        pose = pick_topic(bag, ODOMETRY_TYPE, pose_topic, "pose", required=not decision_topics or reconstruct)
-        drive = pick_topic(bag, DRIVE_TYPE, drive_topic, "drive", required=not decision_topics or reconstruct)
-        topics = {"scan": scan, "pose": pose, "drive": drive, "decision": decision_topics[0] if decision_topics else ""}
+        topics = select_topics(bag, scan_topic=scan_topic, pose_topic=pose_topic, drive_topic=drive_topic,
+                               reconstruct=reconstruct)
+        scan, pose, drive, decision_topic = (topics[r] for r in ("scan", "pose", "drive", "decision"))
         counts = {role: 0 for role in topics}
         roles = {t: r for r, t in topics.items() if t}
-        if decision_topics and not reconstruct:
+        if decision_topic and not reconstruct:
             for m in bag.messages([t for t in (scan, pose, drive) if t]):
                 counts[roles[m.topic]] += 1
             result = BagCheck(str(path), "decisions", topics, counts)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,18 +48,20 @@ class Bag:
         self.path = Path(path)
         if not self.path.exists():
             raise SupsafeError(f"{self.path}: no such bag")
-        self._reader = None
-        self._mcap = None
+        self._reader: Any = None  # rosbags' AnyReader
+        self._mcap: Any = None  # a lone MCAP file's handle
         self.topics: dict = {}
 
     def __enter__(self) -> Bag:
         try:
             self._open()
-        except SupsafeError:
-            raise
-        except ImportError as exc:
-            raise missing_dependency(exc) from None
-        except Exception as exc:  # noqa: BLE001 - any reader failure of a malformed bag is one line
+        except BaseException as exc:
+            self.__exit__()  # nothing stays open when opening fails
+            if isinstance(exc, SupsafeError) or not isinstance(exc, Exception):
+                raise
+            if isinstance(exc, ImportError):
+                raise missing_dependency(exc) from None
+            # any reader failure of a malformed bag is one line
             raise SupsafeError(f"{self.path}: not a readable bag ({type(exc).__name__}: {_one_line(exc)})") from None
         return self
 
@@ -68,8 +71,7 @@ class Bag:
             from mcap.reader import make_reader
 
             self._mcap = open(self.path, "rb")
-            reader = make_reader(self._mcap)
-            summary = reader.get_summary()
+            summary = make_reader(self._mcap).get_summary()
             if summary is None:
                 raise SupsafeError(f"{self.path}: the MCAP file has no summary (a recording that did not finish)")
             self.topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()
@@ -80,15 +82,19 @@ class Bag:
                                "a .mcap file or a ROS 1 .bag file)")
         from rosbags.highlevel import AnyReader
 
-        self._reader = AnyReader([directory or self.path], default_typestore=typestore())
-        self._reader.open()
-        self.topics = {c.topic: c.msgtype for c in self._reader.connections}
+        paths: list[Any] = [directory or self.path]
+        reader = AnyReader(paths, default_typestore=typestore())
+        reader.open()  # closes itself when it fails
+        self._reader = reader
+        self.topics = {c.topic: c.msgtype for c in reader.connections}
 
     def __exit__(self, *exc) -> None:
-        if self._reader is not None:
-            self._reader.close()
+        reader, self._reader = self._reader, None
+        if reader is not None:
+            reader.close()
         if self._mcap is not None:
             self._mcap.close()
+            self._mcap = None
 
     def topics_of_type(self, type_name: str) -> list:
         return sorted(t for t, ty in self.topics.items() if ty == type_name)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from .sim_recorder import SimBagRecorder
+from .sim_recorder import SimBagRecorder, StepInputs
 
 __all__ = ["EvalBag"]
 
@@ -20,7 +20,7 @@ class EvalBag:
         self.recorder = SimBagRecorder(directory, file_name)
         self.step = 0
         self.lap = -1
-        self._inputs = None
+        self._inputs: StepInputs | None = None
         self._period = 0.1
 
     def begin_lap(self, start_s: float) -> None:

@@ -15,6 +15,7 @@ imported only by code that writes or reads bags.
 from __future__ import annotations
 
 import functools
+from typing import Any
 
 from ..errors import SupsafeError
 
@@ -100,7 +101,7 @@ def missing_dependency(exc: ImportError) -> SupsafeError:
 
 
 @functools.lru_cache(maxsize=1)
-def typestore():
+def typestore() -> Any:
     """rosbags' ROS 2 Humble typestore with the types above registered (built once)."""
     try:
         from rosbags.typesys import Stores, get_types_from_msg, get_typestore

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -93,8 +94,8 @@ class SimBagRecorder:
         else:
             self.writer = BagWriter.resume(directory, file_name, resume_below, TOPICS)
         self._types = typestore().types
-        self._lidar = None
-        self._lidar_env = None
+        self._lidar: Any = None  # a noiseless _core.Lidar over the environment's map
+        self._lidar_env: Any = None
         self._angles = (0.0, 0.0, 30.0)
 
     # ---- before a step ---------------------------------------------------------------------

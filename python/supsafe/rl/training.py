@@ -291,8 +291,8 @@ def _env_step(run: RunState, t: int) -> dict:
             float(pose[0]), float(pose[1]), float(pose[2]), float(info.get("speed", math.nan)),
             int(info.get("laps", 0)), float(info.get("progress", math.nan)),
         )
-        if bag is not None:
-            bag.add_step(row, info)
+        if isinstance(run.log, McapStepLog):
+            run.log.add_step(row, info)
         else:
             run.log.add(row)
     run.obs = next_obs
