@@ -82,7 +82,7 @@ def test_a_simulated_car_and_the_trainer_talk_ros2_over_dds_on_loopback(tmp_path
     assert r["ticks"] >= 45 and r["ticks_lost"] == 0, r  # 10 Hz for 6 s, every command arrived
     assert r["commands_out_of_limits"] == 0 and not r["collided"] and r["progress_m"] > 3.0, r
     assert r["scans_taken"] >= 0.9 * r["scans_published"] > 0 and r["poses_taken"] > 0, r
-    assert r["rejected_scans"] == r["rejected_poses"] == 0
+    assert r["rejected_scans"] == r["rejected_poses"] == 0, r["last_rejection"]
     assert r["repeats_sent"] > 0 and r["drive_messages_received"] > r["ticks"]
     assert math.isfinite(r["scan_to_drive_p50_ms"]) and r["scan_to_drive_p50_ms"] < 100.0, r  # a loaded CI machine
     assert r["updates"] > 0  # the trainer trained

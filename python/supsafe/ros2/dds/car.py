@@ -17,6 +17,7 @@ import time
 from typing import Callable
 
 from cyclonedds.core import WaitSet
+from cyclonedds.sub import InvalidSample
 from cyclonedds.util import duration
 
 from ...errors import SupsafeError
@@ -93,6 +94,8 @@ class SimulatedCar:
                 env.advance(due * dt)
                 steps += due
             for msg in self.drive_reader.take(N=64):
+                if isinstance(msg, InvalidSample):  # no data: the node's writer went away
+                    continue
                 steer, speed, _ = C.drive_to_command(msg)
                 stamp = msg.header.stamp
                 receipts.append((now, int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec), steer, speed))

@@ -10,6 +10,7 @@ import time
 from typing import Callable
 
 from cyclonedds.core import WaitSet
+from cyclonedds.sub import InvalidSample
 from cyclonedds.util import duration
 
 from ...errors import SupsafeError
@@ -72,11 +73,13 @@ class DdsNode:
                 if wait > 0:
                     self._waitset.wait(duration(seconds=wait))
                 now = self.clock()
+                # an InvalidSample carries no data, only a change of its writer's state (gone, disposed)
                 for msg in self.odom_reader.take(N=64):
-                    s.bridge.on_odom(msg, now)
+                    if not isinstance(msg, InvalidSample):
+                        s.bridge.on_odom(msg, now)
                 scanned = False
                 for msg in self.scan_reader.take(N=64):
-                    if s.bridge.on_scan(msg, now):
+                    if not isinstance(msg, InvalidSample) and s.bridge.on_scan(msg, now):
                         self._scan_ns, scanned = _stamp_ns(msg.header.stamp), True
                 if (scanned and pacer.tick_on_scan(now)) or pacer.timer_tick_due(now):
                     self._tick(now)

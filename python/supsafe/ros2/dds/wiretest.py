@@ -191,6 +191,7 @@ def run_wiretest(seconds: float = 10.0, *, map_name: str = "lab17", kernel_profi
         "scans_published": car["scans"], "poses_published": car["poses"],
         "scans_taken": summary["scans"], "poses_taken": summary["poses"],
         "rejected_scans": summary["rejected_scans"], "rejected_poses": summary["rejected_poses"],
+        "last_rejection": summary["last_error"],
         "drive_messages_sent": summary["drive_messages"], "repeats_sent": summary["repeats"],
         "collided": car["collided"], "progress_m": car["progress_m"],
         "interventions": summary["interventions"], "updates": summary["updates"],
