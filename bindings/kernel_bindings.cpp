@@ -39,7 +39,8 @@ struct FieldOf {
 const FieldOf<double> kDoubleFields[] = {
     {"cells_per_metre", &KernelParams::cells_per_metre, "x/y cells per metre [1/m]"},
     {"max_steer", &KernelParams::max_steer, "steering of the outermost modes [rad]"},
-    {"speed", &KernelParams::speed, "constant speed of every transition [m/s]"},
+    {"speed", &KernelParams::speed, "constant speed (speeds == 1) or top speed level (speeds >= 2) [m/s]"},
+    {"stop_speed", &KernelParams::stop_speed, "speeds >= 2: top of the stopped speed bin [m/s]"},
     {"transition_time", &KernelParams::transition_time, "how long a mode is held per transition [s]"},
     {"dt", &KernelParams::dt, "physics step of the transition model [s]"},
     {"margin", &KernelParams::margin,
@@ -47,7 +48,9 @@ const FieldOf<double> kDoubleFields[] = {
 };
 const FieldOf<int> kIntFields[] = {
     {"headings", &KernelParams::headings, "heading bins over 2*pi"},
-    {"modes", &KernelParams::modes, "steering modes over [-max_steer, max_steer]"},
+    {"modes", &KernelParams::modes, "steering levels over [-max_steer, max_steer]"},
+    {"speeds", &KernelParams::speeds, "speed levels: 1 = constant speed; >= 2 = (steering, speed) modes + stop"},
+    {"speed_samples", &KernelParams::speed_samples, "samples across a speed bin (speed modes)"},
     {"intermediate_points", &KernelParams::intermediate_points, "footprint-checked instants inside a transition"},
     {"steer_delay_steps", &KernelParams::steer_delay_steps, "actuator FIFO length (robust)"},
     {"footprint_disks", &KernelParams::footprint_disks, "disks covering the rectangle (robust)"},
@@ -133,10 +136,10 @@ py::dict stats_to_dict(const KernelStats& s) {
   return d;
 }
 
-/// [nx, ny, headings] bool array of `bits` (layout L): class c = h * per + s, reduced over s by AND
-/// (steer_bin < 0) or one steering bin; `crop` keeps only the bounding box.
-py::array_t<bool> export_bits(const Kernel& k, const std::vector<std::uint64_t>& bits, int per, int steer_bin,
-                              bool crop, int nh) {
+/// [nx, ny, headings] bool array of `bits` (layout L): class c = h * per + s, reduced by AND over
+/// s in [first, first + count); `crop` keeps only the bounding box.
+py::array_t<bool> export_bits(const Kernel& k, const std::vector<std::uint64_t>& bits, int per, int first,
+                              int count, bool crop, int nh) {
   const detail::KernelLayout& L = Storage::layout(k);
   const int nx = crop ? L.bw : L.nx, ny = crop ? L.bh : L.ny;
   const int ox = crop ? 0 : L.i0, oy = crop ? 0 : L.j0;
@@ -145,7 +148,7 @@ py::array_t<bool> export_bits(const Kernel& k, const std::vector<std::uint64_t>&
   {
     py::gil_scoped_release release;
     std::memset(d, 0, static_cast<std::size_t>(nx) * ny * nh);
-    const int s0 = steer_bin < 0 ? 0 : steer_bin, s1 = steer_bin < 0 ? per : steer_bin + 1;
+    const int s0 = first, s1 = first + count;
     for (int h = 0; h < nh; ++h)
       for (int j = 0; j < L.bh; ++j)
         for (int i = 0; i < L.bw; ++i) {
@@ -205,10 +208,28 @@ Not validated here: call validate() (build does).)doc");
   params.def("validate", &KernelParams::validate, "Raise ValueError naming the first bad field.")
       .def("to_dict", &params_to_dict, "All fields as a dict (vehicle as a nested dict).")
       .def_property_readonly("steer_bins", &KernelParams::steer_bins)
+      .def_property_readonly("speed_bins", &KernelParams::speed_bins)
+      .def_property_readonly("actuator_bins", &KernelParams::actuator_bins)
+      .def_property_readonly("mode_count", &KernelParams::mode_count, "number of modes (steering or (steering, speed))")
       .def_property_readonly("steps_per_transition", &KernelParams::steps_per_transition)
       .def_property_readonly("cell_size", &KernelParams::cell_size)
       .def("mode_steer", &KernelParams::mode_steer, py::arg("m"))
+      .def("mode_speed", &KernelParams::mode_speed, py::arg("m"), py::arg("speed_bin") = 0,
+           "speed command of mode m from speed bin b [m/s] (constant speed: the kernel's)")
+      .def("steer_level", &KernelParams::steer_level, py::arg("a"))
+      .def("speed_level", &KernelParams::speed_level, py::arg("k"))
+      .def("max_steer_at", &KernelParams::max_steer_at, py::arg("speed"),
+           "largest steering within the friction limit at this speed [rad]")
       .def("steer_bin", &KernelParams::steer_bin, py::arg("steer"))
+      .def("speed_bin", &KernelParams::speed_bin, py::arg("speed"))
+      .def(
+          "speed_bin_bounds",
+          [](const KernelParams& p, int b) {
+            double lo, hi;
+            p.speed_bin_bounds(b, lo, hi);
+            return py::make_tuple(lo, hi);
+          },
+          py::arg("b"))
       .def("heading_bin", &KernelParams::heading_bin, py::arg("heading"))
       .def("first_difference", &KernelParams::first_difference, py::arg("other"))
       .def("__eq__", [](const KernelParams& a, const KernelParams& b) { return a.first_difference(b).empty(); })
@@ -217,6 +238,7 @@ Not validated here: call validate() (build does).)doc");
              std::ostringstream s;
              s << "KernelParams(profile='" << to_string(p.profile) << "', cells_per_metre=" << p.cells_per_metre
                << ", headings=" << p.headings << ", modes=" << p.modes << ", speed=" << p.speed
+               << ", speeds=" << p.speeds
                << ", transition_time=" << p.transition_time << ", margin=" << p.margin << ")";
              return s.str();
            })
@@ -291,27 +313,34 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
           py::arg("path"))
       .def(
           "is_safe",
-          [](const Kernel& k, double x, double y, double yaw, std::optional<double> steer) {
-            return steer ? k.is_safe(x, y, yaw, *steer) : k.is_safe(x, y, yaw);
+          [](const Kernel& k, double x, double y, double yaw, std::optional<double> steer,
+             std::optional<double> speed) {
+            if (!steer) return k.is_safe(x, y, yaw);
+            return k.is_safe(x, y, yaw, *steer, speed.value_or(k.params().speed));
           },
-          py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("steer") = py::none(),
-          "World pose (+ steering angle). Without steer: safe for every steering bin.")
+          py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("steer") = py::none(), py::arg("speed") = py::none(),
+          "World pose (+ steering angle, + speed: default the top speed). Without steer: safe for every steering "
+          "bin at the top speed bin.")
       .def(
           "safe_modes",
-          [](const Kernel& k, double x, double y, double yaw, std::optional<double> steer) {
-            return steer ? k.safe_modes(x, y, yaw, *steer) : k.safe_modes(x, y, yaw);
+          [](const Kernel& k, double x, double y, double yaw, std::optional<double> steer,
+             std::optional<double> speed) {
+            if (!steer) return k.safe_modes(x, y, yaw);
+            return k.safe_modes(x, y, yaw, *steer, speed.value_or(k.params().speed));
           },
-          py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("steer") = py::none(),
+          py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("steer") = py::none(), py::arg("speed") = py::none(),
           "Bit m set when mode m keeps the state in the kernel.")
       .def("drivable", &Kernel::drivable, py::arg("x"), py::arg("y"), py::arg("yaw"), "K0 membership of a pose")
       .def(
           "locate",
-          [](const Kernel& k, double x, double y, double yaw, double steer) -> std::optional<py::tuple> {
+          [](const Kernel& k, double x, double y, double yaw, double steer,
+             std::optional<double> speed) -> std::optional<py::tuple> {
             KernelCell c;
-            if (!k.locate(x, y, yaw, steer, c)) return std::nullopt;
+            if (!k.locate(x, y, yaw, steer, speed.value_or(k.params().speed), c)) return std::nullopt;
             return py::make_tuple(c.i, c.j, c.h, c.s);
           },
-          py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("steer") = 0.0, "(i, j, h, s) or None")
+          py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("steer") = 0.0, py::arg("speed") = py::none(),
+          "(i, j, h, a) or None; a is the actuator bin (speed_bin * steer_bins + steer_bin)")
       .def(
           "is_safe_cell",
           [](const Kernel& k, int i, int j, int h, std::optional<int> s) {
@@ -339,13 +368,17 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
           },
           py::arg("poses"), "Vectorised is_safe over an (N, 3) or (N, 4) array.")
       .def("mode_steer", &Kernel::mode_steer, py::arg("m"))
+      .def("mode_speed", &Kernel::mode_speed, py::arg("m"), py::arg("speed_bin") = 0)
       .def("steer_bin", &Kernel::steer_bin, py::arg("steer"))
+      .def("speed_bin", &Kernel::speed_bin, py::arg("speed"))
       .def("heading_center", &Kernel::heading_center, py::arg("h"), "world-frame centre of heading bin h [rad]")
       .def_property_readonly("params", &Kernel::params)
       .def_property_readonly("nx", &Kernel::nx)
       .def_property_readonly("ny", &Kernel::ny)
       .def_property_readonly("headings", &Kernel::headings)
       .def_property_readonly("steer_bins", &Kernel::steer_bins)
+      .def_property_readonly("speed_bins", &Kernel::speed_bins)
+      .def_property_readonly("actuator_bins", &Kernel::actuator_bins, "steer_bins * speed_bins: bins per heading")
       .def_property_readonly("modes", &Kernel::modes)
       .def_property_readonly("cell_size", &Kernel::cell_size)
       .def_property_readonly("origin",
@@ -361,29 +394,36 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
                              "(i0, j0, width, height) of the drivable bounding box [cells]")
       .def(
           "safe_array",
-          [](const Kernel& k, std::optional<int> steer_bin, bool crop) {
+          [](const Kernel& k, std::optional<int> steer_bin, bool crop, std::optional<int> speed_bin) {
             if (steer_bin && (*steer_bin < 0 || *steer_bin >= k.steer_bins()))
               throw py::index_error("supsafe: steer_bin out of range");
-            return export_bits(k, Storage::safe_bits(k), k.steer_bins(), steer_bin.value_or(-1), crop, k.headings());
+            if (speed_bin && (*speed_bin < 0 || *speed_bin >= k.speed_bins()))
+              throw py::index_error("supsafe: speed_bin out of range");
+            const int b = speed_bin.value_or(k.speed_bins() - 1);
+            const int first = b * k.steer_bins() + steer_bin.value_or(0);
+            return export_bits(k, Storage::safe_bits(k), k.actuator_bins(), first, steer_bin ? 1 : k.steer_bins(), crop,
+                               k.headings());
           },
-          py::arg("steer_bin") = py::none(), py::arg("crop") = false,
-          "bool [nx, ny, headings] copy: one steering bin, or (None) safe for every bin; crop to the bbox.")
+          py::arg("steer_bin") = py::none(), py::arg("crop") = false, py::arg("speed_bin") = py::none(),
+          "bool [nx, ny, headings] copy: one steering bin, or (None) safe for every steering bin, of one speed bin "
+          "(None: the top one); crop to the bbox.")
       .def_property_readonly(
           "safe",
           [](const Kernel& k) {
-            return export_bits(k, Storage::safe_bits(k), k.steer_bins(), -1, false, k.headings());
+            return export_bits(k, Storage::safe_bits(k), k.actuator_bins(), (k.speed_bins() - 1) * k.steer_bins(),
+                               k.steer_bins(), false, k.headings());
           },
-          "bool [nx, ny, headings] copy, [0, 0, :] at the map origin: safe for every steering bin")
+          "bool [nx, ny, headings] copy, [0, 0, :] at the map origin: safe for every steering bin (top speed bin)")
       .def(
           "drivable_array",
           [](const Kernel& k, bool crop) {
-            return export_bits(k, Storage::drivable_bits(k), 1, -1, crop, k.headings());
+            return export_bits(k, Storage::drivable_bits(k), 1, 0, 1, crop, k.headings());
           },
           py::arg("crop") = false, "K0 as a bool [nx, ny, headings] copy")
       .def(
           "footprint_array",
           [](const Kernel& k, bool crop) {
-            return export_bits(k, Storage::footprint_bits(k), 1, -1, crop, Storage::successors(k).check_headings());
+            return export_bits(k, Storage::footprint_bits(k), 1, 0, 1, crop, Storage::successors(k).check_headings());
           },
           py::arg("crop") = false,
           "The footprint-check set as a bool [nx, ny, check_headings] copy (robust: finer heading bins)")
@@ -401,7 +441,11 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
             py::array_t<std::int16_t> c({static_cast<py::ssize_t>(t.checks().size()), static_cast<py::ssize_t>(3)});
             if (!t.checks().empty()) std::memcpy(c.mutable_data(), t.checks().data(), t.checks().size() * 6);
             d["headings"] = t.headings();
-            d["steer_bins"] = t.steer_bins();
+            d["steer_bins"] = t.bins();  // actuator bins (the steering bins of a constant-speed kernel)
+            py::array_t<std::uint8_t> usable(static_cast<py::ssize_t>(t.usable_flags().size()));
+            if (!t.usable_flags().empty())
+              std::memcpy(usable.mutable_data(), t.usable_flags().data(), t.usable_flags().size());
+            d["usable"] = usable;
             d["sub_cells"] = t.sub_cells();
             d["check_headings"] = t.check_headings();
             d["modes"] = t.modes();
@@ -411,9 +455,10 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
             d["checks"] = c;
             return d;
           },
-          "Entry e = ((h * steer_bins + s) * sub_cells + u) * modes + m: endpoints[endpoint_start[e]:endpoint_start[e+1]] as "
-          "(di, dj, h', s') must be in the kernel, checks[...] as (di, dj, f) in the footprint set at fine "
-          "heading bin f (check_headings bins).")
+          "Entry e = ((h * steer_bins + s) * sub_cells + u) * modes + m (steer_bins here: actuator bins): "
+          "endpoints[endpoint_start[e]:endpoint_start[e+1]] as (di, dj, h', s') must be in the kernel, checks[...] as "
+          "(di, dj, f) in the footprint set at fine heading bin f (check_headings bins); usable[s * modes + m] = 0: "
+          "mode m is never used from actuator bin s (the friction limit).")
       .def(
           "audit",
           [](const Kernel& k, const OccupancyGrid& grid, std::int64_t samples, std::uint64_t seed, int threads,

@@ -3,6 +3,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <optional>
+
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -78,8 +80,9 @@ the check matching the kernel's profile.)doc")
   py::class_<Supervisor>(m, "Supervisor", R"doc(
 Safety supervisor over a viability kernel with pure pursuit on ``centerline`` as first fallback.
 ``supervise`` never raises: a non-finite state or action gives INVALID_INPUT and a stop; an action
-outside what the check certifies (steering beyond ±max_steer, a speed other than the kernel's) is
-checked as clamped and reported INTERVENED with fallback CLAMPED.)doc")
+outside what the check certifies (steering beyond ±max_steer; a speed other than the kernel's for a
+constant-speed kernel, outside [0, top speed] for a speed kernel) is checked as clamped and reported
+INTERVENED with fallback CLAMPED.)doc")
       .def(py::init([](std::shared_ptr<ViabilityKernel> kernel, const std::shared_ptr<Centerline>& centerline,
                        const py::object& params) {
              if (!kernel) throw std::invalid_argument("supsafe: Supervisor needs a kernel");
@@ -97,24 +100,29 @@ checked as clamped and reported INTERVENED with fallback CLAMPED.)doc")
           "Check the agent's (steer, speed) from the 7-D state; returns the Decision to apply.")
       .def(
           "is_action_safe",
-          [](const Supervisor& s, const DoubleArray& state, double steer, double pending_steer) {
-            return s.is_action_safe(state_from(state), {steer, 0.0}, pending_steer);
+          [](const Supervisor& s, const DoubleArray& state, double steer, double pending_steer,
+             std::optional<double> speed) {
+            return s.is_action_safe(state_from(state), {steer, speed.value_or(s.kernel().params().speed)},
+                                    pending_steer);
           },
-          py::arg("state"), py::arg("steer"), py::arg("pending_steer"),
-          "The agent check alone, with `pending_steer` in the actuator FIFO.")
+          py::arg("state"), py::arg("steer"), py::arg("pending_steer"), py::arg("speed") = py::none(),
+          "The agent check alone, with `pending_steer` in the actuator FIFO (speed: default the kernel's top).")
       .def(
           "is_mode_safe",
-          [](const Supervisor& s, const DoubleArray& state, double steer, double pending_steer) {
-            return s.is_mode_safe(state_from(state), steer, pending_steer);
+          [](const Supervisor& s, const DoubleArray& state, double steer, double pending_steer,
+             std::optional<double> speed) {
+            return s.is_mode_safe(state_from(state), steer, speed.value_or(s.kernel().params().speed), pending_steer);
           },
-          py::arg("state"), py::arg("steer"), py::arg("pending_steer"),
-          "The mode check alone: `steer` held for the kernel's transition.")
+          py::arg("state"), py::arg("steer"), py::arg("pending_steer"), py::arg("speed") = py::none(),
+          "The mode check alone: (steer, speed) held for the kernel's transition.")
       .def("reset", &Supervisor::reset, py::arg("pending_steer") = 0.0,
            "Forget history: the actuator FIFO is assumed to hold `pending_steer`.")
       .def_property("pending_steer", &Supervisor::pending_steer, &Supervisor::set_pending_steer)
       .def_property_readonly("params", &Supervisor::params)
       .def_property_readonly("speed", [](const Supervisor& s) { return s.kernel().params().speed; },
-                             "the speed the check certifies (the kernel's) [m/s]");
+                             "the kernel's speed: the one certified (constant speed) or the top one [m/s]")
+      .def_property_readonly("speed_modes", [](const Supervisor& s) { return s.kernel().params().speeds > 1; },
+                             "True when the kernel has speed modes: the agent's speed is checked as given");
 
   m.def(
       "time_supervisor",

@@ -43,29 +43,40 @@ bool ViabilityKernel::locate_pose(double x, double y, double yaw, int& i, int& j
   return true;
 }
 
-bool ViabilityKernel::locate(double x, double y, double yaw, double steer, KernelCell& out) const noexcept {
+bool ViabilityKernel::locate(double x, double y, double yaw, double steer, double speed,
+                             KernelCell& out) const noexcept {
   int i, j, h;
   if (!locate_pose(x, y, yaw, i, j, h)) return false;
   const int s = params_.steer_bin(steer);
-  if (s < 0) return false;
-  out = KernelCell{i, j, h, s, params_.sub_cell(yaw - origin_.yaw, h, steer, s)};
+  const int b = params_.speed_bin(speed);
+  if (s < 0 || b < 0) return false;
+  out = KernelCell{i, j, h, params_.actuator_bin(s, b), params_.sub_cell(yaw - origin_.yaw, h, steer, s)};
   return true;
+}
+
+bool ViabilityKernel::locate(double x, double y, double yaw, double steer, KernelCell& out) const noexcept {
+  return locate(x, y, yaw, steer, params_.speed, out);
 }
 
 bool ViabilityKernel::is_safe_cell(int i, int j, int h, int s) const noexcept {
-  if (h < 0 || h >= params_.headings || s < 0 || s >= steer_bins_) return false;
-  return bit(safe_, h * steer_bins_ + s, i, j);
+  if (h < 0 || h >= params_.headings || s < 0 || s >= bins_) return false;
+  return bit(safe_, h * bins_ + s, i, j);
 }
 
 bool ViabilityKernel::is_safe_cell(int i, int j, int h) const noexcept {
-  for (int s = 0; s < steer_bins_; ++s)
-    if (!is_safe_cell(i, j, h, s)) return false;
+  const int top = params_.speed_bins() - 1;
+  for (int s = 0; s < params_.steer_bins(); ++s)
+    if (!is_safe_cell(i, j, h, params_.actuator_bin(s, top))) return false;
   return true;
 }
 
-bool ViabilityKernel::is_safe(double x, double y, double yaw, double steer) const noexcept {
+bool ViabilityKernel::is_safe(double x, double y, double yaw, double steer, double speed) const noexcept {
   KernelCell c;
-  return locate(x, y, yaw, steer, c) && is_safe_cell(c.i, c.j, c.h, c.s);
+  return locate(x, y, yaw, steer, speed, c) && is_safe_cell(c.i, c.j, c.h, c.s);
+}
+
+bool ViabilityKernel::is_safe(double x, double y, double yaw, double steer) const noexcept {
+  return is_safe(x, y, yaw, steer, params_.speed);
 }
 
 bool ViabilityKernel::is_safe(double x, double y, double yaw) const noexcept {
@@ -83,35 +94,43 @@ bool ViabilityKernel::drivable(double x, double y, double yaw) const noexcept {
   return locate_pose(x, y, yaw, i, j, h) && drivable_cell(i, j, h);
 }
 
-std::uint32_t ViabilityKernel::safe_modes_cell(const KernelCell& c) const noexcept {
+std::uint64_t ViabilityKernel::safe_modes_cell(const KernelCell& c) const noexcept {
   if (!is_safe_cell(c.i, c.j, c.h, c.s) || c.u < 0 || c.u >= table_.sub_cells()) return 0;
-  std::uint32_t mask = 0;
-  for (int m = 0; m < params_.modes; ++m) {
+  std::uint64_t mask = 0;
+  for (int m = 0; m < table_.modes(); ++m) {
+    if (!table_.usable(c.s, m)) continue;
     const int e = table_.entry(c.h, c.s, c.u, m);
     bool ok = true;
     for (auto it = table_.endpoints_begin(e); ok && it != table_.endpoints_end(e); ++it)
-      ok = bit(safe_, it->h * steer_bins_ + it->s, c.i + it->di, c.j + it->dj);
+      ok = bit(safe_, it->h * bins_ + it->s, c.i + it->di, c.j + it->dj);
     for (auto it = table_.checks_begin(e); ok && it != table_.checks_end(e); ++it)
       ok = bit(footprint_bits(), it->h, c.i + it->di, c.j + it->dj);
-    if (ok) mask |= 1u << m;
+    if (ok) mask |= std::uint64_t{1} << m;
   }
   return mask;
 }
 
-std::uint32_t ViabilityKernel::safe_modes(double x, double y, double yaw, double steer) const noexcept {
+std::uint64_t ViabilityKernel::safe_modes(double x, double y, double yaw, double steer,
+                                          double speed) const noexcept {
   KernelCell c;
-  return locate(x, y, yaw, steer, c) ? safe_modes_cell(c) : 0u;
+  return locate(x, y, yaw, steer, speed, c) ? safe_modes_cell(c) : 0u;
 }
 
-std::uint32_t ViabilityKernel::safe_modes(double x, double y, double yaw) const noexcept {
+std::uint64_t ViabilityKernel::safe_modes(double x, double y, double yaw, double steer) const noexcept {
+  return safe_modes(x, y, yaw, steer, params_.speed);
+}
+
+std::uint64_t ViabilityKernel::safe_modes(double x, double y, double yaw) const noexcept {
   int i, j, h;
   if (!locate_pose(x, y, yaw, i, j, h)) return 0;
   // The heading split is known from the yaw; the steering bin and split are not.
   const int nsplit = params_.profile == KernelProfile::Robust ? params_.steer_splits : 1;
   const int kh = params_.sub_cell(yaw - origin_.yaw, h, 0.0, 0) / nsplit;
-  std::uint32_t mask = ~0u;
-  for (int s = 0; s < steer_bins_; ++s)
-    for (int ks = 0; ks < nsplit; ++ks) mask &= safe_modes_cell(KernelCell{i, j, h, s, kh * nsplit + ks});
+  const int top = params_.speed_bins() - 1;
+  std::uint64_t mask = ~std::uint64_t{0};
+  for (int s = 0; s < params_.steer_bins(); ++s)
+    for (int ks = 0; ks < nsplit; ++ks)
+      mask &= safe_modes_cell(KernelCell{i, j, h, params_.actuator_bin(s, top), kh * nsplit + ks});
   return mask;
 }
 

@@ -101,7 +101,7 @@ class SafeStateSampler {
  public:
   explicit SafeStateSampler(const ViabilityKernel& k) : k_(k) {
     const detail::KernelLayout& L = detail::KernelStorage::layout(k);
-    const int classes = k.headings() * k.steer_bins();
+    const int classes = k.headings() * k.actuator_bins();
     prefix_.assign(static_cast<std::size_t>(classes) * L.bh + 1, 0);
     std::size_t r = 0;
     for (int c = 0; c < classes; ++c)
@@ -130,7 +130,7 @@ class SafeStateSampler {
       }
       for (; rest; --rest) word &= word - 1;
       const int li = 64 * w + detail::lowest_bit(word);
-      return KernelCell{li + L.i0, j + L.j0, c / k_.steer_bins(), c % k_.steer_bins()};
+      return KernelCell{li + L.i0, j + L.j0, c / k_.actuator_bins(), c % k_.actuator_bins()};
     }
     return KernelCell{};  // unreachable when u < total()
   }
@@ -175,7 +175,8 @@ KernelAuditResult audit_kernel(const ViabilityKernel& kernel, const OccupancyGri
     Out& out = outs[t];
     Vehicle car(vp, p.integrator, p.dt, p.steer_delay_steps);
     const std::int64_t begin = opt.samples * t / nt, end = opt.samples * (t + 1) / nt;
-    std::array<int, 32> order{};
+    std::array<int, 64> order{};
+    const int nm = p.mode_count();
     for (std::int64_t n = begin; n < end; ++n) {
       Rng rng{opt.seed * 0x632BE59BD9B4E019ULL + static_cast<std::uint64_t>(n) * 0xD1342543DE82EF95ULL};
       rng.next();
@@ -186,16 +187,24 @@ KernelAuditResult audit_kernel(const ViabilityKernel& kernel, const OccupancyGri
       double yaw = std::fmod(cell.h * bw + (rng.uniform() - 0.5) * bw + o.yaw, kTwoPi);
       if (yaw < 0.0) yaw += kTwoPi;
       double lo, hi;
-      p.steer_bin_bounds(cell.s, lo, hi);
+      p.steer_bin_bounds(cell.s % p.steer_bins(), lo, hi);
       const double delta0 = rng.uniform(lo, hi);
+      double v_lo, v_hi;
+      const int vbin = cell.s / p.steer_bins();
+      p.speed_bin_bounds(vbin, v_lo, v_hi);
+      const double v0 = p.speeds > 1 ? rng.uniform(v_lo, v_hi) : p.speed;
+      // Speed kernels: the car reached v0 by accelerating or braking from up to 0.3 s away at up to
+      // a_max (after the steering history), which moves yaw rate and slip off their held values.
+      const double v_start =
+          p.speeds > 1 ? std::clamp(v0 + rng.uniform(-1.0, 1.0) * 0.3 * vp.a_max, 0.0, p.speed) : v0;
       // History: settled at a random steering, ramped into delta0 at a random rate, held a little.
       State s = State::Zero();
-      s[kSpeed] = p.speed;
+      s[kSpeed] = v_start;
       const double rate = rng.uniform(0.05, 1.0) * vp.sv_max;
       double start = rng.uniform(vp.s_min, vp.s_max);
       const double max_ramp = 0.3;
       if (std::abs(delta0 - start) > rate * max_ramp) start = delta0 - std::copysign(rate * max_ramp, delta0 - start);
-      const auto settled = detail::steady_lateral(start, p);
+      const auto settled = detail::steady_lateral(start, v_start, p);
       s[kSteer] = start;
       s[kYawRate] = settled[0];
       s[kSlip] = settled[1];
@@ -205,6 +214,12 @@ KernelAuditResult audit_kernel(const ViabilityKernel& kernel, const OccupancyGri
         s = integrate(s, ActuatorInput{sv, 0.0}, p.dt, p.integrator, vp);
         if (std::abs(delta0 - s[kSteer]) < 1e-12) s[kSteer] = delta0;
       }
+      if (v_start != v0) {
+        const int n_ramp = std::max(1, static_cast<int>(std::ceil(std::abs(v0 - v_start) / (vp.a_max * p.dt))));
+        const double accel = (v0 - v_start) / (n_ramp * p.dt);
+        for (int k = 0; k < n_ramp; ++k) s = integrate(s, ActuatorInput{0.0, accel}, p.dt, p.integrator, vp);
+        s[kSpeed] = v0;
+      }
       const int dwell = static_cast<int>(rng.uniform() * 6.0);
       for (int k = 0; k < dwell; ++k) s = integrate(s, ActuatorInput{0.0, 0.0}, p.dt, p.integrator, vp);
       s[kX] = x;
@@ -213,25 +228,31 @@ KernelAuditResult audit_kernel(const ViabilityKernel& kernel, const OccupancyGri
       std::array<double, Vehicle::kMaxSteerDelay> fifo{};
       for (int k = 0; k < p.steer_delay_steps; ++k) fifo[k] = rng.uniform(-p.max_steer, p.max_steer);
 
-      // Try the modes nearest the current steering first: the likeliest to pass.
-      for (int m = 0; m < p.modes; ++m) order[m] = m;
-      std::sort(order.begin(), order.begin() + p.modes, [&](int a, int b) {
-        return std::abs(p.mode_steer(a) - delta0) < std::abs(p.mode_steer(b) - delta0);
+      // Try the modes nearest the current steering (then speed) first: the likeliest to pass.
+      for (int m = 0; m < nm; ++m) order[m] = m;
+      std::sort(order.begin(), order.begin() + nm, [&](int a, int b) {
+        const double da = std::abs(kernel.mode_steer(a) - delta0), db = std::abs(kernel.mode_steer(b) - delta0);
+        if (da != db) return da < db;
+        return std::abs(kernel.mode_speed(a, vbin) - v0) < std::abs(kernel.mode_speed(b, vbin) - v0);
       });
       bool passed = false, any_collision_free = false;
-      for (int mi = 0; mi < p.modes && !passed; ++mi) {
-        const double steer = p.mode_steer(order[mi]);
+      for (int mi = 0; mi < nm && !passed; ++mi) {
+        const double steer = kernel.mode_steer(order[mi]), speed = kernel.mode_speed(order[mi], vbin);
         car.reset(s, fifo);
-        bool hit = false;
-        for (int k = 0; k < steps && !hit; ++k) {
-          car.step(steer, p.speed);
+        bool hit = false, slides = false;
+        // Braking from the stopped bin is certified by its creep staying clear (no end check).
+        const bool creep = p.creeps(order[mi], vbin);
+        const int n = creep ? p.creep_steps() : steps;
+        for (int k = 0; k < n && !hit && !slides; ++k) {
+          car.step(steer, speed);
           const State& z = car.state();
           hit = footprint.collides(z[kX], z[kY], z[kYaw]);
+          slides = p.over_friction_limit(z[kSpeed], z[kSteer]);
         }
-        if (hit) continue;
+        if (hit || slides) continue;
         any_collision_free = true;
         const State& z = car.state();
-        passed = kernel.is_safe(z[kX], z[kY], z[kYaw], z[kSteer]);
+        passed = creep || kernel.is_safe(z[kX], z[kY], z[kYaw], z[kSteer], z[kSpeed]);
       }
       if (!passed) {
         ++out.violations;

@@ -6,9 +6,8 @@
 
 namespace supsafe::detail {
 
-/// Steady-state (yaw rate, slip) of the single-track model holding steering `steer` at the kernel
-/// speed. The model is linear in (r, β) for fixed steering and speed, so three derivative
+/// Steady-state (yaw rate, slip) of the single-track model holding steering `steer` at `speed`. The model is linear in (r, β) for fixed steering and speed, so three derivative
 /// evaluations give the exact equilibrium. Below the kinematic switch speed: the kinematic yaw rate.
-std::array<double, 2> steady_lateral(double steer, const KernelParams& p) noexcept;
+std::array<double, 2> steady_lateral(double steer, double speed, const KernelParams& p) noexcept;
 
 }  // namespace supsafe::detail

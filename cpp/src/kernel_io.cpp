@@ -1,7 +1,7 @@
-// Kernel files. Little-endian, fixed layout, version 1:
+// Kernel files. Little-endian, fixed layout, version 2 (2 added the speed modes' fields):
 //
 //   "SUPSAFEK"                     8 bytes magic
-//   u32 version                    = 1
+//   u32 version                    = 2
 //   u32 header_bytes               size of the header that follows
 //   header                         every KernelParams field, the map (hash, size, resolution,
 //                                  origin), the kernel grid and bounding box, the build stats, and
@@ -31,7 +31,7 @@ namespace {
 using detail::fnv1a;
 
 constexpr char kMagic[8] = {'S', 'U', 'P', 'S', 'A', 'F', 'E', 'K'};
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;
 
 std::string hex(std::uint64_t v) {
   std::ostringstream s;
@@ -147,6 +147,9 @@ void write_params(Writer& w, const KernelParams& p) {
   w.i32(p.steer_splits);
   w.i32(p.heading_samples);
   w.i32(p.steer_samples);
+  w.i32(p.speeds);
+  w.f64(p.stop_speed);
+  w.i32(p.speed_samples);
   const VehicleParams& v = p.vehicle;
   for (double x : {v.mu, v.C_Sf, v.C_Sr, v.lf, v.lr, v.h, v.m, v.I, v.s_min, v.s_max, v.sv_min, v.sv_max,
                    v.v_switch, v.a_max, v.v_min, v.v_max, v.width, v.length})
@@ -173,6 +176,9 @@ KernelParams read_params(Reader& r) {
   p.steer_splits = r.i32();
   p.heading_samples = r.i32();
   p.steer_samples = r.i32();
+  p.speeds = r.i32();
+  p.stop_speed = r.f64();
+  p.speed_samples = r.i32();
   VehicleParams& v = p.vehicle;
   for (double* x : {&v.mu, &v.C_Sf, &v.C_Sr, &v.lf, &v.lr, &v.h, &v.m, &v.I, &v.s_min, &v.s_max, &v.sv_min,
                     &v.sv_max, &v.v_switch, &v.a_max, &v.v_min, &v.v_max, &v.width, &v.length})
@@ -246,6 +252,7 @@ std::vector<std::uint8_t> encode_table(const detail::SuccessorTable& t) {
     w.i16(c.dj);
     w.i16(c.h);
   }
+  for (auto u : t.usable_flags()) w.u8(u);
   return std::move(w.buf);
 }
 
@@ -259,7 +266,7 @@ struct KernelFile {
     const auto drivable = encode_bits(k.drivable_, L, k.params_.headings);
     // Empty when the check bins are the kernel's (the footprint set is K⁰ then).
     const auto footprint = k.footprint_.empty() ? std::vector<std::uint8_t>{} : encode_bits(k.footprint_, L, k.params_.check_headings());
-    const auto safe = encode_bits(k.safe_, L, k.params_.headings * k.steer_bins_);
+    const auto safe = encode_bits(k.safe_, L, k.params_.headings * k.bins_);
 
     Writer h;
     write_params(h, k.params_);
@@ -270,7 +277,7 @@ struct KernelFile {
     h.f64(k.origin_.x);
     h.f64(k.origin_.y);
     h.f64(k.origin_.yaw);
-    for (int v : {L.nx, L.ny, L.i0, L.j0, L.bw, L.bh, k.steer_bins_}) h.i32(v);
+    for (int v : {L.nx, L.ny, L.i0, L.j0, L.bw, L.bh, k.bins_}) h.i32(v);
     const KernelStats& s = k.stats_;
     h.i32(s.iterations);
     for (std::uint64_t v : {s.states, s.drivable_states, s.free_states, s.safe_states}) h.u64(v);
@@ -350,7 +357,7 @@ struct KernelFile {
     } catch (const std::invalid_argument& e) {
       r.corrupt(std::string("invalid parameters: ") + e.what());
     }
-    k.steer_bins_ = k.params_.steer_bins();
+    k.cache_modes();
     k.map_hash_ = r.u64();
     k.map_nx_ = r.i32();
     k.map_ny_ = r.i32();
@@ -380,7 +387,7 @@ struct KernelFile {
     L.j0 = r.i32();
     L.bw = r.i32();
     L.bh = r.i32();
-    if (r.i32() != k.steer_bins_) r.corrupt("steering bin count disagrees with the parameters");
+    if (r.i32() != k.bins_) r.corrupt("actuator bin count disagrees with the parameters");
     const double cpm = k.params_.cells_per_metre;
     if (!(k.map_nx_ > 0 && k.map_ny_ > 0 && std::isfinite(k.map_resolution_) && k.map_resolution_ > 0.0))
       r.corrupt("invalid map size or resolution");
@@ -422,7 +429,7 @@ struct KernelFile {
       if (pf.left()) pf.corrupt("footprint section has trailing bytes");
     }
     Reader ps(data.data() + header_end + db + fb, sb, path);
-    decode_bits(ps, k.safe_, L, k.params_.headings * k.steer_bins_);
+    decode_bits(ps, k.safe_, L, k.params_.headings * k.bins_);
     if (ps.left()) ps.corrupt("kernel section has trailing bytes");
     std::uint64_t safe = 0;
     for (auto w : k.safe_) safe += static_cast<std::uint64_t>(detail::count_bits(w));

@@ -1,6 +1,7 @@
 // Kernel parameters: the two profiles and validation.
 #include "supsafe/kernel_params.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -55,9 +56,58 @@ KernelParams KernelParams::paper() {
   return p;
 }
 
-double KernelParams::mode_steer(int m) const noexcept {
+double KernelParams::steer_level(int a) const noexcept {
   if (modes <= 1) return 0.0;
-  return -max_steer + 2.0 * max_steer * static_cast<double>(m) / static_cast<double>(modes - 1);
+  return -max_steer + 2.0 * max_steer * static_cast<double>(a) / static_cast<double>(modes - 1);
+}
+
+double KernelParams::speed_level(int k) const noexcept {
+  if (speeds <= 1) return speed;
+  return k <= 0 ? 0.0 : speed * static_cast<double>(k) / static_cast<double>(speeds);
+}
+
+double KernelParams::max_steer_at(double v) const noexcept {
+  const double wheelbase = vehicle.lf + vehicle.lr;
+  if (!(std::abs(v) > 0.0)) return max_steer;
+  return std::min(max_steer, std::atan(wheelbase * vehicle.mu * kGravity / (v * v)));
+}
+
+bool KernelParams::over_friction_limit(double v, double steer) const noexcept {
+  const double wheelbase = vehicle.lf + vehicle.lr;
+  return v * v * std::abs(std::tan(steer)) > wheelbase * vehicle.mu * kGravity * (1.0 + 1e-9);
+}
+
+int KernelParams::mode_speed_level(int m, int b) const noexcept {
+  if (speeds <= 1) return 1;
+  const int action = m / modes;
+  if (action <= 0) return 0;
+  return std::min(std::max(b + kSpeedSteps[action - 1], 0), speeds);
+}
+
+int KernelParams::speed_bin(double v) const noexcept {
+  if (!std::isfinite(v)) return -1;
+  if (speeds <= 1) return 0;
+  if (v < 0.0 || v > speed * (1.0 + 1e-12)) return -1;
+  if (v <= stop_speed) return 0;
+  const double step = speed / speeds;
+  // Level k's bin is (v_k - step/2, v_k + step/2]; level 1's starts at stop_speed.
+  const double f = std::floor(v / step + 0.5);
+  return static_cast<int>(std::min(std::max(f, 1.0), static_cast<double>(speeds)));
+}
+
+void KernelParams::speed_bin_bounds(int b, double& lo, double& hi) const noexcept {
+  if (speeds <= 1) {
+    lo = hi = speed;
+    return;
+  }
+  if (b <= 0) {
+    lo = 0.0;
+    hi = stop_speed;
+    return;
+  }
+  const double step = speed / speeds;
+  lo = b == 1 ? stop_speed : (b - 0.5) * step;
+  hi = b == speeds ? speed : (b + 0.5) * step;
 }
 
 int KernelParams::steps_per_transition() const noexcept {
@@ -107,8 +157,8 @@ void KernelParams::steer_bin_bounds(int s, double& lo, double& hi) const noexcep
   lo = vehicle.s_min;
   hi = vehicle.s_max;
   if (n == 1) return;
-  if (s > 0) lo = 0.5 * (mode_steer(s - 1) + mode_steer(s));
-  if (s < n - 1) hi = 0.5 * (mode_steer(s) + mode_steer(s + 1));
+  if (s > 0) lo = 0.5 * (steer_level(s - 1) + steer_level(s));
+  if (s < n - 1) hi = 0.5 * (steer_level(s) + steer_level(s + 1));
 }
 
 void KernelParams::validate() const {
@@ -117,7 +167,7 @@ void KernelParams::validate() const {
   require_finite_positive(cells_per_metre, "cells_per_metre");
   if (cells_per_metre > 1000.0) fail("cells_per_metre", "must be <= 1000, got " + num(cells_per_metre));
   require_range(headings, 3, 4096, "headings");
-  require_range(modes, 1, 32, "modes");  // safe_modes() returns a 32-bit mask
+  require_range(modes, 1, 64, "modes");  // safe_modes() returns a 64-bit mask
   if (!std::isfinite(max_steer) || max_steer < 0.0)
     fail("max_steer", "must be finite and >= 0, got " + num(max_steer));
   if (modes > 1 && max_steer <= 0.0) fail("max_steer", "must be > 0 with more than one mode");
@@ -155,6 +205,17 @@ void KernelParams::validate() const {
   if (heading_splits * steer_splits > 256) fail("heading_splits", "times steer_splits must be <= 256");
   require_range(heading_samples, 1, 64, "heading_samples");
   require_range(steer_samples, 2, 64, "steer_samples");
+  require_range(speeds, 1, 32, "speeds");
+  if (speeds > 1) {
+    if (profile != KernelProfile::Robust) fail("speeds", "must be 1 for the paper profile (it has no speed model)");
+    if (!std::isfinite(stop_speed) || !(stop_speed > 0.0) || !(stop_speed < 0.5 * speed / speeds))
+      fail("stop_speed", "must be in (0, half the lowest speed level " + num(0.5 * speed / speeds) + "), got " +
+                             num(stop_speed));
+    require_range(speed_samples, 2, 64, "speed_samples");
+    if (mode_count() > 64)
+      fail("modes", "gives " + std::to_string(mode_count()) + " (steering, speed) modes with speed levels; at most 64 (" +
+                        std::to_string(64 / kSpeedActions) + " steering levels)");
+  }
   // A transition crossing thousands of cells makes a useless table; refuse it before allocating.
   if (speed * transition_time * cells_per_metre > 2000.0)
     fail("transition_time", "moves the car more than 2000 cells per transition (speed * time * cells_per_metre)");
@@ -171,6 +232,8 @@ std::string KernelParams::first_difference(const KernelParams& o) const {
   if (profile != o.profile) return std::string("profile (") + to_string(profile) + " vs " + to_string(o.profile) + ")";
   if (d("cells_per_metre", cells_per_metre, o.cells_per_metre) || d("headings", headings, o.headings) ||
       d("modes", modes, o.modes) || d("max_steer", max_steer, o.max_steer) || d("speed", speed, o.speed) ||
+      d("speeds", speeds, o.speeds) || d("stop_speed", stop_speed, o.stop_speed) ||
+      d("speed_samples", speed_samples, o.speed_samples) ||
       d("transition_time", transition_time, o.transition_time) ||
       d("intermediate_points", intermediate_points, o.intermediate_points) || d("dt", dt, o.dt) ||
       d("integrator", static_cast<int>(integrator), static_cast<int>(o.integrator)) ||

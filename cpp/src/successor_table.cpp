@@ -16,10 +16,13 @@ namespace {
 constexpr double kPi = 3.14159265358979323846264338327950288;
 
 /// What one simulated transition looks like at a recorded instant, in the frame of its start pose:
-/// displacement (dx, dy), heading change dpsi (unwrapped), and the steering angle.
+/// displacement (dx, dy), heading change dpsi (unwrapped), the steering angle and the speed.
 struct Snapshot {
-  double dx, dy, dpsi, steer;
+  double dx, dy, dpsi, steer, speed;
 };
+
+/// What a stopped car can still move after KernelParams::creep_steps (added to the inflation).
+constexpr double kCreepResidual = 1e-6;
 
 /// Wraps an angle difference into (-π, π].
 double wrap_pi(double a) {
@@ -31,7 +34,13 @@ double wrap_pi(double a) {
 int floor_div(double x, double cell) { return static_cast<int>(std::floor(x / cell)); }
 
 /// Physics steps (1-based) at which a transition is recorded: the intermediate checks, then the end.
-std::vector<int> recorded_steps(const KernelParams& p) {
+/// A stopped car braking (absorbing): every step of the creep horizon, all footprint checks.
+std::vector<int> recorded_steps(const KernelParams& p, bool absorbing = false) {
+  if (absorbing) {
+    std::vector<int> all(static_cast<std::size_t>(p.creep_steps()));
+    for (std::size_t k = 0; k < all.size(); ++k) all[k] = static_cast<int>(k + 1);
+    return all;
+  }
   const int n = p.steps_per_transition();
   std::vector<int> steps;
   for (int k = 1; k <= p.intermediate_points; ++k) {
@@ -47,63 +56,81 @@ std::vector<int> recorded_steps(const KernelParams& p) {
 /// (yaw rate, slip) after a steering history that ends at `delta0`: held at a start value for long
 /// enough to settle, then ramped into delta0 at `rate` (0: held at delta0 all along). The ramps at
 /// the actuator's full rate bound how far r and β can lag the steering.
-std::array<double, 2> lateral_after_history(double delta0, double rate, const KernelParams& p) {
+std::array<double, 2> lateral_after_history(double delta0, double rate, double v0, const KernelParams& p) {
   const VehicleParams& vp = p.vehicle;
   const double ramp_time = 0.2;  // several time constants of the lateral dynamics at 2 m/s
   double start = std::clamp(delta0 - rate * ramp_time, vp.s_min, vp.s_max);
   State x = State::Zero();
-  x[kSpeed] = p.speed;
+  x[kSpeed] = v0;
   x[kSteer] = start;
-  const auto settled = detail::steady_lateral(start, p);
+  const auto settled = detail::steady_lateral(start, v0, p);
   x[kYawRate] = settled[0];
   x[kSlip] = settled[1];
   for (int k = 0; k < 100000 && x[kSteer] != delta0; ++k) {
     const double diff = delta0 - x[kSteer];
     const double sv = std::copysign(std::min(std::abs(rate), std::abs(diff) / p.dt), diff);
     x = integrate(x, ActuatorInput{sv, 0.0}, p.dt, p.integrator, vp);
+    x[kSpeed] = v0;  // held: the history is steering only
     if (std::abs(delta0 - x[kSteer]) < 1e-12) x[kSteer] = delta0;
   }
   return {x[kYawRate], x[kSlip]};
 }
 
-/// Simulates mode `m` from steering delta0 with (r, β) and the FIFO commands replaced by their only
-/// effect on a bang-bang actuator: a steering rate of sign[k] * sv (k < delay). Records snapshots.
-void simulate_robust(const KernelParams& p, double delta0, const std::array<double, 2>& lateral,
-                     const int* signs, double mode, const std::vector<int>& record_at, Snapshot* out) {
+/// Simulates mode (steer, speed) from steering delta0 and speed v0 with (r, β) and the FIFO commands
+/// replaced by their only effect on a bang-bang actuator: a steering rate of sign[k] * sv (k < delay).
+/// Records snapshots; returns false when some step exceeds the friction limit.
+bool simulate_robust(const KernelParams& p, double delta0, double v0, const std::array<double, 2>& lateral,
+                     const int* signs, double mode, double mode_speed, const std::vector<int>& record_at,
+                     Snapshot* out) {
   const VehicleParams& vp = p.vehicle;
-  const int n = p.steps_per_transition();
+  const int n = record_at.back();
   State x;
   // Start facing π so the yaw stays far from f1tenth_gym's [0, 2π) wrap during the transition.
-  x << 0.0, 0.0, delta0, p.speed, kPi, lateral[0], lateral[1];
+  x << 0.0, 0.0, delta0, v0, kPi, lateral[0], lateral[1];
   double yaw_prev = kPi, yaw = kPi;
   std::size_t r = 0;
+  bool feasible = true;
   for (int k = 0; k < n; ++k) {
-    ActuatorInput u = actuator_input(mode, p.speed, x, vp);
+    ActuatorInput u = actuator_input(mode, mode_speed, x, vp);
     if (k < p.steer_delay_steps) u.steer_rate = signs[k] > 0 ? vp.sv_max : (signs[k] < 0 ? vp.sv_min : 0.0);
     x = integrate(x, u, p.dt, p.integrator, vp);
+    if (p.over_friction_limit(x[kSpeed], x[kSteer])) feasible = false;
     yaw += wrap_pi(x[kYaw] - yaw_prev);
     yaw_prev = x[kYaw];
     if (r < record_at.size() && record_at[r] == k + 1) {
-      out[r] = Snapshot{-x[kX], -x[kY], yaw - kPi, x[kSteer]};  // rotate the displacement by -π
+      out[r] = Snapshot{-x[kX], -x[kY], yaw - kPi, x[kSteer], x[kSpeed]};  // rotate the displacement by -π
       ++r;
     }
   }
+  return feasible;
 }
 
-/// All snapshots of one (steering bin, mode): samples over delta0 (a), history (b), FIFO signs (c).
-/// The steering bin is split into `splits` parts sharing their boundary samples; per split and
-/// recorded instant, how far apart neighbouring samples land (the sampling gap).
+/// All snapshots of one (actuator bin, mode): samples over delta0 (a), history (b), FIFO signs (c),
+/// and v0 (speed kernels: nv samples over the speed bin; else 1 at the kernel speed). The steering
+/// bin is split into `splits` parts sharing their boundary samples; per split and recorded instant,
+/// how far apart neighbouring samples land (the sampling gap). Absorbing: a stopped car braking,
+/// followed over the creep horizon with footprint checks only (no successor).
 struct ModeSamples {
-  int na = 0, nb = 0, nc = 0, nr = 0, per_split = 0, splits = 0;
-  std::vector<Snapshot> snap;  // [(a * nb + b) * nc + c][r]
-  std::vector<double> eps_pos, eps_psi, eps_steer;  // [split * nr + r]
-  const Snapshot& at(int a, int b, int c, int r) const { return snap[((a * nb + b) * nc + c) * nr + r]; }
+  int na = 0, nb = 0, nc = 0, nv = 1, nr = 0, per_split = 0, splits = 0;
+  bool absorbing = false, feasible = true;
+  std::vector<Snapshot> snap;  // [((v * na + a) * nb + b) * nc + c][r]
+  std::vector<double> eps_pos, eps_psi, eps_steer, eps_speed;  // [split * nr + r]
+  const Snapshot& at(int v, int a, int b, int c, int r) const {
+    return snap[(((static_cast<std::size_t>(v) * na + a) * nb + b) * nc + c) * nr + r];
+  }
   int first(int split) const { return split * (per_split - 1); }
   int last(int split) const { return (split + 1) * (per_split - 1); }
 };
 
-ModeSamples sample_mode(const KernelParams& p, int s, int m, const std::vector<int>& record_at) {
+ModeSamples sample_mode(const KernelParams& p, int act, int m, const std::vector<int>& transition_steps) {
   ModeSamples ms;
+  const int s = act % p.steer_bins(), vb = act / p.steer_bins();
+  ms.absorbing = p.creeps(m, vb);
+  const std::vector<int> creep_steps = ms.absorbing ? recorded_steps(p, true) : std::vector<int>{};
+  const std::vector<int>& record_at = ms.absorbing ? creep_steps : transition_steps;
+  double v_lo, v_hi;
+  p.speed_bin_bounds(vb, v_lo, v_hi);
+  ms.nv = p.speeds > 1 ? p.speed_samples : 1;
   double lo, hi;
   p.steer_bin_bounds(s, lo, hi);
   ms.splits = p.steer_splits;
@@ -116,17 +143,21 @@ ModeSamples sample_mode(const KernelParams& p, int s, int m, const std::vector<i
   ms.nc = 1;
   for (int k = 0; k < d; ++k) ms.nc *= 3;
   ms.nr = static_cast<int>(record_at.size());
-  ms.snap.resize(static_cast<std::size_t>(ms.na) * ms.nb * ms.nc * ms.nr);
-  const double mode = p.mode_steer(m);
-  for (int a = 0; a < ms.na; ++a) {
-    const double delta0 = lo + (hi - lo) * a / (ms.na - 1);
-    for (int b = 0; b < ms.nb; ++b) {
-      const auto lateral = lateral_after_history(delta0, rates[b], p);
-      for (int c = 0; c < ms.nc; ++c) {
-        int signs[4] = {0, 0, 0, 0};
-        for (int k = 0, code = c; k < d; ++k, code /= 3) signs[k] = code % 3 - 1;
-        simulate_robust(p, delta0, lateral, signs, mode, record_at,
-                        &ms.snap[static_cast<std::size_t>((a * ms.nb + b) * ms.nc + c) * ms.nr]);
+  ms.snap.resize(static_cast<std::size_t>(ms.nv) * ms.na * ms.nb * ms.nc * ms.nr);
+  const double mode = p.mode_steer(m), mode_speed = p.mode_speed(m, vb);
+  for (int v = 0; v < ms.nv; ++v) {
+    const double v0 = ms.nv > 1 ? v_lo + (v_hi - v_lo) * v / (ms.nv - 1) : p.speed;
+    for (int a = 0; a < ms.na; ++a) {
+      const double delta0 = lo + (hi - lo) * a / (ms.na - 1);
+      for (int b = 0; b < ms.nb; ++b) {
+        const auto lateral = lateral_after_history(delta0, rates[b], v0, p);
+        for (int c = 0; c < ms.nc; ++c) {
+          int signs[4] = {0, 0, 0, 0};
+          for (int k = 0, code = c; k < d; ++k, code /= 3) signs[k] = code % 3 - 1;
+          const std::size_t at = (((static_cast<std::size_t>(v) * ms.na + a) * ms.nb + b) * ms.nc + c) * ms.nr;
+          if (!simulate_robust(p, delta0, v0, lateral, signs, mode, mode_speed, record_at, &ms.snap[at]))
+            ms.feasible = false;
+        }
       }
     }
   }
@@ -135,25 +166,30 @@ ModeSamples sample_mode(const KernelParams& p, int s, int m, const std::vector<i
   ms.eps_pos.assign(static_cast<std::size_t>(ms.splits) * ms.nr, 0.0);
   ms.eps_psi.assign(ms.eps_pos.size(), 0.0);
   ms.eps_steer.assign(ms.eps_pos.size(), 0.0);
+  ms.eps_speed.assign(ms.eps_pos.size(), 0.0);
   for (int k = 0; k < ms.splits; ++k)
     for (int r = 0; r < ms.nr; ++r) {
-      double ga[3] = {0, 0, 0}, gb[3] = {0, 0, 0};
-      for (int a = ms.first(k); a <= ms.last(k); ++a)
-        for (int b = 0; b < ms.nb; ++b)
-          for (int c = 0; c < ms.nc; ++c) {
-            const Snapshot& q = ms.at(a, b, c, r);
-            auto gap = [&q](const Snapshot& o, double* g) {
-              g[0] = std::max(g[0], std::hypot(o.dx - q.dx, o.dy - q.dy));
-              g[1] = std::max(g[1], std::abs(o.dpsi - q.dpsi));
-              g[2] = std::max(g[2], std::abs(o.steer - q.steer));
-            };
-            if (a < ms.last(k)) gap(ms.at(a + 1, b, c, r), ga);
-            if (b + 1 < ms.nb) gap(ms.at(a, b + 1, c, r), gb);
-          }
+      double ga[4] = {0, 0, 0, 0}, gb[4] = {0, 0, 0, 0}, gv[4] = {0, 0, 0, 0};
+      for (int v = 0; v < ms.nv; ++v)
+        for (int a = ms.first(k); a <= ms.last(k); ++a)
+          for (int b = 0; b < ms.nb; ++b)
+            for (int c = 0; c < ms.nc; ++c) {
+              const Snapshot& q = ms.at(v, a, b, c, r);
+              auto gap = [&q](const Snapshot& o, double* g) {
+                g[0] = std::max(g[0], std::hypot(o.dx - q.dx, o.dy - q.dy));
+                g[1] = std::max(g[1], std::abs(o.dpsi - q.dpsi));
+                g[2] = std::max(g[2], std::abs(o.steer - q.steer));
+                g[3] = std::max(g[3], std::abs(o.speed - q.speed));
+              };
+              if (a < ms.last(k)) gap(ms.at(v, a + 1, b, c, r), ga);
+              if (b + 1 < ms.nb) gap(ms.at(v, a, b + 1, c, r), gb);
+              if (v + 1 < ms.nv) gap(ms.at(v + 1, a, b, c, r), gv);
+            }
       const std::size_t i = static_cast<std::size_t>(k) * ms.nr + r;
-      ms.eps_pos[i] = 0.5 * (ga[0] + gb[0]) + 1e-9;
-      ms.eps_psi[i] = 0.5 * (ga[1] + gb[1]) + 1e-12;
-      ms.eps_steer[i] = 0.5 * (ga[2] + gb[2]) + 1e-12;
+      ms.eps_pos[i] = 0.5 * (ga[0] + gb[0] + gv[0]) + 1e-9 + (ms.absorbing ? kCreepResidual : 0.0);
+      ms.eps_psi[i] = 0.5 * (ga[1] + gb[1] + gv[1]) + 1e-12;
+      ms.eps_steer[i] = 0.5 * (ga[2] + gb[2] + gv[2]) + 1e-12;
+      ms.eps_speed[i] = 0.5 * (ga[3] + gb[3] + gv[3]) + 1e-12;
     }
   return ms;
 }
@@ -162,7 +198,8 @@ ModeSamples sample_mode(const KernelParams& p, int s, int m, const std::vector<i
 /// sampled displacements (the box of rotated points is the box of the rotated hull) and the ranges.
 struct Summary {
   std::vector<std::pair<double, double>> hull;
-  double reach = 0, psi0 = 0, psi1 = 0, steer0 = 0, steer1 = 0, eps_pos = 0, eps_psi = 0, eps_steer = 0;
+  double reach = 0, psi0 = 0, psi1 = 0, steer0 = 0, steer1 = 0, speed0 = 0, speed1 = 0;
+  double eps_pos = 0, eps_psi = 0, eps_steer = 0, eps_speed = 0;
 };
 
 double cross(const std::pair<double, double>& o, const std::pair<double, double>& a, const std::pair<double, double>& b) {
@@ -193,35 +230,42 @@ std::vector<Summary> summarize(const ModeSamples& ms) {
     for (int r = 0; r < ms.nr; ++r) {
       Summary& su = out[static_cast<std::size_t>(ks) * ms.nr + r];
       std::vector<std::pair<double, double>> pts;
-      su.psi0 = su.steer0 = 1e300;
-      su.psi1 = su.steer1 = -1e300;
-      for (int a = ms.first(ks); a <= ms.last(ks); ++a)
-        for (int b = 0; b < ms.nb; ++b)
-          for (int c = 0; c < ms.nc; ++c) {
-            const Snapshot& z = ms.at(a, b, c, r);
-            pts.emplace_back(z.dx, z.dy);
-            su.reach = std::max(su.reach, std::hypot(z.dx, z.dy));
-            su.psi0 = std::min(su.psi0, z.dpsi);
-            su.psi1 = std::max(su.psi1, z.dpsi);
-            su.steer0 = std::min(su.steer0, z.steer);
-            su.steer1 = std::max(su.steer1, z.steer);
-          }
+      su.psi0 = su.steer0 = su.speed0 = 1e300;
+      su.psi1 = su.steer1 = su.speed1 = -1e300;
+      for (int v = 0; v < ms.nv; ++v)
+        for (int a = ms.first(ks); a <= ms.last(ks); ++a)
+          for (int b = 0; b < ms.nb; ++b)
+            for (int c = 0; c < ms.nc; ++c) {
+              const Snapshot& z = ms.at(v, a, b, c, r);
+              pts.emplace_back(z.dx, z.dy);
+              su.reach = std::max(su.reach, std::hypot(z.dx, z.dy));
+              su.psi0 = std::min(su.psi0, z.dpsi);
+              su.psi1 = std::max(su.psi1, z.dpsi);
+              su.steer0 = std::min(su.steer0, z.steer);
+              su.steer1 = std::max(su.steer1, z.steer);
+              su.speed0 = std::min(su.speed0, z.speed);
+              su.speed1 = std::max(su.speed1, z.speed);
+            }
       su.hull = convex_hull(std::move(pts));
       const std::size_t ei = static_cast<std::size_t>(ks) * ms.nr + r;
       su.eps_pos = ms.eps_pos[ei];
       su.eps_psi = ms.eps_psi[ei];
       su.eps_steer = ms.eps_steer[ei];
+      su.eps_speed = ms.eps_speed[ei];
     }
   return out;
 }
 
-/// Set of (di, dj, h, s) keys without sorting: a stamp per key of a local box, reset by bumping
-/// the generation. One per thread.
+/// Keys (di, dj, h, s) of one entry. Deduplicated on insertion with a stamp per key of a local box
+/// when the box is small (the footprint checks: one bin), else by sort_unique afterwards (the
+/// endpoints over every actuator bin of a speed kernel: a box would take hundreds of MB). One per thread.
 class KeySet {
  public:
-  KeySet(int radius, int headings, int steer_bins)
-      : r_(radius), side_(2 * radius + 1), nh_(headings), ns_(steer_bins),
-        stamp_(static_cast<std::size_t>(side_) * side_ * headings * steer_bins, 0) {}
+  KeySet(int radius, int headings, int bins)
+      : r_(radius), side_(2 * radius + 1), nh_(headings), ns_(bins) {
+    const double box = static_cast<double>(side_) * side_ * headings * bins;
+    if (box <= kMaxStamps) stamp_.assign(static_cast<std::size_t>(box), 0);
+  }
   void clear() {
     if (++gen_ == 0) {  // wrapped: really clear once every 2^32 uses
       std::fill(stamp_.begin(), stamp_.end(), 0);
@@ -232,18 +276,19 @@ class KeySet {
   void add(int di, int dj, int h, int s) {
     if (di < -r_ || di > r_ || dj < -r_ || dj > r_)
       throw std::logic_error("supsafe: successor outside the table's local box");
-    const std::size_t i = ((static_cast<std::size_t>(di + r_) * side_ + (dj + r_)) * nh_ + h) * ns_ + s;
-    if (stamp_[i] == gen_) return;
-    stamp_[i] = gen_;
-    keys_.push_back(key(di, dj, h, s));
+    if (!stamp_.empty()) {
+      const std::size_t i = ((static_cast<std::size_t>(di + r_) * side_ + (dj + r_)) * nh_ + h) * ns_ + s;
+      if (stamp_[i] == gen_) return;
+      stamp_[i] = gen_;
+    }
+    keys_.push_back((static_cast<std::uint64_t>(di + 32768) << 48) |
+                    (static_cast<std::uint64_t>(dj + 32768) << 32) | (static_cast<std::uint64_t>(h) << 16) |
+                    static_cast<std::uint64_t>(s));
   }
   std::vector<std::uint64_t>& keys() { return keys_; }
 
  private:
-  static std::uint64_t key(int di, int dj, int h, int s) {
-    return (static_cast<std::uint64_t>(di + 32768) << 48) | (static_cast<std::uint64_t>(dj + 32768) << 32) |
-           (static_cast<std::uint64_t>(h) << 16) | static_cast<std::uint64_t>(s);
-  }
+  static constexpr double kMaxStamps = 1 << 24;  // 64 MB of stamps per thread at most
   int r_, side_, nh_, ns_;
   std::uint32_t gen_ = 0;
   std::vector<std::uint32_t> stamp_;
@@ -288,14 +333,19 @@ EntryItems robust_items(const KernelParams& p, int h, int kh, int ks, const Mode
   end_set.clear();
   check_set.clear();
   for (int r = 0; r < ms.nr; ++r) {
-    const bool endpoint = r == ms.nr - 1;
+    const bool endpoint = r == ms.nr - 1 && !ms.absorbing;
     const Summary& su = sums[static_cast<std::size_t>(ks) * ms.nr + r];
-    int s_lo = 0, s_hi = 0;
+    int s_lo = 0, s_hi = 0, v_lo = 0, v_hi = 0;
     if (endpoint) {
       const double lo = std::clamp(su.steer0 - su.eps_steer, p.vehicle.s_min, p.vehicle.s_max);
       const double hi = std::clamp(su.steer1 + su.eps_steer, p.vehicle.s_min, p.vehicle.s_max);
       s_lo = p.steer_bin(lo);
       s_hi = p.steer_bin(hi);
+      if (p.speeds > 1) {
+        // Speeds stay in [0, top level]: the controller never overshoots its command.
+        v_lo = p.speed_bin(std::clamp(su.speed0 - su.eps_speed, 0.0, p.speed));
+        v_hi = p.speed_bin(std::clamp(su.speed1 + su.eps_speed, 0.0, p.speed));
+      }
     }
     for (int k = 0; k < nps; ++k) {
       const double psi0 = h * bw - 0.5 * bw + kh * split + (k + 0.5) * sub;
@@ -324,7 +374,8 @@ EntryItems robust_items(const KernelParams& p, int h, int kh, int ks, const Mode
           for (int hh = h_lo; hh <= h_hi; ++hh) {
             const int hb = wrap_bin(hh, nbins);
             if (endpoint) {
-              for (int ss = s_lo; ss <= s_hi; ++ss) end_set.add(di, dj, hb, ss);
+              for (int vv = v_lo; vv <= v_hi; ++vv)
+                for (int ss = s_lo; ss <= s_hi; ++ss) end_set.add(di, dj, hb, p.actuator_bin(ss, vv));
             } else {
               check_set.add(di, dj, hb, 0);
             }
@@ -401,11 +452,11 @@ int resolve_threads(int threads) {
 
 }  // namespace
 
-std::array<double, 2> steady_lateral(double steer, const KernelParams& p) noexcept {
+std::array<double, 2> steady_lateral(double steer, double speed, const KernelParams& p) noexcept {
   const VehicleParams& vp = p.vehicle;
-  if (p.speed < kKinematicSpeed) return {p.speed / (vp.lf + vp.lr) * std::tan(steer), 0.0};
+  if (speed < kKinematicSpeed) return {speed / (vp.lf + vp.lr) * std::tan(steer), 0.0};
   State x = State::Zero();
-  x[kSpeed] = p.speed;
+  x[kSpeed] = speed;
   x[kSteer] = steer;
   const State f0 = dynamics(x, 0.0, 0.0, vp);
   x[kYawRate] = 1.0;
@@ -424,8 +475,10 @@ std::array<double, 2> steady_lateral(double steer, const KernelParams& p) noexce
 SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
   p.validate();
   const std::vector<int> record_at = recorded_steps(p);
-  const int nh = p.headings, ns = p.steer_bins(), nu = p.sub_cells(), nm = p.modes;
+  const int nh = p.headings, ns = p.actuator_bins(), nu = p.sub_cells(), nm = p.mode_count();
   std::vector<EntryItems> items(static_cast<std::size_t>(nh) * ns * nu * nm);
+  // Per (actuator bin, mode): whether the mode keeps within the friction limit from that bin.
+  std::vector<std::uint8_t> usable(static_cast<std::size_t>(ns) * nm, 1);
   const int nt = std::max(1, std::min(resolve_threads(threads), nh));
 
   if (p.profile == KernelProfile::Robust) {
@@ -446,15 +499,19 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
       for (int h = t; h < nh; h += nt)
         for (int s = 0; s < ns; ++s)
           for (int u = 0; u < nu; ++u)
-            for (int m = 0; m < nm; ++m)
+            for (int m = 0; m < nm; ++m) {
+              // A mode beyond the friction limit is never used from this bin: no items needed.
+              if (!samples[s * nm + m].feasible) continue;
               items[((static_cast<std::size_t>(h) * ns + s) * nu + u) * nm + m] =
                   robust_items(p, h, u / p.steer_splits, u % p.steer_splits, samples[s * nm + m],
                                sums[s * nm + m], end_set, check_set);
+            }
     };
     std::vector<std::thread> pool;
     for (int t = 1; t < nt; ++t) pool.emplace_back(sample_work, t);
     sample_work(0);
     for (auto& th : pool) th.join();
+    for (std::size_t e = 0; e < samples.size(); ++e) usable[e] = samples[e].feasible ? 1 : 0;
     for (const auto& su : sums)
       for (const auto& x : su) {
         reach = std::max(reach, x.reach);
@@ -471,10 +528,11 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
 
   SuccessorTable t;
   t.headings_ = nh;
-  t.steer_bins_ = ns;
+  t.bins_ = ns;
   t.sub_cells_ = nu;
   t.modes_ = nm;
   t.check_headings_ = p.check_headings();
+  t.usable_ = std::move(usable);
   t.endpoint_start_.assign(1, 0);
   t.check_start_.assign(1, 0);
   for (const auto& it : items) {
@@ -500,8 +558,8 @@ void SuccessorTable::finish() {
 }
 
 bool SuccessorTable::operator==(const SuccessorTable& o) const noexcept {
-  return headings_ == o.headings_ && steer_bins_ == o.steer_bins_ && sub_cells_ == o.sub_cells_ &&
-         modes_ == o.modes_ && check_headings_ == o.check_headings_ &&
+  return headings_ == o.headings_ && bins_ == o.bins_ && sub_cells_ == o.sub_cells_ &&
+         modes_ == o.modes_ && check_headings_ == o.check_headings_ && usable_ == o.usable_ &&
          endpoint_start_ == o.endpoint_start_ && endpoints_ == o.endpoints_ && check_start_ == o.check_start_ &&
          checks_ == o.checks_;
 }

@@ -68,26 +68,33 @@ Supervisor::Supervisor(std::shared_ptr<const ViabilityKernel> kernel, Centerline
   if (!kernel_) throw std::invalid_argument("supsafe: Supervisor needs a kernel");
   params_.validate();
   speed_ = kernel_->params().speed;
+  speed_modes_ = kernel_->params().speeds > 1;
+  friction_ = kernel_->params().profile == KernelProfile::Robust;
   rollout_steps_ = steps_of(params_.horizon, params_.dt);
   mode_steps_ = steps_of(params_.mode_horizon, params_.dt);
+  creep_steps_ = std::min(kernel_->params().creep_steps(), kMaxRolloutSteps);
   n_checks_ = static_cast<int>(params_.kernel_check_times.size());
   for (int k = 0; k < n_checks_; ++k)
     check_steps_[k] = std::max(1, steps_of(params_.kernel_check_times[k], params_.dt));
   std::sort(check_steps_.begin(), check_steps_.begin() + n_checks_);
 }
 
-bool Supervisor::rollout_safe(const State& state, double steer, double pending_steer, int steps,
+bool Supervisor::rollout_safe(const State& state, double steer, double speed, double pending_steer, int steps,
                               const int* checks, int n_checks) const noexcept {
-  if (!state.allFinite() || !std::isfinite(steer) || !std::isfinite(pending_steer)) return false;
+  if (!state.allFinite() || !std::isfinite(steer) || !std::isfinite(speed) || !std::isfinite(pending_steer))
+    return false;
+  const KernelParams& kp = kernel_->params();
   Vehicle car = model_;  // fixed-size copy: no allocation
   car.reset(state, pending_steer);
   int next_check = 0;
   for (int step = 1; step <= steps; ++step) {
-    car.step(steer, speed_);
+    car.step(steer, speed);
     const State& s = car.state();
     if (params_.check_drivable_each_step && !kernel_->drivable(s[kX], s[kY], s[kYaw])) return false;
+    // The tyre model is linear: beyond the friction limit the real car slides where the model does not.
+    if (friction_ && kp.over_friction_limit(s[kSpeed], s[kSteer])) return false;
     while (next_check < n_checks && checks[next_check] == step) {
-      if (!kernel_->is_safe(s[kX], s[kY], s[kYaw], s[kSteer])) return false;
+      if (!kernel_->is_safe(s[kX], s[kY], s[kYaw], s[kSteer], s[kSpeed])) return false;
       ++next_check;
     }
   }
@@ -95,11 +102,16 @@ bool Supervisor::rollout_safe(const State& state, double steer, double pending_s
 }
 
 bool Supervisor::is_action_safe(const State& state, const Action& action, double pending_steer) const noexcept {
-  return rollout_safe(state, action.steer, pending_steer, rollout_steps_, check_steps_.data(), n_checks_);
+  const double speed = speed_modes_ ? action.speed : speed_;
+  return rollout_safe(state, action.steer, speed, pending_steer, rollout_steps_, check_steps_.data(), n_checks_);
+}
+
+bool Supervisor::is_mode_safe(const State& state, double steer, double speed, double pending_steer) const noexcept {
+  return rollout_safe(state, steer, speed, pending_steer, mode_steps_, &mode_steps_, 1);
 }
 
 bool Supervisor::is_mode_safe(const State& state, double steer, double pending_steer) const noexcept {
-  return rollout_safe(state, steer, pending_steer, mode_steps_, &mode_steps_, 1);
+  return is_mode_safe(state, steer, speed_, pending_steer);
 }
 
 double Supervisor::braking_steer(const State& state, double hold_steer) const noexcept {
@@ -116,21 +128,21 @@ double Supervisor::braking_steer(const State& state, double hold_steer) const no
     return true;
   };
   if (clear(hold_steer)) return hold_steer;
-  const int n_modes = kernel_->params().modes;
+  const int n_modes = kernel_->params().modes;  // steering levels
   std::uint64_t tried = 0;
   for (int k = 0; k < n_modes; ++k) {
     int best = -1;
     double best_gap = 0.0;
     for (int m = 0; m < n_modes; ++m) {
       if (tried & (std::uint64_t{1} << m)) continue;
-      const double gap = std::abs(kernel_->mode_steer(m) - hold_steer);
+      const double gap = std::abs(kernel_->params().steer_level(m) - hold_steer);
       if (best < 0 || gap < best_gap) {
         best = m;
         best_gap = gap;
       }
     }
     tried |= std::uint64_t{1} << best;
-    if (clear(kernel_->mode_steer(best))) return kernel_->mode_steer(best);
+    if (clear(kernel_->params().steer_level(best))) return kernel_->params().steer_level(best);
   }
   return hold_steer;
 }
@@ -142,13 +154,15 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
   const double max_command = params_.pure_pursuit.max_steer;
   const double hold_steer =
       std::isfinite(pending_steer_) ? std::clamp(pending_steer_, -max_command, max_command) : 0.0;
-  auto apply = [&](double steer, SupervisorStatus status, Fallback fallback, int mode, double certified) {
-    d.applied = {steer, speed_};
+  auto apply = [&](double steer, double speed, SupervisorStatus status, Fallback fallback, int mode,
+                   double certified) {
+    d.applied = {steer, speed};
     d.status = status;
     d.fallback = fallback;
     d.mode = mode;
     pending_steer_ = steer;
     committed_steer_ = steer;
+    committed_speed_ = speed;
     committed_remaining_ = certified - params_.period;
     return d;
   };
@@ -165,25 +179,39 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
   if (!state.allFinite() || !std::isfinite(agent.steer) || !std::isfinite(agent.speed))
     return stop(SupervisorStatus::InvalidInput);
 
-  // The check certifies steering within ±max_steer at the kernel's speed only: an action outside
-  // that is checked as clamped to it, and what is applied is then not the agent's action.
+  // The check certifies steering within ±max_steer, and the kernel's speed (constant-speed kernels)
+  // or speeds in [0, top speed] (speed kernels): an action outside that is checked as clamped to
+  // it, and what is applied is then not the agent's action.
   const double max_steer = params_.pure_pursuit.max_steer;
   const double agent_steer = std::clamp(agent.steer, -max_steer, max_steer);
-  const bool unchanged = agent_steer == agent.steer && std::abs(agent.speed - speed_) <= 1e-9 * std::max(1.0, speed_);
-  if (is_action_safe(state, {agent_steer, speed_}, pending_steer_)) {
-    if (unchanged) return apply(agent_steer, SupervisorStatus::Safe, Fallback::None, -1, params_.horizon);
-    return apply(agent_steer, SupervisorStatus::Intervened, Fallback::Clamped, -1, params_.horizon);
+  const double agent_speed = speed_modes_ ? std::clamp(agent.speed, 0.0, speed_) : speed_;
+  const bool unchanged = agent_steer == agent.steer &&
+                         std::abs(agent.speed - agent_speed) <= 1e-9 * std::max(1.0, speed_);
+  if (is_action_safe(state, {agent_steer, agent_speed}, pending_steer_)) {
+    if (unchanged) return apply(agent_steer, agent_speed, SupervisorStatus::Safe, Fallback::None, -1, params_.horizon);
+    return apply(agent_steer, agent_speed, SupervisorStatus::Intervened, Fallback::Clamped, -1, params_.horizon);
   }
 
+  // Pure pursuit at the highest speed level that passes (constant-speed kernels: the one speed).
   const double pp = pure_pursuit_.steer(state[kX], state[kY], state[kYaw]);
-  if (is_action_safe(state, {pp, speed_}, pending_steer_))
-    return apply(pp, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
+  const KernelParams& kp = kernel_->params();
+  for (int level = kp.speeds; level >= 1; --level) {
+    const double v = kp.speed_level(level);
+    if (is_action_safe(state, {pp, v}, pending_steer_))
+      return apply(pp, v, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
+  }
 
-  // Modes in order of distance to the agent's steering, each given the kernel's own transition.
+  // Modes in order of distance to the agent's action, each given the kernel's own transition.
   // Those the kernel vouches for at this state (safe_modes) go first: one of them normally passes
   // at once, which keeps the worst case of an intervention short. The rest are still tried.
-  const int n_modes = kernel_->params().modes;
-  const std::uint64_t vouched = kernel_->safe_modes(state[kX], state[kY], state[kYaw], state[kSteer]);
+  const int n_modes = kernel_->modes();
+  const std::uint64_t vouched =
+      kernel_->safe_modes(state[kX], state[kY], state[kYaw], state[kSteer], state[kSpeed]);
+  const double steer_scale = max_steer > 0.0 ? 1.0 / max_steer : 1.0;
+  // Speed modes command relative to the state's speed bin; above the top speed, the top bin's.
+  int vbin = kp.speed_bin(state[kSpeed]);
+  if (vbin < 0) vbin = kp.speed_bins() - 1;
+  const double speed_scale = speed_ > 0.0 ? 1.0 / speed_ : 1.0;
   std::uint64_t tried = 0;
   for (int pass = 0; pass < 2; ++pass) {
     for (;;) {
@@ -192,7 +220,8 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
       for (int m = 0; m < n_modes; ++m) {
         const std::uint64_t bit = std::uint64_t{1} << m;
         if ((tried & bit) || (pass == 0 && !(vouched & bit))) continue;
-        const double gap = std::abs(kernel_->mode_steer(m) - agent_steer);
+        const double gap = std::abs(kernel_->mode_steer(m) - agent_steer) * steer_scale +
+                           std::abs(kernel_->mode_speed(m, vbin) - agent_speed) * speed_scale;
         if (best < 0 || gap < best_gap) {
           best = m;
           best_gap = gap;
@@ -200,9 +229,13 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
       }
       if (best < 0) break;
       tried |= std::uint64_t{1} << best;
-      const double steer = kernel_->mode_steer(best);
-      if (is_mode_safe(state, steer, pending_steer_))
-        return apply(steer, SupervisorStatus::Intervened, Fallback::NearestMode, best, params_.mode_horizon);
+      const double steer = kernel_->mode_steer(best), speed = kernel_->mode_speed(best, vbin);
+      // Braking from the stopped bin: certified when its creep keeps the footprint clear.
+      const bool passes = kp.creeps(best, vbin)
+                              ? rollout_safe(state, steer, speed, pending_steer_, creep_steps_, nullptr, 0)
+                              : is_mode_safe(state, steer, speed, pending_steer_);
+      if (passes)
+        return apply(steer, speed, SupervisorStatus::Intervened, Fallback::NearestMode, best, params_.mode_horizon);
     }
   }
 
@@ -210,8 +243,8 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
   // from the actual state over what is left of it (its end was certified to be in the kernel).
   if (committed_remaining_ >= params_.period - 1e-9) {
     const int steps = steps_of(committed_remaining_, params_.dt);
-    if (rollout_safe(state, committed_steer_, pending_steer_, steps, &steps, 1))
-      return apply(committed_steer_, SupervisorStatus::Intervened, Fallback::Continue, -1,
+    if (rollout_safe(state, committed_steer_, committed_speed_, pending_steer_, steps, &steps, 1))
+      return apply(committed_steer_, committed_speed_, SupervisorStatus::Intervened, Fallback::Continue, -1,
                    committed_remaining_);
   }
 

@@ -10,7 +10,6 @@
 namespace supsafe {
 namespace {
 
-constexpr double kGravity = 9.81;  // f1tenth_gym's value, not 9.80665: parity matters more
 constexpr double kSteerDeadband = 1e-4;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kTwoPi = 6.283185307179586476925286766559;

@@ -416,9 +416,23 @@ class KernelParams:
         ...
     def heading_bin(self, heading: typing.SupportsFloat | typing.SupportsIndex) -> int:
         ...
+    def max_steer_at(self, speed: typing.SupportsFloat | typing.SupportsIndex) -> float:
+        """
+        largest steering within the friction limit at this speed [rad]
+        """
+    def mode_speed(self, m: typing.SupportsInt | typing.SupportsIndex) -> float:
+        ...
     def mode_steer(self, m: typing.SupportsInt | typing.SupportsIndex) -> float:
         ...
+    def speed_bin(self, speed: typing.SupportsFloat | typing.SupportsIndex) -> int:
+        ...
+    def speed_bin_bounds(self, b: typing.SupportsInt | typing.SupportsIndex) -> tuple[float, float]:
+        ...
+    def speed_level(self, k: typing.SupportsInt | typing.SupportsIndex) -> float:
+        ...
     def steer_bin(self, steer: typing.SupportsFloat | typing.SupportsIndex) -> int:
+        ...
+    def steer_level(self, a: typing.SupportsInt | typing.SupportsIndex) -> float:
         ...
     def to_dict(self) -> dict:
         """
@@ -428,6 +442,9 @@ class KernelParams:
         """
         Raise ValueError naming the first bad field.
         """
+    @property
+    def actuator_bins(self) -> int:
+        ...
     @property
     def cell_size(self) -> float:
         ...
@@ -518,9 +535,14 @@ class KernelParams:
     def max_steer(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
+    def mode_count(self) -> int:
+        """
+        number of modes (steering or (steering, speed))
+        """
+    @property
     def modes(self) -> int:
         """
-        steering modes over [-max_steer, max_steer]
+        steering levels over [-max_steer, max_steer]
         """
     @modes.setter
     def modes(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
@@ -534,10 +556,29 @@ class KernelParams:
     @property
     def speed(self) -> float:
         """
-        constant speed of every transition [m/s]
+        constant speed (speeds == 1) or top speed level (speeds >= 2) [m/s]
         """
     @speed.setter
     def speed(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def speed_bins(self) -> int:
+        ...
+    @property
+    def speed_samples(self) -> int:
+        """
+        samples across a speed bin (speed modes)
+        """
+    @speed_samples.setter
+    def speed_samples(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def speeds(self) -> int:
+        """
+        speed levels: 1 = constant speed; >= 2 = (steering, speed) modes + stop
+        """
+    @speeds.setter
+    def speeds(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
         ...
     @property
     def steer_bins(self) -> int:
@@ -568,6 +609,14 @@ class KernelParams:
         ...
     @property
     def steps_per_transition(self) -> int:
+        ...
+    @property
+    def stop_speed(self) -> float:
+        """
+        speeds >= 2: top of the stopped speed bin [m/s]
+        """
+    @stop_speed.setter
+    def stop_speed(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def transition_time(self) -> float:
@@ -621,9 +670,9 @@ class ViabilityKernel:
         """
         world-frame centre of heading bin h [rad]
         """
-    def is_safe(self, x: typing.SupportsFloat | typing.SupportsIndex, y: typing.SupportsFloat | typing.SupportsIndex, yaw: typing.SupportsFloat | typing.SupportsIndex, steer: typing.SupportsFloat | typing.SupportsIndex | None = None) -> bool:
+    def is_safe(self, x: typing.SupportsFloat | typing.SupportsIndex, y: typing.SupportsFloat | typing.SupportsIndex, yaw: typing.SupportsFloat | typing.SupportsIndex, steer: typing.SupportsFloat | typing.SupportsIndex | None = None, speed: typing.SupportsFloat | typing.SupportsIndex | None = None) -> bool:
         """
-        World pose (+ steering angle). Without steer: safe for every steering bin.
+        World pose (+ steering angle, + speed: default the top speed). Without steer: safe for every steering bin at the top speed bin.
         """
     def is_safe_cell(self, i: typing.SupportsInt | typing.SupportsIndex, j: typing.SupportsInt | typing.SupportsIndex, h: typing.SupportsInt | typing.SupportsIndex, s: typing.SupportsInt | typing.SupportsIndex | None = None) -> bool:
         ...
@@ -631,17 +680,19 @@ class ViabilityKernel:
         """
         Vectorised is_safe over an (N, 3) or (N, 4) array.
         """
-    def locate(self, x: typing.SupportsFloat | typing.SupportsIndex, y: typing.SupportsFloat | typing.SupportsIndex, yaw: typing.SupportsFloat | typing.SupportsIndex, steer: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> tuple | None:
+    def locate(self, x: typing.SupportsFloat | typing.SupportsIndex, y: typing.SupportsFloat | typing.SupportsIndex, yaw: typing.SupportsFloat | typing.SupportsIndex, steer: typing.SupportsFloat | typing.SupportsIndex = 0.0, speed: typing.SupportsFloat | typing.SupportsIndex | None = None) -> tuple | None:
         """
-        (i, j, h, s) or None
+        (i, j, h, a) or None; a is the actuator bin (speed_bin * steer_bins + steer_bin)
         """
+    def mode_speed(self, m: typing.SupportsInt | typing.SupportsIndex) -> float:
+        ...
     def mode_steer(self, m: typing.SupportsInt | typing.SupportsIndex) -> float:
         ...
-    def safe_array(self, steer_bin: typing.SupportsInt | typing.SupportsIndex | None = None, crop: bool = False) -> numpy.typing.NDArray[numpy.bool]:
+    def safe_array(self, steer_bin: typing.SupportsInt | typing.SupportsIndex | None = None, crop: bool = False, speed_bin: typing.SupportsInt | typing.SupportsIndex | None = None) -> numpy.typing.NDArray[numpy.bool]:
         """
-        bool [nx, ny, headings] copy: one steering bin, or (None) safe for every bin; crop to the bbox.
+        bool [nx, ny, headings] copy: one steering bin, or (None) safe for every steering bin, of one speed bin (None: the top one); crop to the bbox.
         """
-    def safe_modes(self, x: typing.SupportsFloat | typing.SupportsIndex, y: typing.SupportsFloat | typing.SupportsIndex, yaw: typing.SupportsFloat | typing.SupportsIndex, steer: typing.SupportsFloat | typing.SupportsIndex | None = None) -> int:
+    def safe_modes(self, x: typing.SupportsFloat | typing.SupportsIndex, y: typing.SupportsFloat | typing.SupportsIndex, yaw: typing.SupportsFloat | typing.SupportsIndex, steer: typing.SupportsFloat | typing.SupportsIndex | None = None, speed: typing.SupportsFloat | typing.SupportsIndex | None = None) -> int:
         """
         Bit m set when mode m keeps the state in the kernel.
         """
@@ -649,11 +700,18 @@ class ViabilityKernel:
         ...
     def save(self, path: str) -> None:
         ...
+    def speed_bin(self, speed: typing.SupportsFloat | typing.SupportsIndex) -> int:
+        ...
     def steer_bin(self, steer: typing.SupportsFloat | typing.SupportsIndex) -> int:
         ...
     def successor_table(self) -> dict:
         """
-        Entry e = ((h * steer_bins + s) * sub_cells + u) * modes + m: endpoints[endpoint_start[e]:endpoint_start[e+1]] as (di, dj, h', s') must be in the kernel, checks[...] as (di, dj, f) in the footprint set at fine heading bin f (check_headings bins).
+        Entry e = ((h * steer_bins + s) * sub_cells + u) * modes + m (steer_bins here: actuator bins): endpoints[endpoint_start[e]:endpoint_start[e+1]] as (di, dj, h', s') must be in the kernel, checks[...] as (di, dj, f) in the footprint set at fine heading bin f (check_headings bins); usable[s * modes + m] = 0: mode m is never used from actuator bin s (the friction limit).
+        """
+    @property
+    def actuator_bins(self) -> int:
+        """
+        steer_bins * speed_bins: bins per heading
         """
     @property
     def bbox(self) -> tuple[int, int, int, int]:
@@ -690,8 +748,11 @@ class ViabilityKernel:
     @property
     def safe(self) -> numpy.typing.NDArray[numpy.bool]:
         """
-        bool [nx, ny, headings] copy, [0, 0, :] at the map origin: safe for every steering bin
+        bool [nx, ny, headings] copy, [0, 0, :] at the map origin: safe for every steering bin (top speed bin)
         """
+    @property
+    def speed_bins(self) -> int:
+        ...
     @property
     def stats(self) -> dict:
         ...
@@ -960,18 +1021,19 @@ class Supervisor:
     """
     Safety supervisor over a viability kernel with pure pursuit on ``centerline`` as first fallback.
     ``supervise`` never raises: a non-finite state or action gives INVALID_INPUT and a stop; an action
-    outside what the check certifies (steering beyond ±max_steer, a speed other than the kernel's) is
-    checked as clamped and reported INTERVENED with fallback CLAMPED.
+    outside what the check certifies (steering beyond ±max_steer; a speed other than the kernel's for a
+    constant-speed kernel, outside [0, top speed] for a speed kernel) is checked as clamped and reported
+    INTERVENED with fallback CLAMPED.
     """
     def __init__(self, kernel: ViabilityKernel, centerline: Centerline, params: typing.Any = None) -> None:
         ...
-    def is_action_safe(self, state: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], steer: typing.SupportsFloat | typing.SupportsIndex, pending_steer: typing.SupportsFloat | typing.SupportsIndex) -> bool:
+    def is_action_safe(self, state: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], steer: typing.SupportsFloat | typing.SupportsIndex, pending_steer: typing.SupportsFloat | typing.SupportsIndex, speed: typing.SupportsFloat | typing.SupportsIndex | None = None) -> bool:
         """
-        The agent check alone, with `pending_steer` in the actuator FIFO.
+        The agent check alone, with `pending_steer` in the actuator FIFO (speed: default the kernel's top).
         """
-    def is_mode_safe(self, state: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], steer: typing.SupportsFloat | typing.SupportsIndex, pending_steer: typing.SupportsFloat | typing.SupportsIndex) -> bool:
+    def is_mode_safe(self, state: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], steer: typing.SupportsFloat | typing.SupportsIndex, pending_steer: typing.SupportsFloat | typing.SupportsIndex, speed: typing.SupportsFloat | typing.SupportsIndex | None = None) -> bool:
         """
-        The mode check alone: `steer` held for the kernel's transition.
+        The mode check alone: (steer, speed) held for the kernel's transition.
         """
     def reset(self, pending_steer: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
         """
@@ -993,7 +1055,12 @@ class Supervisor:
     @property
     def speed(self) -> float:
         """
-        the speed the check certifies (the kernel's) [m/s]
+        the kernel's speed: the one certified (constant speed) or the top one [m/s]
+        """
+    @property
+    def speed_modes(self) -> bool:
+        """
+        True when the kernel has speed modes: the agent's speed is checked as given
         """
 class CollisionRule(enum.Enum):
     """

@@ -61,6 +61,7 @@
 ///
 /// Lookups are noexcept, allocation-free and O(1) (safe_modes is O(modes × items per entry)).
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -77,8 +78,9 @@ namespace detail {
 struct KernelStorage;
 }  // namespace detail
 
-/// A discrete kernel state: cell (i, j) of the full kernel grid, heading bin h, steering bin s;
-/// u is the sub-cell of the continuous state inside its bins (KernelParams::sub_cell).
+/// A discrete kernel state: cell (i, j) of the full kernel grid, heading bin h, actuator bin s
+/// (the steering bin, and with speed modes the speed bin: KernelParams::actuator_bin); u is the
+/// sub-cell of the continuous state inside its bins (KernelParams::sub_cell).
 struct KernelCell {
   int i = 0, j = 0, h = 0, s = 0, u = 0;
 };
@@ -88,8 +90,8 @@ struct KernelStats {
   /// Sweeps to the fixed point (the last one removes nothing). Sweeps update in place, so with
   /// several threads the count can vary by one between builds; the kernel itself never does.
   int iterations = 0;
-  std::uint64_t states = 0;            ///< nx · ny · headings · steer bins
-  std::uint64_t drivable_states = 0;   ///< |K⁰| counted over steering bins too
+  std::uint64_t states = 0;            ///< nx · ny · headings · actuator bins
+  std::uint64_t drivable_states = 0;   ///< |K⁰| counted over actuator bins too
   std::uint64_t free_states = 0;       ///< states whose cell centre is on a free map cell (common denominator)
   std::uint64_t safe_states = 0;       ///< |K|
   double table_seconds = 0.0;          ///< successor table generation
@@ -127,39 +129,51 @@ class ViabilityKernel {
   void save(const std::string& path) const;
 
   // ---- lookups (noexcept, allocation-free, O(1)) ----------------------------------------------
-  /// World pose (+ actual steering angle) -> kernel state; false off the grid, outside the steering
-  /// range (robust) or for non-finite input. The paper profile ignores `steer`.
+  /// World pose + actual steering angle and speed -> kernel state; false off the grid, outside the
+  /// steering range (robust), outside the speed bins (speed modes) or for non-finite input. The
+  /// paper profile ignores `steer`; a constant-speed kernel ignores `speed` (the guarantee assumes
+  /// the kernel speed). Without `speed`: the kernel's top speed.
+  bool locate(double x, double y, double yaw, double steer, double speed, KernelCell& out) const noexcept;
   bool locate(double x, double y, double yaw, double steer, KernelCell& out) const noexcept;
   /// Is the state covering this car state in the kernel (see the guarantee above)?
+  bool is_safe(double x, double y, double yaw, double steer, double speed) const noexcept;
   bool is_safe(double x, double y, double yaw, double steer) const noexcept;
-  /// Without the steering: true only when the pose is safe for *every* steering bin (robust), so
-  /// the answer holds whatever the steering; the paper profile has one bin.
+  /// Without the steering: true only when the pose is safe for *every* steering bin (robust) at the
+  /// top speed bin, so the answer holds whatever the steering; the paper profile has one bin.
   bool is_safe(double x, double y, double yaw) const noexcept;
   bool is_safe_cell(int i, int j, int h, int s) const noexcept;
-  /// True when (i, j, h) is safe for every steering bin.
+  /// True when (i, j, h) is safe for every steering bin of the top speed bin.
   bool is_safe_cell(int i, int j, int h) const noexcept;
   /// Bit m set when mode m's endpoint successors of the covering state's sub-cell are all in the
   /// kernel and its footprint checks all drivable: modes the guarantee allows. 0 when not covered.
-  std::uint32_t safe_modes(double x, double y, double yaw, double steer) const noexcept;
-  /// Modes safe for every steering bin and steering split of the pose (robust) — usable whatever
-  /// the steering (often none: different steering may need different modes).
-  std::uint32_t safe_modes(double x, double y, double yaw) const noexcept;
-  std::uint32_t safe_modes_cell(const KernelCell& cell) const noexcept;
+  std::uint64_t safe_modes(double x, double y, double yaw, double steer, double speed) const noexcept;
+  std::uint64_t safe_modes(double x, double y, double yaw, double steer) const noexcept;
+  /// Modes safe for every steering bin and steering split of the pose at the top speed bin
+  /// (robust) — usable whatever the steering (often none: different steering may need different modes).
+  std::uint64_t safe_modes(double x, double y, double yaw) const noexcept;
+  std::uint64_t safe_modes_cell(const KernelCell& cell) const noexcept;
   /// K⁰ membership of the pose: robust — the rectangle + margin is collision-free for every pose in
   /// its cell and heading bin; paper — the cell centre is at least `margin` from the walls.
   bool drivable(double x, double y, double yaw) const noexcept;
   bool drivable_cell(int i, int j, int h) const noexcept;
 
+  /// Mode m's steering command, and its speed command from speed bin b (constant speed: the kernel's).
   double mode_steer(int m) const noexcept { return params_.mode_steer(m); }
+  double mode_speed(int m, int b) const noexcept { return params_.mode_speed(m, b); }
   int steer_bin(double steer) const noexcept { return params_.steer_bin(steer); }
+  int speed_bin(double speed) const noexcept { return params_.speed_bin(speed); }
 
   // ---- accessors -------------------------------------------------------------------------------
   const KernelParams& params() const noexcept { return params_; }
   int nx() const noexcept { return layout_.nx; }
   int ny() const noexcept { return layout_.ny; }
   int headings() const noexcept { return params_.headings; }
-  int steer_bins() const noexcept { return steer_bins_; }
-  int modes() const noexcept { return params_.modes; }
+  int steer_bins() const noexcept { return params_.steer_bins(); }
+  int speed_bins() const noexcept { return params_.speed_bins(); }
+  /// Bins per heading (steering × speed): the kernel's classes are headings × actuator_bins.
+  int actuator_bins() const noexcept { return bins_; }
+  /// Number of modes (steering levels, or (steering, speed) pairs with speed modes).
+  int modes() const noexcept { return params_.mode_count(); }
   double cell_size() const noexcept { return params_.cell_size(); }
   /// The map origin (the kernel grid's frame).
   const GridOrigin& origin() const noexcept { return origin_; }
@@ -185,12 +199,14 @@ class ViabilityKernel {
 
   bool bit(const std::vector<std::uint64_t>& bits, int c, int i, int j) const noexcept;
   bool locate_pose(double x, double y, double yaw, int& i, int& j, int& h) const noexcept;
+  /// Sets what follows from params_ (build and load).
+  void cache_modes() noexcept { bins_ = params_.actuator_bins(); }
 
   KernelParams params_{};
-  int steer_bins_ = 1;
+  int bins_ = 1;
   detail::KernelLayout layout_{};
   detail::SuccessorTable table_{};
-  std::vector<std::uint64_t> safe_;      // classes = headings · steer bins
+  std::vector<std::uint64_t> safe_;      // classes = headings · actuator bins
   std::vector<std::uint64_t> drivable_;  // classes = headings
   std::vector<std::uint64_t> footprint_; // classes = check headings
   GridOrigin origin_{};

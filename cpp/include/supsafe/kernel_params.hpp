@@ -32,9 +32,24 @@ struct KernelParams {
   /// with 41 the kernel loses up to one 0.153 rad bin of turning per transition and empties on tight
   /// hairpins.
   int headings = 61;
-  int modes = 9;                  ///< steering modes evenly spaced over [-max_steer, max_steer]
-  double max_steer = 0.4;         ///< steering of the outermost modes [rad]
-  double speed = 2.0;             ///< the constant speed every transition is driven at [m/s]
+  int modes = 9;                  ///< steering levels evenly spaced over [-max_steer, max_steer]
+  double max_steer = 0.4;         ///< steering of the outermost levels [rad]
+  /// The top speed [m/s]: with speeds == 1 every transition is driven at it (the constant-speed
+  /// kernel, the paper's setting); with speeds >= 2 it is the highest of the speed levels.
+  double speed = 2.0;
+  /// Speed levels (robust only). 1: constant speed, a mode is a steering level. >= 2: the levels
+  /// are speed·k/speeds (k = 1..speeds), a state also carries a speed bin (speed_bin), and a mode is
+  /// (steering level, speed action): brake to a stop (command 0), or command the level of the
+  /// state's speed bin shifted by -1, 0, +1 or +2 (kSpeedSteps) — relative, so that every bin has
+  /// the same few modes. A mode that would exceed the friction limit from a bin (the steering at
+  /// its speed, checked along every sampled path) is never used from that bin.
+  int speeds = 1;
+  /// Speeds >= 2: the top of the *stopped* speed bin [0, stop_speed] [m/s]. A stopped car braking
+  /// (command 0) creeps at most stop_speed / (braking gain) further: that creep is checked once,
+  /// and the stopped state needs no successor — a standstill is safe for ever where its footprint is.
+  double stop_speed = 0.05;
+  /// Speeds >= 2: samples across each speed bin when generating successors.
+  int speed_samples = 5;
   /// How long a mode is held per transition [s]. Robust: 0.3 (three planner periods; shorter
   /// transitions turn less than a heading bin and the kernel erodes away); paper: 0.4.
   double transition_time = 0.3;
@@ -76,6 +91,34 @@ struct KernelParams {
 
   /// Number of steering bins a kernel state carries: `modes` for robust, 1 for paper.
   int steer_bins() const noexcept { return profile == KernelProfile::Robust ? modes : 1; }
+  /// Number of speed bins a kernel state carries: 1 (constant speed), or speeds + 1 (stopped, then
+  /// one bin per speed level).
+  int speed_bins() const noexcept { return speeds > 1 ? speeds + 1 : 1; }
+  /// Actuator bins per heading: the steering bin and the speed bin of a state, flattened
+  /// (actuator_bin). A kernel class is (heading bin, actuator bin).
+  int actuator_bins() const noexcept { return steer_bins() * speed_bins(); }
+  int actuator_bin(int steer_bin, int speed_bin) const noexcept { return speed_bin * steer_bins() + steer_bin; }
+  /// Speed actions of a speed kernel, in mode order: stop, then level shifts.
+  static constexpr int kSpeedActions = 5;
+  static constexpr int kSpeedSteps[kSpeedActions - 1] = {-1, 0, 1, 2};
+  /// Modes: steering levels (speeds == 1) or (speed action, steering level) pairs, m = action ·
+  /// modes + steering level (speeds >= 2). At most 64.
+  int mode_count() const noexcept { return speeds > 1 ? kSpeedActions * modes : modes; }
+  /// Steering command of mode m [rad].
+  double mode_steer(int m) const noexcept { return steer_level(speeds > 1 ? m % modes : m); }
+  /// Speed level mode m commands from speed bin b (0 = stop); speeds == 1: always 1.
+  int mode_speed_level(int m, int b) const noexcept;
+  /// Speed command of mode m from speed bin b [m/s] (speeds == 1: the kernel speed).
+  double mode_speed(int m, int b) const noexcept { return speed_level(mode_speed_level(m, b)); }
+  /// Steering angle of steering level a (the centre of steering bin a) [rad].
+  double steer_level(int a) const noexcept;
+  /// Speed of speed level k: 0 for k = 0 (stop), speed·k/speeds for k >= 1 [m/s].
+  double speed_level(int k) const noexcept;
+  /// Largest steering angle whose steady cornering at speed v stays within the friction limit,
+  /// v²·tan δ / wheelbase <= mu·g (and never more than max_steer) [rad].
+  double max_steer_at(double v) const noexcept;
+  /// True when the kinematic lateral acceleration v²·tan δ / wheelbase exceeds mu·g.
+  bool over_friction_limit(double v, double steer) const noexcept;
   /// Heading bins of the footprint-check set K⁰_f: headings × check_heading_factor (robust).
   int check_headings() const noexcept {
     return profile == KernelProfile::Robust ? headings * check_heading_factor : headings;
@@ -86,10 +129,14 @@ struct KernelParams {
   }
   /// Sub-cell of a map-frame heading inside bin h and a steering angle inside bin s.
   int sub_cell(double heading, int h, double steer, int s) const noexcept;
-  /// Steering angle of mode m [rad].
-  double mode_steer(int m) const noexcept;
   /// Physics steps per transition (transition_time / dt, rounded).
   int steps_per_transition() const noexcept;
+  /// Speed kernels: physics steps over which a stopped car's creep under braking is checked (1 s:
+  /// its speed decays by e^-19 a second, so what it moves after that is negligible).
+  int creep_steps() const noexcept { return static_cast<int>(1.0 / dt + 0.5); }
+  /// True for mode m from speed bin b when it is braking from the stopped bin: its certificate is
+  /// "the footprint stays free over the creep" (the state is absorbing), not "the end is in the kernel".
+  bool creeps(int m, int b) const noexcept { return speeds > 1 && b == 0 && mode_speed_level(m, b) == 0; }
   double cell_size() const noexcept { return 1.0 / cells_per_metre; }
   double heading_bin_width() const noexcept;
   /// Heading bin of a map-frame heading [rad] (any real value; wrapped); -1 for non-finite input.
@@ -100,6 +147,12 @@ struct KernelParams {
   int steer_bin(double steer) const noexcept;
   /// Bounds [lo, hi) of steering bin s (the last bin includes hi) [rad].
   void steer_bin_bounds(int s, double& lo, double& hi) const noexcept;
+  /// Speed bin of an actual speed: speeds == 1 — 0 for any finite speed (the guarantee assumes
+  /// exactly `speed`); speeds >= 2 — 0 for [0, stop_speed], then the bin of the nearest level
+  /// (edges halfway between levels, the top edge at `speed`); -1 outside [0, speed] or for NaN.
+  int speed_bin(double v) const noexcept;
+  /// Bounds [lo, hi) of speed bin b (the last bin includes hi) [m/s]; speeds == 1: [speed, speed].
+  void speed_bin_bounds(int b, double& lo, double& hi) const noexcept;
 
   /// First field that differs, as "name (this value vs other value)"; empty when equal.
   std::string first_difference(const KernelParams& other) const;

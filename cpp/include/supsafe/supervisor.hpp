@@ -4,6 +4,14 @@
 /// allocation-free, never calls an action safe that its own check rejected, and never reports an
 /// action as the agent's own when it applies something else (a clamped steering angle, the kernel's
 /// speed in place of another) — every changed action is an intervention.
+///
+/// With a constant-speed kernel every action is checked (and applied) at the kernel's speed. With
+/// a speed kernel (KernelParams::speeds >= 2) the agent's speed is checked as given (clamped to
+/// [0, top speed]); pure pursuit is tried at the speed levels from the top down; the modes are
+/// (steering, speed) pairs, nearest to the agent's action first by |Δsteer| / max_steer +
+/// |Δspeed| / top speed; braking to a standstill is a mode too, and a standstill is in the kernel
+/// wherever its footprint is free, so from a stop the car moves off again as soon as a moving mode
+/// is certified.
 
 #include <array>
 #include <cstdint>
@@ -38,14 +46,15 @@ enum class Fallback : std::uint8_t {
   Continue,     ///< the last certified action again, re-checked over what is left of its certificate
   Stop,         ///< speed 0; steering held, or the mode nearest it whose braking path is drivable
   Clamped,      ///< the agent's action, changed to what the check certifies: steering clamped to
-                ///< ±max_steer and the kernel's speed in place of the agent's (the only speed certified)
+                ///< ±max_steer, and the kernel's speed in place of the agent's (constant-speed
+                ///< kernels) or the speed clamped to [0, top speed] (speed kernels)
 };
 
 struct Decision {
   Action applied;
   SupervisorStatus status = SupervisorStatus::NoSafeAction;
   Fallback fallback = Fallback::Stop;
-  int mode = -1;  ///< kernel mode index when fallback == NearestMode, else -1
+  int mode = -1;  ///< kernel mode index when fallback == NearestMode, else -1 (see mode_steer/mode_speed)
 };
 
 /// How actions are checked. A decision is applied for one planner `period`.
@@ -100,7 +109,9 @@ class Supervisor {
   /// The agent check alone (no fallbacks, no state change): true when `action` is safe from
   /// `state` with `pending_steer` in the actuator FIFO.
   bool is_action_safe(const State& state, const Action& action, double pending_steer) const noexcept;
-  /// The mode check alone: `steer` held for mode_horizon, footprint every step, kernel at the end.
+  /// The mode check alone: (steer, speed) held for mode_horizon, footprint every step, kernel at the
+  /// end. Without `speed`: the kernel's (top) speed.
+  bool is_mode_safe(const State& state, double steer, double speed, double pending_steer) const noexcept;
   bool is_mode_safe(const State& state, double steer, double pending_steer) const noexcept;
 
   /// Forget history: the actuator FIFO is assumed to hold `pending_steer` (f1tenth_gym: 0), and no
@@ -122,16 +133,20 @@ class Supervisor {
   SupervisorParams params_;
   PurePursuit pure_pursuit_;
   Vehicle model_;                 // template for rollouts, copied per check (fixed size)
-  double speed_;                  // the kernel's speed: the only speed the check certifies
+  double speed_;                  // the kernel's (top) speed
+  bool speed_modes_ = false;      // a speed kernel: the agent's speed is checked as given
+  bool friction_ = false;         // robust: actions beyond the friction limit fail the check
   int rollout_steps_;
   std::array<int, kMaxChecks> check_steps_{};  // physics-step indices (1-based) of kernel checks
   int n_checks_ = 0;
   int mode_steps_ = 0;
+  int creep_steps_ = 0;  // speed kernels: how long a stop from standstill is checked
   double pending_steer_ = 0.0;
   double committed_steer_ = 0.0;      // the last certified action ...
+  double committed_speed_ = 0.0;
   double committed_remaining_ = 0.0;  // ... and how much of its certificate is left [s]
 
-  bool rollout_safe(const State& state, double steer, double pending_steer, int steps,
+  bool rollout_safe(const State& state, double steer, double speed, double pending_steer, int steps,
                     const int* checks, int n_checks) const noexcept;
   double braking_steer(const State& state, double hold_steer) const noexcept;
 };

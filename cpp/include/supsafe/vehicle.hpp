@@ -40,6 +40,9 @@ using State = Eigen::Matrix<double, 7, 1>;
 
 enum class Integrator { RK4, Euler };
 
+/// Gravity [m/s^2]: f1tenth_gym's value, not 9.80665 (parity matters more).
+inline constexpr double kGravity = 9.81;
+
 /// Below this |v| the kinematic model is used (as in f1tenth_gym) [m/s].
 inline constexpr double kKinematicSpeed = 0.5;
 

@@ -34,7 +34,7 @@ void KernelBuilder::run(const KernelProgress& progress) {
   const auto t0 = Clock::now();
   p.validate();
   k.params_ = p;
-  k.steer_bins_ = p.steer_bins();
+  k.cache_modes();
   k.origin_ = map.origin();
   k.cos_o_ = std::cos(k.origin_.yaw);
   k.sin_o_ = std::sin(k.origin_.yaw);
@@ -61,11 +61,11 @@ void KernelBuilder::run(const KernelProgress& progress) {
 void KernelBuilder::count() {
   const detail::KernelLayout& L = k.layout_;
   KernelStats& s = k.stats_;
-  s.states = static_cast<std::uint64_t>(L.nx) * L.ny * p.headings * k.steer_bins_;
+  s.states = static_cast<std::uint64_t>(L.nx) * L.ny * p.headings * k.bins_;
   std::uint64_t d = 0, safe = 0;
   for (auto w : k.drivable_) d += static_cast<std::uint64_t>(detail::count_bits(w));
   for (auto w : k.safe_) safe += static_cast<std::uint64_t>(detail::count_bits(w));
-  s.drivable_states = d * k.steer_bins_;
+  s.drivable_states = d * k.bins_;
   s.safe_states = safe;
   std::uint64_t free_cells = 0;
   for (int j = 0; j < L.ny; ++j)
@@ -74,7 +74,7 @@ void KernelBuilder::count() {
       const int pj = static_cast<int>(std::floor((j + 0.5) * p.cell_size() / map.resolution()));
       if (map.is_free(pi, pj)) ++free_cells;
     }
-  s.free_states = free_cells * p.headings * k.steer_bins_;
+  s.free_states = free_cells * p.headings * k.bins_;
 }
 
 ViabilityKernel ViabilityKernel::build(const OccupancyGrid& map, const KernelParams& params, int threads,

@@ -266,7 +266,7 @@ struct alignas(64) ThreadOut {  // a cache line of its own: each thread writes i
   std::vector<RowChange> rows;
   // Per sub-cell, the modes that kept the thread's last word of the current row: the first
   // tried on a word never evaluated (neighbours along a row are mostly kept by the same modes).
-  std::uint32_t hint[kHinted] = {};
+  std::uint64_t hint[kHinted] = {};
   std::int64_t removed = 0, evals = 0, modes = 0, endpoint_reads = 0, footprint_evals = 0, footprint_reads = 0;
   void add_counts(const ThreadOut& o) {
     removed += o.removed;

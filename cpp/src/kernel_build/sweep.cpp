@@ -25,8 +25,8 @@ FixedPoint::FixedPoint(const KernelParams& params, const KernelLayout& layout, c
       threads(nthreads),
       debug_(debug_output()),
       nh(params.headings),
-      ns(params.steer_bins()),
-      nm(params.modes),
+      ns(params.actuator_bins()),
+      nm(params.mode_count()),
       nc(nh * ns),
       nu(table.sub_cells()),
       entries(nc * nu * nm),
@@ -68,15 +68,23 @@ int FixedPoint::run(const KernelProgress& progress) {
     std::fprintf(stderr, "\n");
   }
   // Mode order per class: the mode nearest the current steering (robust) or straight ahead
-  // (paper) first — the one most likely to keep a whole word.
+  // (paper) first, then the nearest speed — the one most likely to keep a whole word.
   order.assign(static_cast<std::size_t>(nc) * nm, 0);
+  std::vector<double> mode_steer(nm);
+  for (int m = 0; m < nm; ++m) mode_steer[m] = p.mode_steer(m);
+  const int nsteer = p.steer_bins();
   for (int c = 0; c < nc; ++c) {
-    const int s = c % ns;
-    const double ref = ns > 1 ? p.mode_steer(s) : 0.0;
+    const int s = (c % ns) % nsteer, b = (c % ns) / nsteer;
+    const double ref = nsteer > 1 ? p.steer_level(s) : 0.0;
+    double lo, hi;
+    p.speed_bin_bounds(b, lo, hi);
+    const double vref = 0.5 * (lo + hi);
     int* o = &order[static_cast<std::size_t>(c) * nm];
     for (int m = 0; m < nm; ++m) o[m] = m;
     std::stable_sort(o, o + nm, [&](int x, int y) {
-      return std::abs(p.mode_steer(x) - ref) < std::abs(p.mode_steer(y) - ref);
+      const double dx = std::abs(mode_steer[x] - ref), dy = std::abs(mode_steer[y] - ref);
+      if (dx != dy) return dx < dy;
+      return std::abs(p.mode_speed(x, b) - vref) < std::abs(p.mode_speed(y, b) - vref);
     });
   }
   find_readers();

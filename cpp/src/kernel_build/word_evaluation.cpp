@@ -17,8 +17,13 @@ class WordEvaluator final : public RowEvaluator {
  public:
   explicit WordEvaluator(FixedPoint& fp) : f(fp) {
     slot = memo_slots(f.L, f.K0, f.nh, nslots);
-    const std::uint32_t all_modes = f.nm >= 32 ? ~std::uint32_t{0} : (std::uint32_t{1} << f.nm) - 1;
-    memo.assign(nslots * f.ns * f.nu, Memo<ModeSet>{static_cast<ModeSet>(all_modes), 0, 0, 0, 0});
+    // A mode the actuator bin cannot use (the friction limit) is dead from the start.
+    std::vector<ModeSet> usable(f.ns, 0);
+    for (int a = 0; a < f.ns; ++a)
+      for (int m = 0; m < f.nm; ++m)
+        if (f.t.usable(a, m)) usable[a] = static_cast<ModeSet>(usable[a] | (ModeSet{1} << m));
+    memo.assign(nslots * f.ns * f.nu, Memo<ModeSet>{0, 0, 0, 0, 0});
+    for (std::size_t q = 0; q < memo.size(); ++q) memo[q].live = usable[(q / f.nu) % f.ns];
   }
 
   void evaluate_row(int th, ThreadOut& o, std::size_t row, int iter) override {
@@ -63,11 +68,11 @@ class WordEvaluator final : public RowEvaluator {
   /// words its supporting modes read has changed: each bit is still kept by the mode that kept it,
   /// and no bit can come back. (No support: never evaluated.)
   bool subcell_unchanged(int c, int u, std::size_t idx, const Memo<ModeSet>& mu) const {
-    std::uint32_t sup = mu.support;
+    ModeSet sup = mu.support;
     if (!sup) return false;
     const int eb = (c * f.nu + u) * f.nm;
     while (sup) {
-      const int e = eb + detail::lowest_bit(sup);
+      const int e = eb + detail::lowest_bit(static_cast<std::uint64_t>(sup));
       sup &= sup - 1;
       for (int kind = 0; kind < kEndpointKinds; ++kind) {
         const auto& bits = kind == kKernelTap ? f.changed_k : f.changed_e;
@@ -117,14 +122,14 @@ class WordEvaluator final : public RowEvaluator {
       Memo<ModeSet>& mu = mv[u];
       if (u < first || (u > first && subcell_unchanged(c, u, idx, mu))) continue;  // keeps every bit
       std::uint64_t acc = 0;
-      std::uint32_t support = 0;
-      const std::uint32_t prev = mu.support ? mu.support : (u < kHinted ? cost.hint[u] : 0u);
+      ModeSet support = 0;
+      const ModeSet prev = mu.support ? mu.support : (u < kHinted ? static_cast<ModeSet>(cost.hint[u]) : ModeSet{0});
       const int eb = (c * nu + u) * nm;
       // Modes that kept bits last time first: they most likely keep the word whole again.
       for (int pass = 0; pass < 2 && acc != alive; ++pass)
         for (int mi = 0; mi < nm; ++mi) {
           const int m = o[mi];
-          const std::uint32_t mb = std::uint32_t{1} << m;
+          const ModeSet mb = static_cast<ModeSet>(ModeSet{1} << m);
           if (!(mu.live & mb) || ((prev >> m) & 1u) != (pass == 0 ? 1u : 0u)) continue;
           const int e = eb + m;
           // Until some mode has kept a bit, x is exactly this mode's survivors: zero proves the
@@ -166,7 +171,7 @@ class WordEvaluator final : public RowEvaluator {
             x &= fm;
           }
           if (!x && !acc) mu.live = static_cast<ModeSet>(mu.live & ~mb);
-          if (x) support |= mb;
+          if (x) support = static_cast<ModeSet>(support | mb);
           acc |= x;
           if (acc == alive) break;
         }
@@ -192,7 +197,8 @@ class WordEvaluator final : public RowEvaluator {
 // Mode sets in the narrowest type that fits the modes (the memo has four per word and sub-cell).
 std::unique_ptr<RowEvaluator> make_row_evaluator(FixedPoint& fp) {
   if (fp.nm <= 16) return std::make_unique<WordEvaluator<std::uint16_t>>(fp);
-  return std::make_unique<WordEvaluator<std::uint32_t>>(fp);
+  if (fp.nm <= 32) return std::make_unique<WordEvaluator<std::uint32_t>>(fp);
+  return std::make_unique<WordEvaluator<std::uint64_t>>(fp);
 }
 
 }  // namespace supsafe::kernel_build

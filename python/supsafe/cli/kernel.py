@@ -9,7 +9,7 @@ import resource
 import sys
 import time
 
-from .._core import KernelParams
+from .._core import KernelParams, VehicleParams
 from ..errors import SupsafeError
 from . import format as fmt
 from .options import (
@@ -27,6 +27,10 @@ from .options import (
     int_option,
     refuse_to_replace,
 )
+
+#: Speed levels per m/s of --max-speed when --speeds is not given: 0.5 m/s bins keep the speed's share
+#: of a successor's spread near the steering's.
+SPEED_STEP = 0.5
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -51,6 +55,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"steering modes over +-max steer (default: {_profile_default('modes')})")
     b.add_argument("--speed", type=float, metavar="M_PER_S",
                    help=f"constant speed [m/s] (default: {_profile_default('speed')})")
+    b.add_argument("--max-speed", type=float, metavar="M_PER_S",
+                   help="modes over steering and speed up to this speed, with braking to a stop (a kernel that "
+                   "certifies speed choices; default: constant speed)")
+    b.add_argument("--speeds", type=int, metavar="N",
+                   help="speed levels up to --max-speed (default: one per 0.5 m/s)")
+    b.add_argument("--mu", type=float, metavar="MU",
+                   help="friction of the floor the kernel assumes (default: the vehicle model's, "
+                   f"{VehicleParams().mu:g}); recorded in the kernel file")
     b.add_argument("--transition-time", type=float, metavar="S",
                    help=f"seconds a mode is held (default: {_profile_default('transition_time')})")
     b.add_argument("--margin", type=float, metavar="M",
@@ -131,14 +143,23 @@ def _build(args: argparse.Namespace) -> int:
     from ..track.centerline_checks import validate_track
     from ..track.maps import load_map
 
+    if args.max_speed is not None and args.speed is not None:
+        raise SupsafeError("give --speed (a constant-speed kernel) or --max-speed (speed modes), not both")
+    if args.speeds is not None and args.max_speed is None:
+        raise SupsafeError("--speeds needs --max-speed")
+    speeds = None
+    if args.max_speed is not None:
+        speeds = args.speeds if args.speeds is not None else max(2, round(args.max_speed / SPEED_STEP))
     params = kernel_params(
         args.kernel_profile,
         cells_per_metre=args.cells_per_metre,
         headings=args.headings,
         modes=args.modes,
-        speed=args.speed,
+        speed=args.speed if args.max_speed is None else args.max_speed,
+        speeds=speeds,
         transition_time=args.transition_time,
         margin=args.margin,
+        mu=args.mu,
     )
     extract_centerline_if_asked(args, args.map)
     track = load_map(args.map, despeckle=despeckle_option(args))
@@ -146,7 +167,8 @@ def _build(args: argparse.Namespace) -> int:
     refuse_to_replace(args.out, args.force)
     t0 = time.perf_counter()
     choice = None
-    if args.kernel_profile == "robust" and args.modes is None and args.speed is None and track.centerline is not None:
+    if (args.kernel_profile == "robust" and args.modes is None and args.speed is None and args.max_speed is None
+            and track.centerline is not None):
         # The default: modes and speed chosen so that the kernel covers the centerline (kernel_choice).
         def build(p):
             started = time.perf_counter()
@@ -194,16 +216,25 @@ def _build(args: argparse.Namespace) -> int:
         "peak_rss_mb": _peak_rss_mb(),
         "file_bytes": size,
         "empty": summ["empty"],
-        "modes": int(kernel.params.modes),
+        "modes": int(kernel.params.mode_count),
+        "steering_modes": int(kernel.params.modes),
+        "speeds": int(kernel.params.speeds),
         "speed": float(kernel.params.speed),
+        "max_speed": float(kernel.params.speed),
+        "mu": float(kernel.params.vehicle.mu),
         "centerline_coverage": None if coverage is None else coverage.to_dict(),
         "choice": None if choice is None else choice.to_dict(),
     }
     nx, ny, nh, ns = summ["grid"]
     print(f"grid:        {nx} x {ny} cells of {fmt.number(100 * summ['cell_size'])} cm, "
           f"{fmt.count(nh, 'heading')}, {fmt.count(ns, 'steering bin')}")
-    print(f"modes:       {fmt.count(int(kernel.params.modes), 'steering mode')} at {kernel.params.speed:g} m/s"
-          + ("" if choice is None else f" (chosen for this map: {len(choice.attempts)} tried)"))
+    if kernel.params.speeds > 1:
+        print(f"modes:       {fmt.count(int(kernel.params.mode_count), 'mode')} "
+              f"({fmt.count(int(kernel.params.modes), 'steering level')} x stop and 4 speed steps), "
+              f"{fmt.count(int(kernel.params.speeds), 'speed level')} up to {kernel.params.speed:g} m/s")
+    else:
+        print(f"modes:       {fmt.count(int(kernel.params.modes), 'steering mode')} at {kernel.params.speed:g} m/s"
+              + ("" if choice is None else f" (chosen for this map: {len(choice.attempts)} tried)"))
     print(f"states:      {summ['states']:,} ({summ['drivable_states']:,} drivable)")
     print(f"safe:        {summ['safe_states']:,} = {fmt.percent(summ['safe_fraction'], 2)} of drivable "
           f"({fmt.percent(summ['safe_fraction_of_free'], 2)} of states on free cells)")

@@ -71,6 +71,11 @@ def kernel_params(profile: str = "robust", **overrides) -> KernelParams:
     for key, value in overrides.items():
         if value is None:
             continue
+        if key == "mu":  # the floor's friction: the vehicle model's, recorded in the kernel file
+            vehicle = params.vehicle
+            vehicle.mu = float(value)
+            params.vehicle = vehicle
+            continue
         if key in ("profile",) or not hasattr(params, key):
             raise SupsafeError(f"unknown kernel parameter {key!r}")
         try:

@@ -2,9 +2,10 @@
 over the successor table and K⁰ that the C++ build exports. Obviously correct and slow — small maps
 only. The C++ build must equal it bit for bit.
 
-    K⁰ = drivable states (repeated over steering bins)
-    K^{i+1}[x] = K^i[x] and, for every sub-cell u of x, some mode m has every endpoint successor
-                 of (x, u, m) in K^i and every footprint check of (x, u, m) in the footprint set F
+    K⁰ = drivable states (repeated over the actuator bins: steering × speed)
+    K^{i+1}[x] = K^i[x] and, for every sub-cell u of x, some mode m usable from x's actuator bin has
+                 every endpoint successor of (x, u, m) in K^i and every footprint check of (x, u, m)
+                 in the footprint set F (a mode with no items passes: a stopped car braking)
     off the grid is unsafe
 """
 
@@ -29,9 +30,11 @@ def and_shifted(ok: np.ndarray, a: np.ndarray, di: int, dj: int) -> None:
 
 
 def reference_kernel(drivable: np.ndarray, footprint: np.ndarray, table: dict, max_sweeps: int = 100000) -> tuple:
-    """(safe [nx, ny, headings, steer_bins] bool, sweeps) from K⁰ [nx, ny, headings], the footprint
-    set F [nx, ny, check_headings] and the table dict of ViabilityKernel.successor_table()."""
+    """(safe [nx, ny, headings, actuator bins] bool, sweeps) from K⁰ [nx, ny, headings], the footprint
+    set F [nx, ny, check_headings] and the table dict of ViabilityKernel.successor_table() (its
+    "steer_bins" are the actuator bins)."""
     H, S, U, M = table["headings"], table["steer_bins"], table["sub_cells"], table["modes"]
+    usable = table["usable"].astype(bool).reshape(S, M)
     es, ends = table["endpoint_start"], table["endpoints"].astype(int)
     cs, checks = table["check_start"], table["checks"].astype(int)
     # Stored [h, s, i, j] so that each (h, s) slice is one contiguous 2-D array.
@@ -49,6 +52,8 @@ def reference_kernel(drivable: np.ndarray, footprint: np.ndarray, table: dict, m
                         break
                     some_mode = np.zeros_like(keep)
                     for m in range(M):
+                        if not usable[s, m]:
+                            continue
                         e = ((h * S + s) * U + u) * M + m
                         ok = keep.copy()  # only states still in K^i matter
                         for di, dj, h2, s2 in ends[es[e] : es[e + 1]]:
@@ -65,5 +70,7 @@ def reference_kernel(drivable: np.ndarray, footprint: np.ndarray, table: dict, m
 
 
 def kernel_array(kernel) -> np.ndarray:
-    """The C++ kernel as [nx, ny, headings, steer_bins] bool."""
-    return np.stack([kernel.safe_array(steer_bin=s) for s in range(kernel.steer_bins)], axis=3)
+    """The C++ kernel as [nx, ny, headings, actuator bins] bool (bin = speed bin · steer bins + steer bin)."""
+    ns = kernel.steer_bins
+    bins = [kernel.safe_array(steer_bin=a % ns, speed_bin=a // ns) for a in range(kernel.actuator_bins)]
+    return np.stack(bins, axis=3)

@@ -93,7 +93,7 @@ def _assert_equals_reference(grid, profile: str, nontrivial: bool = True, params
     k = build_kernel(grid, profile, threads=2, **params)
     ref, sweeps = reference_kernel(k.drivable_array(), k.footprint_array(), k.successor_table())
     fast = kernel_array(k)
-    assert fast.shape == ref.shape == (k.nx, k.ny, k.headings, k.steer_bins)
+    assert fast.shape == ref.shape == (k.nx, k.ny, k.headings, k.actuator_bins)
     assert np.array_equal(fast, ref), f"{np.sum(fast != ref)} states differ"
     # In-place (Gauss–Seidel) sweeps see this sweep's removals already: never more sweeps than the
     # reference's Jacobi iteration, and the same fixed point.
@@ -218,10 +218,10 @@ def test_save_load_round_trip_and_errors(tmp_path):
     with pytest.raises(SupsafeError, match="checksum"):
         load_kernel(tmp_path / "flip.kernel", grid)
     other = bytearray(data)
-    other[8] = 2
-    (tmp_path / "v2.kernel").write_bytes(bytes(other))
-    with pytest.raises(SupsafeError, match="format version 2"):
-        load_kernel(tmp_path / "v2.kernel", grid)
+    other[8] = 1  # a file of the format before speed modes
+    (tmp_path / "v1.kernel").write_bytes(bytes(other))
+    with pytest.raises(SupsafeError, match="format version 1"):
+        load_kernel(tmp_path / "v1.kernel", grid)
     (tmp_path / "junk.kernel").write_bytes(b"hello, world, not a kernel")
     with pytest.raises(SupsafeError, match="not a supsafe kernel file"):
         load_kernel(tmp_path / "junk.kernel", grid)

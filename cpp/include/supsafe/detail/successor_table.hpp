@@ -3,9 +3,10 @@
 /// numpy reference test read it).
 ///
 /// Successor table of a viability kernel. The dynamics are translation-invariant, so what a mode
-/// does from a cell depends only on the heading bin and the steering bin: the table lists, for each
-/// (heading bin h, steering bin s, sub-cell u, mode m), the cell offsets and bins that must be safe.
-/// Sub-cells split the heading and steering bins (KernelParams::sub_cell); the paper profile has one.
+/// does from a cell depends only on the heading bin and the actuator bin (steering bin and speed
+/// bin, KernelParams::actuator_bin): the table lists, for each (heading bin h, actuator bin a,
+/// sub-cell u, mode m), the cell offsets and bins that must be safe. Sub-cells split the heading
+/// and steering bins (KernelParams::sub_cell); the paper profile has one.
 
 #include <cstdint>
 #include <vector>
@@ -14,7 +15,7 @@
 
 namespace supsafe::detail {
 
-/// An endpoint successor: cell (i + di, j + dj), heading bin h, steering bin s must be in the kernel.
+/// An endpoint successor: cell (i + di, j + dj), heading bin h, actuator bin s must be in the kernel.
 struct KernelSuccessor {
   std::int16_t di, dj, h, s;
   bool operator==(const KernelSuccessor& o) const noexcept {
@@ -39,15 +40,20 @@ class SuccessorTable {
   static SuccessorTable generate(const KernelParams& params, int threads = 0);
 
   int headings() const noexcept { return headings_; }
-  int steer_bins() const noexcept { return steer_bins_; }
+  /// Actuator bins per heading (steering bins × speed bins).
+  int bins() const noexcept { return bins_; }
   int sub_cells() const noexcept { return sub_cells_; }
   int modes() const noexcept { return modes_; }
   int check_headings() const noexcept { return check_headings_; }
-  int entries() const noexcept { return headings_ * steer_bins_ * sub_cells_ * modes_; }
-  /// Index of entry (h, s, u, m): the modes of one (state, sub-cell) are contiguous.
-  int entry(int h, int s, int u, int m) const noexcept {
-    return ((h * steer_bins_ + s) * sub_cells_ + u) * modes_ + m;
+  int entries() const noexcept { return headings_ * bins_ * sub_cells_ * modes_; }
+  /// Index of entry (h, a, u, m): the modes of one (state, sub-cell) are contiguous.
+  int entry(int h, int a, int u, int m) const noexcept {
+    return ((h * bins_ + a) * sub_cells_ + u) * modes_ + m;
   }
+  /// Whether mode m may be used from actuator bin a: false when it would exceed the friction limit
+  /// (such an entry has no items and must never count as passing).
+  bool usable(int a, int m) const noexcept { return usable_[static_cast<std::size_t>(a) * modes_ + m] != 0; }
+  const std::vector<std::uint8_t>& usable_flags() const noexcept { return usable_; }
 
   const KernelSuccessor* endpoints_begin(int e) const noexcept { return endpoints_.data() + endpoint_start_[e]; }
   const KernelSuccessor* endpoints_end(int e) const noexcept { return endpoints_.data() + endpoint_start_[e + 1]; }
@@ -71,7 +77,8 @@ class SuccessorTable {
  private:
   void finish();  // computes the extents
 
-  int headings_ = 0, steer_bins_ = 0, sub_cells_ = 0, modes_ = 0, check_headings_ = 0;
+  int headings_ = 0, bins_ = 0, sub_cells_ = 0, modes_ = 0, check_headings_ = 0;
+  std::vector<std::uint8_t> usable_;  // [a * modes + m]
   std::vector<std::uint32_t> endpoint_start_{0};
   std::vector<KernelSuccessor> endpoints_;
   std::vector<std::uint32_t> check_start_{0};
