@@ -12,6 +12,7 @@ from . import format as fmt
 from .options import (
     MAP_HELP,
     add_despeckle,
+    add_force,
     add_json,
     add_kernel_options,
     add_map,
@@ -51,7 +52,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reconstruct", action="store_true",
                    help="rebuild the states from poses and commands even when the bag has supsafe's decisions "
                    "(what a car's bag gets)")
-    p.add_argument("--force", action="store_true", help="replace an existing PNG")
+    add_force(p)
     add_json(p)
     p.set_defaults(func=_check)
 
