@@ -10,14 +10,19 @@ Metrics (:func:`summarise`): ``success_rate`` = completed / attempted; over the 
 (all laps when none completed) the means of ``lap_time_s``, ``distance_m`` (Σ‖Δp‖) and
 ``total_curvature`` (Σ|κ| of the path, 1/m); ``mean_abs_steering`` over every step driven;
 ``normalised_lap_time`` = lap time / the paper's mean lap time for aut/esp/gbr/mco (else None);
-``crashes``; ``interventions_per_lap`` (supervisor on).
+``crashes``; ``interventions_per_lap`` (supervisor on); ``mean_speed_m_s`` (the mean of the car's measured
+speed over every step of those laps) and ``max_speed_m_s`` (the highest measured speed of any lap).
+
+An agent that chooses its speed (an environment with ``max_speed``) drives at the speed of its action's
+second entry (:func:`supsafe.sim.env_options.speed_of_action`); with the supervisor on, that speed is
+checked by a kernel with speed modes (a constant-speed supervisor is refused, as the wrapper refuses it).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -28,12 +33,14 @@ from ..logs.eval_recorder import EvalBag
 from ..safety.supervised_action import normalised_steer, supervise_action
 from ..safety.supervisor import make_supervisor
 from ..sim.env import F1TenthEnv
+from ..sim.env_options import speed_of_action
 from ..sim.wrappers import reset_pose, step_command, true_state
 from ..track.maps import load_map, missing_centerline_hint
 from ..validation import positive_int
 from . import metrics as M
 from .checkpoint import load_checkpoint
 from .run_dir import AGENT_FILE, CHECKPOINT_FILE, LAST_AGENT_FILE, load_run_config
+from .train_config import TrainConfig
 
 __all__ = ["EvalConfig", "LapResult", "Validator", "run_laps", "summarise", "evaluate_agent", "evaluate_run",
            "start_poses"]
@@ -89,6 +96,7 @@ class LapResult:
     no_safe_action: int = 0
     first_intervention: int = -1  #: step index of the first intervention (-1: none)
     alone_m: float = math.nan  #: centerline progress before the first intervention or the end [m]
+    speeds: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: the car's measured speed after each step [m/s]
 
     @property
     def distance(self) -> float:
@@ -97,6 +105,16 @@ class LapResult:
     @property
     def total_curvature(self) -> float:
         return M.total_curvature(self.path)
+
+    @property
+    def mean_speed(self) -> float:
+        """Mean measured speed over the lap's steps [m/s] (NaN for a lap without steps)."""
+        return M.mean_speed(self.speeds)
+
+    @property
+    def max_speed(self) -> float:
+        """Highest measured speed of the lap [m/s] (NaN for a lap without steps)."""
+        return M.max_speed(self.speeds)
 
 
 def start_poses(track_map, n: int, spread: bool = True, start_s=None) -> list[tuple[float, float, float, float]]:
@@ -130,6 +148,12 @@ def run_laps(
     config = (config or EvalConfig()).validate()
     base = env.unwrapped
     max_steer, speed, period = float(base.max_steer), float(base.speed), float(base.period)
+    chooses_speed = bool(getattr(base, "speed_action", False))
+    speed_range = tuple(base.speed_range) if chooses_speed else None
+    speed_modes = supervisor is not None and bool(getattr(supervisor, "speed_modes", False))
+    if chooses_speed and supervisor is not None and not speed_modes:
+        raise SupsafeError(f"the agent chooses its speed, but the supervisor's kernel certifies one constant speed "
+                           f"({float(supervisor.speed):g} m/s): use a kernel with speed modes")
     length = float(track_map.centerline.length)
     limit_s = config.time_limit_s or 3.0 * config.lap_fraction * length / max(speed, 1e-6)
     max_steps = int(math.ceil(limit_s / period))
@@ -143,7 +167,7 @@ def run_laps(
         if recorder is not None:
             recorder.begin_lap(s0)
         path = [(x, y)]
-        steer_log, agent_log = [], []
+        steer_log, agent_log, speed_log = [], [], []
         interventions = no_safe = 0
         first = -1
         completed = crashed = False
@@ -154,8 +178,11 @@ def run_laps(
             if recorder is not None:
                 recorder.before_step(env, obs, supervisor)
             sa = None
+            asked = speed_of_action(np.asarray(action).reshape(-1)[1], speed_range) if speed_range else None
             if supervisor is not None:
-                sa = supervise_action(supervisor, true_state(env), action, max_steer=max_steer)  # steers only
+                if asked is None and speed_modes:
+                    asked = speed  # a steering-only agent over a speed kernel asks for the constant speed
+                sa = supervise_action(supervisor, true_state(env), action, max_steer=max_steer, speed=asked)
                 if sa.intervened and first < 0:
                     first, alone = k, progress
                 interventions += sa.intervened
@@ -163,16 +190,17 @@ def run_laps(
                 agent_steer, steer, cmd_speed = sa.agent_steer * max_steer, sa.steer, sa.speed
             else:
                 agent_steer = steer = normalised_steer(action) * max_steer
-                cmd_speed = speed
+                cmd_speed = speed if asked is None else asked
             obs, _, terminated, truncated, info = step_command(env, steer, cmd_speed)
             agent_log.append(agent_steer)
             steer_log.append(steer)
+            speed_log.append(float(info.get("speed", math.nan)))
             px, py = info["pose"][0], info["pose"][1]
             path.append((px, py))
             progress = float(info.get("progress", progress))
             time_s = (k + 1) * period
             if recorder is not None:
-                asked_speed = float(supervisor.speed) if sa is not None else cmd_speed
+                asked_speed = sa.agent_speed if sa is not None else cmd_speed
                 recorder.after_step(agent_steer=agent_steer, agent_speed=asked_speed, steer=steer, speed=cmd_speed,
                                     supervised=sa, info=info, crashed=bool(info.get("collision") or terminated),
                                     lap_completed=not partial and int(info.get("laps", 0)) >= 1)
@@ -194,7 +222,7 @@ def run_laps(
             start_s=s0, completed=completed, crashed=crashed, timed_out=not (completed or crashed),
             time_s=time_s, path=np.asarray(path, dtype=np.float64), steering=np.asarray(steer_log),
             agent_steering=np.asarray(agent_log), interventions=interventions, no_safe_action=no_safe,
-            first_intervention=first, alone_m=alone,
+            first_intervention=first, alone_m=alone, speeds=np.asarray(speed_log, dtype=np.float64),
         ))
     return results
 
@@ -211,6 +239,8 @@ def summarise(laps: list[LapResult], map_name: str | None = None, with_superviso
     if lap_time is not None and key in M.PAPER_MEAN_LAP_TIME_S:
         nlt = M.normalised_lap_time(lap_time, key)
     steering = np.concatenate([lap.steering for lap in laps]) if laps else np.zeros(0)
+    basis_speeds = np.concatenate([lap.speeds for lap in basis])
+    all_speeds = np.concatenate([lap.speeds for lap in laps])
     return {
         "map": map_name,
         "with_supervisor": bool(with_supervisor),
@@ -226,16 +256,31 @@ def summarise(laps: list[LapResult], map_name: str | None = None, with_superviso
         "timeouts": sum(lap.timed_out for lap in laps),
         "interventions_per_lap": float(np.mean([lap.interventions for lap in laps])),
         "no_safe_action": sum(lap.no_safe_action for lap in laps),
+        "mean_speed_m_s": _or_none(M.mean_speed(basis_speeds)),
+        "max_speed_m_s": _or_none(M.max_speed(all_speeds)),
     }
 
 
-def evaluate_agent(agent, track_map, config: EvalConfig | None = None, supervisor=None, env=None, recorder=None):
+def _or_none(value: float) -> float | None:
+    """JSON has no NaN: a figure of no steps is None."""
+    return None if math.isnan(value) else float(value)
+
+
+def evaluate_agent(agent, track_map, config: EvalConfig | None = None, supervisor=None, env=None, recorder=None,
+                   max_speed: float | None = None):
     """Test laps of a TD3 agent's deterministic policy; returns ``(metrics, laps)``. ``recorder``: see
-    :func:`run_laps`."""
+    :func:`run_laps`. ``max_speed``: the agent chooses its speed up to it (the environment made when
+    ``env`` is not given; the agent must have been trained so)."""
     config = (config or EvalConfig()).validate()
     own_env = env is None
     if env is None:
-        env = F1TenthEnv(track_map=track_map, time_limit=None)  # run_laps applies its own limit
+        # run_laps applies its own limit
+        env = F1TenthEnv(track_map=track_map, time_limit=None, max_speed=max_speed)
+    act_dim = int(np.prod(env.action_space.shape))
+    if agent.act_dim != act_dim:
+        raise SupsafeError(
+            f"the agent acts with {agent.act_dim} numbers, the environment takes {act_dim} "
+            "(an agent that chooses its speed needs max_speed, one that steers only must not have it)")
     obs_dim = int(np.prod(env.observation_space.shape))
     if agent.obs_dim != obs_dim:
         raise SupsafeError(
@@ -309,6 +354,17 @@ class Validator:
         return (score["clean_laps"], -score["interventions_per_lap"], score["alone_fraction"])
 
 
+def _speed_settings(config, max_speed, speeds, mu):
+    """The run's speed settings (a :class:`~supsafe.rl.train_config.TrainConfig`) with the given ones
+    replacing them; checked."""
+    base = config if config is not None else TrainConfig()
+    chosen = TrainConfig(max_speed=base.max_speed if max_speed is None else max_speed,
+                         speeds=base.speeds if speeds is None else speeds, mu=base.mu if mu is None else mu,
+                         td3=base.td3)
+    chosen.validate_speed()
+    return chosen
+
+
 def save_laps(path, laps: list[LapResult]) -> Path:
     """The test laps' paths and steering as an ``.npz`` (for plots)."""
     path = Path(path)
@@ -349,6 +405,9 @@ def evaluate_run(
     write: bool = True,
     despeckle: int | None = None,
     log_format: str | None = None,
+    max_speed: float | None = None,
+    speeds: int | None = None,
+    mu: float | None = None,
 ) -> dict:
     """Evaluate the agent of a training run directory (``agent.pt``, the run's result, else
     ``checkpoint.pt``; with ``last``, ``agent_last.pt``, the agent trained last of a run with agent
@@ -356,7 +415,9 @@ def evaluate_run(
     laps' ``.npz`` beside it. Returns ``{"metrics", "laps", "path"}``. ``kernel`` (a kernel file or a
     loaded kernel) is the supervisor's with ``with_supervisor``, instead of the cached one of the profile.
     ``despeckle`` is load_map's (None: the run's, on the run's map). ``log_format="mcap"`` records the
-    laps as a ROS 2 bag, ``eval<suffix>_bag/`` (:mod:`supsafe.logs.eval_recorder`; a run directory only)."""
+    laps as a ROS 2 bag, ``eval<suffix>_bag/`` (:mod:`supsafe.logs.eval_recorder`; a run directory only).
+    ``max_speed``, ``speeds``, ``mu``: an agent that chooses its speed and its supervisor's speed kernel
+    (None: the run's; an agent file alone that chooses its speed needs ``max_speed``)."""
     if log_format not in (None, "mcap"):
         raise SupsafeError(f"unknown evaluation log format {log_format!r} (expected mcap; the laps' own files are "
                            "always written)")
@@ -387,7 +448,9 @@ def evaluate_run(
     if despeckle is None and config is not None and name == config.map:
         despeckle = config.despeckle
     track_map = load_map(name, despeckle=despeckle, require_centerline=True)
-    env = F1TenthEnv(track_map=track_map, time_limit=None)  # run_laps applies its own limit
+    speed = _speed_settings(config, max_speed, speeds, mu)
+    # run_laps applies its own limit
+    env = F1TenthEnv(track_map=track_map, time_limit=None, max_speed=speed.max_speed)
     try:
         obs_dim = int(np.prod(env.observation_space.shape))
         act_dim = int(np.prod(env.action_space.shape))
@@ -401,7 +464,8 @@ def evaluate_run(
         if with_supervisor:
             profile = kernel_profile or (config.kernel_profile if config is not None else "robust")
             supervisor = make_supervisor(track_map, kernel, profile=profile,
-                                         cache_dir=config.kernel_cache_dir if config is not None else None)
+                                         cache_dir=config.kernel_cache_dir if config is not None else None,
+                                         params=None if kernel is not None else speed.supervisor_kernel_params())
         same_map = config is None or map_name is None or map_name == config.map
         suffix = (("-last" if last else "") + ("" if same_map else f"-{track_map.name}")
                   + ("-supervised" if with_supervisor else ""))

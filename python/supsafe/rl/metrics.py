@@ -1,5 +1,6 @@
 """Metrics of driven paths, as the paper reports them: distance, lap time, mean |steering|, total
-curvature (Σ|κ| over the path's points), success rate, normalised lap time."""
+curvature (Σ|κ| over the path's points), success rate, normalised lap time; and, for agents that
+choose their speed, mean and max speed."""
 
 from __future__ import annotations
 
@@ -69,3 +70,15 @@ def normalised_lap_time(lap_time_s: float, track: str) -> float:
     if key not in PAPER_MEAN_LAP_TIME_S:
         raise ValueError(f"no paper lap time for track {track!r}; known: {sorted(PAPER_MEAN_LAP_TIME_S)}")
     return lap_time_s / PAPER_MEAN_LAP_TIME_S[key]
+
+
+def mean_speed(speeds) -> float:
+    """Mean of measured speeds [m/s]; NaN when there are none."""
+    v = np.asarray(speeds, dtype=float)
+    return float(np.mean(v)) if v.size else float("nan")
+
+
+def max_speed(speeds) -> float:
+    """Highest measured speed [m/s]; NaN when there are none."""
+    v = np.asarray(speeds, dtype=float)
+    return float(np.max(v)) if v.size else float("nan")

@@ -11,11 +11,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import SupsafeError
+from ..safety.kernel import kernel_params
 from ..track.maps import DEFAULT_MAP
 from ..validation import known_fields, non_negative_int, positive_int
 
 __all__ = ["METHODS", "SCHEDULES", "LOG_FORMATS", "TrainConfig", "select_every", "DEFAULT_SELECT_ROUNDS",
-           "SUPERVISED_UPDATE_EVERY"]
+           "SUPERVISED_UPDATE_EVERY", "SPEED_STEP", "default_speeds", "speed_kernel_params"]
 
 METHODS = ("supervisor", "baseline")
 #: Update schedules: ``"every_step"`` (one TD3 update every ``update_every`` steps, the simulation
@@ -32,6 +33,24 @@ DEFAULT_SELECT_ROUNDS = 12
 #: TD3 updates per step of supervised runs in `supsafe train`, the demo and the study: one every 4
 #: steps (see :attr:`supsafe.studies.sim.StudyConfig.supervisor_update_every` for the measurements).
 SUPERVISED_UPDATE_EVERY = 4
+
+
+#: Speed levels per m/s of ``max_speed`` when ``speeds`` is not given, as `supsafe kernel build --max-speed`
+#: chooses them (0.5 m/s bins).
+SPEED_STEP = 0.5
+
+
+def default_speeds(max_speed: float) -> int:
+    """Speed levels of a speed kernel up to ``max_speed`` when none are given: one per 0.5 m/s, at least 2."""
+    return max(2, round(float(max_speed) / SPEED_STEP))
+
+
+def speed_kernel_params(max_speed: float, speeds: int | None = None, mu: float | None = None, **overrides):
+    """The robust kernel's parameters with (steering, speed) modes up to ``max_speed`` [m/s]: ``speeds``
+    levels (None: :func:`default_speeds`), friction ``mu`` (None: the vehicle model's), other fields
+    as :func:`supsafe.safety.kernel.kernel_params` takes them."""
+    return kernel_params("robust", speed=float(max_speed),
+                         speeds=default_speeds(max_speed) if speeds is None else int(speeds), mu=mu, **overrides)
 
 
 def select_every(steps: int, rounds: int) -> int:
@@ -105,6 +124,13 @@ class TrainConfig:
     select_with_supervisor: bool | None = None
     """Validation laps with the supervisor on (True) or off (False); None: on for the supervised
     method, off for the baseline."""
+    max_speed: float | None = None
+    """The agent chooses its speed in [0, max_speed] m/s (a 2-D action, the speed in the observation, a
+    supervisor over a kernel with speed modes up to it); None: the paper's constant 2 m/s."""
+    speeds: int | None = None
+    """Speed levels of the speed kernel (with ``max_speed``; None: one per 0.5 m/s)."""
+    mu: float | None = None
+    """Friction of the floor the speed kernel assumes (with ``max_speed``; None: the vehicle model's)."""
     despeckle: int | None = None
     """Isolated blobs of at most this many cells in the map's free space are made drivable
     (:func:`~supsafe.track.maps.load_map`'s ``despeckle``); None: the map yaml's (0 when it says none)."""
@@ -133,6 +159,7 @@ class TrainConfig:
             non_negative_int(name, getattr(self, name))
         if self.despeckle is not None:
             non_negative_int("despeckle", self.despeckle)
+        self.validate_speed()
         if self.schedule == "paper" and self.update_every != 1:
             raise SupsafeError("update_every applies to the every_step schedule (the paper schedule runs car_period "
                                "updates every car_period steps)")
@@ -157,6 +184,32 @@ class TrainConfig:
             raise SupsafeError(f"td3 must be a TD3Config, got {type(self.td3).__name__}")
         self.td3.validate()
         return self
+
+    def validate_speed(self) -> None:
+        """Raise :class:`SupsafeError` for a bad ``max_speed``, ``speeds`` or ``mu`` (part of :meth:`validate`)."""
+        v = self.max_speed
+        if v is None:
+            if self.speeds is not None or self.mu is not None:
+                raise SupsafeError("speeds and mu are the speed kernel's: give max_speed too")
+            return
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            raise SupsafeError(f"max_speed must be a positive number of m/s, got {v!r}")
+        if self.speeds is not None:
+            if positive_int("speeds", self.speeds) < 2:
+                raise SupsafeError(f"speeds must be at least 2 (levels up to max_speed), got {self.speeds}")
+        mu = self.mu
+        if mu is not None and (isinstance(mu, bool) or not isinstance(mu, (int, float))
+                               or not (math.isfinite(mu) and mu > 0)):
+            raise SupsafeError(f"mu must be a positive number, got {mu!r}")
+        if self.kernel_profile != "robust":
+            raise SupsafeError("max_speed needs the robust kernel profile (the paper profile has no speed modes)")
+
+    def supervisor_kernel_params(self):
+        """The supervisor's kernel parameters: the speed kernel's with ``max_speed``, else None (the
+        profile's, or for the robust profile the ones chosen for the map)."""
+        if self.max_speed is None:
+            return None
+        return speed_kernel_params(self.max_speed, self.speeds, self.mu)
 
     @property
     def validates_with_supervisor(self) -> bool:

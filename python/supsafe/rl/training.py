@@ -9,6 +9,12 @@ One loop serves both methods; what differs is the wrapper around the environment
 * ``method="baseline"``: :class:`~supsafe.sim.wrappers.BaselineReward`. Progress reward, +1 per lap,
   -1 and a reset on a crash; episodes are also truncated after ``baseline_max_episode_steps``.
 
+With ``max_speed`` (:class:`~supsafe.rl.train_config.TrainConfig`) the agent chooses its speed too: the
+environment's action is (steer, speed) with the speed in the observation, TD3's action is 2-D, and the
+supervisor's kernel has (steering, speed) modes up to ``max_speed`` (built once per map and parameters
+through the kernel cache, :func:`~supsafe.rl.train_config.speed_kernel_params`). The rewards are the same:
+-1 at an intervention for the supervised method (nothing rewards speed there), progress for the baseline.
+
 Two update schedules: ``"every_step"`` (one TD3 update after every environment step, the simulation
 study) and ``"paper"`` (collect ``car_period`` steps, then ``car_period`` updates — the real car stopped
 every 20 steps to train; ``"car"``, its old name, is deprecated).
@@ -102,12 +108,13 @@ def make_training_env(config: TrainConfig, track_map=None, supervisor=None, kern
         track_map = load_map(config.map, despeckle=config.despeckle, require_centerline=True)
     # No time limit: a supervised car drives on for the whole run, and the baseline's episodes are
     # truncated by its wrapper.
-    env = F1TenthEnv(track_map=track_map, time_limit=None)
+    env = F1TenthEnv(track_map=track_map, time_limit=None, max_speed=config.max_speed)
     if config.method != "supervisor":
         return BaselineReward(env, max_episode_steps=config.baseline_max_episode_steps), supervisor
     if supervisor is None:
         supervisor = make_supervisor(
-            track_map, kernel, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir
+            track_map, kernel, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir,
+            params=None if kernel is not None else config.supervisor_kernel_params(),
         )
     return SupervisorWrapper(env, supervisor), supervisor
 
@@ -121,8 +128,10 @@ def make_validator(config: TrainConfig, track_map=None, kernel=None):
     supervisor = None
     if config.validates_with_supervisor:
         supervisor = make_supervisor(track_map, kernel, profile=config.kernel_profile,
-                                     cache_dir=config.kernel_cache_dir)
-    env = F1TenthEnv(track_map=track_map, time_limit=None)  # the validator applies its own limit
+                                     cache_dir=config.kernel_cache_dir,
+                                     params=None if kernel is not None else config.supervisor_kernel_params())
+    # the validator applies its own limit
+    env = F1TenthEnv(track_map=track_map, time_limit=None, max_speed=config.max_speed)
     return Validator(env, track_map, supervisor, laps=config.select_laps, seed=int(config.seed),
                      time_limit_s=config.eval_time_limit_s, lap_fraction=config.select_lap_fraction)
 
@@ -132,7 +141,8 @@ def _default_env(config: TrainConfig, selection: bool):
     track_map = load_map(config.map, despeckle=config.despeckle, require_centerline=True)
     kernel = None
     if config.method == "supervisor" or (selection and config.validates_with_supervisor):
-        kernel, _ = get_kernel(track_map, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir)
+        kernel, _ = get_kernel(track_map, config.supervisor_kernel_params(), profile=config.kernel_profile,
+                               cache_dir=config.kernel_cache_dir)
     env, _ = make_training_env(config, track_map, kernel=kernel)
     validator = make_validator(config, track_map, kernel) if selection else None
     return env, validator

@@ -2,8 +2,11 @@
 drives, used by the supervised wrapper, the evaluation and the online trainer alike.
 
 The agent acts in normalised steering (element 0 of its action, in [-1, 1], times ``max_steer``
-radians); the supervisor checks that steering at the kernel's constant speed from the car's true
-state and returns what to apply — the agent's own command when it is safe, its fallback otherwise.
+radians) and, when it chooses its speed, a speed in m/s (the environment maps its action's speed
+entry, :func:`supsafe.sim.env_options.speed_of_action`); the supervisor checks that command from the
+car's true state — at the kernel's constant speed for a constant-speed kernel, at the agent's speed
+(clamped to [0, top]) for a kernel with speed modes (``supervisor.speed_modes``) — and returns what to
+apply: the agent's own command when it is safe, its fallback otherwise.
 
 What counts as an intervention (reward -1 in the supervised reformulation, the counters, the online
 trainer's command source): every status but ``"safe"``, i.e. whenever the applied command is not
@@ -37,6 +40,7 @@ class SupervisedAction:
     """One supervised step: what the agent asked for and what is applied."""
 
     agent_steer: float  #: the agent's normalised steering, clipped to [-1, 1] (NaN when it gave no finite number)
+    agent_speed: float  #: the speed the agent asked for [m/s] (the supervisor's own when it asked for none)
     steer: float  #: applied steering [rad]
     speed: float  #: applied speed [m/s]
     status: str  #: "safe", "intervened", "no_safe_action" or "invalid_input"
@@ -55,12 +59,16 @@ def normalised_steer(action) -> float:
 def supervise_action(supervisor, state, action, *, max_steer: float, speed: float | None = None) -> SupervisedAction:
     """Check the agent's normalised ``action`` with ``supervisor`` (a :class:`supsafe._core.Supervisor`)
     from the car's true 7-D ``state``; ``max_steer`` [rad] scales it. ``speed`` [m/s] is a speed the
-    agent asked for; ``None`` (an agent that does not choose its speed) asks for the supervisor's own.
-    A requested speed other than the kernel's is applied as the kernel's and reported as changed."""
+    agent asked for; ``None`` (an agent that does not choose its speed) asks for the supervisor's own
+    (the constant speed, or a speed kernel's top). With a constant-speed kernel a requested speed other
+    than the kernel's is applied as the kernel's and reported as changed; with speed modes the speed
+    is checked as asked, clamped (and reported as changed) outside [0, top]."""
     agent = normalised_steer(action)
-    decision = supervisor.supervise(state, agent * max_steer, float(supervisor.speed) if speed is None else speed)
+    asked = float(supervisor.speed) if speed is None else float(speed)
+    decision = supervisor.supervise(state, agent * max_steer, asked)
     return SupervisedAction(
         agent_steer=agent,
+        agent_speed=asked,
         steer=float(decision.steer),
         speed=float(decision.speed),
         status=STATUS_NAMES[decision.status],

@@ -7,6 +7,11 @@ of 0.01 s (planner at 10 Hz). ``terminated`` on a collision (the car's footprint
 by default), ``truncated`` when the time limit is reached. Only the observed beams are ray-marched
 at the planner rate.
 
+Choosing the speed is opt-in: ``max_speed=V`` (an :class:`~supsafe.sim.env_options.EnvOptions` field,
+so also ``gymnasium.make("supsafe/F1Tenth-v0", max_speed=V)``) makes the action (steer, speed) in
+[-1, 1]²: steering ``a[0]·max_steer`` rad, speed ``(a[1] + 1) / 2 · V`` m/s (−1 brakes to a stop, +1
+is V); the observation then has one more entry, the car's measured speed / V clipped to [0, 1], last.
+
 Actions outside the action space are clipped into it (gymnasium's ``Box`` bounds); a NaN or
 infinite action raises :class:`~supsafe.errors.SupsafeError`, as do an unknown map (the message
 lists the shipped maps), a map without a centerline and a start pose whose footprint touches a wall.
@@ -39,7 +44,7 @@ from gymnasium import spaces
 from ..errors import SupsafeError
 from ..track.maps import DEFAULT_MAP, TrackMap, load_map, missing_centerline_hint
 from .drive_command import DriveCommand
-from .env_options import EnvOptions
+from .env_options import EnvOptions, speed_of_action
 from .render import display_available
 from .simulator import INFO_COLUMNS, INFO_INDEX, make_simulator, observation_beams
 from .start_state import RESET_OPTIONS, reset_state
@@ -109,14 +114,18 @@ class F1TenthEnv(gym.Env):
         self.max_steer, self.speed, self.substeps = o.max_steer, o.speed, o.substeps
         self.period = o.period  #: seconds per env step
         self.range_scale = o.range_scale
-        self.speed_action, self.speed_range = o.speed_action, o.speed_range
+        # speed_action: the action has a speed entry (max_speed or the older speed_action=True);
+        # speed_range: what its -1 and +1 are [m/s]
+        self.speed_action, self.speed_range = o.chooses_speed, o.action_speed_range
+        self.max_speed = o.max_speed  #: top of the agent's speed [m/s], None: constant speed
+        self.observes_speed = o.observed_speed
         self.time_limit = o.time_limit
         self.beam_indices = observation_beams(o.beams, settings.num_beams)
         self.random_start = o.random_start
         self.start_pose = o.start_pose
 
-        self.observation_space = spaces.Box(0.0, 1.0, shape=(o.beams,), dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(2 if o.speed_action else 1,), dtype=np.float32)
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(o.observation_size,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2 if self.speed_action else 1,), dtype=np.float32)
 
         self._sim = make_simulator(self.track_map, settings, 1, 0)
         self._act = np.zeros((1, 2))
@@ -154,7 +163,7 @@ class F1TenthEnv(gym.Env):
         self._trajectory = [(state[0], state[1])]
         if self.render_mode == "human":
             self.render()
-        return self._obs[0].copy(), self._make_info(self._info[0])
+        return self._observed(self._obs[0]), self._make_info(self._info[0])
 
     def step(self, action):
         """Hold ``action`` for ``substeps`` physics steps. Out-of-space actions are clipped. A
@@ -222,7 +231,7 @@ class F1TenthEnv(gym.Env):
     def observation(self) -> np.ndarray:
         """The observation at the current state (no step)."""
         self._sim.observe(self.beam_indices, self.range_scale, True, self._obs)
-        return self._obs[0].copy()
+        return self._observed(self._obs[0])
 
     def full_scan(self) -> np.ndarray:
         """All beams of the scan pattern at the current state [m] (noise included)."""
@@ -300,9 +309,17 @@ class F1TenthEnv(gym.Env):
         a1 = float(flat[1])
         if not math.isfinite(a1):
             raise SupsafeError(f"action must be finite, got {action!r}")
-        a1 = 1.0 if a1 > 1.0 else -1.0 if a1 < -1.0 else a1
-        lo, hi = self.speed_range
-        return steer, lo + 0.5 * (a1 + 1.0) * (hi - lo)
+        return steer, speed_of_action(a1, self.speed_range)
+
+    def _observed(self, beams: np.ndarray) -> np.ndarray:
+        """The observation of ``beams`` (a copy), with the measured speed / max_speed appended when
+        the agent chooses its speed."""
+        if not self.observes_speed:
+            return beams.copy()
+        out = np.empty(beams.shape[0] + 1, dtype=np.float32)
+        out[:-1] = beams
+        out[-1] = min(max(float(self._sim.state(0)[3]) / float(self.max_speed), 0.0), 1.0)
+        return out
 
     def _advance(self, steer: float, speed: float):
         if self._needs_reset:
@@ -312,12 +329,13 @@ class F1TenthEnv(gym.Env):
         self._act[0, 1] = speed
         self._sim.step_observe(self._act, self.substeps, self.beam_indices, self.range_scale, True, self._obs,
                                self._info)
-        return self._finish_step(self._obs[0].copy(), prev_progress)
+        return self._finish_step(self._obs[0], prev_progress)
 
     def _finish_step(self, obs, prev_progress: float):
         """The step's result from the car's info row: termination on collision, truncation by the
         time limit, progress reward, render bookkeeping (shared with subclasses' _advance)."""
         row = self._info[0]
+        obs = self._observed(obs)
         collided = bool(row[INFO_INDEX["collided"]])
         truncated = bool(not collided and self.time_limit is not None
                          and row[INFO_INDEX["time"]] >= self.time_limit - 1e-9)

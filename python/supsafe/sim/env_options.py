@@ -3,7 +3,13 @@
 (``F1TenthEnv(options=EnvOptions(...))``, or the same fields as keywords).
 
 The defaults are the paper's setup: 20 beams scaled by 10 m, ±0.4 rad steering at a constant 2 m/s,
-10 physics steps per env step, a 100 s time limit. Every bad value raises
+10 physics steps per env step, a 100 s time limit.
+
+Choosing the speed is opt-in: ``max_speed=V`` makes the action (steer, speed) in [-1, 1]², steer
+``a[0]·max_steer`` and speed ``(a[1] + 1) / 2 · V`` (−1 stops, 0 is V/2, +1 is V: see
+:func:`speed_of_action`), and adds the car's measured speed to the observation as its last entry
+(speed / V clipped to [0, 1]), so that the policy knows how fast it goes. The older ``speed_action=True``
+(speed linear over ``speed_range``, observation without the speed) is kept as it was. Every bad value raises
 :class:`~supsafe.errors.SupsafeError` naming the field, when the options are made.
 """
 
@@ -18,7 +24,7 @@ from ..validation import float_in_range, int_in_range
 from .simulator import SimSettings
 from .vehicle import check_pose
 
-__all__ = ["EnvOptions"]
+__all__ = ["EnvOptions", "speed_of_action", "action_of_speed"]
 
 
 @dataclass(frozen=True)
@@ -31,6 +37,7 @@ class EnvOptions:
     speed: float = 2.0                   #: constant driving speed [m/s]
     speed_action: bool = False           #: a second action entry in [-1, 1] maps linearly onto speed_range
     speed_range: tuple = (0.5, 4.0)      #: [m/s], with speed_action
+    max_speed: float | None = None       #: the agent chooses its speed in [0, max_speed] [m/s] (module docstring)
     substeps: int = 10                   #: physics steps per env step
     time_limit: float | None = 100.0  #: truncate after this many simulated seconds (None: never)
     start_pose: Any = None               #: (x, y, yaw); None: the centerline's start facing along it
@@ -55,6 +62,8 @@ class EnvOptions:
             "speed": float_in_range("speed", self.speed),
             "speed_action": bool(self.speed_action),
             "speed_range": _speed_range(self.speed_range),
+            "max_speed": None if self.max_speed is None
+            else float_in_range("max_speed", self.max_speed, lo=0.0, lo_open=True),
             "substeps": int_in_range("substeps", self.substeps, 1),
             "time_limit": None if self.time_limit is None
             else float_in_range("time_limit", self.time_limit, lo=0.0, lo_open=True),
@@ -63,6 +72,28 @@ class EnvOptions:
         }
         for key, value in normal.items():
             object.__setattr__(self, key, value)
+        if self.max_speed is not None and self.speed_range != _DEFAULT_SPEED_RANGE:
+            raise SupsafeError(f"speed_range is (0, max_speed) when max_speed is given; got speed_range="
+                               f"{self.speed_range} with max_speed={self.max_speed}")
+
+    @property
+    def chooses_speed(self) -> bool:
+        """Whether the action has a speed entry (``max_speed`` or ``speed_action``)."""
+        return self.max_speed is not None or self.speed_action
+
+    @property
+    def action_speed_range(self) -> tuple:
+        """[m/s] the speed entry's −1 and +1 map to: (0, max_speed), else ``speed_range``."""
+        return (0.0, self.max_speed) if self.max_speed is not None else self.speed_range
+
+    @property
+    def observed_speed(self) -> bool:
+        """Whether the observation ends with the car's speed / max_speed (with ``max_speed`` only)."""
+        return self.max_speed is not None
+
+    @property
+    def observation_size(self) -> int:
+        return self.beams + int(self.observed_speed)
 
     def sim_settings(self) -> SimSettings:
         """The simulator's settings: ``settings`` as given, else made from the simulator options."""
@@ -92,6 +123,27 @@ class EnvOptions:
         if not isinstance(options, EnvOptions):
             raise SupsafeError(f"options must be a supsafe.sim.env_options.EnvOptions, got {type(options).__name__}")
         return replace(options, **fields) if fields else options
+
+
+_DEFAULT_SPEED_RANGE = (0.5, 4.0)
+
+
+def speed_of_action(value: float, speed_range: tuple) -> float:
+    """The speed [m/s] of an action's speed entry: ``value`` clipped to [-1, 1], mapped linearly so
+    that −1 is ``speed_range[0]`` and +1 is ``speed_range[1]``; NaN stays NaN (the supervisor then
+    reports invalid input)."""
+    v = float(value)
+    if math.isnan(v):
+        return math.nan
+    v = 1.0 if v > 1.0 else -1.0 if v < -1.0 else v
+    lo, hi = speed_range
+    return lo + 0.5 * (v + 1.0) * (hi - lo)
+
+
+def action_of_speed(speed: float, speed_range: tuple) -> float:
+    """The inverse of :func:`speed_of_action` (not clipped): a speed [m/s] as an action entry."""
+    lo, hi = speed_range
+    return 2.0 * (float(speed) - lo) / (hi - lo) - 1.0
 
 
 def _speed_range(value: Any) -> tuple:

@@ -147,6 +147,8 @@ class RealityEnv(F1TenthEnv):
         self._settings_of = [base.with_(vehicle={"mu": mu, "m": float(prof.mass), "a_max": float(prof.a_max)})
                              for mu in self._zone_mu]
         super().__init__(map, settings=self._settings_of[0], **kwargs)
+        if self.options.max_speed is not None:
+            raise SupsafeError("RealityEnv: max_speed (the speed in the observation) is F1TenthEnv's only for now")
         self.scan_window = int(scan_window)
         # One simulator per zone (the first is the base env's); the car moves between them.
         self._sims = [self._sim] + [make_simulator(self.track_map, s, 1, 0) for s in self._settings_of[1:]]

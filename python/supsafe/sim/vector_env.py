@@ -57,6 +57,9 @@ class F1TenthVectorEnv(VectorEnv):
         self.render_mode = None
         self.track_map = load_track(map, track_map)
         self.options = o = EnvOptions.of(options, **option_fields)
+        if o.max_speed is not None:
+            raise SupsafeError("max_speed (the agent chooses its speed) is F1TenthEnv's; the vector env has no "
+                               "speed observation yet")
         self.settings = settings = o.sim_settings()
         self.max_steer, self.speed, self.substeps = o.max_steer, o.speed, o.substeps
         self.period = o.period

@@ -20,6 +20,7 @@ needs speed 0), a reset to a given pose, and a snapshot / restore of its state f
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -28,6 +29,7 @@ import numpy as np
 from ..errors import SupsafeError
 from ..safety.supervised_action import supervise_action
 from .drive_command import DriveCommand
+from .env_options import action_of_speed, speed_of_action
 
 __all__ = [
     "SupervisorWrapper",
@@ -43,15 +45,22 @@ __all__ = [
 class SupervisorWrapper(gym.Wrapper):
     """Checks every action with ``supervisor`` (a :class:`supsafe._core.Supervisor`).
 
-    ``step(action)``: ``action`` is the normalised steering in [-1, 1] (x ``max_steer`` rad). The
+    ``step(action)``: ``action`` is the normalised steering in [-1, 1] (x ``max_steer`` rad), and,
+    when the environment's action has a speed entry (``max_speed`` or ``speed_action``), the speed
+    mapped as the environment maps it (:func:`~supsafe.sim.env_options.speed_of_action`). The
     supervisor sees the environment's true state; the applied command is its decision (the agent's
     own action when safe). Returns reward -1 and ``terminated=True`` when it intervened, else 0;
     a collision (which the supervisor should make impossible) also gives -1, terminates, and makes
     the next ``reset()`` a real one. ``info`` gains ``agent_action``, ``applied_action`` (normalised,
-    shape (1,)), ``applied_speed``, ``intervened``, ``supervisor_status`` (``"safe"``,
-    ``"intervened"``, ``"no_safe_action"``, ``"invalid_input"``), ``fallback`` and ``lap_completed``.
-    An environment whose action has a speed entry (``speed_action=True``) is refused (SupsafeError):
-    the supervisor certifies one constant speed, and dropping the agent's speed would be silent.
+    the action's shape), ``agent_speed`` and ``applied_speed`` [m/s], ``intervened``,
+    ``supervisor_status`` (``"safe"``, ``"intervened"``, ``"no_safe_action"``, ``"invalid_input"``),
+    ``fallback`` and ``lap_completed``.
+
+    The speed: with a kernel with speed modes (``supervisor.speed_modes``) the agent's speed is checked
+    as asked and the decision's speed applied (a speed above the kernel's top is clamped to it and
+    reported as an intervention); a steering-only agent asks for the environment's constant speed.
+    An action with a speed entry over a constant-speed kernel is refused (SupsafeError): that
+    supervisor certifies one speed, and dropping the agent's speed would be silent.
 
     ``reset()`` after an intervention continues from the current state and returns the latest
     observation (``info["continued"] = True``); ``reset(seed=...)`` or ``reset(options=...)`` always
@@ -63,15 +72,27 @@ class SupervisorWrapper(gym.Wrapper):
         if supervisor is None:
             raise SupsafeError("SupervisorWrapper needs a supervisor")
         shape = getattr(env.action_space, "shape", None)
-        if shape is not None and tuple(shape) != (1,):
+        shape = (1,) if shape is None else tuple(shape)
+        if shape not in ((1,), (2,)):
+            raise SupsafeError(f"SupervisorWrapper: the environment's action has shape {shape}; expected (1,) "
+                               "(steer) or (2,) (steer, speed)")
+        self._speed_modes = bool(getattr(supervisor, "speed_modes", False))
+        self._chooses_speed = shape == (2,)
+        if self._chooses_speed and not self._speed_modes:
             # Refuse rather than drop the speed: the supervisor certifies one constant speed.
             raise SupsafeError(
-                f"SupervisorWrapper: the environment's action has shape {tuple(shape)} (steer, speed), but speed "
-                "supervision is not available yet (issue 12's speed modes): the supervisor certifies the kernel's "
-                "constant speed only; use a steering-only action (speed_action=False)"
+                f"SupervisorWrapper: the environment's action has shape {shape} (steer, speed), but the kernel "
+                f"certifies one constant speed ({float(supervisor.speed):g} m/s); use a kernel with speed modes "
+                "(kernel_params('robust', speeds=N, speed=TOP), `supsafe kernel build --max-speed`) or a "
+                "steering-only action"
             )
         self.supervisor = supervisor
         self._max_steer = float(env.get_wrapper_attr("max_steer"))
+        self._speed_range = tuple(env.get_wrapper_attr("speed_range")) if self._chooses_speed else None
+        # What a steering-only agent asks for from a speed kernel, and where a reset starts the car: the
+        # environment's constant speed (within the kernel's top); the kernel's speed for a constant-speed one.
+        top = float(supervisor.speed)
+        self._constant_speed = min(float(env.get_wrapper_attr("speed")), top) if self._speed_modes else top
         self._continue = False
         self._last_obs: np.ndarray | None = None
         self._last_laps = 0
@@ -84,7 +105,7 @@ class SupervisorWrapper(gym.Wrapper):
         if self._continue and self._last_obs is not None and seed is None and not options:
             self._continue = False
             return self._last_obs.copy(), {"continued": True}
-        obs, info = self.env.reset(seed=seed, options=_at_speed(options, float(self.supervisor.speed)))
+        obs, info = self.env.reset(seed=seed, options=_at_speed(options, self._constant_speed))
         self.supervisor.reset(pending_steer=pending_steer(self.env))
         self._continue = False
         self._last_obs = np.array(obs, copy=True)
@@ -93,9 +114,14 @@ class SupervisorWrapper(gym.Wrapper):
 
     def step(self, action):
         # float32: the action space's type, whatever the agent hands in
-        # the agent steers only: it asks for no speed, so the kernel's speed is not a change
-        act = supervise_action(self.supervisor, true_state(self.env), np.asarray(action, dtype=np.float32),
-                               max_steer=self._max_steer)
+        a = np.asarray(action, dtype=np.float32).reshape(-1)
+        if self._chooses_speed:
+            asked: float | None = speed_of_action(a[1], self._speed_range)
+        elif self._speed_modes:
+            asked = self._constant_speed
+        else:
+            asked = None  # the agent steers only: it asks for no speed, so the kernel's speed is not a change
+        act = supervise_action(self.supervisor, true_state(self.env), a, max_steer=self._max_steer, speed=asked)
         obs, _, terminated, truncated, info = step_command(self.env, act.steer, act.speed)
         # The environment terminates only on a collision (sticky within a step: a crash in any
         # physics step of the period counts even if the last one is clear).
@@ -107,8 +133,15 @@ class SupervisorWrapper(gym.Wrapper):
         self.crashes += collision
         reward = -1.0 if (act.intervened or collision) else 0.0
         laps = int(info.get("laps", 0))
-        info["agent_action"] = np.array([act.agent_steer], dtype=np.float32)
-        info["applied_action"] = np.array([act.steer / self._max_steer], dtype=np.float32)
+        if self._chooses_speed:
+            agent_speed = float(np.clip(a[1], -1.0, 1.0)) if np.isfinite(a[1]) else math.nan
+            info["agent_action"] = np.array([act.agent_steer, agent_speed], dtype=np.float32)
+            info["applied_action"] = np.array([act.steer / self._max_steer,
+                                               action_of_speed(act.speed, self._speed_range)], dtype=np.float32)
+        else:
+            info["agent_action"] = np.array([act.agent_steer], dtype=np.float32)
+            info["applied_action"] = np.array([act.steer / self._max_steer], dtype=np.float32)
+        info["agent_speed"] = act.agent_speed
         info["applied_speed"] = act.speed
         info["intervened"] = act.intervened
         info["supervisor_status"] = act.status
@@ -160,6 +193,8 @@ class BaselineReward(gym.Wrapper):
             raise SupsafeError(f"max_episode_steps must be positive, got {max_episode_steps}")
         self.max_episode_steps = max_episode_steps
         self._speed = float(env.get_wrapper_attr("speed"))
+        self._speed_range = (tuple(env.get_wrapper_attr("speed_range"))
+                             if tuple(getattr(env.action_space, "shape", (1,))) == (2,) else None)
         self.crash_reward = float(crash_reward)
         self.lap_reward = float(lap_reward)
         self._progress = 0.0
@@ -194,7 +229,8 @@ class BaselineReward(gym.Wrapper):
         a = np.asarray(action, dtype=np.float32).reshape(-1)
         info["agent_action"] = a
         info["applied_action"] = a
-        info["applied_speed"] = self._speed
+        chosen = self._speed_range is not None and a.size > 1
+        info["applied_speed"] = speed_of_action(a[1], self._speed_range) if chosen else self._speed
         info["intervened"] = False
         info["lap_completed"] = lap_completed
         return obs, float(reward), bool(terminated), bool(truncated), info
