@@ -17,6 +17,7 @@ import json
 import os
 import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -46,6 +47,23 @@ def _timed(config: StudyConfig, backend, root: Path, tag: str) -> tuple[float, d
     return wall, {r["name"]: r for r in result["results"]}
 
 
+def _use(cluster: LocalRayCluster) -> None:
+    """This driver joins ``cluster``: its token file and the nodes' PYTHONPATH."""
+    os.environ.update({k: cluster.env[k] for k in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN_PATH", "PYTHONPATH")})
+
+
+def _two_nodes(config: StudyConfig, root: Path) -> int:
+    """The study on a head of 1 CPU and a worker node of 1 CPU; prints each run's node and figures."""
+    with LocalRayCluster(head_cpus=1) as cluster:
+        cluster.add_worker(cpus=1)
+        _use(cluster)
+        wall, rows = _timed(config, RayBackend(address=cluster.address), root, "two-nodes")
+    shutil.rmtree(root, ignore_errors=True)
+    print(json.dumps({"wall_s": wall, "nodes": {n: r["execution"]["node"][:8] for n, r in rows.items()},
+                      "figures": {n: run_figures(r) for n, r in rows.items()}}))
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -56,10 +74,13 @@ def main() -> int:
     parser.add_argument("--cpus", type=int, default=2, help="local workers and the head's CPUs")
     parser.add_argument("--two-nodes", action="store_true", help="also run on a head + a worker node (1 CPU each)")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--two-nodes-only", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     root = Path(tempfile.mkdtemp(prefix="bench-ray-"))
     os.environ.setdefault("SUPSAFE_CACHE_DIR", str(root / "cache"))
     config = _study(args)
+    if args.two_nodes_only:
+        return _two_nodes(config, root)
     _timed(config, LocalBackend(1), root, "warm-up")  # the kernel built and cached, imports warm
     report: dict = {"study": {"maps": args.maps, "seeds": args.seeds, "steps": args.steps, "laps": args.laps,
                               "runs": 2 * args.seeds * len(args.maps)}, "cpus": args.cpus,
@@ -68,7 +89,7 @@ def main() -> int:
     t = time.perf_counter()
     with LocalRayCluster(head_cpus=args.cpus) as cluster:
         report["cluster_start_s"] = time.perf_counter() - t
-        os.environ.update({k: cluster.env[k] for k in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN_PATH", "PYTHONPATH")})
+        _use(cluster)
         for k in range(args.repeats):  # alternately, so that both see the same load
             wall, local_rows = _timed(config, LocalBackend(args.cpus), root, f"local{k}")
             local_s.append(wall)
@@ -79,14 +100,15 @@ def main() -> int:
     report.update(local_s=local_s, ray_s=ray_s, local_median_s=statistics.median(local_s),
                   ray_median_s=statistics.median(ray_s), identical_figures=identical)
     report["overhead_pct"] = 100.0 * (report["ray_median_s"] / report["local_median_s"] - 1.0)
-    if args.two_nodes:
-        with LocalRayCluster(head_cpus=1) as cluster:
-            cluster.add_worker(cpus=1)
-            wall, rows = _timed(config, RayBackend(address=cluster.address), root, "two-nodes")
-        per_node = Counter(r["execution"]["node"][:8] for r in rows.values())
-        report["two_nodes"] = {"wall_s": wall, "runs_per_node": dict(per_node), "nodes": len(per_node),
-                               "identical_figures": all(run_figures(rows[n]) == run_figures(local_rows[n])
-                                                        for n in rows)}
+    if args.two_nodes:  # in a fresh driver: a Ray driver process cannot send its tasks to a second cluster
+        cmd = [sys.executable, __file__, "--two-nodes-only", "--maps", *args.maps, "--seeds", str(args.seeds),
+               "--steps", str(args.steps), "--laps", str(args.laps)]
+        done = subprocess.run(cmd, check=True, capture_output=True, text=True)
+        two = json.loads(done.stdout.strip().splitlines()[-1])
+        per_node = Counter(two["nodes"].values())
+        report["two_nodes"] = {"wall_s": two["wall_s"], "runs_per_node": dict(per_node), "nodes": len(per_node),
+                               "identical_figures": all(two["figures"][n] == run_figures(local_rows[n])
+                                                        for n in two["figures"])}
     report["load_after"] = os.getloadavg()
     shutil.rmtree(root, ignore_errors=True)
     if args.json:

@@ -44,7 +44,8 @@ class LocalRayCluster:
     :meth:`add_worker` nodes; :attr:`address` to connect to, :attr:`env` for a driver (the token
     variables and ``PYTHONPATH``)."""
 
-    def __init__(self, head_cpus: int = 2, *, ray_command: str = "ray", start_timeout_s: float = 60.0) -> None:
+    def __init__(self, head_cpus: int = 2, *, ray_command: str = "ray", start_timeout_s: float = 60.0,
+                 token_file: str | os.PathLike | None = None) -> None:
         self.head_cpus = head_cpus
         self.ray = shutil.which(ray_command)
         if self.ray is None:
@@ -52,10 +53,13 @@ class LocalRayCluster:
         self.start_timeout_s = start_timeout_s
         # Short: Ray's unix sockets live under it, and a socket path has at most 107 characters.
         self.root = Path(tempfile.mkdtemp(prefix="ssray-", dir="/tmp"))
-        token = self.root / "auth_token"
-        fd = os.open(token, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(secrets.token_hex(32))
+        # A driver process keeps the first token Ray read: one that joins several clusters gives their
+        # token_file (an existing private file holding a token), the same for all.
+        token = Path(token_file) if token_file is not None else self.root / "auth_token"
+        if token_file is None:
+            fd = os.open(token, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+            with os.fdopen(fd, "w") as fh:
+                fh.write(secrets.token_hex(32))
         self.port = _free_port()
         self.address = f"127.0.0.1:{self.port}"
         self.env = {**os.environ, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token),
