@@ -18,8 +18,9 @@ import sys
 import time
 from pathlib import Path
 
+from ..errors import SupsafeError
 from ..output_dir import prepare_output_dir
-from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig
+from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig, speed_kernel_params
 from ..track.maps import DEFAULT_MAP
 from . import format as fmt
 from .options import (
@@ -31,10 +32,13 @@ from .options import (
     add_map,
     add_out,
     add_seed,
+    add_speed_options,
     add_steps,
     despeckle_option,
     extract_centerline_if_asked,
+    kernel_max_speed,
     load_kernel_option,
+    speed_options,
 )
 from .options import int_option as _int
 
@@ -71,6 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--laps", default=str(DEFAULT_LAPS), metavar="N", help="test laps (default: %(default)s)")
     add_seed(p)
     add_kernel_options(p, profile_default=None, profile_default_text="robust; with --kernel: the file's")
+    add_speed_options(p, default_text="the paper's constant 2 m/s; with a --kernel of speed modes: its top speed")
     add_force(p)
     add_json(p)
     p.set_defaults(func=_demo)
@@ -82,10 +87,12 @@ def _say(msg: str) -> None:
 
 def _demo(args: argparse.Namespace) -> int:
     extract_centerline_if_asked(args, args.map or DEFAULT_MAP)
+    max_speed, speeds, mu = speed_options(args)
     result = run_demo(
         out=args.out, map_name=args.map, steps=_int("steps", args.steps), laps=_int("laps", args.laps),
         seed=_int("seed", args.seed, minimum=0), kernel_profile=args.kernel_profile, kernel=args.kernel,
         force=args.force, progress=sys.stderr.isatty(), say=_say, despeckle=despeckle_option(args),
+        max_speed=max_speed, speeds=speeds, mu=mu,
     )
     if args.json:
         print(json.dumps(result))
@@ -95,11 +102,14 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_LAPS, seed=0,
-             kernel_profile=None, kernel=None, force=False, progress=False, say=_say, despeckle=None) -> dict:
+             kernel_profile=None, kernel=None, force=False, progress=False, say=_say, despeckle=None,
+             max_speed=None, speeds=None, mu=None) -> dict:
     """Run the demo into ``out``; returns a dict of its figures (``report`` is the markdown path).
     ``kernel_profile`` None means robust; ``kernel``, a kernel file built for the map, replaces the
     cached kernel (its profile must agree with ``kernel_profile`` when both are given). ``despeckle``
-    is load_map's."""
+    is load_map's. ``max_speed`` (with ``speeds``, ``mu``): the agent chooses its speed up to it, over a
+    kernel of speed modes (:func:`~supsafe.rl.train_config.speed_kernel_params`); a ``kernel`` file of
+    speed modes gives it."""
     from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
     from ..rl.training import make_training_env, make_validator, read_log, select_every, train
     from ..safety.along_track import kernel_along_track
@@ -118,12 +128,18 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
 
     started = time.perf_counter()
     # Inputs first, then the output folder, then the work: bad input fails before anything is written.
-    params = kernel_params(kernel_profile or "robust")
+    if max_speed is not None and (kernel_profile or "robust") != "robust":
+        raise SupsafeError("--max-speed needs the robust kernel profile (the paper profile has no speed modes)")
+    params = (kernel_params(kernel_profile or "robust") if max_speed is None
+              else speed_kernel_params(max_speed, speeds, mu))
     track_map = load_map(map_name or DEFAULT_MAP, despeckle=despeckle, require_centerline=True)
     if kernel is not None:
         kernel_file = kernel
         kernel = load_kernel_option(kernel_file, track_map, kernel_profile)
         kinfo = {"path": Path(kernel_file), "cached": False, "build_s": 0.0, "given": True}
+        max_speed = kernel_max_speed(kernel_file, kernel, max_speed)
+        if max_speed is not None:
+            speeds, mu = int(kernel.params.speeds), float(kernel.params.vehicle.mu)
     out = prepare_output_dir(out, _DEMO_FILES, force=force, kind="demo",
                              exists_hint="use --force to replace it, or --out DIR")
     run_dir = out / "run"
@@ -133,7 +149,8 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
 
     if kernel is None:
         # The robust default is chosen per map (kernel_choice; lab65 keeps 9 modes at 2 m/s).
-        kernel, kinfo = get_kernel(track_map, None if params.to_dict()["profile"] == "robust" else params)
+        chosen = params.to_dict()["profile"] == "robust" and max_speed is None
+        kernel, kinfo = get_kernel(track_map, None if chosen else params)
     kernel_profile = kernel.params.to_dict()["profile"]
     stats = kernel.stats
     say(f"viability kernel ({kernel_profile}): {_kernel_origin(kinfo)}, {fmt.percent(stats['safe_fraction'])} of "
@@ -145,7 +162,7 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
                          out_dir=str(run_dir), kernel_profile=kernel_profile, eval_laps=laps,
                          progress=progress, tensorboard=False,
                          select_every=select_every(steps, DEFAULT_SELECT_ROUNDS),
-                         update_every=SUPERVISED_UPDATE_EVERY)
+                         update_every=SUPERVISED_UPDATE_EVERY, max_speed=max_speed, speeds=speeds, mu=mu)
     say(f"training a random TD3 agent with the supervisor for {fmt.count(steps, 'step')} "
         f"({steps / 10:.0f} s of driving)")
     env, _ = make_training_env(config, track_map=track_map, supervisor=supervisor)
@@ -162,10 +179,12 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     )
 
     say(f"testing with the supervisor removed: {fmt.count(laps, 'lap')}")
-    metrics, lap_results = evaluate_agent(agent, track_map, EvalConfig(laps=laps))
+    metrics, lap_results = evaluate_agent(agent, track_map, EvalConfig(laps=laps), max_speed=max_speed)
     (run_dir / "eval.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     save_laps(run_dir / "eval_laps.npz", lap_results)
-    say(f"test laps: success {fmt.percent(metrics['success_rate'], 0)}, lap time {fmt.seconds(metrics['lap_time_s'])}")
+    say(f"test laps: success {fmt.percent(metrics['success_rate'], 0)}, lap time {fmt.seconds(metrics['lap_time_s'])}"
+        + ("" if metrics["mean_speed_m_s"] is None else
+           f", speed mean {metrics['mean_speed_m_s']:.2f} / max {metrics['max_speed_m_s']:.2f} m/s"))
 
     log = read_log(run_dir)
     fig_dir = out / "figures"
@@ -186,7 +205,9 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
                                                             along=along)
     wall = time.perf_counter() - started
     report = _write_report(out / "report.md", track_map, kernel_profile, kinfo, stats, summary, metrics, log,
-                           figures, wall, places=places, along=along)
+                           figures, wall, places=places, along=along,
+                           speed_text="constant 2 m/s" if max_speed is None else
+                           f"speed chosen by the agent in [0, {max_speed:g}] m/s")
     return {
         "report": str(report),
         "map": track_map.name,
@@ -195,6 +216,9 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
         "interventions": summary["interventions"],
         "success_rate": metrics["success_rate"],
         "lap_time_s": metrics["lap_time_s"],
+        "max_speed": max_speed,
+        "mean_speed_m_s": metrics["mean_speed_m_s"],
+        "max_speed_m_s": metrics["max_speed_m_s"],
         "crashes": metrics["crashes"],
         "wall_s": wall,
     }
@@ -236,7 +260,7 @@ def _intervention_places_line(places) -> str:
 
 
 def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metrics, log, figures, wall, *,
-                  places=None, along=None) -> Path:
+                  places=None, along=None, speed_text: str = "constant 2 m/s") -> Path:
     n = len(log["reward"])
     chunks = []
     for a in range(0, n, 1000):
@@ -245,7 +269,7 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
     lines = [
         "# supsafe demo: online training with a safety supervisor",
         "",
-        f"Map `{track_map.name}` ({track_map.centerline.length:.1f} m loop), constant 2 m/s, 10 Hz. A randomly "
+        f"Map `{track_map.name}` ({track_map.centerline.length:.1f} m loop), {speed_text}, 10 Hz. A randomly "
         f"initialised TD3 agent learned to drive with the supervisor checking every action; its only reward was "
         f"-1 whenever the supervisor had to intervene. It was then tested with the supervisor removed. "
         f"Total wall time {wall:.0f} s.",
@@ -287,6 +311,8 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
         f"| total curvature | {metrics['total_curvature']:.1f} 1/m |",
         f"| crashes | {metrics['crashes']} |",
         f"| timeouts | {metrics['timeouts']} |",
+        *([] if metrics.get("mean_speed_m_s") is None else
+          [f"| speed mean / max | {metrics['mean_speed_m_s']:.2f} / {metrics['max_speed_m_s']:.2f} m/s |"]),
         "",
         "## Figures",
         "",

@@ -24,6 +24,11 @@ DEPRECATED_ALIASES = {"--profile": "--kernel-profile", "--output": "--out"}
 MAP_HELP = "shipped map name or map_server yaml"
 KERNEL_PROFILE_HELP = "viability-kernel profile, robust: sound, paper: the authors' choices"
 KERNEL_FILE_HELP = "use this kernel file (built for the map) instead of building or reusing the cached one"
+MAX_SPEED_HELP = ("the agent chooses its speed in [0, M_PER_S] (a 2-D action, the speed in the observation) and the "
+                  "supervisor checks it with a kernel of (steering, speed) modes up to M_PER_S, built once per map and "
+                  "parameters (default: the paper's constant 2 m/s)")
+SPEEDS_HELP = "with --max-speed: speed levels of the kernel up to it (default: one per 0.5 m/s, at least 2)"
+MU_HELP = "with --max-speed: friction of the floor the speed kernel assumes (default: the vehicle model's)"
 SEED_HELP = "random seed"
 JSON_HELP = "end with one JSON object of the figures"
 FORCE_HELP = "replace an existing output (in a folder: only the files supsafe writes there)"
@@ -99,6 +104,16 @@ def add_kernel_options(parser: argparse.ArgumentParser, *, profile_default: str 
         parser.add_argument("--kernel", metavar="FILE", default=None, help=KERNEL_FILE_HELP)
 
 
+def add_speed_options(parser: argparse.ArgumentParser, *, default_text: str | None = None) -> None:
+    """``--max-speed M_PER_S [--speeds N] [--mu MU]``: an agent that chooses its speed and its speed kernel
+    (checked by :func:`speed_options`). ``default_text`` says what an absent --max-speed means."""
+    parser.add_argument("--max-speed", default=None, metavar="M_PER_S",
+                        help=MAX_SPEED_HELP if default_text is None else MAX_SPEED_HELP.rsplit(" (default", 1)[0]
+                        + f" (default: {default_text})")
+    parser.add_argument("--speeds", default=None, metavar="N", help=SPEEDS_HELP)
+    parser.add_argument("--mu", default=None, metavar="MU", help=MU_HELP)
+
+
 def add_out(parser: argparse.ArgumentParser, what: str, *, metavar: str = "DIR", required: bool = True,
             default: str | None = None, default_text: str | None = None) -> None:
     """``-o/--out``: where the command writes (``what`` says what that is); ``--output`` is the old
@@ -159,6 +174,20 @@ def load_kernel_option(path, track_map, profile: str | None):
     return kernel
 
 
+def kernel_max_speed(path, kernel, max_speed: float | None) -> float | None:
+    """The agent's top speed with ``--kernel FILE``: a kernel of speed modes gives its top speed (``--max-speed``,
+    when given, must be it); a constant-speed kernel refuses ``--max-speed``."""
+    if kernel.params.speeds >= 2:
+        top = float(kernel.params.speed)
+        if max_speed is not None and abs(max_speed - top) > 1e-9:
+            raise SupsafeError(f"{path}: a kernel of speed modes up to {top:g} m/s, not {max_speed:g} (--max-speed)")
+        return top
+    if max_speed is not None:
+        raise SupsafeError(f"{path}: a constant-speed kernel ({kernel.params.speed:g} m/s): --max-speed needs a "
+                           "kernel of speed modes (supsafe kernel build --max-speed)")
+    return None
+
+
 def refuse_to_replace(path, force: bool) -> None:
     """Raise unless writing ``path`` replaces nothing or ``force`` is given: an existing file, or a
     folder that is not empty; and unless ``path`` can be written at all (output_dir.check_output_location).
@@ -193,6 +222,31 @@ def extract_centerline_if_asked(args: argparse.Namespace, map_name_or_path, *, d
 def despeckle_option(args: argparse.Namespace) -> int | None:
     """``--despeckle``: a number of cells >= 0, or None when not given (the map yaml's then)."""
     return optional_int_option("despeckle", getattr(args, "despeckle", None), minimum=0)
+
+
+def speed_options(args: argparse.Namespace) -> tuple:
+    """``(max_speed, speeds, mu)`` of :func:`add_speed_options` (None where not given); --speeds and --mu
+    need --max-speed."""
+    max_speed = positive_float_option("max-speed", args.max_speed)
+    speeds = optional_int_option("speeds", args.speeds, minimum=2)
+    mu = positive_float_option("mu", args.mu)
+    if max_speed is None and (speeds is not None or mu is not None):
+        given = "--speeds" if speeds is not None else "--mu"
+        raise SupsafeError(f"{given} is the speed kernel's: give --max-speed too")
+    return max_speed, speeds, mu
+
+
+def positive_float_option(name: str, text) -> float | None:
+    """``text`` as a finite number > 0, None when not given, or a SupsafeError naming ``--name``."""
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not (0.0 < value < float("inf")):
+        raise SupsafeError(f"--{name} must be a positive number, got {text!r}")
+    return value
 
 
 def int_option(name: str, text, minimum: int = 1) -> int:

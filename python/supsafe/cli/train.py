@@ -24,10 +24,13 @@ from .options import (
     add_map,
     add_out,
     add_seed,
+    add_speed_options,
     add_steps,
     despeckle_option,
     extract_centerline_if_asked,
+    kernel_max_speed,
     load_kernel_option,
+    speed_options,
 )
 from .options import int_option as _int
 
@@ -49,6 +52,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--schedule", default="every_step",
                    help="every_step, or paper: 20 steps, then 20 updates (default: %(default)s)")
     add_kernel_options(p, profile_default=None, profile_default_text="robust; with --kernel: the file's")
+    add_speed_options(p, default_text="the paper's constant 2 m/s; with a --kernel of speed modes: its top speed")
     p.add_argument("--log-format", default="csv",
                    help="csv, jsonl, or mcap: the run directory becomes a ROS 2 bag (log.mcap, metadata.yaml; "
                    "needs the mcap extra; docs/logs.md) (default: %(default)s)")
@@ -87,6 +91,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--last", action="store_true",
                    help="test the agent trained last (agent_last.pt) instead of the selected one (agent.pt)")
     add_kernel_options(e, profile_default=None, profile_default_text="the run's; with --kernel: the file's")
+    add_speed_options(e, default_text="the run's; for an agent file alone: constant speed")
     e.add_argument("--log-format", default=None, choices=("mcap",),
                    help="mcap: also record the laps as a ROS 2 bag, DIR/eval<suffix>_bag/ (default: none)")
     add_json(e)
@@ -118,7 +123,9 @@ def _train(args: argparse.Namespace) -> int:
         if args.steps is not None:
             config.steps = _int("steps", args.steps)
         despeckle = despeckle_option(args)
-        for flag, name in ((args.map, "map"), (args.method, "method"), (despeckle, "despeckle")):
+        max_speed, speeds, mu = speed_options(args)
+        for flag, name in ((args.map, "map"), (args.method, "method"), (despeckle, "despeckle"),
+                           (max_speed, "max_speed"), (speeds, "speeds"), (mu, "mu")):
             if flag is not None and flag != getattr(saved, name):
                 raise SupsafeError(
                     f"{args.out}: the run was started with {name}={getattr(saved, name)!r}, not {flag!r}")
@@ -127,6 +134,7 @@ def _train(args: argparse.Namespace) -> int:
         resolve_map(map_name)  # unknown map: lists the shipped ones
         steps = _int("steps", args.steps) if args.steps is not None else TrainConfig.steps
         method = args.method or "supervisor"
+        max_speed, speeds, mu = speed_options(args)
         if args.update_every is not None:
             update_every = _int("update-every", args.update_every)
         else:
@@ -146,6 +154,9 @@ def _train(args: argparse.Namespace) -> int:
             kernel_profile=args.kernel_profile or "robust",
             log_format=args.log_format,
             checkpoint_every=_int("checkpoint-every", args.checkpoint_every),
+            max_speed=max_speed,
+            speeds=speeds,
+            mu=mu,
         )
     config.out_dir = args.out
     config.progress = not args.no_progress and sys.stderr.isatty()
@@ -156,6 +167,7 @@ def _train(args: argparse.Namespace) -> int:
         # The given kernel replaces the cached one, in training and in validation; its file says its profile.
         kernel = load_kernel_option(args.kernel, track_map, args.kernel_profile)
         config.kernel_profile = kernel.params.to_dict()["profile"]
+        config.max_speed = kernel_max_speed(args.kernel, kernel, config.max_speed)
     config.validate()
     env = validator = None
     if args.kernel is not None:
@@ -192,10 +204,11 @@ def _evaluate(args: argparse.Namespace) -> int:
         if map_name is None:
             raise SupsafeError(f"{args.run_dir}: an agent file alone does not say its map: give --map")
         extract_centerline_if_asked(args, map_name)
+    max_speed, speeds, mu = speed_options(args)
     result = evaluate_run(
         args.run_dir, map_name=args.map, laps=laps, with_supervisor=args.with_supervisor,
         kernel_profile=args.kernel_profile, kernel=args.kernel, last=args.last, despeckle=despeckle_option(args),
-        log_format=args.log_format,
+        log_format=args.log_format, max_speed=max_speed, speeds=speeds, mu=mu,
     )
     metrics = result["metrics"]
     if args.json:
@@ -209,7 +222,8 @@ def _evaluate(args: argparse.Namespace) -> int:
             f"lap time {fmt.seconds(metrics['lap_time_s'])}"
             f"{'' if nlt is None else f' (normalised {nlt:.3f})'}, distance {_num(metrics['distance_m'], '.1f')} m, "
             f"mean |steering| {metrics['mean_abs_steering']:.3f} rad, total curvature "
-            f"{_num(metrics['total_curvature'], '.1f')} 1/m, {fmt.count(metrics['crashes'], 'crash')}"
+            f"{_num(metrics['total_curvature'], '.1f')} 1/m, speed mean {_num(metrics['mean_speed_m_s'], '.2f')} / "
+            f"max {_num(metrics['max_speed_m_s'], '.2f')} m/s, {fmt.count(metrics['crashes'], 'crash')}"
         )
         if result.get("path"):
             print(f"written to {result['path']}")

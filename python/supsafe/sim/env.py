@@ -117,8 +117,7 @@ class F1TenthEnv(gym.Env):
         # speed_action: the action has a speed entry (max_speed or the older speed_action=True);
         # speed_range: what its -1 and +1 are [m/s]
         self.speed_action, self.speed_range = o.chooses_speed, o.action_speed_range
-        self.max_speed = o.max_speed  #: top of the agent's speed [m/s], None: constant speed
-        self.observes_speed = o.observed_speed
+        self.max_speed = o.max_speed  #: top of the agent's speed [m/s], None: constant speed (and none observed)
         self.time_limit = o.time_limit
         self.beam_indices = observation_beams(o.beams, settings.num_beams)
         self.random_start = o.random_start
@@ -314,11 +313,11 @@ class F1TenthEnv(gym.Env):
     def _observed(self, beams: np.ndarray) -> np.ndarray:
         """The observation of ``beams`` (a copy), with the measured speed / max_speed appended when
         the agent chooses its speed."""
-        if not self.observes_speed:
+        if self.max_speed is None:
             return beams.copy()
         out = np.empty(beams.shape[0] + 1, dtype=np.float32)
         out[:-1] = beams
-        out[-1] = min(max(float(self._sim.state(0)[3]) / float(self.max_speed), 0.0), 1.0)
+        out[-1] = min(max(float(self._sim.state(0)[3]) / self.max_speed, 0.0), 1.0)
         return out
 
     def _advance(self, steer: float, speed: float):

@@ -115,12 +115,9 @@ class SupervisorWrapper(gym.Wrapper):
     def step(self, action):
         # float32: the action space's type, whatever the agent hands in
         a = np.asarray(action, dtype=np.float32).reshape(-1)
-        if self._chooses_speed:
-            asked: float | None = speed_of_action(a[1], self._speed_range)
-        elif self._speed_modes:
-            asked = self._constant_speed
-        else:
-            asked = None  # the agent steers only: it asks for no speed, so the kernel's speed is not a change
+        # A steering-only agent over a constant-speed kernel asks for no speed (the kernel's is not a change).
+        asked = (speed_of_action(a[1], self._speed_range) if self._chooses_speed
+                 else self._constant_speed if self._speed_modes else None)
         act = supervise_action(self.supervisor, true_state(self.env), a, max_steer=self._max_steer, speed=asked)
         obs, _, terminated, truncated, info = step_command(self.env, act.steer, act.speed)
         # The environment terminates only on a collision (sticky within a step: a crash in any
