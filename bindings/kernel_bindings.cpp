@@ -355,18 +355,22 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
       .def(
           "is_safe_many",
           [](const Kernel& k, const py::array_t<double, py::array::c_style | py::array::forcecast>& poses) {
-            if (poses.ndim() != 2 || (poses.shape(1) != 3 && poses.shape(1) != 4))
-              throw py::value_error("supsafe: poses must have shape (N, 3) [x, y, yaw] or (N, 4) [x, y, yaw, steer]");
+            if (poses.ndim() != 2 || poses.shape(1) < 3 || poses.shape(1) > 5)
+              throw py::value_error(
+                  "supsafe: poses must have shape (N, 3) [x, y, yaw], (N, 4) [x, y, yaw, steer] or (N, 5) "
+                  "[x, y, yaw, steer, speed]");
             const py::ssize_t n = poses.shape(0), w = poses.shape(1);
             py::array_t<bool> out(n);
             const double* p = poses.data();
             bool* o = out.mutable_data();
             py::gil_scoped_release release;
             for (py::ssize_t q = 0; q < n; ++q, p += w)
-              o[q] = w == 4 ? k.is_safe(p[0], p[1], p[2], p[3]) : k.is_safe(p[0], p[1], p[2]);
+              o[q] = w == 5   ? k.is_safe(p[0], p[1], p[2], p[3], p[4])
+                     : w == 4 ? k.is_safe(p[0], p[1], p[2], p[3])
+                              : k.is_safe(p[0], p[1], p[2]);
             return out;
           },
-          py::arg("poses"), "Vectorised is_safe over an (N, 3) or (N, 4) array.")
+          py::arg("poses"), "Vectorised is_safe over an (N, 3), (N, 4) or (N, 5) array.")
       .def("mode_steer", &Kernel::mode_steer, py::arg("m"))
       .def("mode_speed", &Kernel::mode_speed, py::arg("m"), py::arg("speed_bin") = 0)
       .def("steer_bin", &Kernel::steer_bin, py::arg("steer"))

@@ -489,6 +489,8 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
       for (int e = t; e < ns * nm; e += nt) {
         samples[e] = sample_mode(p, e / nm, e % nm, record_at);
         sums[e] = summarize(samples[e]);
+        // The summaries are all the projection reads: free the snapshots (GBs for speed kernels).
+        samples[e].snap = std::vector<Snapshot>{};
       }
     };
     // Local box of the key sets: the farthest displacement plus the cell, the inflation and slack.
@@ -535,11 +537,23 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
   t.usable_ = std::move(usable);
   t.endpoint_start_.assign(1, 0);
   t.check_start_.assign(1, 0);
+  // Exact sizes first, and each entry's items freed once copied: the peak stays near one table
+  // (speed kernels have hundreds of thousands of entries and GBs of footprint checks).
+  std::size_t n_end = 0, n_checks = 0;
   for (const auto& it : items) {
+    n_end += it.end.size();
+    n_checks += it.checks.size();
+  }
+  t.endpoints_.reserve(n_end);
+  t.checks_.reserve(n_checks);
+  t.endpoint_start_.reserve(items.size() + 1);
+  t.check_start_.reserve(items.size() + 1);
+  for (auto& it : items) {
     t.endpoints_.insert(t.endpoints_.end(), it.end.begin(), it.end.end());
     t.checks_.insert(t.checks_.end(), it.checks.begin(), it.checks.end());
     t.endpoint_start_.push_back(static_cast<std::uint32_t>(t.endpoints_.size()));
     t.check_start_.push_back(static_cast<std::uint32_t>(t.checks_.size()));
+    it = EntryItems{};
   }
   t.finish();
   return t;

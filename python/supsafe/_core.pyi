@@ -420,8 +420,10 @@ class KernelParams:
         """
         largest steering within the friction limit at this speed [rad]
         """
-    def mode_speed(self, m: typing.SupportsInt | typing.SupportsIndex) -> float:
-        ...
+    def mode_speed(self, m: typing.SupportsInt | typing.SupportsIndex, speed_bin: typing.SupportsInt | typing.SupportsIndex = 0) -> float:
+        """
+        speed command of mode m from speed bin b [m/s] (constant speed: the kernel's)
+        """
     def mode_steer(self, m: typing.SupportsInt | typing.SupportsIndex) -> float:
         ...
     def speed_bin(self, speed: typing.SupportsFloat | typing.SupportsIndex) -> int:
@@ -678,13 +680,13 @@ class ViabilityKernel:
         ...
     def is_safe_many(self, poses: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.bool]:
         """
-        Vectorised is_safe over an (N, 3) or (N, 4) array.
+        Vectorised is_safe over an (N, 3), (N, 4) or (N, 5) array.
         """
     def locate(self, x: typing.SupportsFloat | typing.SupportsIndex, y: typing.SupportsFloat | typing.SupportsIndex, yaw: typing.SupportsFloat | typing.SupportsIndex, steer: typing.SupportsFloat | typing.SupportsIndex = 0.0, speed: typing.SupportsFloat | typing.SupportsIndex | None = None) -> tuple | None:
         """
         (i, j, h, a) or None; a is the actuator bin (speed_bin * steer_bins + steer_bin)
         """
-    def mode_speed(self, m: typing.SupportsInt | typing.SupportsIndex) -> float:
+    def mode_speed(self, m: typing.SupportsInt | typing.SupportsIndex, speed_bin: typing.SupportsInt | typing.SupportsIndex = 0) -> float:
         ...
     def mode_steer(self, m: typing.SupportsInt | typing.SupportsIndex) -> float:
         ...

@@ -167,11 +167,20 @@ TapProgram compile_taps(const SuccessorTable& t, const KernelLayout& L, int ns, 
     prog.qmin = std::min(prog.qmin, lo);
     prog.qmax = std::max(prog.qmax, hi);
   }
-  for (int e = 0; e < entries; ++e)
+  // Exact sizes first, and each entry's taps freed once copied (the peak stays near one program).
+  for (int kind = 0; kind < kTapKinds; ++kind) {
+    std::size_t n = 0;
+    for (const auto& pe : per_entry) n += pe[kind].size();
+    prog.taps[kind].reserve(n);
+    prog.start[kind].reserve(static_cast<std::size_t>(entries) + 1);
+  }
+  for (int e = 0; e < entries; ++e) {
     for (int kind = 0; kind < kTapKinds; ++kind) {
       prog.taps[kind].insert(prog.taps[kind].end(), per_entry[e][kind].begin(), per_entry[e][kind].end());
       prog.start[kind].push_back(static_cast<std::uint32_t>(prog.taps[kind].size()));
     }
+    per_entry[e] = EntryTaps{};
+  }
   per_entry = {};
   watch_words(prog, entries);
   return prog;

@@ -10,6 +10,8 @@ kernel has a safe state there that a car following the centerline could be in:
 The steering tolerance is one bin, not "any bin": a car on the line steers about the curvature's
 steering, and a state it cannot be in (hard left on a straight) says nothing about whether it can
 be kept safe. For the paper profile (one steering bin) the steering is not part of the state.
+A speed kernel (``params.speeds >= 2``) covers a sample when such a state is safe at some *moving*
+speed level (a standstill is safe almost everywhere and says nothing about driving the track).
 
 The result also names the uncovered places by map coordinates: the longest uncovered stretch and the
 narrowest uncovered place, with the track width there (``w_right + w_left`` of the centerline csv,
@@ -166,6 +168,9 @@ def centerline_coverage(kernel: ViabilityKernel, track_map: TrackMap) -> Coverag
             near = centres[np.clip(bins + j, 0, kernel.steer_bins - 1)]
             for yaw in yaws:
                 queries.append(np.column_stack([xy, yaw, near]))
+    if params.speeds > 1:
+        levels = [params.speed_level(k) for k in range(1, params.speeds + 1)]
+        queries = [np.column_stack([q, np.full(n, v)]) for q in queries for v in levels]
     safe = kernel.is_safe_many(np.vstack(queries)).reshape(len(queries), n)
     mask = safe.any(axis=0)
 

@@ -131,7 +131,10 @@ class KernelChoiceError(SupsafeError):
 
 
 def describe_params(params: KernelParams) -> str:
-    text = f"{params.modes} modes at {params.speed:.1f} m/s"
+    if params.speeds > 1:
+        text = f"{params.modes} steering levels, {params.speeds} speeds to {params.speed:.1f} m/s"
+    else:
+        text = f"{params.modes} modes at {params.speed:.1f} m/s"
     return text if params.cells_per_metre == 40.0 else f"{text}, {params.cells_per_metre:g} cells/m"
 
 
