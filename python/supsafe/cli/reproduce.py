@@ -1,5 +1,6 @@
-"""`supsafe reproduce sim|real`: the paper's simulation study and the real-car study (on the
-reality-profile simulator). The defaults the help states are read from the study configs."""
+"""`supsafe reproduce sim|real|speed`: the paper's simulation study, the real-car study (on the
+reality-profile simulator) and the speed study (issue 12). The defaults the help states are read from the
+study configs."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ from typing import Any
 
 from ..studies.real import RealStudyConfig, run_real_study
 from ..studies.sim import PAPER_MAPS, StudyConfig, run_study
+from ..studies.speed import SpeedStudyConfig, run_speed_study
 from .backend_options import add_backend_options, backend_from_args
-from .options import add_force, add_json, add_kernel_options, add_out, add_seed, int_option
+from .options import add_force, add_json, add_kernel_options, add_out, add_seed, int_option, positive_float_option
 from .options import optional_int_option as _int
 from .train import noise_final_option
 
@@ -100,12 +102,60 @@ def _add_real(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_real)
 
 
+def _add_speed(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "speed",
+        help="the speed study: maps x seeds x {supervised at 2 m/s, supervised choosing speed, baseline choosing "
+        "speed}, figures and a report",
+        description="Trains supervised agents at the constant 2 m/s, supervised agents choosing their speed up to "
+        "the speed kernel's top (reward: -1 at an intervention plus the baseline's progress term) and baseline agents "
+        "choosing their speed, tests each with the supervisor removed (lap time, success, mean and top speed), and "
+        "writes DIR/report.md with figures. Kernels are built once per map before any run; each run is a row of "
+        "DIR/results.json as soon as it ends: a second call on the same DIR skips the finished runs.",
+    )
+    add_out(p, "output directory")
+    p.add_argument("--maps", nargs="+", default=None, metavar="MAP",
+                   help=f"maps (default: {_default(SpeedStudyConfig, 'maps')})")
+    p.add_argument("--seeds", default=None, metavar="N",
+                   help=f"seeds per map and method (default: {_default(SpeedStudyConfig, 'seeds')})")
+    p.add_argument("--quick", action="store_true", help="the same pipeline on the lab maps, short training")
+    p.add_argument("--jobs", default=None, metavar="N",
+                   help="worker processes, or the CPUs of a local Ray cluster (default: the CPU count)")
+    p.add_argument("--supervisor-steps", default=None, metavar="N",
+                   help=f"supervised training steps (default: {_default(SpeedStudyConfig, 'supervisor_steps')})")
+    p.add_argument("--baseline-steps", default=None, metavar="N",
+                   help=f"the baseline's training steps (default: {_default(SpeedStudyConfig, 'baseline_steps')})")
+    p.add_argument("--laps", default=None, metavar="N",
+                   help=f"test laps per agent (default: {_default(SpeedStudyConfig, 'eval_laps')})")
+    p.add_argument("--max-speed", default=None, metavar="V",
+                   help=f"the speed kernel's and the agents' top speed [m/s] "
+                   f"(default: {_default(SpeedStudyConfig, 'max_speed')})")
+    p.add_argument("--speeds", default=None, metavar="N", help="speed levels of the speed kernel (default: one per "
+                   "0.5 m/s)")
+    p.add_argument("--cells-per-metre", default=None, metavar="C",
+                   help=f"the speed kernel's grid (default: {_default(SpeedStudyConfig, 'kernel_cells_per_metre')})")
+    p.add_argument("--modes", default=None, metavar="N",
+                   help=f"steering levels per speed of the speed kernel "
+                   f"(default: {_default(SpeedStudyConfig, 'kernel_modes')})")
+    p.add_argument("--mu", default=None, metavar="MU", help="floor friction the speed kernel assumes "
+                   "(default: the vehicle model's)")
+    p.add_argument("--select-rounds", default=None, metavar="N",
+                   help="agent-selection rounds per run; 0: test the agent trained last "
+                   f"(default: {_default(SpeedStudyConfig, 'select_rounds')})")
+    p.add_argument("--shared", default=None, metavar="DIR", help="directory holding maps/ (default: <repo>/../shared)")
+    add_backend_options(p)
+    add_force(p)
+    add_json(p)
+    p.set_defaults(func=_speed)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("reproduce", help="reproduce the paper's experiments")
     targets = parser.add_subparsers(dest="target", metavar="TARGET")
     targets.required = True
     _add_sim(targets)
     _add_real(targets)
+    _add_speed(targets)
 
 
 def _log(message: str) -> None:
@@ -161,3 +211,33 @@ def _real(args: argparse.Namespace) -> int:
         failed = f"; {len(result['failed'])} agent run(s) failed (see results.json)" if result["failed"] else ""
         print(f"real-car study done in {result['wall_s']:.0f} s; report: {result['report']}{failed}")
     return 1 if result["failed"] else 0
+
+
+def _speed(args: argparse.Namespace) -> int:
+    overrides: dict[str, Any] = {k: v for k, v in {
+        "seeds": _int("seeds", args.seeds),
+        "jobs": _int("jobs", args.jobs),
+        "supervisor_steps": _int("supervisor-steps", args.supervisor_steps),
+        "baseline_steps": _int("baseline-steps", args.baseline_steps),
+        "eval_laps": _int("laps", args.laps),
+        "speeds": _int("speeds", args.speeds),
+        "kernel_modes": _int("modes", args.modes),
+        "select_rounds": _int("select-rounds", args.select_rounds, minimum=0),
+        "max_speed": positive_float_option("max-speed", args.max_speed),
+        "kernel_cells_per_metre": positive_float_option("cells-per-metre", args.cells_per_metre),
+        "mu": positive_float_option("mu", args.mu),
+    }.items() if v is not None}
+    if args.maps:
+        overrides["maps"] = tuple(args.maps)
+    overrides["shared_dir"] = args.shared
+    config = SpeedStudyConfig.quick_version(**overrides) if args.quick else SpeedStudyConfig(**overrides)
+    backend = backend_from_args(args, config.jobs)
+    result = run_speed_study(config, args.out, force=args.force, log=_log, backend=backend)
+    if args.json:
+        print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"], "runs": len(result["results"]),
+                          "failed": len(result["failed"])}))
+    else:
+        failed = f"; {len(result['failed'])} run(s) failed (see results.json)" if result["failed"] else ""
+        print(f"speed study done in {result['wall_s']:.0f} s; report: {result['report']}{failed}")
+    return 1 if result["failed"] else 0
+

@@ -40,7 +40,7 @@ def train_and_test(payload: dict, run_dir: str) -> dict:
         if key == "eval_last" and who is agent:
             evals[key] = evals["eval"]  # no selection: the agent is the last one
             continue
-        metrics, laps = evaluate_agent(who, track_map, EvalConfig(laps=config.eval_laps))
+        metrics, laps = evaluate_agent(who, track_map, EvalConfig(laps=config.eval_laps), max_speed=config.max_speed)
         (out / f"{key}.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         save_laps(out / f"{key}_laps.npz", laps)
         evals[key] = metrics
@@ -72,13 +72,15 @@ def prepare_kernels(payloads: Iterable[dict], log: Callable[[str], None] = print
         config = TrainConfig.from_dict(payload["config"])
         if not (config.method == "supervisor" or (config.select_every > 0 and config.validates_with_supervisor)):
             continue
-        key = (str(config.map), config.despeckle, config.kernel_profile, config.kernel_cache_dir)
+        params = config.supervisor_kernel_params()  # a speed kernel's (max_speed), else None: the profile's
+        key = (str(config.map), config.despeckle, config.kernel_profile, config.kernel_cache_dir,
+               None if params is None else str(params.to_dict()))
         if key in seen:
             continue
         seen.add(key)
         track_map = load_map(config.map, despeckle=config.despeckle, require_centerline=True)
         try:
-            _, info = get_kernel(track_map, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir)
+            _, info = get_kernel(track_map, params, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir)
         except SupsafeError as exc:
             raise SupsafeError(f"kernel of {config.map}: {exc}") from None
         how = "cached" if info["cached"] else "built in {:.1f} s".format(info["build_s"])

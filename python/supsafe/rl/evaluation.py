@@ -372,6 +372,7 @@ def save_laps(path, laps: list[LapResult]) -> Path:
     for k, lap in enumerate(laps):
         arrays[f"path_{k}"] = lap.path
         arrays[f"steering_{k}"] = lap.steering
+        arrays[f"speeds_{k}"] = lap.speeds
     arrays["completed"] = np.array([lap.completed for lap in laps])
     arrays["crashed"] = np.array([lap.crashed for lap in laps])
     arrays["time_s"] = np.array([lap.time_s for lap in laps])
@@ -381,12 +382,14 @@ def save_laps(path, laps: list[LapResult]) -> Path:
 
 
 def load_laps(path) -> dict:
-    """What :func:`save_laps` wrote: ``paths`` (list of [N, 2]), ``completed``, ``crashed``, ``time_s``."""
+    """What :func:`save_laps` wrote: ``paths`` (list of [N, 2]), ``steering``, ``speeds`` (the measured speed
+    after each step; empty arrays in files written before it was saved), ``completed``, ``crashed``, ``time_s``."""
     with np.load(path) as data:
         n = len(data["completed"])
         return {
             "paths": [data[f"path_{k}"] for k in range(n)],
             "steering": [data[f"steering_{k}"] for k in range(n)],
+            "speeds": [data[f"speeds_{k}"] if f"speeds_{k}" in data else np.zeros(0) for k in range(n)],
             "completed": data["completed"],
             "crashed": data["crashed"],
             "time_s": data["time_s"],

@@ -131,6 +131,17 @@ class TrainConfig:
     """Speed levels of the speed kernel (with ``max_speed``; None: one per 0.5 m/s)."""
     mu: float | None = None
     """Friction of the floor the speed kernel assumes (with ``max_speed``; None: the vehicle model's)."""
+    kernel_cells_per_metre: float | None = None
+    """Grid resolution of the speed kernel (with ``max_speed``; None: the robust profile's 40 cells/m).
+    Coarser cells cut a speed kernel's build time and memory several times (the speed study uses 20)."""
+    kernel_modes: int | None = None
+    """Steering levels per speed of the speed kernel (with ``max_speed``; None: the robust profile's)."""
+    progress_reward: float = 0.0
+    """Supervised method only: add ``progress_reward`` x the baseline's progress term (the distance
+    along the centerline as a fraction of a lap) to the reward of every step without an intervention
+    (:class:`~supsafe.rl.progress_reward.SupervisedProgressReward`). 0 (default): the paper's reward, -1
+    at an intervention and nothing else, which gives an agent that chooses its speed no reason to
+    drive fast; the speed study sets 1 for its speed-choosing supervised agents."""
     despeckle: int | None = None
     """Isolated blobs of at most this many cells in the map's free space are made drivable
     (:func:`~supsafe.track.maps.load_map`'s ``despeckle``); None: the map yaml's (0 when it says none)."""
@@ -160,6 +171,7 @@ class TrainConfig:
         if self.despeckle is not None:
             non_negative_int("despeckle", self.despeckle)
         self.validate_speed()
+        self.validate_progress_reward()
         if self.schedule == "paper" and self.update_every != 1:
             raise SupsafeError("update_every applies to the every_step schedule (the paper schedule runs car_period "
                                "updates every car_period steps)")
@@ -189,8 +201,9 @@ class TrainConfig:
         """Raise :class:`SupsafeError` for a bad ``max_speed``, ``speeds`` or ``mu`` (part of :meth:`validate`)."""
         v = self.max_speed
         if v is None:
-            if self.speeds is not None or self.mu is not None:
-                raise SupsafeError("speeds and mu are the speed kernel's: give max_speed too")
+            if any(getattr(self, f) is not None for f in ("speeds", "mu", "kernel_cells_per_metre", "kernel_modes")):
+                raise SupsafeError("speeds, mu, kernel_cells_per_metre and kernel_modes are the speed kernel's: "
+                                   "give max_speed too")
             return
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
             raise SupsafeError(f"max_speed must be a positive number of m/s, got {v!r}")
@@ -204,12 +217,21 @@ class TrainConfig:
         if self.kernel_profile != "robust":
             raise SupsafeError("max_speed needs the robust kernel profile (the paper profile has no speed modes)")
 
+    def validate_progress_reward(self) -> None:
+        """Raise :class:`SupsafeError` for a bad ``progress_reward`` (part of :meth:`validate`)."""
+        w = self.progress_reward
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w >= 0):
+            raise SupsafeError(f"progress_reward must be a non-negative number, got {w!r}")
+        if w and self.method != "supervisor":
+            raise SupsafeError("progress_reward is the supervised method's (the baseline's reward is progress already)")
+
     def supervisor_kernel_params(self):
         """The supervisor's kernel parameters: the speed kernel's with ``max_speed``, else None (the
         profile's, or for the robust profile the ones chosen for the map)."""
         if self.max_speed is None:
             return None
-        return speed_kernel_params(self.max_speed, self.speeds, self.mu)
+        return speed_kernel_params(self.max_speed, self.speeds, self.mu, cells_per_metre=self.kernel_cells_per_metre,
+                                   modes=self.kernel_modes)
 
     @property
     def validates_with_supervisor(self) -> bool:

@@ -13,7 +13,9 @@ With ``max_speed`` (:class:`~supsafe.rl.train_config.TrainConfig`) the agent cho
 environment's action is (steer, speed) with the speed in the observation, TD3's action is 2-D, and the
 supervisor's kernel has (steering, speed) modes up to ``max_speed`` (built once per map and parameters
 through the kernel cache, :func:`~supsafe.rl.train_config.speed_kernel_params`). The rewards are the same:
--1 at an intervention for the supervised method (nothing rewards speed there), progress for the baseline.
+-1 at an intervention for the supervised method (nothing rewards speed there), progress for the baseline;
+``progress_reward`` > 0 adds the baseline's progress term to the supervised reward
+(:mod:`supsafe.rl.progress_reward`, the speed study's choice; off by default).
 
 Two update schedules: ``"every_step"`` (one TD3 update after every environment step, the simulation
 study) and ``"paper"`` (collect ``car_period`` steps, then ``car_period`` updates — the real car stopped
@@ -74,6 +76,7 @@ from .callbacks import (
     tensorboard_writer,
 )
 from .checkpoint import load_checkpoint
+from .progress_reward import SupervisedProgressReward
 from .evaluation import Validator
 from .run_dir import load_run_config, prepare_run_dir, run_files
 from .step_log import LOG_COLUMNS, StepLog, read_log
@@ -116,7 +119,10 @@ def make_training_env(config: TrainConfig, track_map=None, supervisor=None, kern
             track_map, kernel, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir,
             params=None if kernel is not None else config.supervisor_kernel_params(),
         )
-    return SupervisorWrapper(env, supervisor), supervisor
+    supervised = SupervisorWrapper(env, supervisor)
+    if config.progress_reward:  # the speed study's supervised reward (off by default: the paper's)
+        return SupervisedProgressReward(supervised, config.progress_reward), supervisor
+    return supervised, supervisor
 
 
 def make_validator(config: TrainConfig, track_map=None, kernel=None):

@@ -21,6 +21,9 @@ __all__ = [
     "plot_reward_windows",
     "plot_interventions",
     "plot_kernel_along_track",
+    "plot_speed_paths",
+    "plot_lap_time_bars",
+    "plot_interventions_over_training",
 ]
 
 _COLOURS = {"baseline": "tab:red", "supervisor": "tab:blue"}
@@ -353,4 +356,101 @@ def plot_kernel_along_track(kernel, track_map, path, *, along: AlongTrack | None
     low.set_xlabel("arc length along the centerline [m]")
     low.set_ylabel("width [m]")
     low.legend(fontsize=7, loc="lower right")
+    return _save(fig, path)
+
+
+def plot_speed_paths(track_map, paths: Mapping[str, tuple], path, *, title: str = "") -> Path:
+    """Driven paths coloured by the measured speed, one panel per label: ``paths`` maps a label to
+    ``(xy [N, 2], speeds [N - 1])`` (the speed after each step, so segment k is drawn at ``speeds[k]``);
+    one colour scale for all panels."""
+    from matplotlib.collections import LineCollection
+
+    items = [(label, np.asarray(xy, dtype=float), np.asarray(v, dtype=float)) for label, (xy, v) in paths.items()]
+    fig = _figure(4.6 * max(len(items), 1) + 1.0, 4.4)
+    finite = [v[np.isfinite(v)] for _, _, v in items if v.size]
+    top = max([float(v.max()) for v in finite if v.size] + [0.1])
+    lines = None
+    for k, (label, xy, v) in enumerate(items):
+        ax = fig.add_subplot(1, max(len(items), 1), k + 1)
+        _draw_map(ax, track_map)
+        n = min(len(xy) - 1, v.size)
+        if n > 0:
+            segments = np.stack([xy[:n], xy[1:n + 1]], axis=1)
+            lines = LineCollection(segments, cmap="plasma", linewidths=2.0, zorder=3)
+            lines.set_array(v[:n])
+            lines.set_clim(0.0, top)
+            ax.add_collection(lines)
+        mean = float(np.nanmean(v)) if v.size else float("nan")
+        ax.set_title(f"{label}\nmean {mean:.2f} m/s", fontsize=8)
+        _zoom_to_track(ax, track_map)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+    if lines is not None:
+        fig.colorbar(lines, ax=fig.axes, shrink=0.8, label="speed [m/s]")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)  # no tight_layout: the shared colour bar spans the panels
+    return path
+
+
+def _bars_over_seeds(ax, rows: Sequence[Mapping], key: str, maps: Sequence[str], methods: Sequence[str]) -> None:
+    """Bars at the mean of ``key`` over seeds per map and method, error bars from min to max."""
+    x = np.arange(len(maps))
+    width = 0.8 / max(len(methods), 1)
+    for m_idx, method in enumerate(methods):
+        means, lo, hi = [], [], []
+        for name in maps:
+            vals = [float(r[key]) for r in rows if r["map"] == name and r["method"] == method
+                    and r.get(key) is not None and np.isfinite(r[key])]
+            mean = float(np.mean(vals)) if vals else np.nan
+            means.append(mean)
+            lo.append(mean - float(np.min(vals)) if vals else 0.0)
+            hi.append(float(np.max(vals)) - mean if vals else 0.0)
+        ax.bar(x + (m_idx - (len(methods) - 1) / 2) * width, means, width=width * 0.95, label=method,
+               yerr=np.array([lo, hi]), capsize=3, alpha=0.85)
+    ax.set_xticks(x)
+    ax.set_xticklabels(list(maps))
+
+
+def plot_lap_time_bars(rows: Sequence[Mapping], path, *, methods: Sequence[str]) -> Path:
+    """Lap time and success rate per map and method (``rows``: ``map``, ``method`` and an evaluation's
+    ``lap_time_s`` and ``success_rate``), bars at the mean over seeds with min-max error bars."""
+    maps = sorted({r["map"] for r in rows})
+    fig = _figure(max(7.0, 2.2 * len(maps) + 3.0), 3.6)
+    for k, (key, label) in enumerate((("lap_time_s", "lap time [s] (completed test laps)"),
+                                      ("success_rate", "test success rate"))):
+        ax = fig.add_subplot(1, 2, k + 1)
+        _bars_over_seeds(ax, rows, key, maps, methods)
+        ax.set_ylabel(label)
+        if key == "success_rate":
+            ax.set_ylim(0, 1.05)
+        ax.legend(fontsize=6)
+    return _save(fig, path)
+
+
+def plot_interventions_over_training(series: Sequence[Mapping], path, *, methods: Sequence[str],
+                                     window: int = 200) -> Path:
+    """Events per ``window`` training steps, mean over seeds: one panel per map, one line per method
+    (``series``: ``map``, ``method`` and ``events``, a per-step 0/1 array — interventions for a
+    supervised run, crashes for the baseline)."""
+    maps = sorted({s["map"] for s in series})
+    fig = _figure(4.2 * len(maps) + 1.0, 3.4)
+    for k, name in enumerate(maps):
+        ax = fig.add_subplot(1, len(maps), k + 1)
+        for method in methods:
+            runs = [np.asarray(s["events"], dtype=float) for s in series if s["map"] == name and s["method"] == method]
+            if not runs:
+                continue
+            n = min(len(r) for r in runs)
+            if n < window:
+                continue
+            sums = [window_sums(r[:n], window) for r in runs]
+            ax.plot(sums[0][0], np.mean([y for _, y in sums], axis=0), marker="o", ms=2.5, lw=1.2,
+                    label=method + (" (crashes)" if method.startswith("baseline") else ""))
+        ax.set_xlabel("training step (10 Hz)")
+        ax.set_ylabel(f"per {window} steps (mean over seeds)")
+        ax.set_title(name, fontsize=9)
+        ax.legend(fontsize=6)
     return _save(fig, path)
