@@ -76,8 +76,8 @@ from .callbacks import (
     tensorboard_writer,
 )
 from .checkpoint import load_checkpoint
-from .progress_reward import SupervisedProgressReward
 from .evaluation import Validator
+from .progress_reward import SupervisedProgressReward
 from .run_dir import load_run_config, prepare_run_dir, run_files
 from .step_log import LOG_COLUMNS, StepLog, read_log
 from .td3 import TD3

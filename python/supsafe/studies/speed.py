@@ -83,6 +83,9 @@ class SpeedStudyConfig:
     """The speed kernel's steering levels per speed."""
     mu: float | None = None
     """Floor friction the speed kernel assumes (None: the vehicle model's)."""
+    constant_kernel_profile: str = "robust"
+    """Kernel profile of ``supervised_2ms`` (robust: the sound kernel chosen for the map; the tests use
+    ``paper``, which builds in a tenth of a second)."""
     progress_reward: float = 1.0
     """``supervised_speed``'s progress term weight (:attr:`~supsafe.rl.train_config.TrainConfig.progress_reward`)."""
     supervisor_update_every: int = SUPERVISED_UPDATE_EVERY
@@ -159,6 +162,8 @@ def _train_config(config: SpeedStudyConfig, path: str, method: str, seed: int):
         if not baseline:  # the baseline has no kernel
             speed.update(kernel_cells_per_metre=float(config.kernel_cells_per_metre), kernel_modes=config.kernel_modes,
                          progress_reward=float(config.progress_reward))
+    if method == "supervised_2ms":
+        speed["kernel_profile"] = config.constant_kernel_profile
     return TrainConfig(
         map=path, method="baseline" if baseline else "supervisor", steps=steps, seed=seed, out_dir=None,
         td3=TD3Config(torch_threads=1, buffer_size=max(steps, 1)), eval_laps=config.eval_laps,
@@ -219,7 +224,8 @@ def run_speed_study(config: SpeedStudyConfig, out, *, force: bool = False, log=p
 def _describe_run(row: dict) -> str:
     e, t = row["eval"], row["train"]
     return (f"{t['steps']} steps in {t['wall_s']:.0f} s, {t['training_crashes']} crashes, {t['interventions']} "
-            f"interventions; test success {e['success_rate']:.0%}, mean speed {_num(e.get('mean_speed_m_s'), '.2f')} m/s")
+            f"interventions; test success {e['success_rate']:.0%}, "
+            f"mean speed {_num(e.get('mean_speed_m_s'), '.2f')} m/s")
 
 
 def _num(v, spec: str) -> str:
@@ -274,6 +280,8 @@ def write_speed_report(config: SpeedStudyConfig, results: Sequence[dict], figure
                        kernels_s: float, failed: Sequence[dict] = (), ran: str | None = None) -> Path:
     """The study's markdown report."""
     maps = sorted({r["map"] for r in results})
+    constant_kernel = ("the robust one chosen for the map" if config.constant_kernel_profile == "robust"
+                       else f"profile {config.constant_kernel_profile}")
     lines = [
         f"# supsafe speed study{' (quick version)' if config.quick else ''}",
         "",
@@ -282,8 +290,8 @@ def write_speed_report(config: SpeedStudyConfig, results: Sequence[dict], figure
         f"agent with the supervisor removed; {config.select_rounds} agent-selection round(s) of {config.select_laps} "
         f"laps. Speed kernel: top {config.max_speed:g} m/s, {config.speeds or 'one per 0.5 m/s of'} speed levels, "
         f"{config.kernel_modes} steering levels, {config.kernel_cells_per_metre:g} cells/m"
-        f"{'' if config.mu is None else f', mu {config.mu:g}'}; the constant-speed agents' kernel: the robust "
-        f"one chosen for the map. Speed-choosing supervised reward: -1 at an intervention, else "
+        f"{'' if config.mu is None else f', mu {config.mu:g}'}; the constant-speed agents' kernel: "
+        f"{constant_kernel}. Speed-choosing supervised reward: -1 at an intervention, else "
         f"{config.progress_reward:g} x progress / lap length. Wall time {wall_s:.0f} s (kernels {kernels_s:.0f} s) "
         f"{ran or f'with {config.jobs or os.cpu_count()} worker(s)'}.",
         "",
@@ -306,8 +314,9 @@ def write_speed_report(config: SpeedStudyConfig, results: Sequence[dict], figure
             ev = [r["eval"] for r in group]
             crashes = [r["train"]["training_crashes"] for r in group]
             inter = [r["train"]["interventions"] for r in group]
+            success = format_stats(value_stats(e["success_rate"] for e in ev), pct=True)
             lines.append(
-                f"| {name} | {METHOD_LABELS[method]} | {format_stats(value_stats(e['success_rate'] for e in ev), pct=True)} "
+                f"| {name} | {METHOD_LABELS[method]} | {success} "
                 f"| {format_stats(value_stats(e.get('lap_time_s') for e in ev), '.1f')} "
                 f"| {format_stats(value_stats(e.get('mean_speed_m_s') for e in ev), '.2f')} "
                 f"| {format_stats(value_stats(e.get('max_speed_m_s') for e in ev), '.2f')} "

@@ -1,0 +1,85 @@
+"""The speed study (`supsafe reproduce speed`): its configuration, the supervised progress reward, and
+a tiny end-to-end study on a shipped map (one seed, a few hundred steps, a coarse speed kernel) that
+writes a results.json row per method and the figures."""
+
+import json
+
+import numpy as np
+import pytest
+
+from supsafe.errors import SupsafeError
+from supsafe.rl.td3 import TD3Config
+from supsafe.rl.training import TrainConfig
+from supsafe.studies.speed import SPEED_METHODS, SpeedStudyConfig, study_method
+
+
+def test_quick_version_is_the_same_pipeline_smaller():
+    full, quick = SpeedStudyConfig(), SpeedStudyConfig.quick_version()
+    assert full.maps == ("aut", "esp", "gbr", "mco") and full.seeds == quick.seeds == 3
+    assert quick.quick and quick.maps == ("lab17", "lab65")
+    assert quick.supervisor_steps < full.supervisor_steps and quick.baseline_steps < full.baseline_steps
+    with pytest.raises(SupsafeError, match="seeds must be a positive integer"):
+        SpeedStudyConfig(seeds=0).validate()
+    with pytest.raises(SupsafeError, match="at least one map"):
+        SpeedStudyConfig(maps=()).validate()
+    with pytest.raises(SupsafeError, match="max_speed must be a positive number"):
+        SpeedStudyConfig(maps=("lab17",), max_speed=-1.0).validate()
+
+
+def test_progress_reward_is_the_supervised_methods_and_off_by_default():
+    assert TrainConfig().progress_reward == 0.0
+    TrainConfig(progress_reward=1.0, td3=TD3Config()).validate()
+    with pytest.raises(SupsafeError, match="progress_reward is the supervised method's"):
+        TrainConfig(method="baseline", progress_reward=1.0).validate()
+    with pytest.raises(SupsafeError, match="non-negative number"):
+        TrainConfig(progress_reward=float("nan")).validate()
+    with pytest.raises(SupsafeError, match="give max_speed too"):
+        TrainConfig(kernel_cells_per_metre=20.0).validate()
+
+
+def test_supervised_progress_reward_adds_progress_between_interventions():
+    pytest.importorskip("supsafe.sim.env")
+    from supsafe.rl.progress_reward import SupervisedProgressReward
+    from supsafe.safety.supervisor import make_supervisor
+    from supsafe.sim.env import F1TenthEnv
+    from supsafe.sim.wrappers import SupervisorWrapper
+    from supsafe.track.maps import load_map
+
+    track = load_map("lab17", require_centerline=True)
+    env = F1TenthEnv(track_map=track, time_limit=None)
+    env = SupervisedProgressReward(SupervisorWrapper(env, make_supervisor(track, profile="paper")), 1.0)
+    env.reset(seed=0)
+    length = float(track.centerline.length)
+    for _ in range(5):
+        _, reward, _, _, info = env.step(np.zeros(1, dtype=np.float32))
+        if info["intervened"]:
+            assert reward == -1.0
+        else:
+            assert 0.0 < reward < 0.5 / length  # 2 m/s for 0.1 s: about 0.2 m of a lap, never the -1
+    assert env.get_wrapper_state()["progress"] > 0.0
+
+
+@pytest.mark.slow
+def test_tiny_speed_study_end_to_end(tmp_path, monkeypatch):
+    pytest.importorskip("supsafe.sim.env")
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
+    from supsafe.studies.speed import run_speed_study
+
+    config = SpeedStudyConfig(maps=("lab17",), seeds=1, supervisor_steps=300, baseline_steps=300, eval_laps=1,
+                              max_speed=2.0, speeds=2, kernel_cells_per_metre=10.0, kernel_modes=3, select_rounds=0,
+                              constant_kernel_profile="paper", jobs=2)
+    result = run_speed_study(config, tmp_path / "study", log=lambda m: None)
+    rows = json.loads((tmp_path / "study" / "results.json").read_text())["runs"]
+    assert sorted(study_method(r) for r in rows) == sorted(SPEED_METHODS)
+    by = {study_method(r): r for r in rows}
+    assert by["supervised_speed"]["train"]["training_crashes"] == 0
+    for row in rows:
+        assert {"success_rate", "lap_time_s", "mean_speed_m_s", "max_speed_m_s"} <= set(row["eval"])
+        assert "interventions" in row["train"] and "training_crashes" in row["train"]
+    assert by["supervised_2ms"]["eval"]["max_speed_m_s"] == pytest.approx(2.0, abs=0.1)
+    assert by["supervised_speed"]["eval"]["max_speed_m_s"] <= 2.0 + 0.1
+    assert set(result["figures"]) == {"speed_paths_lab17", "lap_times", "interventions_training"}
+    for path in result["figures"].values():
+        assert path.is_file() and path.stat().st_size > 1000
+    report = result["report"].read_text()
+    assert "| lab17 | supervised, chooses speed |" in report and "![lap_times](figures/lap_times.png)" in report
