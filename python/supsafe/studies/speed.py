@@ -282,13 +282,14 @@ def write_speed_report(config: SpeedStudyConfig, results: Sequence[dict], figure
     maps = sorted({r["map"] for r in results})
     constant_kernel = ("the robust one chosen for the map" if config.constant_kernel_profile == "robust"
                        else f"profile {config.constant_kernel_profile}")
+    levels = f"{config.speeds} speed levels" if config.speeds else "a speed level per 0.5 m/s"
     lines = [
         f"# supsafe speed study{' (quick version)' if config.quick else ''}",
         "",
         f"Maps {', '.join(maps)}; {config.seeds} seed(s); supervised {config.supervisor_steps} steps (an update every "
         f"{config.supervisor_update_every}), baseline {config.baseline_steps} steps; {config.eval_laps} test laps per "
         f"agent with the supervisor removed; {config.select_rounds} agent-selection round(s) of {config.select_laps} "
-        f"laps. Speed kernel: top {config.max_speed:g} m/s, {config.speeds or 'one per 0.5 m/s of'} speed levels, "
+        f"laps. Speed kernel: top {config.max_speed:g} m/s, {levels}, "
         f"{config.kernel_modes} steering levels, {config.kernel_cells_per_metre:g} cells/m"
         f"{'' if config.mu is None else f', mu {config.mu:g}'}; the constant-speed agents' kernel: "
         f"{constant_kernel}. Speed-choosing supervised reward: -1 at an intervention, else "
