@@ -94,19 +94,22 @@ bool ViabilityKernel::drivable(double x, double y, double yaw) const noexcept {
   return locate_pose(x, y, yaw, i, j, h) && drivable_cell(i, j, h);
 }
 
+bool ViabilityKernel::mode_safe_cell(const KernelCell& c, int m) const noexcept {
+  if (m < 0 || m >= table_.modes() || !is_safe_cell(c.i, c.j, c.h, c.s) || c.u < 0 || c.u >= table_.sub_cells() ||
+      !table_.usable(c.s, m))
+    return false;
+  const int e = table_.entry(c.h, c.s, c.u, m);
+  for (auto it = table_.endpoints_begin(e); it != table_.endpoints_end(e); ++it)
+    if (!bit(safe_, it->h * bins_ + it->s, c.i + it->di, c.j + it->dj)) return false;
+  for (auto it = table_.checks_begin(e); it != table_.checks_end(e); ++it)
+    if (!bit(footprint_bits(), it->h, c.i + it->di, c.j + it->dj)) return false;
+  return true;
+}
+
 std::uint64_t ViabilityKernel::safe_modes_cell(const KernelCell& c) const noexcept {
-  if (!is_safe_cell(c.i, c.j, c.h, c.s) || c.u < 0 || c.u >= table_.sub_cells()) return 0;
   std::uint64_t mask = 0;
-  for (int m = 0; m < table_.modes(); ++m) {
-    if (!table_.usable(c.s, m)) continue;
-    const int e = table_.entry(c.h, c.s, c.u, m);
-    bool ok = true;
-    for (auto it = table_.endpoints_begin(e); ok && it != table_.endpoints_end(e); ++it)
-      ok = bit(safe_, it->h * bins_ + it->s, c.i + it->di, c.j + it->dj);
-    for (auto it = table_.checks_begin(e); ok && it != table_.checks_end(e); ++it)
-      ok = bit(footprint_bits(), it->h, c.i + it->di, c.j + it->dj);
-    if (ok) mask |= std::uint64_t{1} << m;
-  }
+  for (int m = 0; m < table_.modes(); ++m)
+    if (mode_safe_cell(c, m)) mask |= std::uint64_t{1} << m;
   return mask;
 }
 

@@ -14,6 +14,8 @@ namespace {
 
 int steps_of(double seconds, double dt) { return static_cast<int>(std::lround(seconds / dt)); }
 
+constexpr double kCreepDone = 2e-5;  // [m/s]: 19 1/s braking leaves ~1 µm of creep
+
 }  // namespace
 
 SupervisorParams SupervisorParams::for_kernel(const KernelParams& kernel) {
@@ -97,6 +99,9 @@ bool Supervisor::rollout_safe(const State& state, double steer, double speed, do
       if (!kernel_->is_safe(s[kX], s[kY], s[kYaw], s[kSteer], s[kSpeed])) return false;
       ++next_check;
     }
+    // A creep check (no kernel checks, braking) is done once what is left of the creep, at most
+    // v / (braking gain 19 1/s), is below a micrometre: the pose no longer changes.
+    if (n_checks == 0 && speed == 0.0 && s[kSpeed] >= 0.0 && s[kSpeed] < kCreepDone) return true;
   }
   return next_check == n_checks;
 }
@@ -205,21 +210,24 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
   // Those the kernel vouches for at this state (safe_modes) go first: one of them normally passes
   // at once, which keeps the worst case of an intervention short. The rest are still tried.
   const int n_modes = kernel_->modes();
-  const std::uint64_t vouched =
-      kernel_->safe_modes(state[kX], state[kY], state[kYaw], state[kSteer], state[kSpeed]);
+  // Whether the kernel vouches for a mode is asked lazily, nearest mode first: the nearest vouched
+  // mode normally passes, and a mode the kernel does not vouch for fails its lookup in a few reads.
+  KernelCell cell;
+  const bool located = kernel_->locate(state[kX], state[kY], state[kYaw], state[kSteer], state[kSpeed], cell);
   const double steer_scale = max_steer > 0.0 ? 1.0 / max_steer : 1.0;
   // Speed modes command relative to the state's speed bin; above the top speed, the top bin's.
   int vbin = kp.speed_bin(state[kSpeed]);
   if (vbin < 0) vbin = kp.speed_bins() - 1;
   const double speed_scale = speed_ > 0.0 ? 1.0 / speed_ : 1.0;
-  std::uint64_t tried = 0;
+  std::uint64_t tried = 0, skipped = 0;
   for (int pass = 0; pass < 2; ++pass) {
+    tried &= ~skipped;  // the second pass tries what the kernel did not vouch for
     for (;;) {
       int best = -1;
       double best_gap = 0.0;
       for (int m = 0; m < n_modes; ++m) {
         const std::uint64_t bit = std::uint64_t{1} << m;
-        if ((tried & bit) || (pass == 0 && !(vouched & bit))) continue;
+        if (tried & bit) continue;
         const double gap = std::abs(kernel_->mode_steer(m) - agent_steer) * steer_scale +
                            std::abs(kernel_->mode_speed(m, vbin) - agent_speed) * speed_scale;
         if (best < 0 || gap < best_gap) {
@@ -228,8 +236,16 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
         }
       }
       if (best < 0) break;
+      if (pass == 0 && !(located && kernel_->mode_safe_cell(cell, best))) {
+        skipped |= std::uint64_t{1} << best;  // not vouched for: tried in the second pass
+        tried |= std::uint64_t{1} << best;
+        continue;
+      }
       tried |= std::uint64_t{1} << best;
       const double steer = kernel_->mode_steer(best), speed = kernel_->mode_speed(best, vbin);
+      // The agent's own (clamped) action failed its check: an intervention applies something else,
+      // even where the longer mode check would pass it.
+      if (steer == agent_steer && speed == agent_speed) continue;
       // Braking from the stopped bin: certified when its creep keeps the footprint clear.
       const bool passes = kp.creeps(best, vbin)
                               ? rollout_safe(state, steer, speed, pending_steer_, creep_steps_, nullptr, 0)

@@ -1,4 +1,3 @@
-# Type stubs of the compiled module, generated with pybind11-stubgen from the built extension.
 """
 supsafe C++ core: vehicle model, grid, viability kernel, pure pursuit, supervisor, simulator
 """

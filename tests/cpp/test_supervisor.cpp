@@ -154,8 +154,9 @@ TEST_F(SupervisorTest, BadPurePursuitFallsBackToNearestSafeMode) {
       [&](const State& x) {
         const double pp = sup.pure_pursuit().steer(x[0], x[1], x[4]);
         if (sup.is_action_safe(x, {-0.4, 2.0}, 0.0) || sup.is_action_safe(x, {pp, 2.0}, 0.0)) return false;
+        // A mode other than the agent's own action (-0.4 at the kernel speed, which failed its check).
         for (int m = 0; m < kernel_->modes(); ++m)
-          if (sup.is_mode_safe(x, kernel_->mode_steer(m), 0.0)) return true;
+          if (kernel_->mode_steer(m) != -0.4 && sup.is_mode_safe(x, kernel_->mode_steer(m), 0.0)) return true;
         return false;
       },
       s));
@@ -166,12 +167,15 @@ TEST_F(SupervisorTest, BadPurePursuitFallsBackToNearestSafeMode) {
   ASSERT_GE(d.mode, 0);
   EXPECT_DOUBLE_EQ(d.applied.steer, kernel_->mode_steer(d.mode));
   EXPECT_TRUE(mode_check(s, d.applied.steer, 0.0));
+  EXPECT_NE(d.applied.steer, -0.4);  // an intervention never applies the action it rejected
   // Every mode closer to the agent's steering than the chosen one, among those the kernel vouches
-  // for (or among all when it vouched for none that passed), failed the check.
-  const std::uint32_t vouched = kernel_->safe_modes(s[0], s[1], s[4], s[2]);
-  const bool chosen_vouched = vouched & (1u << d.mode);
+  // for (or among all when it vouched for none that passed), failed the check — except the agent's
+  // own action, which is skipped.
+  const std::uint64_t vouched = kernel_->safe_modes(s[0], s[1], s[4], s[2]);
+  const bool chosen_vouched = vouched & (std::uint64_t{1} << d.mode);
   for (int m = 0; m < kernel_->modes(); ++m) {
-    if (chosen_vouched && !(vouched & (1u << m))) continue;
+    if (chosen_vouched && !(vouched & (std::uint64_t{1} << m))) continue;
+    if (kernel_->mode_steer(m) == -0.4) continue;
     if (std::abs(kernel_->mode_steer(m) + 0.4) < std::abs(d.applied.steer + 0.4) - 1e-12)
       EXPECT_FALSE(mode_check(s, kernel_->mode_steer(m), 0.0)) << "mode " << m;
   }

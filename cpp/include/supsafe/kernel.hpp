@@ -152,6 +152,8 @@ class ViabilityKernel {
   /// (robust) — usable whatever the steering (often none: different steering may need different modes).
   std::uint64_t safe_modes(double x, double y, double yaw) const noexcept;
   std::uint64_t safe_modes_cell(const KernelCell& cell) const noexcept;
+  /// Bit m of safe_modes_cell alone (stops at the first failing item: a failing mode is cheap).
+  bool mode_safe_cell(const KernelCell& cell, int m) const noexcept;
   /// K⁰ membership of the pose: robust — the rectangle + margin is collision-free for every pose in
   /// its cell and heading bin; paper — the cell centre is at least `margin` from the walls.
   bool drivable(double x, double y, double yaw) const noexcept;

@@ -79,7 +79,7 @@ def test_an_agent_that_only_steers_asks_for_the_kernels_speed(lab17):
 def test_the_wrapper_refuses_a_speed_action_it_would_drop(lab17):
     track, sup = lab17
     env = F1TenthEnv(track_map=track, options=EnvOptions(speed_action=True))
-    with pytest.raises(SupsafeError, match="speed supervision is not available yet"):
+    with pytest.raises(SupsafeError, match="certifies one constant speed"):
         SupervisorWrapper(env, sup)
 
 
