@@ -7,6 +7,14 @@ nominal car with a third of the kernel model's friction, ``--steps`` supervised 
 (default 10^6; 10 physics-step poses checked per planner step). Kernels come from the on-disk cache
 (robust profile; built once, 4-11 s each). Prints contacts, interventions, no_safe_action, stops and
 wall_s per run; exits 1 when any run had a contact.
+
+With ``--max-speed V`` (issue 12's "live after a stop"): ``--maps`` (shipped names, yaml paths, paper
+track names or narrow track names of :mod:`supsafe.track.narrow`) under a kernel of speed modes up to
+V (``--speeds``, ``--cells-per-metre``, ``--modes``; built in-process), both agents choosing speed,
+the simulated floor at the kernel's friction, at half and at a third (``--scales``), and a second
+kernel built with ``--low-mu`` driving a floor of that friction. Prints contacts, stops, restarts,
+the longest stop, stops with a moving mode and the longest time to move off in those, unfinished
+stops, laps and stops per lap.
 """
 
 from __future__ import annotations
@@ -17,9 +25,13 @@ import sys
 import time
 from pathlib import Path
 
+from supsafe.rl.train_config import speed_kernel_params
+from supsafe.safety.kernel import build_kernel
 from supsafe.safety.kernel_cache import get_kernel
 from supsafe.safety.soak import AGENTS, SoakConfig, run_soak
+from supsafe.track.generator import write_track
 from supsafe.track.maps import load_map
+from supsafe.track.narrow import NARROW_TRACKS, make_narrow_track
 
 TRACKS = ("aut", "esp", "gbr", "mco")
 #: (name, profile, friction scale)
@@ -34,7 +46,19 @@ def main(argv=None) -> int:
     ap.add_argument("--tracks", default=",".join(TRACKS), help="comma-separated (default: %(default)s)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", action="store_true", help="one JSON object per run instead of the table")
+    ap.add_argument("--max-speed", type=float, default=None, help="soak under kernels of speed modes up to this")
+    ap.add_argument("--maps", default="lab17", help="with --max-speed: comma-separated maps (default: %(default)s)")
+    ap.add_argument("--speeds", type=int, default=None, help="with --max-speed: speed levels (default: 1 per 0.5 m/s)")
+    ap.add_argument("--cells-per-metre", type=float, default=20.0, help="with --max-speed (default: %(default)s)")
+    ap.add_argument("--modes", type=int, default=5, help="with --max-speed: steering levels (default: %(default)s)")
+    ap.add_argument("--scales", default="1,0.5,0.3333", help="with --max-speed: floor friction / the kernel's")
+    ap.add_argument("--low-mu", type=float, default=0.35,
+                    help="with --max-speed: the second kernel's friction, driving a floor of it (default: %(default)s)")
+    ap.add_argument("--workdir", type=Path, default=Path("/tmp/bench_soak_maps"),
+                    help="with --max-speed: where narrow tracks are written (default: %(default)s)")
     args = ap.parse_args(argv)
+    if args.max_speed is not None:
+        return _speed(args)
     runs = []
     if not args.json:
         print(f"{'track':5} {'agent':11} {'setting':8} {'steps':>9} {'contacts':>8} {'interv.':>9} "
@@ -63,6 +87,49 @@ def main(argv=None) -> int:
         print(f"{len(runs)} runs, {sum(r['steps'] for r in runs):,} steps, {total:.0f} s; "
               f"{'no contact' if not bad else f'{len(bad)} with contacts'}")
     return 1 if bad else 0
+
+
+def _speed_map(name: str, args):
+    if name in NARROW_TRACKS:
+        return load_map(write_track(make_narrow_track(name), args.workdir / name / name, force=True)[0])
+    if name in TRACKS:
+        return load_map(next((args.shared / "maps" / name).glob("*.yaml")))
+    return load_map(name)
+
+
+def _speed(args) -> int:
+    """The liveness table under kernels of speed modes (see the module doc)."""
+    runs = []
+    if not args.json:
+        print(f"{'map':11} {'kernel_mu':>9} {'floor_mu':>8} {'agent':11} {'steps':>7} {'contacts':>8} {'stops':>6} "
+              f"{'restarts':>8} {'max_stop_s':>10} {'w/ mode':>7} {'move_off_s':>10} {'unfinished':>10} "
+              f"{'laps':>7} {'stops/lap':>9} {'v_mean':>6} {'wall_s':>6}")
+    for name in args.maps.split(","):
+        track = _speed_map(name, args)
+        kernels = []
+        for mu in (None, args.low_mu):
+            params = speed_kernel_params(args.max_speed, args.speeds, mu, cells_per_metre=args.cells_per_metre,
+                                         modes=args.modes)
+            start = time.perf_counter()
+            kernel = build_kernel(track, params=params, threads=2)
+            kernels.append((kernel, time.perf_counter() - start))
+        settings = [(kernels[0], float(f)) for f in args.scales.split(",")] + [(kernels[1], 1.0)]
+        for (kernel, build_s), scale in settings:
+            for agent in AGENTS:
+                r = run_soak(track, kernel, SoakConfig(steps=args.steps, agent=agent, mu_scale=scale, seed=args.seed))
+                r.update(track=name, kernel_build_s=round(build_s, 1), cells_per_metre=args.cells_per_metre,
+                         modes=args.modes)
+                runs.append(r)
+                if args.json:
+                    print(json.dumps(r), flush=True)
+                else:
+                    spl = r["stops_per_lap"]
+                    print(f"{name:11} {r['kernel_mu']:9.3f} {r['floor_mu']:8.3f} {agent:11} {r['steps']:7d} "
+                          f"{r['contacts']:8d} {r['stops']:6d} {r['restarts']:8d} {r['max_stop_s']:10.1f} "
+                          f"{r['stops_with_moving_mode']:7d} {r['max_move_off_s']:10.1f} {r['stops_unfinished']:10d} "
+                          f"{r['laps']:7.1f} {'-' if spl is None else f'{spl:.2f}':>9} {r['mean_speed']:6.2f} "
+                          f"{r['wall_s']:6.1f}", flush=True)
+    return 1 if any(r["contacts"] for r in runs) else 0
 
 
 if __name__ == "__main__":

@@ -50,7 +50,7 @@ from .kernel_cache import get_kernel
 from .supervised_action import STATUS_NAMES
 from .supervisor import make_supervisor
 
-__all__ = ["AGENTS", "PROFILES", "KernelStarts", "SoakConfig", "run_soak"]
+__all__ = ["AGENTS", "PROFILES", "KernelStarts", "SoakConfig", "moving_modes_mask", "run_soak", "start_speed"]
 
 AGENTS = ("random", "adversarial")
 PROFILES = ("nominal", "reality")
