@@ -51,6 +51,8 @@ const FieldOf<int> kIntFields[] = {
     {"modes", &KernelParams::modes, "steering levels over [-max_steer, max_steer]"},
     {"speeds", &KernelParams::speeds, "speed levels: 1 = constant speed; >= 2 = (steering, speed) modes + stop"},
     {"speed_samples", &KernelParams::speed_samples, "samples across a speed bin (speed modes)"},
+    {"live", &KernelParams::live,
+     "speed modes: 1 = a stopped state must be able to move off (live, default); 0 = a standstill is safe for ever"},
     {"intermediate_points", &KernelParams::intermediate_points, "footprint-checked instants inside a transition"},
     {"steer_delay_steps", &KernelParams::steer_delay_steps, "actuator FIFO length (robust)"},
     {"footprint_disks", &KernelParams::footprint_disks, "disks covering the rectangle (robust)"},

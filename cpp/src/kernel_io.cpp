@@ -150,6 +150,7 @@ void write_params(Writer& w, const KernelParams& p) {
   w.i32(p.speeds);
   w.f64(p.stop_speed);
   w.i32(p.speed_samples);
+  w.i32(p.live);
   const VehicleParams& v = p.vehicle;
   for (double x : {v.mu, v.C_Sf, v.C_Sr, v.lf, v.lr, v.h, v.m, v.I, v.s_min, v.s_max, v.sv_min, v.sv_max,
                    v.v_switch, v.a_max, v.v_min, v.v_max, v.width, v.length})
@@ -179,6 +180,7 @@ KernelParams read_params(Reader& r) {
   p.speeds = r.i32();
   p.stop_speed = r.f64();
   p.speed_samples = r.i32();
+  p.live = r.i32();
   VehicleParams& v = p.vehicle;
   for (double* x : {&v.mu, &v.C_Sf, &v.C_Sr, &v.lf, &v.lr, &v.h, &v.m, &v.I, &v.s_min, &v.s_max, &v.sv_min,
                     &v.sv_max, &v.v_switch, &v.a_max, &v.v_min, &v.v_max, &v.width, &v.length})

@@ -212,6 +212,7 @@ void KernelParams::validate() const {
       fail("stop_speed", "must be in (0, half the lowest speed level " + num(0.5 * speed / speeds) + "), got " +
                              num(stop_speed));
     require_range(speed_samples, 2, 64, "speed_samples");
+    require_range(live, 0, 1, "live");
     if (mode_count() > 64)
       fail("modes", "gives " + std::to_string(mode_count()) + " (steering, speed) modes with speed levels; at most 64 (" +
                         std::to_string(64 / kSpeedActions) + " steering levels)");
@@ -233,7 +234,7 @@ std::string KernelParams::first_difference(const KernelParams& o) const {
   if (d("cells_per_metre", cells_per_metre, o.cells_per_metre) || d("headings", headings, o.headings) ||
       d("modes", modes, o.modes) || d("max_steer", max_steer, o.max_steer) || d("speed", speed, o.speed) ||
       d("speeds", speeds, o.speeds) || d("stop_speed", stop_speed, o.stop_speed) ||
-      d("speed_samples", speed_samples, o.speed_samples) ||
+      d("speed_samples", speed_samples, o.speed_samples) || d("live", live, o.live) ||
       d("transition_time", transition_time, o.transition_time) ||
       d("intermediate_points", intermediate_points, o.intermediate_points) || d("dt", dt, o.dt) ||
       d("integrator", static_cast<int>(integrator), static_cast<int>(o.integrator)) ||

@@ -520,6 +520,14 @@ class KernelParams:
     def intermediate_points(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
         ...
     @property
+    def live(self) -> int:
+        """
+        speed modes: 1 = a stopped state must be able to move off (live, default); 0 = a standstill is safe for ever
+        """
+    @live.setter
+    def live(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
     def margin(self) -> float:
         """
         robust: clearance around the car's rectangle [m]; paper: track shrink distance [m]

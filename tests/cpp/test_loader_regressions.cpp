@@ -74,10 +74,10 @@ void patch(std::vector<std::uint8_t>& file, std::size_t offset, T value) {
   std::memcpy(file.data() + offset, &value, sizeof(T));  // the format is little-endian, like x86
 }
 
-// Header offsets (kernel_io.cpp, version 2): 16 bytes of magic, version and header size; 256 bytes
+// Header offsets (kernel_io.cpp, version 2): 16 bytes of magic, version and header size; 260 bytes
 // of parameters; then the map hash (u64), map nx, ny (i32), resolution (f64), origin (3 f64), and
 // the kernel grid nx, ny, i0, j0, bw, bh (i32).
-constexpr std::size_t kMapResolution = 16 + 256 + 8 + 8;
+constexpr std::size_t kMapResolution = 16 + 260 + 8 + 8;
 constexpr std::size_t kLayoutI0 = kMapResolution + 8 + 24 + 8;
 
 OccupancyGrid small_ring() {

@@ -50,6 +50,12 @@ struct KernelParams {
   double stop_speed = 0.05;
   /// Speeds >= 2: samples across each speed bin when generating successors.
   int speed_samples = 5;
+  /// Speeds >= 2: 1 (the default) — a *live* kernel: a standstill is not an end, a stopped state is
+  /// in the kernel only when the car can move off again from it, so every state keeps a way to drive
+  /// on (the supervisor never parks the car where it cannot leave, e.g. nose to a wall: the car has
+  /// no reverse mode). 0 — braking to a standstill is safe for ever wherever the footprint is free:
+  /// the kernel is never empty where the car fits, but a stop may be final.
+  int live = 1;
   /// How long a mode is held per transition [s]. Robust: 0.3 (three planner periods; shorter
   /// transitions turn less than a heading bin and the kernel erodes away); paper: 0.4.
   double transition_time = 0.3;
@@ -136,7 +142,10 @@ struct KernelParams {
   int creep_steps() const noexcept { return static_cast<int>(1.0 / dt + 0.5); }
   /// True for mode m from speed bin b when it is braking from the stopped bin: its certificate is
   /// "the footprint stays free over the creep" (the state is absorbing), not "the end is in the kernel".
-  bool creeps(int m, int b) const noexcept { return speeds > 1 && b == 0 && mode_speed_level(m, b) == 0; }
+  /// Only in kernels that are not live: a live kernel certifies a stop like any other mode.
+  bool creeps(int m, int b) const noexcept {
+    return speeds > 1 && live == 0 && b == 0 && mode_speed_level(m, b) == 0;
+  }
   double cell_size() const noexcept { return 1.0 / cells_per_metre; }
   double heading_bin_width() const noexcept;
   /// Heading bin of a map-frame heading [rad] (any real value; wrapped); -1 for non-finite input.

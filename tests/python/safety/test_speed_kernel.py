@@ -24,7 +24,9 @@ def _open_square(side: float = 4.0) -> _core.OccupancyGrid:
     return _core.OccupancyGrid(free, RES, (0.0, 0.0, 0.0))
 
 
-# Coarse enough for the numpy reference: 3 speed levels up to 1.5 m/s, 3 steering levels.
+# Coarse enough for the numpy reference: 3 speed levels up to 1.5 m/s, 3 steering levels. At this
+# resolution only the kernel that parks (live=0) keeps moving states; the live one collapses, and the
+# equality then covers every sweep of the collapse.
 COARSE = dict(cells_per_metre=10, headings=16, modes=3, heading_splits=1, intermediate_points=2, speeds=3, speed=1.5)
 
 
@@ -61,8 +63,9 @@ def test_bad_speed_params_name_the_field():
         kernel_params("paper", speeds=3).validate()
 
 
-def test_fast_build_equals_reference_with_speed_modes():
-    k = build_kernel(_open_square(), "robust", threads=2, **COARSE)
+@pytest.mark.parametrize("live", [0, 1])
+def test_fast_build_equals_reference_with_speed_modes(live):
+    k = build_kernel(_open_square(), "robust", threads=2, live=live, **COARSE)
     table = k.successor_table()
     assert table["modes"] == 15 and table["steer_bins"] == k.actuator_bins == 12
     # The friction limit leaves some (bin, mode) pairs unusable only at higher speeds: none here.
@@ -71,14 +74,15 @@ def test_fast_build_equals_reference_with_speed_modes():
     assert fast.shape == ref.shape == (k.nx, k.ny, k.headings, k.actuator_bins)
     assert np.array_equal(fast, ref), f"{np.sum(fast != ref)} states differ"
     assert 1 <= k.stats["iterations"] <= sweeps
-    assert 0 < k.stats["safe_states"] < k.stats["drivable_states"]
-    k1 = build_kernel(_open_square(), "robust", threads=1, **COARSE)
+    if not live:
+        assert 0 < k.stats["safe_states"] < k.stats["drivable_states"]
+    k1 = build_kernel(_open_square(), "robust", threads=1, live=live, **COARSE)
     assert np.array_equal(kernel_array(k1), fast)
 
 
 def test_friction_makes_modes_unusable_and_the_reference_still_agrees():
     # Slippery floor, 2 m/s top: full steering at the top level exceeds the friction limit.
-    params = dict(COARSE, speed=2.0, vehicle=_core.VehicleParams(mu=0.3))
+    params = dict(COARSE, speed=2.0, live=0, vehicle=_core.VehicleParams(mu=0.3))
     k = build_kernel(_open_square(), "robust", threads=2, **params)
     table = k.successor_table()
     assert 0 < table["usable"].sum() < table["usable"].size
@@ -86,30 +90,65 @@ def test_friction_makes_modes_unusable_and_the_reference_still_agrees():
     assert np.array_equal(kernel_array(k), ref)
 
 
+# 61 heading bins: with 31 (0.2 rad) the live kernel of this square comes out empty.
+SQUARE = dict(cells_per_metre=20, headings=61, modes=5, speeds=3, speed=1.5)
+
+
 @pytest.fixture(scope="module")
 def square_kernel():
-    params = dict(cells_per_metre=20, headings=31, modes=5, speeds=3, speed=1.5)
-    return build_kernel(_open_square(5.0), "robust", threads=2, **params)
+    """A live kernel (the default): a stopped state is kept only where the car can move off."""
+    return build_kernel(_open_square(5.0), "robust", threads=2, **SQUARE)
 
 
-def test_standstill_is_safe_wherever_the_footprint_is_and_moving_states_exist(square_kernel):
-    k = square_kernel
+@pytest.fixture(scope="module")
+def parking_kernel():
+    """live=0: braking to a standstill is safe for ever wherever the footprint is free."""
+    return build_kernel(_open_square(5.0), "robust", threads=2, live=0, **SQUARE)
+
+
+def _stopped(kernel):
+    out = np.ones_like(kernel.drivable_array())
+    for s in range(kernel.steer_bins):
+        out &= kernel.safe_array(steer_bin=s, speed_bin=0)
+    return out
+
+
+def _moving(kernel, b):
+    out = np.zeros_like(kernel.drivable_array())
+    for s in range(kernel.steer_bins):
+        out |= kernel.safe_array(steer_bin=s, speed_bin=b)
+    return out
+
+
+def test_standstill_is_safe_wherever_the_footprint_is_when_not_live(parking_kernel):
+    k = parking_kernel
     drivable = k.drivable_array()
-    stopped = np.ones_like(drivable)
-    for s in range(k.steer_bins):
-        stopped &= k.safe_array(steer_bin=s, speed_bin=0)
     # A stopped car braking is safe for ever where its creep stays clear: nearly all of K⁰.
-    assert stopped.sum() >= 0.9 * drivable.sum()
+    assert _stopped(k).sum() >= 0.9 * drivable.sum()
     for b in range(1, k.speed_bins):
-        moving = np.zeros_like(drivable)
-        for s in range(k.steer_bins):
-            moving |= k.safe_array(steer_bin=s, speed_bin=b)
-        assert 0 < moving.sum() <= drivable.sum()
+        assert 0 < _moving(k, b).sum() <= drivable.sum()
 
 
-def test_audit_finds_no_violation(square_kernel):
-    grid = _open_square(5.0)
-    r = square_kernel.audit(grid, samples=3000, threads=2)
+def test_a_live_kernel_keeps_only_stops_the_car_can_leave(square_kernel, parking_kernel):
+    live, parking = square_kernel, parking_kernel
+    assert live.params.live == 1 and parking.params.live == 0
+    stopped_live, stopped_parking = _stopped(live), _stopped(parking)
+    assert 0 < stopped_live.sum() < stopped_parking.sum()
+    assert not (stopped_live & ~stopped_parking).any()  # live ⊆ not live
+    # Stopped with the nose 30 cm from a wall (no reverse): safe to stay, impossible to leave.
+    x, y, yaw = 4.9 - 0.29 - 0.3, 2.5, 0.0
+    assert parking.is_safe(x, y, yaw, 0.0, 0.0) and not live.is_safe(x, y, yaw, 0.0, 0.0)
+    # Stopped in the lower half facing +x, room to turn left: live. (At this resolution the
+    # kernel keeps the states that can circle; the middle of the square, which must turn either
+    # way within 2.5 m, is not among them.)
+    assert live.is_safe(1.5, 1.0, 0.0, 0.0, 0.0)
+    for b in range(1, live.speed_bins):
+        assert _moving(live, b).sum() > 0
+
+
+@pytest.mark.parametrize("which", ["square_kernel", "parking_kernel"])
+def test_audit_finds_no_violation(which, request):
+    r = request.getfixturevalue(which).audit(_open_square(5.0), samples=3000, threads=2)
     assert r["samples"] == 3000
     assert r["violations"] == 0, r["examples"]
 
@@ -120,7 +159,7 @@ def test_save_load_keeps_the_speed_modes(square_kernel, tmp_path):
     loaded = _core.ViabilityKernel.load(str(path), _open_square(5.0))
     assert loaded.params == square_kernel.params and loaded.params.speeds == 3
     assert np.array_equal(kernel_array(loaded), kernel_array(square_kernel))
-    other = kernel_params("robust", cells_per_metre=20, headings=31, modes=5, speeds=4, speed=1.5)
+    other = kernel_params("robust", **dict(SQUARE, speeds=4))
     with pytest.raises(SupsafeError, match="speeds"):
         load_kernel(path, _open_square(5.0), params=other)
 
@@ -150,8 +189,8 @@ def test_supervisor_applies_the_agents_speed_and_clamps_beyond_the_top(square_ke
 
 def test_from_a_standstill_it_moves_off_again(square_kernel):
     sup = _supervisor(square_kernel)
-    # Stopped in the middle of the square, facing along +x: the agent asks to go.
-    s = _state(1.5, 2.5, 0.0, 0.0)
+    # Stopped in the lower half, facing along +x (a live stop): the agent asks to go.
+    s = _state(1.5, 1.0, 0.0, 0.0)
     d = sup.supervise(s, 0.0, 1.0)
     assert d.status in (_core.SupervisorStatus.SAFE, _core.SupervisorStatus.INTERVENED)
     assert d.speed > 0.0
