@@ -101,9 +101,12 @@ class SpeedStudyConfig:
 
     @classmethod
     def quick_version(cls, **overrides) -> SpeedStudyConfig:
-        """The same pipeline on the two shipped lab maps with a 2 m/s-top speed kernel and short training."""
+        """The same pipeline on the two shipped lab maps with a 2 m/s-top speed kernel and short training.
+        Its speed kernel has the robust profile's grid (40 cells/m, 9 steering levels): a live speed
+        kernel (the default) at 20 cells/m and 5 levels is empty on lab17 (docs/results.md)."""
         values: dict[str, Any] = dict(maps=("lab17", "lab65"), seeds=3, supervisor_steps=3000, baseline_steps=6000,
-                                      eval_laps=5, max_speed=2.0, select_rounds=3, select_laps=5, quick=True)
+                                      eval_laps=5, max_speed=2.0, select_rounds=3, select_laps=5,
+                                      kernel_cells_per_metre=40.0, kernel_modes=9, quick=True)
         values.update(overrides)
         return cls(**values)
 

@@ -1,5 +1,5 @@
 """The speed study (`supsafe reproduce speed`): its configuration, the supervised progress reward, and
-a tiny end-to-end study on a shipped map (one seed, a few hundred steps, a coarse speed kernel) that
+a tiny end-to-end study on a shipped map (one seed, a few hundred steps, a coarse parking speed kernel) that
 writes a results.json row per method and the figures."""
 
 import json
@@ -63,11 +63,18 @@ def test_supervised_progress_reward_adds_progress_between_interventions():
 def test_tiny_speed_study_end_to_end(tmp_path, monkeypatch):
     pytest.importorskip("supsafe.sim.env")
     monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
+    from supsafe.rl import train_config
     from supsafe.studies.speed import run_speed_study
 
+    # The plumbing at test size: a live speed kernel (the default) of lab17 is empty below about
+    # 40 cells/m and 9 steering levels (a 30+ s build), so this test builds the parking kernel (live=0)
+    # of the same coarse grid, in this process (jobs=1, so the patched parameters reach the runs too).
+    # The live kernel's study is `supsafe reproduce speed --quick` (docs/results.md).
+    speed_params = train_config.speed_kernel_params
+    monkeypatch.setattr(train_config, "speed_kernel_params", lambda *a, **kw: speed_params(*a, **kw, live=0))
     config = SpeedStudyConfig(maps=("lab17",), seeds=1, supervisor_steps=300, baseline_steps=300, eval_laps=1,
                               max_speed=2.0, speeds=2, kernel_cells_per_metre=10.0, kernel_modes=3, select_rounds=0,
-                              constant_kernel_profile="paper", jobs=2)
+                              constant_kernel_profile="paper", jobs=1)
     result = run_speed_study(config, tmp_path / "study", log=lambda m: None)
     rows = json.loads((tmp_path / "study" / "results.json").read_text())["runs"]
     assert sorted(study_method(r) for r in rows) == sorted(SPEED_METHODS)
