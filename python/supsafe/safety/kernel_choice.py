@@ -5,8 +5,7 @@ but on narrow lab hallways (0.7–1.6 m corridors) it comes out empty: the discr
 track, is what fails (issue 12). :func:`choose_kernel_params` therefore tries, in order,
 
     2.0 m/s with 9, 13, 17 modes, then 1.5 m/s with 9, 13, 17, then 1.0 m/s with 9, 13, 17,
-    then 1.0 m/s with 9 modes on finer cells (60, then 80 cells per metre),
-    then a steering × speed kernel up to 2.0 m/s (9 steering levels, one speed level per 0.5 m/s)
+    then 1.0 m/s with 9 modes on finer cells (60, then 80 cells per metre)
 
 (starting from ``base``'s speed, mode count and cells) and keeps the first kernel whose
 :func:`~supsafe.safety.coverage.centerline_coverage` reaches ``target_coverage``. Why this order:
@@ -17,11 +16,11 @@ result is the fastest kernel that covers the track, with the fewest modes at tha
 cells come last: they cost memory and time quadratically (80/m is 4x the states of 40/m), but in a
 corridor under ~1 m the cell extent is what empties the kernel (measured on the narrow test
 tracks: a 0.9 m loop is empty at 40/m for every speed and mode count tried, and fully covered at
-1 m/s with 80/m). The speed kernel comes last, as the last resort of tracks where no constant speed
-works (hairpins under ~1 m, 0.7 m loops): it slows down only where it must, and stops where it
-must, but costs several times a constant kernel's build time and memory (a small lab map: ~20–40 s
-and ~3 GB at 40 cells/m). A map the default covers needs one build (the shipped maps, the paper's
-tracks); the worst case is twelve.
+1 m/s with 80/m). A map the default covers needs one build (the shipped maps, the paper's tracks);
+the worst case is eleven. A steering × speed kernel is not among the candidates: measured on the
+narrow test tracks that no constant candidate covers, its live form covers them no better (a 0.85 m
+hairpin and a 0.9 m loop: 0 % at 40 cells/m, with 0.5 or 0.25 m/s levels) — the spread of a
+speed bin costs more than its slower levels gain — at several times the build time and memory.
 
 If no candidate reaches the target, a :class:`KernelChoiceError` names the map coordinates of the
 narrowest uncovered place of the best candidate and what would help (a lower speed than the minimum
@@ -45,7 +44,6 @@ __all__ = [
     "CHOICE_MODES",
     "CHOICE_SPEEDS",
     "CHOICE_CELLS",
-    "CHOICE_SPEED_KERNEL_TOP",
     "Attempt",
     "KernelChoice",
     "KernelChoiceError",
@@ -60,12 +58,8 @@ DEFAULT_TARGET_COVERAGE = 0.9
 #: Speeds [m/s] and mode counts tried, fastest and coarsest first (see the module docstring).
 CHOICE_SPEEDS = (2.0, 1.5, 1.0)
 CHOICE_MODES = (9, 13, 17)
-#: Finer cells [1/m], tried at the slowest speed with the base's mode count.
+#: Finer cells [1/m], tried last, at the slowest speed with the base's mode count.
 CHOICE_CELLS = (60.0, 80.0)
-#: The last resort: a speed kernel up to this speed [m/s] (or the base's speed, if lower), with the
-#: base's steering levels and cells, one speed level per SPEED_LEVEL_STEP.
-CHOICE_SPEED_KERNEL_TOP = 2.0
-SPEED_LEVEL_STEP = 0.5
 
 Build = Callable[[KernelParams], tuple]
 
@@ -150,8 +144,8 @@ def describe_params(params: KernelParams) -> str:
 
 def candidate_params(base: KernelParams | None = None) -> list:
     """The parameters tried, in order: ``base`` with each (speed, modes) of the module docstring's
-    order that is no faster and no coarser than ``base`` (``base`` itself first), then the speed
-    kernel (not when ``base`` is one already, or has more steering levels than a speed kernel allows)."""
+    order that is no faster and no coarser than ``base`` (``base`` itself first). A speed kernel as
+    ``base`` is the only candidate: its speeds are chosen by the kernel itself."""
     base = base if base is not None else KernelParams.robust()
     if base.speeds > 1:
         base.validate()
@@ -165,13 +159,6 @@ def candidate_params(base: KernelParams | None = None) -> list:
         p = KernelParams(**{**_fields(base), "modes": m, "speed": v, "cells_per_metre": c})
         p.validate()
         out.append(p)
-    top = min(CHOICE_SPEED_KERNEL_TOP, float(base.speed))
-    speed_kernel = KernelParams(**{**_fields(base), "speed": top, "speeds": max(2, round(top / SPEED_LEVEL_STEP))})
-    try:
-        speed_kernel.validate()
-    except ValueError:  # too many steering levels for (steering, speed) modes: no last resort
-        return out
-    out.append(speed_kernel)
     return out
 
 

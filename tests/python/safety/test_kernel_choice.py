@@ -31,12 +31,10 @@ def test_candidates_go_through_modes_before_slowing_down_and_refine_cells_last()
     candidates = candidate_params()
     order = [(p.speed, p.modes, p.cells_per_metre) for p in candidates]
     assert order[:4] == [(2.0, 9, 40.0), (2.0, 13, 40.0), (2.0, 17, 40.0), (1.5, 9, 40.0)]
-    assert order[-3:-1] == [(1.0, 9, 60.0), (1.0, 9, 80.0)] and len(order) == 12
-    # The last resort: a steering × speed kernel to 2 m/s (0.5 m/s levels) on the base's cells.
-    assert [p.speeds for p in candidates] == [1] * 11 + [4] and order[-1] == (2.0, 9, 40.0)
-    # A speed kernel as the base is taken as it is; 13 steering levels allow no speed kernel.
+    assert order[-2:] == [(1.0, 9, 60.0), (1.0, 9, 80.0)] and len(order) == 11
+    assert all(p.speeds == 1 for p in candidates)
+    # A speed kernel as the base is taken as it is.
     assert len(candidate_params(kernel_params("robust", speeds=3, speed=1.5))) == 1
-    assert all(p.speeds == 1 for p in candidate_params(kernel_params("robust", modes=13)))
     assert [(p.speed, p.modes) for p in candidate_params(kernel_params("robust", speed=1.5, modes=17))][:2] == [
         (1.5, 17), (1.0, 17)]
 
@@ -67,7 +65,7 @@ def test_nothing_covers_names_where_and_what_would_help_never_the_paper_profile(
     message = str(info.value)
     assert "narrowest uncovered place is (" in message and "m wide" in message
     assert "a speed below 1.0 m/s" in message and "paper" not in message
-    assert len(info.value.attempts) == 12
+    assert len(info.value.attempts) == 11
     assert "paper" not in empty_kernel_message(empty, track) and "What would help" in empty_kernel_message(empty, track)
 
 
