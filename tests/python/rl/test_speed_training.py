@@ -29,8 +29,10 @@ def loop(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def speed_kernel(loop):
-    # coarse, so the build takes seconds: 20 cells/m, 5 steering modes, 31 headings, 2 speed levels
-    params = speed_kernel_params(TOP, 2, cells_per_metre=20, modes=5, headings=31)
+    # coarse, so the build takes seconds: 20 cells/m, 5 steering modes, 31 headings, 2 speed levels. At
+    # this resolution a live kernel of the 1.5 m loop is empty; these tests are about the plumbing (the
+    # agent's speed through the wrapper, TD3 with a 2-D action), so the parking kernel (live=0) does.
+    params = speed_kernel_params(TOP, 2, cells_per_metre=20, modes=5, headings=31, live=0)
     kernel = build_kernel(loop, params=params)
     assert kernel.stats["safe_states"] > 0
     return kernel
