@@ -11,10 +11,12 @@ wall_s per run; exits 1 when any run had a contact.
 With ``--max-speed V`` (issue 12's "live after a stop"): ``--maps`` (shipped names, yaml paths, paper
 track names or narrow track names of :mod:`supsafe.track.narrow`) under a kernel of speed modes up to
 V (``--speeds``, ``--cells-per-metre``, ``--modes``; built in-process), both agents choosing speed,
-the simulated floor at the kernel's friction, at half and at a third (``--scales``), and a second
-kernel built with ``--low-mu`` driving a floor of that friction. Prints contacts, stops, restarts,
-the longest stop, stops with a moving mode and the longest time to move off in those, unfinished
-stops, laps and stops per lap.
+the simulated floor at the kernel's friction, at half and at a third (``--scales``), and further
+kernels built with the frictions of ``--low-mu`` each driving a floor of its friction. Kernels are
+live (``--live 0``: the parking kernel); a live kernel may be empty at coarse cells or low friction,
+which gives one ``kernel_empty`` row instead of runs. Prints contacts, stops, restarts, the longest
+stop, stops with a moving mode and the longest time to move off in those, unfinished stops, laps and
+stops per lap.
 """
 
 from __future__ import annotations
@@ -51,9 +53,13 @@ def main(argv=None) -> int:
     ap.add_argument("--speeds", type=int, default=None, help="with --max-speed: speed levels (default: 1 per 0.5 m/s)")
     ap.add_argument("--cells-per-metre", type=float, default=20.0, help="with --max-speed (default: %(default)s)")
     ap.add_argument("--modes", type=int, default=5, help="with --max-speed: steering levels (default: %(default)s)")
-    ap.add_argument("--scales", default="1,0.5,0.3333", help="with --max-speed: floor friction / the kernel's")
-    ap.add_argument("--low-mu", type=float, default=0.35,
-                    help="with --max-speed: the second kernel's friction, driving a floor of it (default: %(default)s)")
+    ap.add_argument("--scales", default="1,0.5,0.3333",
+                    help="with --max-speed: floor friction / the kernel's ('': only the low-mu kernels)")
+    ap.add_argument("--low-mu", default="0.35",
+                    help="with --max-speed: comma-separated frictions of further kernels, each driving a floor of "
+                         "its friction (default: %(default)s; '': none)")
+    ap.add_argument("--live", type=int, choices=(0, 1), default=1,
+                    help="with --max-speed: 1 live kernels (default), 0 the parking kernel (KernelParams.live)")
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/bench_soak_maps"),
                     help="with --max-speed: where narrow tracks are written (default: %(default)s)")
     args = ap.parse_args(argv)
@@ -106,19 +112,27 @@ def _speed(args) -> int:
               f"{'laps':>7} {'stops/lap':>9} {'v_mean':>6} {'wall_s':>6}")
     for name in args.maps.split(","):
         track = _speed_map(name, args)
-        kernels = []
-        for mu in (None, args.low_mu):
+        scales = [float(f) for f in args.scales.split(",") if f]
+        low_mus = [float(mu) for mu in args.low_mu.split(",") if mu]
+        settings = []
+        for mu, floor_scales in ([(None, scales)] if scales else []) + [(mu, [1.0]) for mu in low_mus]:
             params = speed_kernel_params(args.max_speed, args.speeds, mu, cells_per_metre=args.cells_per_metre,
-                                         modes=args.modes)
+                                         modes=args.modes, live=args.live)
             start = time.perf_counter()
             kernel = build_kernel(track, params=params, threads=2)
-            kernels.append((kernel, time.perf_counter() - start))
-        settings = [(kernels[0], float(f)) for f in args.scales.split(",")] + [(kernels[1], 1.0)]
+            settings += [((kernel, time.perf_counter() - start), scale) for scale in floor_scales]
         for (kernel, build_s), scale in settings:
+            if kernel.stats["safe_states"] == 0:  # a live kernel can be empty: no supervisor to soak
+                mu = kernel.params.vehicle.mu
+                r = dict(track=name, kernel_mu=mu, kernel_empty=True, kernel_build_s=round(build_s, 1),
+                         cells_per_metre=args.cells_per_metre, modes=args.modes, live=args.live)
+                runs.append(r)
+                print(json.dumps(r) if args.json else f"{name:11} {mu:9.3f} kernel empty", flush=True)
+                continue
             for agent in AGENTS:
                 r = run_soak(track, kernel, SoakConfig(steps=args.steps, agent=agent, mu_scale=scale, seed=args.seed))
                 r.update(track=name, kernel_build_s=round(build_s, 1), cells_per_metre=args.cells_per_metre,
-                         modes=args.modes)
+                         modes=args.modes, live=args.live, kernel_safe_states=kernel.stats["safe_states"])
                 runs.append(r)
                 if args.json:
                     print(json.dumps(r), flush=True)
@@ -129,7 +143,7 @@ def _speed(args) -> int:
                           f"{r['stops_with_moving_mode']:7d} {r['max_move_off_s']:10.1f} {r['stops_unfinished']:10d} "
                           f"{r['laps']:7.1f} {'-' if spl is None else f'{spl:.2f}':>9} {r['mean_speed']:6.2f} "
                           f"{r['wall_s']:6.1f}", flush=True)
-    return 1 if any(r["contacts"] for r in runs) else 0
+    return 1 if any(r.get("contacts") for r in runs) else 0
 
 
 if __name__ == "__main__":

@@ -37,8 +37,11 @@ def loop(loop_yaml):
 
 @pytest.fixture(scope="module")
 def speed_kernel(loop):
-    # coarse, so the build takes seconds: 20 cells/m, 5 steering modes, 31 headings, 2 speed levels
-    kernel = build_kernel(loop, params=speed_kernel_params(TOP, 2, cells_per_metre=20, modes=5, headings=31))
+    # Coarse, so the build takes seconds: 20 cells/m, 5 steering modes, 31 headings, 2 speed levels. A live
+    # kernel (the default) is empty this coarse on this loop (also at 63 headings, 9 modes or 40 cells/m with 31
+    # headings), so these tests of the soak's plumbing and of moving off from a certified moving mode use the
+    # parking kernel (live=0); the live kernel's soak is bench_soak --max-speed (docs/results.md).
+    kernel = build_kernel(loop, params=speed_kernel_params(TOP, 2, cells_per_metre=20, modes=5, headings=31, live=0))
     assert kernel.stats["safe_states"] > 0
     return kernel
 
