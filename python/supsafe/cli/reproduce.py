@@ -57,6 +57,9 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
                    help="exploration noise std at the end of each run, linear from 0.1; paper: a constant 0.1 "
                    "(default: paper)")
     p.add_argument("--shared", default=None, metavar="DIR", help="directory holding maps/ (default: <repo>/../shared)")
+    p.add_argument("--log-format", choices=("csv", "jsonl", "mcap"), default="csv",
+                   help="each run's per-step log; mcap: every run directory is a ROS 2 bag (needs the mcap extra; "
+                   "docs/logs.md) (default: %(default)s)")
     add_backend_options(p)
     add_force(p)
     add_json(p)
@@ -93,6 +96,9 @@ def _add_real(sub: argparse._SubParsersAction) -> None:
     add_seed(p)
     p.add_argument("--simulated-clock", action="store_true",
                    help="run the online phase on a simulated clock (fast, deterministic) instead of in real time")
+    p.add_argument("--log-format", choices=("csv", "mcap"), default="csv",
+                   help="mcap: the baseline's run is a ROS 2 bag and each online run also records online.mcap "
+                   "(needs the mcap extra; docs/logs.md) (default: %(default)s)")
     p.add_argument("--jobs", default=None, metavar="N",
                    help="agents trained at once (local worker processes, or a local Ray cluster's CPUs); more than "
                    "1 makes the real-time online runs share the CPUs (default: 1, one after the other in this process)")
@@ -181,6 +187,7 @@ def _sim(args: argparse.Namespace) -> int:
     overrides["maps"] = tuple(m.lower() for m in (args.maps or PAPER_MAPS))
     overrides["kernel_profile"] = args.kernel_profile
     overrides["shared_dir"] = args.shared
+    overrides["log_format"] = args.log_format
     config = StudyConfig.quick_version(**overrides) if args.quick else StudyConfig(**overrides)
     backend = backend_from_args(args, config.jobs)
     result = run_study(config, args.out, force=args.force, log=_log, backend=backend)
@@ -200,7 +207,7 @@ def _real(args: argparse.Namespace) -> int:
         "updates_per_tick": args.updates_per_tick, "range_scale": args.range_scale,
     }.items() if v is not None}
     overrides.update(mode=args.mode, kernel_profile=args.kernel_profile, seed=int_option("seed", args.seed, minimum=0),
-                     simulated_clock=bool(args.simulated_clock))
+                     simulated_clock=bool(args.simulated_clock), log_format=args.log_format)
     config = RealStudyConfig.quick_version(**overrides) if args.quick else RealStudyConfig(**overrides)
     backend = backend_from_args(args, _int("jobs", args.jobs) or 1)
     result = run_real_study(config, args.out, force=args.force, log=_log, backend=backend)

@@ -120,6 +120,9 @@ class RealStudyConfig:
     the wall clock."""
     reality: dict = field(default_factory=dict)
     """Overrides of :class:`~supsafe.sim.reality.RealityProfile` fields."""
+    log_format: str = "csv"
+    """csv, or mcap: the baseline's run directory is a ROS 2 bag and each online run also records
+    ``online.mcap`` (its scans, poses, commands and decisions as they arrived; docs/logs.md)."""
     quick: bool = False
     """Marks the reduced version (:meth:`quick_version`)."""
 
@@ -143,6 +146,8 @@ class RealStudyConfig:
             raise SupsafeError(f"schedules must be a non-empty subset of (paper, continuous), got {self.schedules!r}")
         if self.mode not in ("thread", "interleaved", "process"):
             raise SupsafeError(f"mode must be thread, interleaved or process, got {self.mode!r}")
+        if self.log_format not in ("csv", "mcap"):
+            raise SupsafeError(f"log_format must be csv or mcap, got {self.log_format!r}")
         if self.kernel_profile not in ("robust", "paper"):
             raise SupsafeError(f"kernel_profile must be robust or paper, got {self.kernel_profile!r}")
         self.profile()
@@ -172,7 +177,8 @@ def _train_baseline(config: RealStudyConfig, out: Path, log) -> tuple:
 
     tc = TrainConfig(map=config.env1, method="baseline", steps=config.baseline_steps, seed=config.seed,
                      out_dir=str(out / "baseline"), td3=TD3Config(torch_threads=1, buffer_size=config.baseline_steps),
-                     checkpoint_every=max(config.baseline_steps // 4, 1000), progress=False, tensorboard=False)
+                     checkpoint_every=max(config.baseline_steps // 4, 1000), progress=False, tensorboard=False,
+                     log_format=config.log_format)
     from ..sim.env import F1TenthEnv
     from ..sim.wrappers import BaselineReward
     from ..track.maps import load_map
@@ -210,6 +216,10 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
     ocfg = OnlineConfig(schedule=schedule, speed=config.train_speed, updates_per_tick=config.updates_per_tick)
     trainer = make_trainer(agent, supervisor, track, ocfg, vehicle=car_vehicle_params(), clock=clock)
     bridge = MessageBridge(trainer, range_scale=config.range_scale)
+    if config.log_format == "mcap":
+        from ..logs.online_recorder import RecordingBridge  # needs the mcap extra
+
+        bridge = RecordingBridge(bridge, run)
     length = track.centerline.length
     driven = 0.0
     crashes = 0
@@ -234,6 +244,8 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
         x, y = track.centerline.point_at(st.s)
         env.reset(options={"pose": (float(x), float(y), float(track.centerline.heading_at(st.s))), "speed": 0.0})
         log(f"online {schedule}: crash {crashes} after {driven:.1f} m; car put back on the centerline")
+    if config.log_format == "mcap":
+        bridge.close()
     summary = trainer.summary()
     summary.update({"laps": driven / length, "progress_m": driven, "crashes": crashes, "wall_s": wall,
                     "late_ticks": sum(r["late_ticks"] for r in segments),

@@ -35,7 +35,7 @@ from ..execution.resumable_dir import prepare_resumable_dir
 from ..execution.run_spec import RunSpec
 from ..execution.runner import run_all
 from ..execution.train_task import TRAIN_AND_TEST, prepare_kernels
-from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY
+from ..rl.train_config import DEFAULT_SELECT_ROUNDS, LOG_FORMATS, SUPERVISED_UPDATE_EVERY
 from .tables import format_stats, value_stats
 
 __all__ = ["PAPER_MAPS", "PAPER_RESULTS", "StudyConfig", "shared_maps_dir", "run_study"]
@@ -100,6 +100,8 @@ class StudyConfig:
     """Validation laps per candidate and round."""
     select_lap_fraction: float = 0.25
     """Length of a validation lap as a fraction of the centerline."""
+    log_format: str = "csv"
+    """Each run's per-step log: csv, jsonl, or mcap (the run directory becomes a ROS 2 bag)."""
     quick: bool = False
     """Marks the reduced version (:meth:`quick_version`)."""
 
@@ -122,6 +124,8 @@ class StudyConfig:
             raise SupsafeError(f"select_rounds must be a non-negative integer, got {self.select_rounds!r}")
         if self.jobs is not None and (not isinstance(self.jobs, int) or self.jobs <= 0):
             raise SupsafeError(f"jobs must be a positive integer, got {self.jobs!r}")
+        if self.log_format not in LOG_FORMATS:
+            raise SupsafeError(f"unknown log format '{self.log_format}' (expected one of: {', '.join(LOG_FORMATS)})")
         return self
 
 
@@ -181,6 +185,7 @@ def _run_specs(config: StudyConfig, maps_dir: Path | None) -> list[RunSpec]:
                     select_lap_fraction=config.select_lap_fraction,
                     exploration_noise_final=config.exploration_noise_final,
                     update_every=every if config.schedule == "every_step" else 1,
+                    log_format=config.log_format,
                 )
                 specs.append(RunSpec(run, TRAIN_AND_TEST, {"name": run, "map": name, "config": tc.to_dict()},
                                      cost=steps))  # longest first: the workers finish together
