@@ -61,8 +61,8 @@ STUDY_DIR_ENTRIES = ("runs", "figures", "results.json", "report.md")
 @dataclass
 class SpeedStudyConfig:
     """What the speed study runs. The speed kernel's parameters are the study's choice per mode
-    (measured on this 2-core machine, docs/results.md): a coarser grid and fewer steering levels than
-    the robust profile's, so that the kernels of the paper's tracks fit in memory."""
+    (measured on this 2-core machine, docs/results.md): the coarsest measured grid and steering levels
+    whose live speed kernel is non-empty and covers the centerline."""
 
     maps: tuple = PAPER_MAPS
     """Map names under the shared maps directory, or shipped map names."""
@@ -77,9 +77,11 @@ class SpeedStudyConfig:
     """Top speed of the speed kernel and of every speed-choosing agent [m/s]."""
     speeds: int | None = None
     """Speed levels of the speed kernel (None: one per 0.5 m/s)."""
-    kernel_cells_per_metre: float = 20.0
-    """The speed kernel's grid (the robust profile's 40 cells/m does not fit the paper's tracks here)."""
-    kernel_modes: int = 5
+    kernel_cells_per_metre: float = 30.0
+    """The speed kernel's grid: a live speed kernel needs a fine one (AUT to 3 m/s is empty at 20 cells/m
+    and 5 steering levels, non-empty at 30 and 7, 2.9 GB); the robust profile's 40 cells/m and 9 levels
+    would take about 6-7 GB per paper track (scaled, not measured)."""
+    kernel_modes: int = 7
     """The speed kernel's steering levels per speed."""
     mu: float | None = None
     """Floor friction the speed kernel assumes (None: the vehicle model's)."""
