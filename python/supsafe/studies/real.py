@@ -215,11 +215,12 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
     mode = "interleaved" if config.simulated_clock else config.mode
     ocfg = OnlineConfig(schedule=schedule, speed=config.train_speed, updates_per_tick=config.updates_per_tick)
     trainer = make_trainer(agent, supervisor, track, ocfg, vehicle=car_vehicle_params(), clock=clock)
-    bridge = MessageBridge(trainer, range_scale=config.range_scale)
+    bridge: Any = MessageBridge(trainer, range_scale=config.range_scale)
+    recorder = None
     if config.log_format == "mcap":
         from ..logs.online_recorder import RecordingBridge  # needs the mcap extra
 
-        bridge = RecordingBridge(bridge, run)
+        bridge = recorder = RecordingBridge(bridge, run)
     length = track.centerline.length
     driven = 0.0
     crashes = 0
@@ -244,8 +245,8 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
         x, y = track.centerline.point_at(st.s)
         env.reset(options={"pose": (float(x), float(y), float(track.centerline.heading_at(st.s))), "speed": 0.0})
         log(f"online {schedule}: crash {crashes} after {driven:.1f} m; car put back on the centerline")
-    if config.log_format == "mcap":
-        bridge.close()
+    if recorder is not None:
+        recorder.close()
     summary = trainer.summary()
     summary.update({"laps": driven / length, "progress_m": driven, "crashes": crashes, "wall_s": wall,
                     "late_ticks": sum(r["late_ticks"] for r in segments),
