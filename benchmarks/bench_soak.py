@@ -14,9 +14,10 @@ V (``--speeds``, ``--cells-per-metre``, ``--modes``; built in-process), both age
 the simulated floor at the kernel's friction, at half and at a third (``--scales``), and further
 kernels built with the frictions of ``--low-mu`` each driving a floor of its friction. Kernels are
 live (``--live 0``: the parking kernel); a live kernel may be empty at coarse cells or low friction,
-which gives one ``kernel_empty`` row instead of runs. Prints contacts, stops, restarts, the longest
-stop, stops with a moving mode and the longest time to move off in those, unfinished stops, laps and
-stops per lap.
+which gives one ``kernel_empty`` row instead of runs. ``--standstill-probe N`` first supervises N
+standstill states where the kernel vouches a moving mode once each (``--steps 0``: only that).
+Prints contacts, stops, restarts, the longest stop, stops with a moving mode and the longest time to
+move off in those, unfinished stops, laps and stops per lap.
 """
 
 from __future__ import annotations
@@ -27,10 +28,13 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from supsafe.rl.train_config import speed_kernel_params
 from supsafe.safety.kernel import build_kernel
 from supsafe.safety.kernel_cache import get_kernel
-from supsafe.safety.soak import AGENTS, SoakConfig, run_soak
+from supsafe.safety.soak import AGENTS, SoakConfig, moving_modes_mask, run_soak
+from supsafe.safety.supervisor import make_supervisor
 from supsafe.track.generator import write_track
 from supsafe.track.maps import load_map
 from supsafe.track.narrow import NARROW_TRACKS, make_narrow_track
@@ -42,7 +46,8 @@ SETTINGS = (("nominal", "nominal", 1.0), ("reality", "reality", 1.0), ("mu/3", "
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=1_000_000, help="planner steps per run (default: %(default)s)")
+    ap.add_argument("--steps", type=int, default=1_000_000,
+                    help="planner steps per run (default: %(default)s; with --max-speed 0: no soak)")
     ap.add_argument("--shared", type=Path, default=Path(__file__).resolve().parents[1].parent / "shared",
                     help="folder holding maps/<track>/ (default: ../shared)")
     ap.add_argument("--tracks", default=",".join(TRACKS), help="comma-separated (default: %(default)s)")
@@ -60,6 +65,10 @@ def main(argv=None) -> int:
                          "its friction (default: %(default)s; '': none)")
     ap.add_argument("--live", type=int, choices=(0, 1), default=1,
                     help="with --max-speed: 1 live kernels (default), 0 the parking kernel (KernelParams.live)")
+    ap.add_argument("--standstill-probe", type=int, default=0, metavar="N",
+                    help="with --max-speed: before the soaks, N standstill states where the kernel vouches a moving "
+                         "mode, each supervised once with a random moving request; counts the stops commanded "
+                         "(the nearest-mode search choosing a stop over a certified moving mode)")
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/bench_soak_maps"),
                     help="with --max-speed: where narrow tracks are written (default: %(default)s)")
     args = ap.parse_args(argv)
@@ -129,7 +138,11 @@ def _speed(args) -> int:
                 runs.append(r)
                 print(json.dumps(r) if args.json else f"{name:11} {mu:9.3f} kernel empty", flush=True)
                 continue
-            for agent in AGENTS:
+            if args.standstill_probe and scale == 1.0:
+                r = _standstill_probe(track, kernel, args.standstill_probe, args.seed)
+                r.update(track=name, kernel_mu=kernel.params.vehicle.mu)
+                print(json.dumps(r), flush=True)
+            for agent in AGENTS if args.steps else ():
                 r = run_soak(track, kernel, SoakConfig(steps=args.steps, agent=agent, mu_scale=scale, seed=args.seed))
                 r.update(track=name, kernel_build_s=round(build_s, 1), cells_per_metre=args.cells_per_metre,
                          modes=args.modes, live=args.live, kernel_safe_states=kernel.stats["safe_states"])
@@ -144,6 +157,43 @@ def _speed(args) -> int:
                           f"{r['laps']:7.1f} {'-' if spl is None else f'{spl:.2f}':>9} {r['mean_speed']:6.2f} "
                           f"{r['wall_s']:6.1f}", flush=True)
     return 1 if any(r.get("contacts") for r in runs) else 0
+
+
+def _standstill_probe(track, kernel, n: int, seed: int) -> dict:
+    """``n`` standstill states near the centerline (±0.5 m, heading ±1 rad, wheels straight or at a random
+    steering) where the kernel vouches a moving mode; each supervised once, the agent asking a random steering
+    and a speed in (0, top]. Counts the decisions that stop the car, and those where a vouched moving mode
+    also passes the supervisor's mode check (the first few kept as examples)."""
+    rng = np.random.default_rng(seed)
+    mask, line, top = moving_modes_mask(kernel), track.centerline, kernel.params.speed
+    supervisor = make_supervisor(track, kernel)
+    tried = stops = stops_with_safe_moving_mode = 0
+    examples = []
+    while tried < n:
+        s = rng.uniform(0.0, line.length)
+        x, y = line.point_at(s)
+        x, y, yaw = x + rng.uniform(-0.5, 0.5), y + rng.uniform(-0.5, 0.5), line.heading_at(s) + rng.uniform(-1.0, 1.0)
+        steer0 = float(rng.choice([0.0, rng.uniform(-0.4, 0.4)]))
+        vouched = kernel.safe_modes(x, y, yaw, steer0, 0.0) & mask
+        if not vouched:
+            continue
+        tried += 1
+        state = np.array([x, y, steer0, 0.0, yaw, 0.0, 0.0])
+        steer, speed = float(rng.uniform(-0.4, 0.4)), float(rng.uniform(0.05, top))
+        supervisor.reset(steer0)
+        d = supervisor.supervise(state, steer, speed)
+        if d.speed > 0.0:
+            continue
+        stops += 1
+        safe = [m for m in range(kernel.modes) if vouched >> m & 1
+                and supervisor.is_mode_safe(state, kernel.mode_steer(m), steer0, kernel.mode_speed(m, 0))]
+        if safe:
+            stops_with_safe_moving_mode += 1
+            if len(examples) < 5:
+                examples.append(dict(state=state.tolist(), agent=[steer, speed], decision=[d.steer, d.speed],
+                                     safe_moving_modes=safe))
+    return dict(standstill_probe=tried, stops=stops, stops_with_safe_moving_mode=stops_with_safe_moving_mode,
+                examples=examples)
 
 
 if __name__ == "__main__":
