@@ -42,6 +42,7 @@ from ..execution.run_spec import RunSpec
 from ..execution.runner import run_all
 from ..execution.train_task import TRAIN_AND_TEST, prepare_kernels
 from ..rl.train_config import SUPERVISED_UPDATE_EVERY
+from ..validation import non_negative_int, positive_int
 from .sim import PAPER_MAPS, shared_maps_dir
 from .tables import format_stats, value_stats
 
@@ -117,13 +118,10 @@ class SpeedStudyConfig:
             raise SupsafeError("the speed study needs at least one map")
         for name in ("seeds", "supervisor_steps", "baseline_steps", "eval_laps", "select_laps",
                      "supervisor_update_every", "kernel_modes"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
-                raise SupsafeError(f"{name} must be a positive integer, got {v!r}")
-        if isinstance(self.select_rounds, bool) or not isinstance(self.select_rounds, int) or self.select_rounds < 0:
-            raise SupsafeError(f"select_rounds must be a non-negative integer, got {self.select_rounds!r}")
-        if self.jobs is not None and (not isinstance(self.jobs, int) or self.jobs <= 0):
-            raise SupsafeError(f"jobs must be a positive integer, got {self.jobs!r}")
+            positive_int(name, getattr(self, name))
+        non_negative_int("select_rounds", self.select_rounds)
+        if self.jobs is not None:
+            positive_int("jobs", self.jobs)
         for method in SPEED_METHODS:  # the rest (max_speed, speeds, mu, the kernel's, progress_reward): TrainConfig's
             _train_config(self, str(self.maps[0]), method, 0)
         return self
