@@ -11,6 +11,7 @@ import time
 
 from .._core import KernelParams, VehicleParams
 from ..errors import SupsafeError
+from ..rl.train_config import default_speeds
 from . import format as fmt
 from .options import (
     MAP_HELP,
@@ -27,10 +28,6 @@ from .options import (
     int_option,
     refuse_to_replace,
 )
-
-#: Speed levels per m/s of --max-speed when --speeds is not given: 0.5 m/s bins keep the speed's share
-#: of a successor's spread near the steering's.
-SPEED_STEP = 0.5
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -149,7 +146,7 @@ def _build(args: argparse.Namespace) -> int:
         raise SupsafeError("--speeds needs --max-speed")
     speeds = None
     if args.max_speed is not None:
-        speeds = args.speeds if args.speeds is not None else max(2, round(args.max_speed / SPEED_STEP))
+        speeds = args.speeds if args.speeds is not None else default_speeds(args.max_speed)
     params = kernel_params(
         args.kernel_profile,
         cells_per_metre=args.cells_per_metre,
