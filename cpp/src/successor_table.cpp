@@ -126,7 +126,7 @@ ModeSamples sample_mode(const KernelParams& p, int act, int m, const std::vector
   ModeSamples ms;
   const int s = act % p.steer_bins(), vb = act / p.steer_bins();
   ms.absorbing = p.creeps(m, vb);
-  if (p.speeds > 1 && p.live && vb == 0 && p.mode_speed_level(m, vb) == 0) {
+  if (p.live && p.holds_standstill(m, vb)) {
     // Live: staying stopped certifies nothing by itself (a stop must lead to moving off again),
     // and holding a standstill is what the stopped bin's other states do anyway: unusable.
     ms.feasible = false;

@@ -143,8 +143,10 @@ struct KernelParams {
   /// True for mode m from speed bin b when it is braking from the stopped bin: its certificate is
   /// "the footprint stays free over the creep" (the state is absorbing), not "the end is in the kernel".
   /// Only in kernels that are not live: a live kernel certifies a stop like any other mode.
-  bool creeps(int m, int b) const noexcept {
-    return speeds > 1 && live == 0 && b == 0 && mode_speed_level(m, b) == 0;
+  bool creeps(int m, int b) const noexcept { return live == 0 && holds_standstill(m, b); }
+  /// True for mode m from speed bin b when it is braking from the stopped bin (speed kernels).
+  bool holds_standstill(int m, int b) const noexcept {
+    return speeds > 1 && b == 0 && mode_speed_level(m, b) == 0;
   }
   double cell_size() const noexcept { return 1.0 / cells_per_metre; }
   double heading_bin_width() const noexcept;
