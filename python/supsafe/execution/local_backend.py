@@ -9,6 +9,7 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 
+from .kernel_files import KernelFile
 from .run_spec import Outcome, RunSpec, execute
 
 __all__ = ["LocalBackend"]
@@ -25,7 +26,9 @@ class LocalBackend:
     def describe(self) -> str:
         return "in this process" if self.jobs == 1 else f"on {self.jobs} local worker process(es)"
 
-    def run(self, items: Sequence[tuple[RunSpec, str]]) -> Iterator[tuple[str, Outcome]]:
+    def run(self, items: Sequence[tuple[RunSpec, str]],
+            kernels: Sequence[KernelFile] = ()) -> Iterator[tuple[str, Outcome]]:
+        del kernels  # the workers are on this machine: they read its kernel cache
         if self.jobs == 1 or len(items) <= 1:
             for spec, run_dir in items:
                 yield spec.name, execute(spec.task, spec.payload, run_dir)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from ..errors import SupsafeError
 from .backend import Backend
+from .kernel_files import KernelFile
 from .results_file import ResultsFile
 from .run_spec import RunSpec
 
@@ -33,10 +34,12 @@ class RunnerReport:
 
 def run_all(specs: Sequence[RunSpec], run_dir_of: Callable[[RunSpec], Path], backend: Backend,
             results: ResultsFile, header: dict | None = None, *, force: bool = False,
-            log: Callable[[str], None] = print, describe: Callable[[dict], str] | None = None) -> RunnerReport:
+            log: Callable[[str], None] = print, describe: Callable[[dict], str] | None = None,
+            kernels: Sequence[KernelFile] = ()) -> RunnerReport:
     """Run ``specs`` (each into ``run_dir_of(spec)``) and keep ``results`` up to date: ``header``
     (e.g. the config) at the top, ``runs`` and ``failed`` rows below. ``describe(row)`` is the text
-    of a finished run's progress line."""
+    of a finished run's progress line. ``kernels``: the kernel-cache files the runs read, built here
+    (:func:`~supsafe.execution.train_task.prepare_kernels`), for the backend to share with its workers."""
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
         duplicates = sorted({n for n in names if names.count(n) > 1})
@@ -64,7 +67,7 @@ def run_all(specs: Sequence[RunSpec], run_dir_of: Callable[[RunSpec], Path], bac
     by_name = {s.name: s for s in todo}
     log(f"{len(todo)} run(s) {backend.describe()}")
     items = [(s, str(Path(run_dir_of(s)).resolve())) for s in todo]
-    for k, (name, outcome) in enumerate(backend.run(items), start=1):
+    for k, (name, outcome) in enumerate(backend.run(items, kernels), start=1):
         spec = by_name[name]
         where = _where(outcome.get("where") or {})
         if outcome["ok"] and isinstance(outcome["row"], dict):

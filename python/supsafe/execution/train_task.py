@@ -10,6 +10,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from ..errors import SupsafeError
+from .kernel_files import KernelFile, kernel_files
 
 __all__ = ["TRAIN_AND_TEST", "prepare_kernels", "train_and_test"]
 
@@ -60,14 +61,17 @@ def train_and_test(payload: dict, run_dir: str) -> dict:
     return row
 
 
-def prepare_kernels(payloads: Iterable[dict], log: Callable[[str], None] = print) -> None:
+def prepare_kernels(payloads: Iterable[dict], log: Callable[[str], None] = print) -> list[KernelFile]:
     """Build (or find in the cache) every kernel the runs of ``payloads`` (:func:`train_and_test`'s)
-    use, each once and as the runs fetch it, so that the workers only load it from the cache."""
+    use, each once and as the runs fetch it, so that the workers only load it from the cache;
+    returns the cache files the runs will read (for a backend whose workers do not see this
+    machine's cache: :mod:`supsafe.execution.kernel_files`)."""
     from ..rl.training import TrainConfig
     from ..safety.kernel_cache import get_kernel
     from ..track.maps import load_map
 
     seen = set()
+    files: list[KernelFile] = []
     for payload in payloads:
         config = TrainConfig.from_dict(payload["config"])
         if not (config.method == "supervisor" or (config.select_every > 0 and config.validates_with_supervisor)):
@@ -80,8 +84,11 @@ def prepare_kernels(payloads: Iterable[dict], log: Callable[[str], None] = print
         seen.add(key)
         track_map = load_map(config.map, despeckle=config.despeckle, require_centerline=True)
         try:
-            _, info = get_kernel(track_map, params, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir)
+            kernel, info = get_kernel(track_map, params, profile=config.kernel_profile,
+                                      cache_dir=config.kernel_cache_dir)
         except SupsafeError as exc:
             raise SupsafeError(f"kernel of {config.map}: {exc}") from None
         how = "cached" if info["cached"] else "built in {:.1f} s".format(info["build_s"])
         log(f"kernel {payload.get('map', track_map.name)}: {how} ({info['path']})")
+        files += [f for f in kernel_files(track_map, info, config.kernel_cache_dir, kernel) if f not in files]
+    return files

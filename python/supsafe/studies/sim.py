@@ -211,11 +211,11 @@ def run_study(config: StudyConfig, out, *, force: bool = False, log=print, backe
 
     specs = _run_specs(config, maps_dir)
     # Kernels first, in this process with every core, so workers only load them from the cache.
-    prepare_kernels([s.payload for s in specs], log)
+    kernels = prepare_kernels([s.payload for s in specs], log)
     backend = backend if backend is not None else LocalBackend(config.jobs)
     results_file = ResultsFile(out / "results.json")
     done = run_all(specs, lambda s: out / "runs" / s.name, backend, results_file, header, force=force, log=log,
-                   describe=_describe_run)
+                   describe=_describe_run, kernels=kernels)
     results = sorted(done.runs, key=lambda r: (r["map"], r["method"], r["seed"]))
     wall = time.perf_counter() - started
     results_file.write({**header, "wall_s": wall, "runs": results, "failed": done.failed})

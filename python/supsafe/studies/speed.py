@@ -91,6 +91,12 @@ class SpeedStudyConfig:
     ``paper``, which builds in a tenth of a second)."""
     progress_reward: float = 1.0
     """``supervised_speed``'s progress term weight (:attr:`~supsafe.rl.train_config.TrainConfig.progress_reward`)."""
+    progress_reward_unit: str = "lap"
+    """What the weight pays for: ``"lap"`` or ``"metre"``
+    (:attr:`~supsafe.rl.train_config.TrainConfig.progress_reward_unit`)."""
+    step_cost: float = 0.0
+    """``supervised_speed``'s cost per step without an intervention
+    (:attr:`~supsafe.rl.train_config.TrainConfig.step_cost`)."""
     supervisor_update_every: int = SUPERVISED_UPDATE_EVERY
     """Supervised runs: one TD3 update every this many steps (as the simulation study)."""
     select_rounds: int = 6
@@ -164,7 +170,8 @@ def _train_config(config: SpeedStudyConfig, path: str, method: str, seed: int):
         speed = dict(max_speed=float(config.max_speed), speeds=config.speeds, mu=config.mu)
         if not baseline:  # the baseline has no kernel
             speed.update(kernel_cells_per_metre=float(config.kernel_cells_per_metre), kernel_modes=config.kernel_modes,
-                         progress_reward=float(config.progress_reward))
+                         progress_reward=float(config.progress_reward),
+                         progress_reward_unit=config.progress_reward_unit, step_cost=float(config.step_cost))
     if method == "supervised_2ms":
         speed["kernel_profile"] = config.constant_kernel_profile
     return TrainConfig(
@@ -206,12 +213,12 @@ def run_speed_study(config: SpeedStudyConfig, out, *, force: bool = False, log=p
     started = time.perf_counter()
     specs = _run_specs(config, maps_dir)
     kernels_started = time.perf_counter()
-    prepare_kernels([s.payload for s in specs], log)  # once per map and kernel, here, before any run is sent
+    kernels = prepare_kernels([s.payload for s in specs], log)  # once per map and kernel, here, before any run is sent
     kernels_s = time.perf_counter() - kernels_started
     backend = backend if backend is not None else LocalBackend(config.jobs)
     results_file = ResultsFile(out / "results.json")
     done = run_all(specs, lambda s: out / "runs" / s.name, backend, results_file, header, force=force, log=log,
-                   describe=_describe_run)
+                   describe=_describe_run, kernels=kernels)
     order = {m: k for k, m in enumerate(SPEED_METHODS)}
     results = sorted(done.runs, key=lambda r: (r["map"], order.get(study_method(r), 9), r["seed"]))
     wall = time.perf_counter() - started

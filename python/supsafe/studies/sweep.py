@@ -218,12 +218,12 @@ def run_sweep(spec: dict, out, *, force: bool = False, log: Callable[[str], None
     out = prepare_resumable_dir(out, SWEEP_DIR_ENTRIES, force=force, kind="sweep")
     started = time.perf_counter()
     (out / "sweep.yaml").write_text(yaml.safe_dump(spec, sort_keys=False), encoding="utf-8")
-    prepare_kernels([r.payload for r in runs], log)
+    kernels = prepare_kernels([r.payload for r in runs], log)
     backend = backend if backend is not None else LocalBackend()
     results_file = ResultsFile(out / "results.json")
     header = {"spec": spec}
     done = run_all(runs, lambda r: out / "runs" / r.name, backend, results_file, header, force=force, log=log,
-                   describe=_describe)
+                   describe=_describe, kernels=kernels)
     wall = time.perf_counter() - started
     results_file.write({**header, "wall_s": wall, "runs": done.runs, "failed": done.failed})
     summary = write_summary(out / "summary.md", spec, done.runs, done.failed, wall)

@@ -1,14 +1,18 @@
 """--backend ray on a Ray cluster started here (`ray start --head --num-cpus 2`, token
-authentication, stopped after): a study through --address gives every run the figures the local
-backend gives, bit for bit; and a driver without the cluster's token is refused. Skipped without
-Ray (pip install 'supsafe[ray]'; requirements-test.txt installs it)."""
+authentication, stopped after; its node has a kernel cache folder of its own): a study through
+--address gives every run the figures the local backend gives, bit for bit; a sweep whose kernel
+goes through Ray's object store builds it once, in the driver, and gives the local figures too;
+and a driver without the cluster's token is refused. Skipped without Ray (pip install
+'supsafe[ray]'; requirements-test.txt installs it)."""
 
 import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+import yaml
 
 pytest.importorskip("ray")
 pytest.importorskip("supsafe.sim.env")
@@ -22,8 +26,10 @@ STUDY = ["reproduce", "sim", "--maps", "lab17", "--seeds", "2", "--baseline-step
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    with LocalRayCluster(head_cpus=2) as c:
+def cluster(tmp_path_factory):
+    c = LocalRayCluster(head_cpus=2)
+    c.env["SUPSAFE_CACHE_DIR"] = str(tmp_path_factory.mktemp("node-cache"))  # the node's own kernel cache
+    with c:
         yield c
 
 
@@ -44,15 +50,47 @@ def test_a_study_on_ray_gives_the_local_figures_run_for_run(cluster, tmp_path):
     remote = _supsafe([*STUDY, "--out", str(tmp_path / "ray"), "--backend", "ray", "--address", cluster.address], env)
     assert remote.returncode == 0, remote.stderr[-3000:]
     assert f"4 run(s) on the Ray cluster at {cluster.address} (token authentication)" in remote.stderr
+    assert "kernels to the workers: cache (all 1 node(s) see the kernel cache; 1 file(s))" in remote.stderr
     a, b = _runs(tmp_path / "local"), _runs(tmp_path / "ray")
     assert sorted(a) == sorted(b) and len(a) == 4
     for name in a:
         assert run_figures(a[name]) == run_figures(b[name]), name
         assert a[name]["execution"]["backend"] == "local" and b[name]["execution"]["backend"] == "ray"
-        assert b[name]["execution"]["node"]
+        assert b[name]["execution"]["node"] and b[name]["execution"]["kernel_transfer"] == "cache"
     # a second call skips every finished run
     again = _supsafe([*STUDY, "--out", str(tmp_path / "ray"), "--backend", "ray", "--address", cluster.address], env)
     assert again.returncode == 0 and "4 of 4 run(s) already finished" in again.stderr
+
+
+# A sweep of 4 supervised runs of one kernel.
+SWEEP = {"maps": ["lab17"], "seeds": 2, "methods": {"supervisor": {"steps": 200}},
+         "options": {"eval_laps": 1, "kernel_profile": "paper", "select_rounds": 0}, "grid": {"update_every": [1, 2]}}
+
+
+@pytest.mark.slow
+def test_through_the_object_store_a_kernel_is_built_once_and_gives_the_local_figures(cluster, tmp_path):
+    driver_cache, node_cache = tmp_path / "cache", Path(cluster.env["SUPSAFE_CACHE_DIR"])
+    env = {**cluster.env, "SUPSAFE_CACHE_DIR": str(driver_cache)}
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(SWEEP))
+    sweep = ["sweep", str(tmp_path / "s.yaml"), "--json"]
+    remote = _supsafe([*sweep, "--out", str(tmp_path / "ray"), "--backend", "ray", "--address", cluster.address,
+                       "--kernel-transfer", "object-store"], env)
+    assert remote.returncode == 0, remote.stderr[-3000:]
+    assert remote.stderr.count("kernel lab17: built in") == 1  # in the driver, before any run was sent
+    assert "kernels to the workers: object-store (as asked; 1 file(s))" in remote.stderr
+    (kernel,) = driver_cache.glob("*.kernel")
+    assert (node_cache / kernel.name).read_bytes() == kernel.read_bytes()  # written from the object store
+    worker_logs = [p.read_text(errors="replace") for p in (cluster.root / "tmp").rglob("worker-*.err")]
+    assert worker_logs and not any("building the" in text for text in worker_logs)  # no run built a kernel
+    local = _supsafe([*sweep, "--out", str(tmp_path / "local"), "--jobs", "2"], env)
+    assert local.returncode == 0, local.stderr[-3000:]
+    assert "kernel lab17: cached" in local.stderr
+    a, b = _runs(tmp_path / "local"), _runs(tmp_path / "ray")
+    assert sorted(a) == sorted(b) and len(a) == 4
+    for name in a:
+        assert run_figures(a[name]) == run_figures(b[name]), name
+        assert b[name]["execution"]["kernel_transfer"] == "object-store"
+    assert sum(r["execution"]["kernel_files_written"] for r in b.values()) >= 1
 
 
 def test_a_driver_without_the_token_is_refused(cluster, tmp_path):

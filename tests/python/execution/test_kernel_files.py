@@ -1,0 +1,36 @@
+"""The kernel files a study's runs read, without Ray: which files prepare_kernels names, where a worker looks for
+them, and writing them into a worker's cache folder (once; a wrong size refused)."""
+
+import pytest
+
+from supsafe.errors import SupsafeError
+from supsafe.execution.kernel_files import KernelFile, materialise, missing_files, worker_path
+from supsafe.execution.train_task import prepare_kernels
+from supsafe.rl.train_config import TrainConfig
+
+
+def test_prepare_kernels_names_each_kernel_file_once(tmp_path, monkeypatch):
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
+    config = TrainConfig(map="lab17", method="supervisor", kernel_profile="paper").to_dict()
+    lines = []
+    files = prepare_kernels([{"map": "lab17", "config": config}] * 3, lines.append)
+    assert len(files) == 1 and sum("built in" in line for line in lines) == 1
+    (file,) = files
+    assert file.path == str(tmp_path / "cache" / file.name) and file.cache_dir is None
+    assert file.size == (tmp_path / "cache" / file.name).stat().st_size > 0
+    assert missing_files(files) == []
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "worker"))  # a node with its own cache folder
+    assert worker_path(file) == tmp_path / "worker" / file.name and missing_files(files) == [file.name]
+
+
+def test_a_file_is_written_into_the_worker_cache_once(tmp_path, monkeypatch):
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "worker"))
+    file = KernelFile("paper-0123.kernel", "/elsewhere/paper-0123.kernel", 5)
+    assert materialise(file, b"12345") is True
+    assert (tmp_path / "worker" / "paper-0123.kernel").read_bytes() == b"12345"
+    assert materialise(file, b"12345") is False and missing_files([file]) == []
+    other = KernelFile("paper-4567.kernel", "/elsewhere/paper-4567.kernel", 5, cache_dir=str(tmp_path / "own"))
+    with pytest.raises(SupsafeError, match="4 bytes received, 5 expected"):
+        materialise(other, b"1234")
+    assert materialise(other, b"abcde") and (tmp_path / "own" / "paper-4567.kernel").is_file()
+    assert [p.name for p in (tmp_path / "worker").iterdir()] == ["paper-0123.kernel"]  # no temporary left
