@@ -24,7 +24,7 @@ def add_backend_options(parser: argparse.ArgumentParser, default: str = "local")
     parser.add_argument("--backend", choices=BACKENDS, default=default, help=BACKEND_HELP + " (default: %(default)s)")
     parser.add_argument("--address", default=None, metavar="HOST:PORT", help=ADDRESS_HELP)
     parser.add_argument("--kernel-transfer", choices=KERNEL_TRANSFERS, default="auto",
-                        help=KERNEL_TRANSFER_HELP + " (--backend ray; default: %(default)s)")
+                        help=KERNEL_TRANSFER_HELP + " (default: %(default)s; --backend ray only)")
 
 
 def backend_from_args(args: argparse.Namespace, jobs: int | None) -> Backend:

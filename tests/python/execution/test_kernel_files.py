@@ -4,6 +4,7 @@ them, and writing them into a worker's cache folder (once; a wrong size refused)
 import pytest
 
 from supsafe.errors import SupsafeError
+from supsafe.execution import make_backend
 from supsafe.execution.kernel_files import KernelFile, materialise, missing_files, worker_path
 from supsafe.execution.train_task import prepare_kernels
 from supsafe.rl.train_config import TrainConfig
@@ -34,3 +35,10 @@ def test_a_file_is_written_into_the_worker_cache_once(tmp_path, monkeypatch):
         materialise(other, b"1234")
     assert materialise(other, b"abcde") and (tmp_path / "own" / "paper-4567.kernel").is_file()
     assert [p.name for p in (tmp_path / "worker").iterdir()] == ["paper-0123.kernel"]  # no temporary left
+
+
+def test_the_kernel_transfer_is_for_ray_only():
+    with pytest.raises(SupsafeError, match="--kernel-transfer is for --backend ray"):
+        make_backend("local", kernel_transfer="object-store")
+    with pytest.raises(SupsafeError, match="unknown kernel transfer 'nfs'"):
+        make_backend("ray", kernel_transfer="nfs")
