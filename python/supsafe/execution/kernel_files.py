@@ -25,7 +25,8 @@ from ..safety.kernel_cache import choice_cache_path, kernel_cache_path
 from ..safety.kernel_choice import DEFAULT_TARGET_COVERAGE
 from ..track.maps import TrackMap
 
-__all__ = ["KERNEL_TRANSFERS", "KernelFile", "kernel_files", "materialise", "missing_files", "worker_path"]
+__all__ = ["KERNEL_TRANSFERS", "KernelFile", "cached_kernel_files", "kernel_files", "materialise", "missing_files",
+           "worker_path"]
 
 #: How kernels reach the workers: ``auto`` (``cache`` when every node sees the driver's files,
 #: else ``object-store``), ``cache`` (a shared filesystem) or ``object-store`` (Ray's).
@@ -68,6 +69,14 @@ def kernel_files(track_map: TrackMap, info: dict, cache_dir: str | None, kernel=
         if record.is_file():
             files.append(_file(record, cache_dir))
     return files
+
+
+def cached_kernel_files(track_map: TrackMap, params, cache_dir: str | None = None) -> list[KernelFile]:
+    """The cached file of the kernel of ``track_map`` with ``params`` (``_core.KernelParams``), built
+    before; none when it is not in the cache (then a worker that does not see this machine's cache
+    builds it itself)."""
+    path = kernel_cache_path(track_map, params, cache_dir)
+    return [_file(path, cache_dir)] if path.is_file() else []
 
 
 def worker_path(file: KernelFile) -> Path:

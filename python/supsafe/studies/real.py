@@ -41,6 +41,7 @@ import numpy as np
 
 from ..errors import SupsafeError
 from ..execution.backend import Backend
+from ..execution.kernel_files import cached_kernel_files
 from ..execution.local_backend import LocalBackend
 from ..execution.results_file import ResultsFile
 from ..execution.resumable_dir import prepare_resumable_dir
@@ -299,7 +300,8 @@ def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Ca
     :func:`train_and_test_agent` on ``backend`` (default: one after the other in this process, as
     the online phase runs in real time; :func:`supsafe.execution.make_backend` for a pool or Ray).
     A folder holding the ``results.json`` of an earlier call with the same config is resumed."""
-    from ..online.car import car_supervisor
+    from ..online.car import car_supervisor, car_vehicle_params
+    from ..safety.kernel import kernel_params
     from ..track.maps import load_map
 
     config.validate()
@@ -310,6 +312,7 @@ def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Ca
     env2 = load_map(config.env2, require_centerline=True)
     t = time.perf_counter()
     car_supervisor(env1, profile=config.kernel_profile)  # its kernel built here, once: the runs load it
+    kernels = cached_kernel_files(env1, kernel_params(config.kernel_profile, vehicle=car_vehicle_params()))
     log(f"car supervisor for {env1.name} ({config.kernel_profile} kernel, car model): {time.perf_counter() - t:.1f} s")
 
     agent_names = ["baseline"] + [f"supervisor-{schedule}" for schedule in config.schedules]
@@ -318,7 +321,7 @@ def run_real_study(config: RealStudyConfig, out, *, force: bool = False, log: Ca
     backend = backend if backend is not None else LocalBackend(1)
     results_file = ResultsFile(out / "results.json")
     done = run_all(specs, lambda s: out / _agent_dir(s.name), backend, results_file, header, force=force, log=log,
-                   describe=lambda row: "\n  ".join(row["log"]))
+                   describe=lambda row: "\n  ".join(row["log"]), kernels=kernels)
     if not any(row["name"] == "baseline" for row in done.runs):
         raise SupsafeError(f"the baseline's run failed (see {results_file.path}): "
                            + next(f["error"] for f in done.failed if f["name"] == "baseline"))

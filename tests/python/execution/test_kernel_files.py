@@ -5,7 +5,7 @@ import pytest
 
 from supsafe.errors import SupsafeError
 from supsafe.execution import make_backend
-from supsafe.execution.kernel_files import KernelFile, materialise, missing_files, worker_path
+from supsafe.execution.kernel_files import KernelFile, cached_kernel_files, materialise, missing_files, worker_path
 from supsafe.execution.train_task import prepare_kernels
 from supsafe.rl.train_config import TrainConfig
 
@@ -42,3 +42,17 @@ def test_the_kernel_transfer_is_for_ray_only():
         make_backend("local", kernel_transfer="object-store")
     with pytest.raises(SupsafeError, match="unknown kernel transfer 'nfs'"):
         make_backend("ray", kernel_transfer="nfs")
+
+
+def test_the_real_study_names_the_car_kernel_the_car_supervisor_built(tmp_path, monkeypatch):
+    from supsafe.online.car import car_supervisor, car_vehicle_params
+    from supsafe.safety.kernel import kernel_params
+    from supsafe.track.maps import load_map
+
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
+    track = load_map("lab17", require_centerline=True)
+    params = kernel_params("paper", vehicle=car_vehicle_params())  # as studies.real.run_real_study names it
+    assert cached_kernel_files(track, params) == []
+    car_supervisor(track, profile="paper")
+    (file,) = cached_kernel_files(track, params)
+    assert (tmp_path / "cache" / file.name).stat().st_size == file.size
