@@ -46,7 +46,16 @@ import time
 
 import numpy as np
 
-from ..cli.options import add_kernel_options, add_map, add_seed
+from ..cli.options import (
+    CAR_MAX_SPEED_HELP,
+    add_kernel_options,
+    add_map,
+    add_modes,
+    add_seed,
+    add_speed_options,
+    kernel_settings,
+)
+from ..errors import SupsafeError
 from ..track.maps import DEFAULT_MAP
 
 
@@ -56,7 +65,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="how updates run between ticks (default: %(default)s)")
     parser.add_argument("--compare", action="store_true", help="also run the other modes (reported under their names)")
     add_map(parser, default=DEFAULT_MAP)
-    add_kernel_options(parser, kernel_file=False, profile_aliases=("--profile",))
+    add_kernel_options(parser, profile_aliases=("--profile",))
+    add_speed_options(parser, default_text="the constant-speed kernel at 2 m/s", help=CAR_MAX_SPEED_HELP)
+    add_modes(parser)
     parser.add_argument("--updates-per-tick", type=int, default=20,
                         help="updates granted per tick (default: %(default)s)")
     parser.add_argument("--deadline-ms", type=float, default=20.0, help="tick deadline [ms] (default: %(default)s)")
@@ -97,6 +108,20 @@ def _tuning(args):
     return replace(base, **changes).validate()
 
 
+def car_kernel_parameters(args):
+    """The car kernel's parameters of --kernel-profile, --max-speed, --speeds, --mu and --modes; None with
+    --kernel FILE (which holds its own: the others are refused)."""
+    from ..online.car import car_kernel_params
+
+    settings = kernel_settings(args)
+    if args.kernel is not None:
+        given = [f"--{k.replace('_', '-')}" for k, v in settings.items() if v is not None]
+        if given:
+            raise SupsafeError(f"{' and '.join(given)}: a kernel file (--kernel) holds its own parameters")
+        return None
+    return car_kernel_params(args.kernel_profile, **settings)
+
+
 def _one(args, mode: str) -> dict:
     from ..online.bridge import MessageBridge
     from ..online.car import car_supervisor, car_vehicle_params, make_trainer
@@ -107,14 +132,19 @@ def _one(args, mode: str) -> dict:
     from ..track.maps import load_map
 
     track = load_map(args.map, require_centerline=True)
-    supervisor = car_supervisor(track, profile=args.kernel_profile)
+    supervisor = car_supervisor(track, profile=args.kernel_profile, kernel=args.kernel,
+                                kernel_parameters=car_kernel_parameters(args))
     profile = RealityProfile.nominal(seed=args.seed) if args.nominal else RealityProfile(seed=args.seed)
     env = RealityEnv(track_map=track, profile=profile, time_limit=None)
     env.reset(seed=args.seed, options={"speed": 2.0})
     agent = TD3(int(np.prod(env.observation_space.shape)), 1, TD3Config.car(learning_starts=0, seed=args.seed))
+    # over a kernel of speed modes the agent asks for its top speed (supervise_action), the fallbacks too
+    speed = float(supervisor.speed) if supervisor.speed_modes else 2.0
     cfg = OnlineConfig(schedule="continuous", updates_per_tick=args.updates_per_tick,
-                       deadline_s=args.deadline_ms / 1e3)
-    trainer = make_trainer(agent, supervisor, track, cfg, vehicle=car_vehicle_params())
+                       deadline_s=args.deadline_ms / 1e3, speed=speed)
+    mu = kernel_settings(args)["mu"]  # the estimator's model is the kernel's
+    vehicle = car_vehicle_params(None if mu is None else {"mu": mu})
+    trainer = make_trainer(agent, supervisor, track, cfg, vehicle=vehicle)
     driver = RealtimeDriver(env, MessageBridge(trainer), mode=mode, jitter_seed=args.seed, tuning=_tuning(args))
     before = _cpu_times()
     out = driver.run(seconds=args.seconds)

@@ -29,6 +29,11 @@ MAX_SPEED_HELP = ("the agent chooses its speed in [0, M_PER_S] (a 2-D action, th
                   "parameters (default: the paper's constant 2 m/s)")
 SPEEDS_HELP = "with --max-speed: speed levels of the kernel up to it (default: one per 0.5 m/s, at least 2)"
 MU_HELP = "with --max-speed: friction of the floor the speed kernel assumes (default: the vehicle model's)"
+MODES_HELP = "steering levels of the kernel (with --max-speed: per speed level)"
+#: --max-speed where the agent steers only (the online loop: the ROS 2 node, `bench online`)
+CAR_MAX_SPEED_HELP = ("supervise over a kernel of (steering, speed) modes up to M_PER_S: the car drives at M_PER_S "
+                      "and the supervisor slows it down where it must, stops it and moves it off again (the online "
+                      "agent steers only)")
 SEED_HELP = "random seed"
 JSON_HELP = "end with one JSON object of the figures"
 FORCE_HELP = "replace an existing output (in a folder: only the files supsafe writes there)"
@@ -104,14 +109,21 @@ def add_kernel_options(parser: argparse.ArgumentParser, *, profile_default: str 
         parser.add_argument("--kernel", metavar="FILE", default=None, help=KERNEL_FILE_HELP)
 
 
-def add_speed_options(parser: argparse.ArgumentParser, *, default_text: str | None = None) -> None:
+def add_speed_options(parser: argparse.ArgumentParser, *, default_text: str | None = None,
+                      help: str = MAX_SPEED_HELP) -> None:
     """``--max-speed M_PER_S [--speeds N] [--mu MU]``: an agent that chooses its speed and its speed kernel
-    (checked by :func:`speed_options`). ``default_text`` says what an absent --max-speed means."""
+    (checked by :func:`speed_options`). ``default_text`` says what an absent --max-speed means; ``help``
+    replaces what --max-speed does where the command's agent does not choose its speed."""
     parser.add_argument("--max-speed", default=None, metavar="M_PER_S",
-                        help=MAX_SPEED_HELP if default_text is None else MAX_SPEED_HELP.rsplit(" (default", 1)[0]
+                        help=help if default_text is None else help.rsplit(" (default", 1)[0]
                         + f" (default: {default_text})")
     parser.add_argument("--speeds", default=None, metavar="N", help=SPEEDS_HELP)
     parser.add_argument("--mu", default=None, metavar="MU", help=MU_HELP)
+
+
+def add_modes(parser: argparse.ArgumentParser, *, default_text: str = "the profile's") -> None:
+    """``--modes N``: the kernel's steering levels (checked by :func:`modes_option`)."""
+    parser.add_argument("--modes", default=None, metavar="N", help=MODES_HELP + _default_text(default_text))
 
 
 def add_out(parser: argparse.ArgumentParser, what: str, *, metavar: str = "DIR", required: bool = True,
@@ -234,6 +246,18 @@ def speed_options(args: argparse.Namespace) -> tuple:
         given = "--speeds" if speeds is not None else "--mu"
         raise SupsafeError(f"{given} is the speed kernel's: give --max-speed too")
     return max_speed, speeds, mu
+
+
+def modes_option(args: argparse.Namespace) -> int | None:
+    """``--modes``: a positive number of steering levels, or None when not given (the kernel checks the rest)."""
+    return optional_int_option("modes", getattr(args, "modes", None))
+
+
+def kernel_settings(args: argparse.Namespace) -> dict:
+    """``max_speed``, ``speeds``, ``mu`` (:func:`speed_options`) and ``modes`` (:func:`modes_option`), None
+    where not given: the keyword arguments of :func:`supsafe.online.car.car_kernel_params`."""
+    max_speed, speeds, mu = speed_options(args)
+    return {"max_speed": max_speed, "speeds": speeds, "mu": mu, "modes": modes_option(args)}
 
 
 def positive_float_option(name: str, text) -> float | None:

@@ -13,7 +13,18 @@ from ..errors import SupsafeError
 from ..ros2.node import DEFAULTS
 from ..ros2.pacing import TICK_ON
 from ..ros2.qos import QOS_PROFILES
-from .options import add_json, add_kernel_options, add_map, add_out, add_seed, int_option
+from .options import (
+    CAR_MAX_SPEED_HELP,
+    add_json,
+    add_kernel_options,
+    add_map,
+    add_modes,
+    add_out,
+    add_seed,
+    add_speed_options,
+    int_option,
+    kernel_settings,
+)
 
 _BOTH, _TRAIN = ("train", "drive"), ("train",)
 _QOS = tuple(QOS_PROFILES)
@@ -59,6 +70,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "(see supsafe.ros2.node.DEFAULTS).")
         add_map(p, default_text=_default("map"))
         add_kernel_options(p, profile_default=None, profile_default_text=_default("kernel_profile"))
+        add_speed_options(p, default_text="the constant-speed kernel at --speed", help=CAR_MAX_SPEED_HELP)
+        add_modes(p)
         add_out(p, "run directory for checkpoints and logs" if role == "train" else "run directory for the logs",
                 required=False, default_text=_default("out_dir"))
         if role == "train":
@@ -81,7 +94,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     w.add_argument("--warmup", type=float, default=1.0, metavar="S",
                    help="seconds from the car's start not counted (default: 1.0)")
     add_map(w, default="lab17")
-    add_kernel_options(w, profile_default="paper", kernel_file=False)
+    add_kernel_options(w, profile_default=None, profile_default_text="paper; with --max-speed: robust")
+    add_speed_options(w, default_text="the constant-speed kernel at 2 m/s", help=CAR_MAX_SPEED_HELP)
+    add_modes(w)
     w.add_argument("--tick-on", choices=TICK_ON, default="scan", help="what starts a tick (default: scan)")
     w.add_argument("--updates-per-tick", type=int, default=DEFAULTS["updates_per_tick"], metavar="N",
                    help=f"TD3 updates granted per tick (default: {DEFAULTS['updates_per_tick']})")
@@ -103,20 +118,30 @@ def _run(args: argparse.Namespace) -> int:
     overrides = {k: v for k, v in overrides.items() if v is not None}
     if "seed" in overrides:
         overrides["seed"] = int_option("seed", overrides["seed"], minimum=0)
+    overrides.update(kernel_overrides(args))
     return run_node(args.role, overrides, ros_args=args.ros_args or None)
+
+
+def kernel_overrides(args: argparse.Namespace) -> dict:
+    """The node's kernel parameters from --max-speed, --speeds, --mu and --modes (the ones given)."""
+    return {k: v for k, v in kernel_settings(args).items() if v is not None}
 
 
 def _run_wiretest(args: argparse.Namespace) -> int:
     from ..ros2.dds import dds_available
 
+    kernel = kernel_overrides(args)  # bad values: one line, before anything starts
+    if args.kernel is not None:
+        kernel["kernel"] = args.kernel
     if not dds_available():
         raise SupsafeError("supsafe ros2 wiretest needs the cyclonedds package: pip install supsafe[dds]")
     from ..ros2.dds.wiretest import run_wiretest
 
     updates = int_option("updates-per-tick", args.updates_per_tick, minimum=0)
-    result = run_wiretest(args.seconds, map_name=args.map, kernel_profile=args.kernel_profile or "paper",
+    profile = args.kernel_profile or ("robust" if "max_speed" in kernel else "paper")
+    result = run_wiretest(args.seconds, map_name=args.map, kernel_profile=profile,
                           tick_on=args.tick_on, pose_hz=args.pose_hz, warmup_s=args.warmup, interface=args.interface,
-                          node_params={"updates_per_tick": updates})
+                          node_params={"updates_per_tick": updates, **kernel})
     ms = lambda v: "n/a" if v is None else f"{v:.2f} ms"  # noqa: E731
     print(f"{result['ticks']} ticks over DDS ({result['interface']}, domain {result['domain_id']}, tick on "
           f"{result['tick_on']}): scan-to-drive p50 {ms(result['scan_to_drive_p50_ms'])}, p99 "

@@ -8,6 +8,8 @@ import time
 from typing import Callable
 
 from .. import _core
+from ..errors import SupsafeError
+from ..rl.train_config import speed_kernel_params
 from ..safety.kernel import kernel_params, load_kernel
 from ..safety.kernel_cache import get_kernel
 from ..safety.supervisor import make_supervisor
@@ -18,7 +20,7 @@ from .config import OnlineConfig
 from .estimator import StateEstimator
 from .trainer import OnlineTrainer
 
-__all__ = ["car_vehicle_params", "car_supervisor", "make_trainer"]
+__all__ = ["car_vehicle_params", "car_kernel_params", "car_supervisor", "make_trainer"]
 
 
 def car_vehicle_params(overrides: dict | None = None):
@@ -27,8 +29,21 @@ def car_vehicle_params(overrides: dict | None = None):
     return params_from_dict({**CAR_MODEL, **(overrides or {})})
 
 
+def car_kernel_params(profile: str = "robust", *, max_speed: float | None = None, speeds: int | None = None,
+                      mu: float | None = None, modes: int | None = None):
+    """The car supervisor's kernel parameters: the profile's over :func:`car_vehicle_params` (its
+    friction ``mu`` when given), ``modes`` steering levels (None: the profile's); with ``max_speed`` a
+    robust kernel of (steering, speed) modes up to it (``speeds`` levels, None: one per 0.5 m/s)."""
+    vehicle = car_vehicle_params(None if mu is None else {"mu": float(mu)})
+    if max_speed is None:
+        return kernel_params(profile, vehicle=vehicle, modes=modes)
+    if profile != "robust":
+        raise SupsafeError("max_speed needs the robust kernel profile (the paper profile has no speed modes)")
+    return speed_kernel_params(max_speed, speeds, vehicle=vehicle, modes=modes)
+
+
 def car_supervisor(track_map, *, profile: str = "robust", vehicle=None, kernel=None, cache_dir=None,
-                   hold_periods: int = 2, period_s: float = 0.1):
+                   hold_periods: int = 2, period_s: float = 0.1, kernel_parameters=None):
     """A supervisor for a real car on ``track_map``: the kernel (built once and cached, or loaded
     from ``kernel``, a file) over :func:`car_vehicle_params` unless ``vehicle`` says otherwise.
 
@@ -36,13 +51,15 @@ def car_supervisor(track_map, *, profile: str = "robust", vehicle=None, kernel=N
     periods — in the kernel after each, drivable all along — so that a tick that comes up to
     ``(hold_periods - 1) · period_s`` late (a loaded computer; the F1Tenth mux drops a driver after
     0.2 s anyway) still finds the car in the kernel. The nominal check (one period) trusts every
-    tick to be on time. The paper profile's check (0.25 s and 0.5 s) is kept as it is."""
+    tick to be on time. The paper profile's check (0.25 s and 0.5 s) is kept as it is.
+    ``kernel_parameters`` (e.g. :func:`car_kernel_params`) replace the profile's and ``vehicle``."""
     int_in_range("hold_periods", hold_periods, 1, 5)
     if kernel is not None:
         k = load_kernel(kernel, track_map)
     else:
         vp = vehicle if vehicle is not None else car_vehicle_params()
-        k, _ = get_kernel(track_map, kernel_params(profile, vehicle=vp), cache_dir=cache_dir)
+        chosen = kernel_parameters if kernel_parameters is not None else kernel_params(profile, vehicle=vp)
+        k, _ = get_kernel(track_map, chosen, cache_dir=cache_dir)
     params = _core.SupervisorParams.for_kernel(k.params)
     if k.params.to_dict()["profile"] == "robust" and hold_periods > 1:
         params.horizon = hold_periods * period_s

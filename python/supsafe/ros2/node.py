@@ -9,6 +9,10 @@ real-time simulator driver runs — built by :func:`build_session`, which needs 
 
 ROS parameters (all with defaults, see :data:`DEFAULTS`): topics; ``map`` (shipped name or map_server
 yaml), ``kernel`` (kernel file; empty: build or load the cached car kernel), ``kernel_profile``;
+the car kernel's ``modes`` (steering levels; 0: the profile's) and ``mu`` (the floor's friction; 0: the car
+model's), and with ``max_speed`` > 0 a kernel of (steering, speed) modes up to it (``speeds`` levels; 0: one
+per 0.5 m/s): the car then drives at ``max_speed`` and the supervisor slows it where it must, stops it and
+moves it off again (the online agent steers; it does not choose its speed);
 ``speed``, ``schedule`` (``continuous`` | ``paper``), ``updates_per_tick``, ``batch_size``,
 ``deadline_ms``, ``watchdog_s``, ``rate_hz``; ``agent`` (a checkpoint to start from; required to
 ``drive``); ``out_dir`` (checkpoints ``checkpoint.pt`` every ``checkpoint_every_s`` and at shutdown,
@@ -32,6 +36,7 @@ works without ROS.
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,6 +58,10 @@ DEFAULTS: dict = {
     "map": "lab65",
     "kernel": "",
     "kernel_profile": "robust",
+    "max_speed": 0.0,
+    "speeds": 0,
+    "mu": 0.0,
+    "modes": 0,
     "speed": 2.0,
     "schedule": "continuous",
     "updates_per_tick": 20,
@@ -158,12 +167,36 @@ def _check(params: dict) -> dict:
         raise SupsafeError(f"parameter realtime_priority must be an integer in [0, 99], got {p['realtime_priority']!r}")
     for k in ("scan_qos", "odom_qos", "drive_qos"):
         qos_profile(p[k], k)
+    _check_kernel_params(p)
     return p
+
+
+def _check_kernel_params(p: dict) -> None:
+    """The car kernel's parameters: 0 means not set; speeds needs max_speed; a kernel file holds its own."""
+    for k in ("max_speed", "mu"):
+        if not (math.isfinite(p[k]) and p[k] >= 0):
+            raise SupsafeError(f"parameter {k} must be a number >= 0 (0: not set), got {p[k]!r}")
+    for k, least in (("speeds", 2), ("modes", 1)):
+        if not isinstance(p[k], int) or (p[k] != 0 and p[k] < least):
+            raise SupsafeError(f"parameter {k} must be 0 (not set) or an integer >= {least}, got {p[k]!r}")
+    if p["speeds"] and not p["max_speed"]:
+        raise SupsafeError("parameter speeds is the speed kernel's: set max_speed too")
+    if p["kernel"] and (p["speeds"] or p["mu"] or p["modes"]):
+        raise SupsafeError("parameters speeds, mu and modes build a kernel: a kernel file holds its own")
+    if p["max_speed"] and p["speed"] not in (DEFAULTS["speed"], p["max_speed"]):
+        raise SupsafeError(f"parameter speed {p['speed']:g} with max_speed {p['max_speed']:g}: over a kernel of speed "
+                           "modes the car drives at max_speed")
+
+
+def car_kernel_settings(p: dict) -> dict:
+    """:func:`~supsafe.online.car.car_kernel_params`' arguments from the node's parameters (0: not set)."""
+    return {"max_speed": p["max_speed"] or None, "speeds": p["speeds"] or None, "mu": p["mu"] or None,
+            "modes": p["modes"] or None}
 
 
 def build_session(role: str, params: dict | None = None, *, clock=time.perf_counter) -> Session:
     """The trainer and bridge a node with these parameters runs (see :data:`DEFAULTS`)."""
-    from ..online.car import car_supervisor, car_vehicle_params, make_trainer
+    from ..online.car import car_kernel_params, car_supervisor, car_vehicle_params, make_trainer
     from ..online.config import OnlineConfig
     from ..rl.checkpoint import load_checkpoint
     from ..rl.td3 import TD3, TD3Config
@@ -175,7 +208,15 @@ def build_session(role: str, params: dict | None = None, *, clock=time.perf_coun
     p = _check(dict(params or {}))
     pacer = DrivePacer(p["rate_hz"], p["drive_rate_hz"], p["mux_timeout_s"], p["tick_on"])
     track = load_map(p["map"], require_centerline=True)
-    supervisor = car_supervisor(track, profile=p["kernel_profile"], kernel=p["kernel"] or None)
+    settings = car_kernel_settings(p)
+    kernel_parameters = None if p["kernel"] else car_kernel_params(p["kernel_profile"], **settings)
+    supervisor = car_supervisor(track, profile=p["kernel_profile"], kernel=p["kernel"] or None,
+                                kernel_parameters=kernel_parameters)
+    top = float(supervisor.speed)
+    if p["kernel"] and p["max_speed"] and not (supervisor.speed_modes and abs(top - p["max_speed"]) < 1e-9):
+        raise SupsafeError(f"{p['kernel']}: not a kernel of speed modes up to {p['max_speed']:g} m/s (max_speed)")
+    # Over a kernel of speed modes the agent asks for the top speed (supervise_action), the fallbacks too.
+    speed = top if supervisor.speed_modes else p["speed"]
     if p["agent"]:
         ck = load_checkpoint(p["agent"], obs_dim=20, act_dim=1)
         agent, buffer = ck.agent, (ck.buffer if role == "train" else None)  # training continues with its data
@@ -185,9 +226,10 @@ def build_session(role: str, params: dict | None = None, *, clock=time.perf_coun
         agent = TD3(20, 1, TD3Config.car(learning_starts=0, seed=int(p["seed"]), batch_size=int(p["batch_size"])))
         buffer = None
     config = OnlineConfig(schedule=p["schedule"], period_s=1.0 / p["rate_hz"], deadline_s=p["deadline_ms"] / 1e3,
-                          watchdog_s=p["watchdog_s"], speed=p["speed"], updates_per_tick=int(p["updates_per_tick"]),
+                          watchdog_s=p["watchdog_s"], speed=speed, updates_per_tick=int(p["updates_per_tick"]),
                           train=role == "train")
-    trainer = make_trainer(agent, supervisor, track, config, vehicle=car_vehicle_params(), buffer=buffer,
+    vehicle = car_vehicle_params(None if settings["mu"] is None else {"mu": settings["mu"]})  # the kernel's model
+    trainer = make_trainer(agent, supervisor, track, config, vehicle=vehicle, buffer=buffer,
                            predict=bool(p["predict_pose"]), clock=clock)
     bridge = MessageBridge(trainer, stamp_source=p["stamp_source"], use_twist=p["use_twist"], frame_id=p["frame_id"])
     out = Path(p["out_dir"]) if p["out_dir"] else None
@@ -241,7 +283,8 @@ def run_node(role: str, overrides: dict | None = None, ros_args: list | None = N
             self._ticks = 0
             self._manual_gc = self.session.tuning.gc == "manual"
             self.get_logger().info(
-                f"supsafe {role}: map {params['map']}, {params['schedule']} schedule, {params['speed']} m/s, "
+                f"supsafe {role}: map {params['map']}, {params['schedule']} schedule, "
+                f"{self.session.trainer.config.speed:g} m/s, "
                 f"{params['scan_topic']} + {params['odom_topic']} -> {params['drive_topic']}")
 
         def _now(self) -> float:

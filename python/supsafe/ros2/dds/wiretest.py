@@ -50,7 +50,7 @@ def _node_process(role, params, domain_id, config, ready, stop, results) -> None
         node = DdsNode(session, DdsTransport(domain_id, config))
         ready.set()
         summary = node.run(stop=stop)
-        results.put(("node", {"summary": summary, "ticks": node.ticks}))
+        results.put(("node", {"summary": summary, "ticks": node.ticks, "speed": session.trainer.config.speed}))
     except BaseException as exc:  # noqa: B036 - the parent must hear why, whatever it was
         results.put(("node", {"error": f"node: {type(exc).__name__}: {exc}"}))
         ready.set()
@@ -178,7 +178,7 @@ def run_wiretest(seconds: float = 10.0, *, map_name: str = "lab17", kernel_profi
     node, car = got["node"], got["car"]
     vp = car_vehicle_params()
     report = wiretest_report(node["ticks"], car["receipts"], car_start=car["start"], car_end=car["end"],
-                             warmup_s=warmup_s, speed=float(p["speed"]), steer_limits=(vp.s_min, vp.s_max),
+                             warmup_s=warmup_s, speed=float(node["speed"]), steer_limits=(vp.s_min, vp.s_max),
                              mux_timeout_s=float(p["mux_timeout_s"]))
     summary = node["summary"]
     return {
