@@ -142,6 +142,12 @@ class TrainConfig:
     (:class:`~supsafe.rl.progress_reward.SupervisedProgressReward`). 0 (default): the paper's reward, -1
     at an intervention and nothing else, which gives an agent that chooses its speed no reason to
     drive fast; the speed study sets 1 for its speed-choosing supervised agents."""
+    progress_reward_unit: str = "lap"
+    """What ``progress_reward`` pays for: ``"lap"`` (progress as a fraction of a lap, the baseline's term)
+    or ``"metre"`` (progress in metres: the same weight means the same per metre on every map)."""
+    step_cost: float = 0.0
+    """Supervised method only: subtract this from the reward of every step without an intervention, so
+    that standing still costs and a lap's reward rises as its time falls (0, default: none)."""
     despeckle: int | None = None
     """Isolated blobs of at most this many cells in the map's free space are made drivable
     (:func:`~supsafe.track.maps.load_map`'s ``despeckle``); None: the map yaml's (0 when it says none)."""
@@ -218,12 +224,16 @@ class TrainConfig:
             raise SupsafeError("max_speed needs the robust kernel profile (the paper profile has no speed modes)")
 
     def validate_progress_reward(self) -> None:
-        """Raise :class:`SupsafeError` for a bad ``progress_reward`` (part of :meth:`validate`)."""
-        w = self.progress_reward
-        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w >= 0):
-            raise SupsafeError(f"progress_reward must be a non-negative number, got {w!r}")
-        if w and self.method != "supervisor":
-            raise SupsafeError("progress_reward is the supervised method's (the baseline's reward is progress already)")
+        """Raise :class:`SupsafeError` for a bad ``progress_reward``, ``progress_reward_unit`` or ``step_cost``
+        (part of :meth:`validate`)."""
+        for name in ("progress_reward", "step_cost"):
+            w = getattr(self, name)
+            if isinstance(w, bool) or not isinstance(w, (int, float)) or not (math.isfinite(w) and w >= 0):
+                raise SupsafeError(f"{name} must be a non-negative number, got {w!r}")
+            if w and self.method != "supervisor":
+                raise SupsafeError(f"{name} is the supervised method's (the baseline's reward is progress already)")
+        if self.progress_reward_unit not in ("lap", "metre"):
+            raise SupsafeError(f"unknown progress_reward_unit {self.progress_reward_unit!r} (expected lap or metre)")
 
     def supervisor_kernel_params(self):
         """The supervisor's kernel parameters: the speed kernel's with ``max_speed``, else None (the

@@ -120,8 +120,9 @@ def make_training_env(config: TrainConfig, track_map=None, supervisor=None, kern
             params=None if kernel is not None else config.supervisor_kernel_params(),
         )
     supervised = SupervisorWrapper(env, supervisor)
-    if config.progress_reward:  # the speed study's supervised reward (off by default: the paper's)
-        return SupervisedProgressReward(supervised, config.progress_reward), supervisor
+    if config.progress_reward or config.step_cost:  # the speed study's supervised reward (off by default: the paper's)
+        return SupervisedProgressReward(supervised, config.progress_reward, unit=config.progress_reward_unit,
+                                        step_cost=config.step_cost), supervisor
     return supervised, supervisor
 
 
