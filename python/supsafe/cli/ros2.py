@@ -10,6 +10,7 @@ import argparse
 import json
 
 from ..errors import SupsafeError
+from ..online.resume import resume_checkpoint
 from ..ros2.node import DEFAULTS
 from ..ros2.pacing import TICK_ON
 from ..ros2.qos import QOS_PROFILES
@@ -76,6 +77,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                 required=False, default_text=_default("out_dir"))
         if role == "train":
             add_seed(p, default=None, default_text=_default("seed"))
+            p.add_argument("--resume", action="store_true",
+                           help="continue the run in the run directory (-o) from its last checkpoint.pt: the agent "
+                           "and its replay buffer (refused when it has none; not with --agent)")
         else:
             p.add_argument("--agent", required=True, metavar="FILE",
                            help="the trained agent: agent.pt or checkpoint.pt")
@@ -119,7 +123,18 @@ def _run(args: argparse.Namespace) -> int:
     if "seed" in overrides:
         overrides["seed"] = int_option("seed", overrides["seed"], minimum=0)
     overrides.update(kernel_overrides(args))
+    if getattr(args, "resume", False):
+        overrides["agent"] = str(_resume_from(args, overrides.get("out_dir", DEFAULTS["out_dir"])))
     return run_node(args.role, overrides, ros_args=args.ros_args or None)
+
+
+def _resume_from(args: argparse.Namespace, run_dir: str):
+    """--resume: the run directory's last checkpoint, checked before ROS starts."""
+    if args.agent is not None:
+        raise SupsafeError("choose either --resume (the run directory's checkpoint) or --agent, not both")
+    if any(a.startswith(("out_dir:=", "agent:=")) for a in args.ros_args or ()):
+        raise SupsafeError("with --resume give the run directory with -o, not as a ROS parameter (out_dir, agent)")
+    return resume_checkpoint(run_dir)
 
 
 def kernel_overrides(args: argparse.Namespace) -> dict:

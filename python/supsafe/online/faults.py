@@ -15,10 +15,14 @@ injects one fault at a known time and checks what the issue asks:
   ones the trainer handed over and the buffer stores.
 
 ``killed`` emulates a process killed while it writes its checkpoint and logs (the writer dies half
-way) and resumes as the ROS node does (its ``agent`` parameter: the last checkpoint, with its buffer).
+way) and resumes as ``supsafe ros2 train --resume`` does (the node's ``agent`` parameter: the run
+directory's last checkpoint, with its buffer). ``trainer_process_dies`` really kills the trainer's
+child process (``trainer_mode`` ``process``) with SIGKILL mid-run: the car must stop, the transitions
+the child had stored must still be in the control process's buffer, and the last checkpoint must load.
 
 Clocks are simulated: a scenario runs a few simulated seconds in well under a second of CPU time
-(the thread-mode ones train in a real background thread meanwhile).
+(the thread-mode ones train in a real background thread meanwhile; the process-mode one waits, in
+real time, for its child to start — a few seconds).
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ import contextlib
 import csv
 import errno
 import math
+import os
+import signal
 import tempfile
 import threading
 import time
@@ -91,8 +97,9 @@ class Fault:
     """One fault. Hooks return the sensor reading as delivered (None: not delivered)."""
 
     description = ""
-    mode = "interleaved"  #: how training runs: ``interleaved`` (train_until) or ``thread``
-    cuts_data = False     #: the good data stops: the watchdog must stop the car
+    mode = "interleaved"  #: how training runs: ``interleaved`` (train_until), ``thread`` or ``process``
+    cuts_data = False     #: the good data stops (or the trainer does): the car must stop within the watchdog's time
+    stop_fails = False    #: stopping the trainer at the end must raise (its worker is gone)
 
     def scan(self, reading: dict, t: float, active: bool) -> list:
         return [reading]
@@ -103,6 +110,9 @@ class Fault:
     def now(self, t: float, active: bool) -> float:
         """The trainer's time base (the node's clock) at simulated time ``t``."""
         return t
+
+    def before_tick(self, run: _Run, t: float) -> None:
+        """Called before every tick, at simulated time ``t``."""
 
     def inject(self, run: _Run) -> None:
         """Called once, just before the first tick at or after the fault time."""
@@ -242,6 +252,53 @@ class WorkerDies(Fault):
             out["problems"].append("the worker's death was never reported to a tick")
 
 
+class ProcessDies(Fault):
+    description = "the trainer's child process (trainer_mode process) is killed with SIGKILL mid-run"
+    mode = "process"
+    cuts_data = True  # the tick hears of it: the car stops (error_stop) and stays stopped
+    stop_fails = True
+    checkpoint_before_s = 0.5  #: the last checkpoint: this long before the kill (the child stores more after it)
+
+    def __init__(self) -> None:
+        self.checkpointed = False
+        self.updates_before_kill = self.stored_by_child = 0
+
+    def before_tick(self, run, t):
+        if not self.checkpointed and t >= run.setup.fault_at - self.checkpoint_before_s - 1e-9:
+            run.checkpoint(wait=True)  # written by the child (waits, in real time, for it to start)
+            self.checkpointed = True
+
+    def inject(self, run):
+        tr = run.trainer
+        # the child trains in real time: let it store every transition handed over and run updates first
+        limit = time.monotonic() + 60.0
+        while (tr.updates == 0 or tr.stored < tr.transitions) and time.monotonic() < limit:
+            time.sleep(0.01)
+        self.updates_before_kill, self.stored_by_child = tr.updates, tr.stored
+        pid = tr.background_ids()[0]
+        os.kill(pid, signal.SIGKILL)
+        # wait until it is dead, without reaping it (multiprocessing reaps its own child)
+        os.waitid(os.P_PID, pid, os.WEXITED | os.WNOWAIT)
+
+    def finish(self, run, out):
+        out["updates_before_kill"] = self.updates_before_kill
+        out["stored_by_child_at_kill"] = self.stored_by_child
+        if not self.updates_before_kill:
+            out["problems"].append("the child process never trained before the kill")
+        if not any(c["source"] == "error_stop" for c in run.after_fault()):
+            out["problems"].append("the child's death was never reported to a tick")
+        try:
+            ck = load_checkpoint(run.dir / "checkpoint.pt", obs_dim=20, act_dim=1)
+        except SupsafeError as exc:
+            out["problems"].append(f"the last checkpoint does not load after the kill: {exc}")
+            return
+        out["checkpoint_transitions"] = len(ck.buffer) if ck.buffer is not None else 0
+        if out["checkpoint_transitions"] != run.checkpointed:
+            out["problems"].append("the checkpoint after the kill is not the last one written")
+        if run.trainer.buffer is None or len(run.trainer.buffer) < self.stored_by_child:
+            out["problems"].append("transitions the child had stored were lost with it")
+
+
 def _disk_full(*_args, **_kwargs):
     raise OSError(errno.ENOSPC, "No space left on device")
 
@@ -288,6 +345,7 @@ SCENARIOS: dict[str, Callable[[], Fault]] = {
     "clock_jump_forward": lambda: ClockJump(1.0),
     "clock_jump_backward": lambda: ClockJump(-1.0),
     "worker_dies": WorkerDies,
+    "trainer_process_dies": ProcessDies,
     "disk_full": DiskFull,
     "killed": Killed,
 }
@@ -387,6 +445,7 @@ class _Run:
                     bridge.on_odom(_odom_msg(o), now)
             if i % _TICK_EVERY:
                 continue
+            fault.before_tick(self, t)
             if self.fault_tick is None and t >= self.setup.fault_at - 1e-9 and self.killed_at is None:
                 self.fault_tick = len(self.commands)
                 self.transitions_at_fault = tr.transitions
@@ -562,15 +621,21 @@ def run_scenario(name: str, setup: FaultSetup | None = None) -> dict:
             if name == "killed":
                 _killed_scenario(run, out)
             else:
-                if fault.mode == "thread":
-                    run.trainer.start("thread")
+                if fault.mode in ("thread", "process"):
+                    run.trainer.start(fault.mode)
                 try:
                     run.drive(setup.seconds)
                 finally:
+                    t0 = time.monotonic()
                     try:
                         run.trainer.stop()
+                        if fault.stop_fails:
+                            out["problems"].append("stopping the trainer did not report its dead worker")
                     except SupsafeError as exc:
-                        out["problems"].append(f"stop: {exc}")
+                        if not fault.stop_fails:
+                            out["problems"].append(f"stop: {exc}")
+                        out["stop_error"] = str(exc)
+                    out["stop_s"] = round(time.monotonic() - t0, 3)
                 run.trainer.flush_pending()
                 _check_commands(run, out)
                 _check_transitions(run, out)

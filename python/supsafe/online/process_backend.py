@@ -1,12 +1,18 @@
 """TD3 updates in a child process (``OnlineTrainer.start("process")``): the control loop never waits
 for the GIL. The control process appends transitions to a shared-memory ring and reads the actor's
 parameters from shared memory (:class:`ActorView`); the child (:func:`process_main`) stores the
-transitions, runs the updates granted and publishes the actor."""
+transitions, runs the updates granted and publishes the actor.
+
+The control process keeps its own copy of the transitions too (the replay buffer it started the
+child with, topped up from the ring every :data:`MIRROR_EVERY` rows and when the child is gone): a
+child that dies — killed, out of memory — takes its buffer with it, and the transitions it had
+stored must not go with it."""
 
 from __future__ import annotations
 
 import io
 import multiprocessing as mp
+import signal
 from multiprocessing import shared_memory
 
 import numpy as np
@@ -16,11 +22,14 @@ from ..errors import SupsafeError
 from ..rl.replay_buffer import ReplayBuffer
 from ..rl.td3 import TD3
 
-__all__ = ["ProcessBackend", "ActorView", "process_main", "state_to_bytes", "state_from_bytes"]
+__all__ = ["ProcessBackend", "ActorView", "process_main", "state_to_bytes", "state_from_bytes", "MIRROR_EVERY"]
 
 
 _C_WRITTEN, _C_GRANTED, _C_DONE, _C_STORED, _C_SEQ, _C_STOP, _C_DROPPED, _C_ERROR = range(8)
 _RING_ROWS = 4096
+#: Ring rows the control process copies into its own buffer at a time (far below the ring's size, so
+#: a row is copied before it is overwritten; in bulk, so that a tick pays almost nothing for it).
+MIRROR_EVERY = 256
 
 
 class ActorView:
@@ -73,7 +82,8 @@ class ProcessBackend:
     parameters (published by the trainer after every actor update) and counters with one writer
     each (rows written, updates granted / done, transitions stored, parameter sequence, stop,
     dropped, error). A pipe carries checkpoints and, at the end, the trained agent and buffer back
-    into the control process's objects."""
+    into the control process's objects. ``buffer`` also receives every transition pushed (see the
+    module doc), so that it is whole even when the child dies."""
 
     def __init__(self, agent, buffer, *, learning_starts: int, backlog_limit: int) -> None:
         self._width = buffer.layout.width
@@ -93,7 +103,9 @@ class ProcessBackend:
         self.actor = ActorView(par, ctr, [agent.obs_dim, *agent.config.hidden_sizes, agent.act_dim],
                                agent.config.exploration_noise, agent.config.seed)
         ctx = mp.get_context("spawn")
-        self._wake = ctx.Event()
+        # A bare semaphore, not an Event: Event.set() waits for each sleeping waiter to acknowledge its
+        # wake-up, so a child killed while it waits would hang the control loop's next grant forever.
+        self._wake = ctx.Semaphore(0)
         self._conn, child = ctx.Pipe()
         spec = {
             "shm": [s.name for s in self._shm], "width": self._width, "n_par": n_par,
@@ -109,6 +121,8 @@ class ProcessBackend:
         self._limit = int(backlog_limit)
         self.dropped = 0
         self._final = (0, 0, 0)
+        self._mirror = buffer
+        self.mirrored = 0  #: ring rows copied into the control process's buffer
 
     # control-process side ------------------------------------------------------------------
     def _counters(self) -> np.ndarray:
@@ -130,7 +144,23 @@ class ProcessBackend:
         row[L.next_obs] = next_obs
         row[L.terminated] = float(terminated)
         ctr[_C_WRITTEN] = w + 1  # after the row: the trainer reads only complete rows
+        if w + 1 - self.mirrored >= MIRROR_EVERY:
+            self._sync_mirror()
         return True
+
+    def _sync_mirror(self) -> None:
+        """Copy the ring rows written since the last copy into the control process's buffer."""
+        ctr, ring = self._ctr, self._ring
+        if ctr is None or ring is None:
+            return
+        w = int(ctr[_C_WRITTEN])
+        if w <= self.mirrored:
+            return
+        rows = ring[np.arange(self.mirrored, w) % _RING_ROWS]
+        L = self._layout
+        self._mirror.add(rows[:, L.obs], rows[:, L.action], rows[:, L.reward][:, 0], rows[:, L.next_obs],
+                         rows[:, L.terminated][:, 0] > 0.5)
+        self.mirrored = w
 
     def grant(self, n: int, cap: bool) -> None:
         ctr = self._counters()
@@ -141,7 +171,7 @@ class ProcessBackend:
                 self.dropped += g - done - self._limit
                 g = done + self._limit
         ctr[_C_GRANTED] = g
-        self._wake.set()
+        self._wake.release()
 
     def pending(self) -> int:
         return max(0, int(self._ctr[_C_GRANTED]) - int(self._ctr[_C_DONE])) if self._ctr is not None else 0
@@ -161,6 +191,24 @@ class ProcessBackend:
     def alive(self) -> bool:
         return self._proc.is_alive() and not self._counters()[_C_ERROR]
 
+    def death(self) -> str:
+        """How the child ended, in words (``killed by SIGKILL``, ``exit status 1``); empty while it runs."""
+        if self._proc.is_alive():
+            return "failed" if self._ctr is not None and self._ctr[_C_ERROR] else ""
+        code = self._proc.exitcode
+        if code is None:
+            return "ended"
+        if code < 0:
+            try:
+                return f"killed by {signal.Signals(-code).name}"
+            except ValueError:
+                return f"killed by signal {-code}"
+        return f"exit status {code}"
+
+    def _died(self) -> SupsafeError:
+        return SupsafeError(f"the online trainer's process died ({self.death() or 'stopped answering'}): its updates "
+                            "since the last checkpoint are lost, the transitions are kept")
+
     @property
     def pid(self) -> int:
         pid = self._proc.pid
@@ -169,38 +217,54 @@ class ProcessBackend:
         return pid
 
     def checkpoint(self, path, extra: dict, wait: bool) -> None:
-        self._conn.send(("checkpoint", str(path), extra))
-        self._wake.set()
+        if not self._proc.is_alive():
+            raise self._died()
+        try:
+            self._conn.send(("checkpoint", str(path), extra))
+        except OSError:  # the child died meanwhile: the pipe is broken
+            raise self._died() from None
+        self._wake.release()
         if wait:
             self._reply("checkpointed")
 
-    def _reply(self, what: str, timeout: float = 120.0):
-        if not self._conn.poll(timeout):
-            raise SupsafeError(f"the online trainer's process did not answer ({what})")
-        kind, payload = self._conn.recv()
+    def _receive(self, timeout: float, what: str):
+        """The child's next message; a dead child (its end of the pipe closed) is a SupsafeError."""
+        try:
+            if not self._conn.poll(timeout):
+                raise SupsafeError(f"the online trainer's process did not answer ({what})")
+            kind, payload = self._conn.recv()
+        except (EOFError, OSError):
+            raise self._died() from None
         if kind == "error":
             raise SupsafeError(f"the online trainer's process failed: {payload}")
-        return payload
+        return kind, payload
+
+    def _reply(self, what: str, timeout: float = 120.0):
+        return self._receive(timeout, what)[1]
 
     def stop(self, agent, buffer) -> dict:
         """Stop the child after it stored every transition; its agent and buffer replace ``agent``'s
-        and ``buffer``'s state. Returns the last update's losses."""
+        and ``buffer``'s state. Returns the last update's losses. A child that died raises
+        :class:`SupsafeError` at once; ``buffer`` then holds every transition pushed (``agent`` is
+        left as it was)."""
         ctr = self._counters()
+        final = False
         try:
             ctr[_C_STOP] = 1
-            self._wake.set()
+            self._wake.release()
+            if not self._proc.is_alive():
+                raise self._died()
             while True:  # checkpoint acknowledgements may still be queued before the final state
-                if not self._conn.poll(120.0):
-                    raise SupsafeError("the online trainer's process did not stop")
-                kind, payload = self._conn.recv()
-                if kind == "error":
-                    raise SupsafeError(f"the online trainer's process failed: {payload}")
+                kind, payload = self._receive(120.0, "stop")
                 if kind == "final":
                     break
             agent_state, buffer_state, losses = payload
             agent.load_state_dict(state_from_bytes(agent_state))
             buffer.load_state_dict(buffer_state)
+            final = True
         finally:
+            if not final:  # the child's buffer is lost: complete the control process's copy from the ring
+                self._sync_mirror()
             self._proc.join(10.0)
             if self._proc.is_alive():
                 self._proc.kill()
@@ -257,8 +321,9 @@ def process_main(spec: dict, conn, wake) -> None:
             ctr[_C_STORED] = read
 
         while True:
-            wake.wait(0.05)
-            wake.clear()
+            wake.acquire(timeout=0.05)
+            while wake.acquire(block=False):  # one pass serves every wake-up so far
+                pass
             drain()
             while int(ctr[_C_DONE]) < int(ctr[_C_GRANTED]) and not ctr[_C_STOP]:
                 drain()

@@ -456,10 +456,14 @@ class OnlineTrainer:
         if self._backend is not None:
             b, self._backend = self._backend, None
             u0, s0, d0 = self._backend_base
+            stopped = False
             try:
                 self.last_losses = b.stop(self.agent, self.buffer)
+                stopped = True
             finally:
-                self._updates, self._stored, self._dropped = u0 + b.updates, s0 + b.stored, d0 + b.dropped_total
+                # a dead child's buffer is gone; this process's copy holds every transition pushed
+                stored = b.stored if stopped else b.mirrored
+                self._updates, self._stored, self._dropped = u0 + b.updates, s0 + stored, d0 + b.dropped_total
         if self._thread is not None:
             self._stopping = True
             self._wake.set()
@@ -511,7 +515,7 @@ class OnlineTrainer:
 
     def _raise_worker_error(self) -> None:
         if self._backend is not None and not self._backend.alive():
-            raise SupsafeError("the online trainer's process died")
+            raise SupsafeError(f"the online trainer's process died ({self._backend.death()})")
         if self._worker_error is not None:
             exc, self._worker_error = self._worker_error, None
             raise SupsafeError(f"the online trainer's worker failed: {type(exc).__name__}: {exc}") from exc

@@ -4,6 +4,9 @@ atomically), and `supsafe faults --json`. Clocks are simulated."""
 
 import errno
 import json
+import os
+import signal
+import threading
 import time
 
 import numpy as np
@@ -15,6 +18,7 @@ from supsafe.cli.main import main
 from supsafe.errors import SupsafeError
 from supsafe.online.config import OnlineConfig
 from supsafe.online.faults import SCENARIOS, FaultSetup, run_scenario
+from supsafe.online.process_backend import MIRROR_EVERY, ProcessBackend
 from supsafe.online.recording import write_columns
 from supsafe.online.trainer import OnlineTrainer
 from supsafe.rl.td3 import TD3, TD3Config
@@ -113,3 +117,45 @@ def test_cli_faults_json(capsys):
     assert first["name"] == "scans_stop" and first["ends"] == "stopped" and first["unsupervised_commands"] == 0
     assert first["first_command_after_fault"]["source"] in ("agent", "intervened")
     assert main(["faults", "--scenario", "no_such_fault"]) == 2
+
+
+def test_a_killed_trainer_process_hangs_nothing_and_keeps_every_transition():
+    """SIGKILL the child of trainer_mode process: granting updates afterwards returns at once (a
+    multiprocessing Event's set() waited forever for the dead waiter), stop() says how it died, and
+    the control process's buffer holds every transition pushed, also those past its bulk copies."""
+    agent = TD3(20, 1, TD3Config.car(learning_starts=0, seed=0))
+    buffer = agent.make_buffer()
+    backend = ProcessBackend(agent, buffer, learning_starts=0, backlog_limit=8)
+    rng = np.random.default_rng(0)
+    n = 2 * MIRROR_EVERY + 37
+    obs = rng.standard_normal((n + 1, 20)).astype(np.float32)
+    actions = rng.uniform(-1, 1, (n, 1)).astype(np.float32)
+    terminated = rng.random(n) < 0.3
+    try:
+        for k in range(n):
+            assert backend.push(obs[k], actions[k], -float(terminated[k]), obs[k + 1], bool(terminated[k]))
+            backend.grant(1, cap=True)
+        limit = time.monotonic() + 60.0
+        while backend.updates == 0 and time.monotonic() < limit:  # the child starts in real time
+            time.sleep(0.01)
+        assert backend.updates > 0
+        os.kill(backend.pid, signal.SIGKILL)
+        os.waitid(os.P_PID, backend.pid, os.WEXITED | os.WNOWAIT)
+        granted = threading.Thread(target=backend.grant, args=(1, True), daemon=True)
+        granted.start()
+        granted.join(5.0)
+        assert not granted.is_alive(), "grant() hangs after the child died"
+        assert not backend.alive() and backend.death() == "killed by SIGKILL"
+        with pytest.raises(SupsafeError, match="killed by SIGKILL"):
+            backend.checkpoint("unused.pt", {}, wait=True)
+    finally:
+        t0 = time.monotonic()
+        with pytest.raises(SupsafeError, match="died"):
+            backend.stop(agent, buffer)
+        assert time.monotonic() - t0 < 5.0
+    got = buffer.transitions()
+    assert len(buffer) == backend.mirrored == n
+    np.testing.assert_array_equal(got.obs, obs[:-1])
+    np.testing.assert_array_equal(got.next_obs, obs[1:])
+    np.testing.assert_array_equal(got.action, actions)
+    np.testing.assert_array_equal(got.terminated[:, 0], terminated.astype(np.float32))
