@@ -9,17 +9,19 @@ from __future__ import annotations
 
 import os
 import secrets
+import shlex
 import shutil
 import signal
 import socket
 import subprocess
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from ..errors import SupsafeError
 
-__all__ = ["LocalRayCluster"]
+__all__ = ["LocalRayCluster", "can_hide_folders"]
 
 
 def _free_port() -> int:
@@ -67,11 +69,11 @@ class LocalRayCluster:
         self.env.pop("RAY_AUTH_TOKEN", None)
         self.nodes: list[subprocess.Popen] = []
 
-    def _start(self, args: list[str], log_name: str, ready: str) -> None:
+    def _start(self, args: list[str], log_name: str, ready: str, prefix: Sequence[str] = ()) -> None:
         common = ["--block", "--node-ip-address", "127.0.0.1", "--disable-usage-stats",
                   "--object-store-memory", str(100 * 1024 * 1024)]
         with open(self.root / log_name, "w") as log:  # the node keeps its own descriptor
-            node = subprocess.Popen([str(self.ray), "start", *args, *common], env=self.env, stdout=log,
+            node = subprocess.Popen([*prefix, str(self.ray), "start", *args, *common], env=self.env, stdout=log,
                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
         self.nodes.append(node)
         deadline = time.monotonic() + self.start_timeout_s
@@ -90,10 +92,17 @@ class LocalRayCluster:
                     "Ray runtime started")
         return self
 
-    def add_worker(self, cpus: int = 1) -> None:
-        """A second node joining the head (``ray start --address``), as a worker machine would."""
+    def add_worker(self, cpus: int = 1, hidden: Sequence[str | os.PathLike] = ()) -> None:
+        """A second node joining the head (``ray start --address``), as a worker machine would.
+        ``hidden``: folders this node does not see, as a machine without the driver's filesystem
+        (each covered by an empty tmpfs in a mount namespace of the node's own; needs root and
+        ``unshare``, see :func:`can_hide_folders`)."""
+        prefix: list[str] = []
+        if hidden:
+            mounts = " && ".join(f"mount -t tmpfs supsafe-hidden {shlex.quote(str(Path(d).resolve()))}" for d in hidden)
+            prefix = ["unshare", "--mount", "--propagation", "private", "sh", "-c", f'{mounts} && exec "$@"', "sh"]
         self._start(["--address", self.address, "--num-cpus", str(cpus)], f"worker{len(self.nodes)}.log",
-                    "Ray runtime started")
+                    "Ray runtime started", prefix)
 
     def stop(self, grace_s: float = 5.0) -> None:
         """Stop every node this object started (its whole process group), workers first."""
@@ -111,6 +120,22 @@ class LocalRayCluster:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+def can_hide_folders() -> bool:
+    """Whether :meth:`LocalRayCluster.add_worker` can hide folders from a node here (root, ``unshare``
+    and tmpfs mounts allowed)."""
+    if shutil.which("unshare") is None:
+        return False
+    probe = tempfile.mkdtemp(prefix="ssray-hide-")
+    try:
+        done = subprocess.run(["unshare", "--mount", "--propagation", "private", "sh", "-c",
+                               f"mount -t tmpfs supsafe-hidden {shlex.quote(probe)}"], capture_output=True, timeout=10)
+        return done.returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False
+    finally:
+        os.rmdir(probe)
 
 
 def _stop_group(node: subprocess.Popen, grace_s: float) -> None:

@@ -17,7 +17,7 @@ import yaml
 pytest.importorskip("ray")
 pytest.importorskip("supsafe.sim.env")
 
-from supsafe.execution.ray_cluster import LocalRayCluster  # noqa: E402
+from supsafe.execution.ray_cluster import LocalRayCluster, can_hide_folders  # noqa: E402
 from supsafe.execution.row_figures import run_figures  # noqa: E402
 
 # A small study: one shipped map, both methods, 2 seeds; the paper kernel builds in a tenth of a second.
@@ -91,6 +91,29 @@ def test_through_the_object_store_a_kernel_is_built_once_and_gives_the_local_fig
         assert run_figures(a[name]) == run_figures(b[name]), name
         assert b[name]["execution"]["kernel_transfer"] == "object-store"
     assert sum(r["execution"]["kernel_files_written"] for r in b.values()) >= 1
+
+
+@pytest.mark.slow
+def test_auto_sends_the_kernel_through_the_object_store_to_a_node_that_does_not_see_the_cache(tmp_path):
+    if not can_hide_folders():
+        pytest.skip("hiding a folder from a node needs root, unshare and tmpfs mounts")
+    driver_cache, node_cache = tmp_path / "cache", tmp_path / "node-cache"
+    driver_cache.mkdir()
+    blind = LocalRayCluster(head_cpus=1)
+    blind.env["SUPSAFE_CACHE_DIR"] = str(node_cache)
+    with blind:
+        blind.add_worker(cpus=1, hidden=[driver_cache])  # a machine without the driver's filesystem there
+        env = {**blind.env, "SUPSAFE_CACHE_DIR": str(driver_cache)}
+        (tmp_path / "s.yaml").write_text(yaml.safe_dump(SWEEP))
+        res = _supsafe(["sweep", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "ray"), "--backend", "ray",
+                        "--address", blind.address], env)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "kernels to the workers: object-store (1 of 2 node(s) do not see the kernel cache" in res.stderr
+    rows = _runs(tmp_path / "ray")
+    assert len(rows) == 4 and {r["execution"]["kernel_transfer"] for r in rows.values()} == {"object-store"}
+    assert len({r["execution"]["node"] for r in rows.values()}) == 2  # the blind node ran runs too
+    (kernel,) = driver_cache.glob("*.kernel")
+    assert (node_cache / kernel.name).read_bytes() == kernel.read_bytes()
 
 
 def test_a_driver_without_the_token_is_refused(cluster, tmp_path):
