@@ -114,7 +114,8 @@ def _add_speed(sub: argparse._SubParsersAction) -> None:
         help="the speed study: maps x seeds x {supervised at 2 m/s, supervised choosing speed, baseline choosing "
         "speed}, figures and a report",
         description="Trains supervised agents at the constant 2 m/s, supervised agents choosing their speed up to "
-        "the speed kernel's top (reward: -1 at an intervention plus the baseline's progress term) and baseline agents "
+        "the speed kernel's top (reward: -1 at an intervention, else 2 per metre of progress less 0.005 a step) and "
+        "baseline agents "
         "choosing their speed, tests each with the supervisor removed (lap time, success, mean and top speed), and "
         "writes DIR/report.md with figures. Kernels are built once per map before any run; each run is a row of "
         "DIR/results.json as soon as it ends: a second call on the same DIR skips the finished runs.",

@@ -7,9 +7,10 @@
 * ``baseline_speed`` — the conventional baseline choosing its speed up to the same top, no supervisor.
 
 The supervised reward of a speed-choosing agent: the paper's -1 at an intervention alone rewards
-nothing for speed (standing still never intervenes), so ``supervised_speed`` adds the baseline's
-progress term (``progress_reward`` × the centerline distance as a fraction of a lap, on steps
-without an intervention; :mod:`supsafe.rl.progress_reward`). The paper's constant-speed method keeps
+nothing for speed (standing still never intervenes), so ``supervised_speed`` adds a progress term
+and a time term on steps without an intervention (``progress_reward`` = 2 per metre along the
+centerline, minus ``step_cost`` = 0.005 a step; :mod:`supsafe.rl.progress_reward`); a step with an
+intervention keeps the -1 alone. The paper's constant-speed method keeps
 its reward. Every agent is tested with the supervisor removed (lap time, success, mean and top speed).
 
 Each run goes through the execution layer (:mod:`supsafe.execution`): kernels are built once per map
@@ -89,14 +90,19 @@ class SpeedStudyConfig:
     constant_kernel_profile: str = "robust"
     """Kernel profile of ``supervised_2ms`` (robust: the sound kernel chosen for the map; the tests use
     ``paper``, which builds in a tenth of a second)."""
-    progress_reward: float = 1.0
-    """``supervised_speed``'s progress term weight (:attr:`~supsafe.rl.train_config.TrainConfig.progress_reward`)."""
-    progress_reward_unit: str = "lap"
+    progress_reward: float = 2.0
+    """``supervised_speed``'s progress term weight (:attr:`~supsafe.rl.train_config.TrainConfig.progress_reward`):
+    2 per metre. Chosen on lab17 and lab65 at the quick settings over 1 per lap (the first choice: half the
+    constant-speed agents' speed, one agent of three standing still per map), 1 per metre, and 1 per metre
+    with the step cost (docs/results.md, the speed study)."""
+    progress_reward_unit: str = "metre"
     """What the weight pays for: ``"lap"`` or ``"metre"``
-    (:attr:`~supsafe.rl.train_config.TrainConfig.progress_reward_unit`)."""
-    step_cost: float = 0.0
+    (:attr:`~supsafe.rl.train_config.TrainConfig.progress_reward_unit`). Per metre, the term does not shrink
+    with the lap's length (per lap, 0.1 m/s more earned 0.0002 a step on lab65)."""
+    step_cost: float = 0.005
     """``supervised_speed``'s cost per step without an intervention
-    (:attr:`~supsafe.rl.train_config.TrainConfig.step_cost`)."""
+    (:attr:`~supsafe.rl.train_config.TrainConfig.step_cost`): standing still costs, and the cost of standing for
+    ever, 0.005 / (1 - 0.99) = 0.5, stays below the -1 of an intervention."""
     supervisor_update_every: int = SUPERVISED_UPDATE_EVERY
     """Supervised runs: one TD3 update every this many steps (as the simulation study)."""
     select_rounds: int = 6
@@ -286,6 +292,13 @@ def make_speed_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Path | 
     return figures
 
 
+def _progress_text(config: SpeedStudyConfig) -> str:
+    """The speed-choosing supervised reward on a step without an intervention, in words."""
+    term = (f"{config.progress_reward:g} x progress / lap length" if config.progress_reward_unit == "lap"
+            else f"{config.progress_reward:g} x progress [m]")
+    return term + (f" - {config.step_cost:g} per step" if config.step_cost else "")
+
+
 def write_speed_report(config: SpeedStudyConfig, results: Sequence[dict], figures: dict, path: Path, wall_s: float,
                        kernels_s: float, failed: Sequence[dict] = (), ran: str | None = None) -> Path:
     """The study's markdown report."""
@@ -303,7 +316,7 @@ def write_speed_report(config: SpeedStudyConfig, results: Sequence[dict], figure
         f"{config.kernel_modes} steering levels, {config.kernel_cells_per_metre:g} cells/m"
         f"{'' if config.mu is None else f', mu {config.mu:g}'}; the constant-speed agents' kernel: "
         f"{constant_kernel}. Speed-choosing supervised reward: -1 at an intervention, else "
-        f"{config.progress_reward:g} x progress / lap length. Wall time {wall_s:.0f} s (kernels {kernels_s:.0f} s) "
+        f"{_progress_text(config)}. Wall time {wall_s:.0f} s (kernels {kernels_s:.0f} s) "
         f"{ran or f'with {config.jobs or os.cpu_count()} worker(s)'}.",
         "",
         "Values are `mean [min, max]` over seeds; lap times over completed test laps.",

@@ -120,9 +120,10 @@ def test_bench_supervisor_times_a_kernel_of_speed_modes(capsys, speed_kernel_fil
     figures = json.loads(out.strip().splitlines()[-1])
     assert (figures["speeds"], figures["max_speed"]) == (2, 2.0)
     assert figures["cpp_calls"] == 2000 and figures["python_median_us"] > 0
-    rc, _, err = _cli(capsys, "bench", "supervisor", "--map", "lab17", "--kernel", speed_kernel_file, "--max-speed", "3")
+    given = ("bench", "supervisor", "--map", "lab17", "--kernel", speed_kernel_file)
+    rc, _, err = _cli(capsys, *given, "--max-speed", "3")
     assert rc != 0 and "not 3" in err
-    rc, _, err = _cli(capsys, "bench", "supervisor", "--map", "lab17", "--kernel", speed_kernel_file, "--modes", "5")
+    rc, _, err = _cli(capsys, *given, "--modes", "5")
     assert rc != 0 and "holds its own" in err
 
 

@@ -37,6 +37,13 @@ def test_progress_reward_is_the_supervised_methods_and_off_by_default():
         TrainConfig(kernel_cells_per_metre=20.0).validate()
 
 
+def test_the_speed_choosing_supervised_reward_is_the_measured_choice():
+    # 2 per metre less 0.005 a step: the best of four rewards on lab17 and lab65 (docs/results.md)
+    config = SpeedStudyConfig()
+    assert (config.progress_reward, config.progress_reward_unit, config.step_cost) == (2.0, "metre", 0.005)
+    assert config.step_cost / (1.0 - TD3Config().gamma) < 1.0  # standing for ever costs less than an intervention
+
+
 def test_supervised_progress_reward_adds_progress_between_interventions():
     pytest.importorskip("supsafe.sim.env")
     from supsafe.rl.progress_reward import SupervisedProgressReward
@@ -90,3 +97,10 @@ def test_tiny_speed_study_end_to_end(tmp_path, monkeypatch):
         assert path.is_file() and path.stat().st_size > 1000
     report = result["report"].read_text()
     assert "| lab17 | supervised, chooses speed |" in report and "![lap_times](figures/lap_times.png)" in report
+    assert "else 2 x progress [m] - 0.005 per step" in report
+    from supsafe.rl.run_dir import load_run_config
+
+    chosen = load_run_config(by["supervised_speed"]["run_dir"])
+    assert (chosen.progress_reward, chosen.progress_reward_unit, chosen.step_cost) == (2.0, "metre", 0.005)
+    paper = load_run_config(by["supervised_2ms"]["run_dir"])
+    assert (paper.progress_reward, paper.step_cost) == (0.0, 0.0)  # the paper's reward
