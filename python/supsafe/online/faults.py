@@ -57,6 +57,7 @@ from .bridge import MessageBridge
 from .config import OnlineConfig
 from .driver import SimulatedClock
 from .recording import save_recording, write_columns
+from .resume import resume_checkpoint
 from .trainer import OnlineTrainer
 
 __all__ = ["SCENARIOS", "FaultSetup", "run_scenario", "run_scenarios", "default_setup"]
@@ -326,7 +327,7 @@ class DiskFull(Fault):
 
 class Killed(Fault):
     description = ("the process is killed while it writes its checkpoint and logs; a new process resumes from "
-                   "the last checkpoint (as the ROS node does with agent:=checkpoint.pt)")
+                   "the last checkpoint (as supsafe ros2 train --resume does)")
 
     def inject(self, run):
         run.checkpoint(wait=True)
@@ -570,9 +571,8 @@ def _killed_scenario(run: _Run, out: dict) -> None:
     problems = out["problems"]
     run.drive(run.setup.seconds, stop_at_fault=True)
     at_kill = run.trainer.stored
-    ckpt = run.dir / "checkpoint.pt"
     try:
-        ck = load_checkpoint(ckpt, obs_dim=20, act_dim=1)
+        ck = load_checkpoint(resume_checkpoint(run.dir), obs_dim=20, act_dim=1)  # what --resume accepts
     except SupsafeError as exc:
         problems.append(f"the last checkpoint does not load after the kill: {exc}")
         return
@@ -590,7 +590,7 @@ def _killed_scenario(run: _Run, out: dict) -> None:
         problems.append(f"the checkpoint holds {run.checkpointed} transitions, the records imply {expected}")
     if not whole:
         problems.append("the kill left a half-written ticks.csv")
-    # resume: a new process starts from the checkpoint and its buffer (the node's agent parameter)
+    # resume: a new process starts from the checkpoint and its buffer (--resume: the node's agent parameter)
     first = run.commands
     run.trainer = run._trainer(ck.agent, buffer=ck.buffer)
     run.bridge = MessageBridge(run.trainer)

@@ -47,7 +47,6 @@ from ..validation import float_in_range, positive_int
 from .footprint_check import FootprintChecker
 from .kernel import load_kernel
 from .kernel_cache import get_kernel
-from .supervised_action import STATUS_NAMES
 from .supervisor import make_supervisor
 
 __all__ = ["AGENTS", "PROFILES", "KernelStarts", "SoakConfig", "moving_modes_mask", "run_soak", "start_speed"]
@@ -62,6 +61,7 @@ KEEP_STUCK = 10
 CHECK_EVERY = 50
 #: Below this speed [m/s] a car that was told to stop counts as stopped.
 AT_REST = 0.05
+_INTERVENED, _NO_SAFE_ACTION = _core.SupervisorStatus.INTERVENED, _core.SupervisorStatus.NO_SAFE_ACTION
 
 
 @dataclass(frozen=True)
@@ -381,6 +381,7 @@ def run_soak(track_map, kernel=None, config: SoakConfig | None = None,
     pending: list = []  # (first planner step, (n, cars, 3) poses)
     steer = np.zeros(config.cars)
     cmd_speed = np.zeros(config.cars)
+    decided_steer, decided_speed = [0.0] * config.cars, [0.0] * config.cars
     start = time.perf_counter()
 
     def check() -> None:
@@ -400,19 +401,24 @@ def run_soak(track_map, kernel=None, config: SoakConfig | None = None,
         proposal, asked = agent.act(states)
         if speed_modes:
             standstills.look_for_moving_mode(step, states)
-        for k in range(config.cars):
-            if config.supervised:
-                d = supervisors[k].supervise(states[k], float(proposal[k]), float(asked[k]))
-                steer[k], cmd_speed[k] = d.steer, d.speed
-                status = STATUS_NAMES.get(d.status, str(d.status))
-                if status == "intervened":
-                    counts["interventions"] += 1
-                elif status == "no_safe_action":
-                    counts["no_safe_action"] += 1
-                # a stop the agent did not ask for
-                stopping[k] = d.speed == 0.0 and asked[k] >= AT_REST
-            else:
-                steer[k], cmd_speed[k] = proposal[k], asked[k]
+        if config.supervised:
+            # The soak's hot loop: rows, Python floats and counters made once per step, not per car.
+            rows, wanted, speeds_asked = list(states), proposal.tolist(), asked.tolist()
+            intervened = no_safe = 0
+            for k, supervisor in enumerate(supervisors):
+                d = supervisor.supervise(rows[k], wanted[k], speeds_asked[k])
+                decided_steer[k], decided_speed[k] = d.steer, d.speed
+                status = d.status
+                if status == _INTERVENED:
+                    intervened += 1
+                elif status == _NO_SAFE_ACTION:
+                    no_safe += 1
+            steer[:], cmd_speed[:] = decided_steer, decided_speed
+            counts["interventions"] += intervened
+            counts["no_safe_action"] += no_safe
+            np.logical_and(cmd_speed == 0.0, asked >= AT_REST, out=stopping)  # a stop the agent did not ask for
+        else:
+            steer[:], cmd_speed[:] = proposal, asked
         fleet.hold(steer, cmd_speed)
         n = fleet.period_steps()
         poses = np.empty((n, config.cars, 3))
