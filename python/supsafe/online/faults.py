@@ -236,8 +236,23 @@ class _FailingUpdates:
 
 
 class WorkerDies(Fault):
-    description = "the trainer's worker thread dies (an exception inside an update)"
+    description = ("the trainer's worker thread dies (an exception inside an update); a checkpoint asked for "
+                   "0.5 s later is still written")
     mode = "thread"
+    checkpoint_after_s = 0.5
+
+    def __init__(self) -> None:
+        self.checkpoint: dict | None = None
+
+    def before_tick(self, run, t):
+        if self.checkpoint is not None or t < run.setup.fault_at + self.checkpoint_after_s - 1e-9:
+            return
+        # A caller waiting for a checkpoint the dead worker cannot write: it must not wait forever.
+        handed_over = run.trainer.transitions
+        saver = threading.Thread(target=run.checkpoint, args=(True,), daemon=True)
+        saver.start()
+        saver.join(10.0)
+        self.checkpoint = {"returned": not saver.is_alive(), "handed_over": handed_over}
 
     def inject(self, run):
         run.agent.armed = True
@@ -251,6 +266,17 @@ class WorkerDies(Fault):
             out["problems"].append("the injected update failure never ran")
         elif not any(c["source"] == "error_stop" for c in run.after_fault()):
             out["problems"].append("the worker's death was never reported to a tick")
+        ck = self.checkpoint
+        if ck is None or not ck["returned"]:
+            out["problems"].append("a checkpoint after the worker's death " + ("was never asked for" if ck is None
+                                                                              else "never returned"))
+            return
+        saved = load_checkpoint(run.dir / "checkpoint.pt")
+        ck["in_checkpoint"] = len(saved.buffer) if saved.buffer is not None else 0
+        out["checkpoint_after_death"] = ck
+        if ck["in_checkpoint"] != ck["handed_over"]:
+            out["problems"].append(f"the checkpoint after the worker's death holds {ck['in_checkpoint']} of the "
+                                   f"{ck['handed_over']} transitions handed over")
 
 
 class ProcessDies(Fault):

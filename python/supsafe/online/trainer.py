@@ -524,12 +524,13 @@ class OnlineTrainer:
     def checkpoint(self, path, extra: dict | None = None, wait: bool = True) -> None:
         """Save the agent and replay buffer (:meth:`supsafe.rl.td3.TD3.save`). With a
         worker running the save happens between its updates; ``wait`` blocks until it is written
-        (never call that from a tick). Without a worker it is written now."""
+        (never call that from a tick). Without a worker, or when it died, it is written now."""
         if self._backend is not None:
             self._backend.checkpoint(path, {"online": self.summary(), "config": self.config.to_dict(), **(extra or {})},
                                      wait)
             return
-        if self._thread is None:
+        thread = self._thread
+        if thread is None or not thread.is_alive():
             self._checkpoint_request = (path, extra, None)
             self._do_checkpoint()
             return
@@ -538,7 +539,14 @@ class OnlineTrainer:
         self._checkpoint_request = (path, extra, done)
         self._wake.set()
         if wait:
-            done.wait()
+            while not done.wait(0.05) and thread.is_alive():
+                pass
+            if not done.is_set():  # the worker died before it saved (it would never answer): save here
+                req = self._checkpoint_request
+                if req is not None and req[2] is done:
+                    self._checkpoint_request = (path, extra, None)
+                self._do_checkpoint()
+                return
             self._raise_worker_error()
             if self.failed_checkpoints > failed:
                 raise SupsafeError(f"checkpoint failed: {self.last_checkpoint_error}")
