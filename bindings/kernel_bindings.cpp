@@ -438,14 +438,25 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
           [](const Kernel& k) {
             const detail::SuccessorTable& t = Storage::successors(k);
             py::dict d;
-            py::array_t<std::uint32_t> es(static_cast<py::ssize_t>(t.endpoint_start().size()));
-            std::memcpy(es.mutable_data(), t.endpoint_start().data(), t.endpoint_start().size() * 4);
-            py::array_t<std::uint32_t> cs(static_cast<py::ssize_t>(t.check_start().size()));
-            std::memcpy(cs.mutable_data(), t.check_start().data(), t.check_start().size() * 4);
-            py::array_t<std::int16_t> e({static_cast<py::ssize_t>(t.endpoints().size()), static_cast<py::ssize_t>(4)});
-            if (!t.endpoints().empty()) std::memcpy(e.mutable_data(), t.endpoints().data(), t.endpoints().size() * 8);
-            py::array_t<std::int16_t> c({static_cast<py::ssize_t>(t.checks().size()), static_cast<py::ssize_t>(3)});
-            if (!t.checks().empty()) std::memcpy(c.mutable_data(), t.checks().data(), t.checks().size() * 6);
+            // The runs expanded into single items, entry by entry (the numpy reference reads cells).
+            std::vector<detail::KernelSuccessor> ends;
+            std::vector<detail::KernelFootprintCheck> checks;
+            std::vector<std::uint32_t> end_start{0}, check_start{0};
+            for (int entry = 0; entry < t.entries(); ++entry) {
+              t.expand(entry, ends, checks);
+              end_start.push_back(static_cast<std::uint32_t>(ends.size()));
+              check_start.push_back(static_cast<std::uint32_t>(checks.size()));
+            }
+            py::array_t<std::uint32_t> es(static_cast<py::ssize_t>(end_start.size()));
+            std::memcpy(es.mutable_data(), end_start.data(), end_start.size() * 4);
+            py::array_t<std::uint32_t> cs(static_cast<py::ssize_t>(check_start.size()));
+            std::memcpy(cs.mutable_data(), check_start.data(), check_start.size() * 4);
+            py::array_t<std::int16_t> e({static_cast<py::ssize_t>(ends.size()), static_cast<py::ssize_t>(4)});
+            if (!ends.empty()) std::memcpy(e.mutable_data(), ends.data(), ends.size() * 8);
+            py::array_t<std::int16_t> c({static_cast<py::ssize_t>(checks.size()), static_cast<py::ssize_t>(3)});
+            if (!checks.empty()) std::memcpy(c.mutable_data(), checks.data(), checks.size() * 6);
+            d["endpoint_runs"] = t.endpoint_runs().size();
+            d["check_runs"] = t.check_runs().size();
             d["headings"] = t.headings();
             d["steer_bins"] = t.bins();  // actuator bins (the steering bins of a constant-speed kernel)
             py::array_t<std::uint8_t> usable(static_cast<py::ssize_t>(t.usable_flags().size()));

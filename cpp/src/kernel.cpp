@@ -27,6 +27,19 @@ bool ViabilityKernel::bit(const std::vector<std::uint64_t>& bits, int c, int i, 
   return (bits[layout_.word_index(c, lj, li >> 6)] >> (li & 63)) & 1u;
 }
 
+bool ViabilityKernel::run_set(const std::vector<std::uint64_t>& bits, int c, int i, int j, int n) const noexcept {
+  int li, lj;
+  if (!layout_.local(i, j, li, lj) || li + n > layout_.bw) return false;
+  const std::uint64_t* row = bits.data() + layout_.word_index(c, lj, 0);
+  for (int b = li, end = li + n; b < end;) {
+    const int off = b & 63, take = std::min(64 - off, end - b);
+    const std::uint64_t mask = (take == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << take) - 1) << off;
+    if ((row[b >> 6] & mask) != mask) return false;
+    b += take;
+  }
+  return true;
+}
+
 bool ViabilityKernel::locate_pose(double x, double y, double yaw, int& i, int& j, int& h) const noexcept {
   const double dx = x - origin_.x, dy = y - origin_.y;
   const double mx = cos_o_ * dx + sin_o_ * dy;
@@ -100,9 +113,10 @@ bool ViabilityKernel::mode_safe_cell(const KernelCell& c, int m) const noexcept 
     return false;
   const int e = table_.entry(c.h, c.s, c.u, m);
   for (auto it = table_.endpoints_begin(e); it != table_.endpoints_end(e); ++it)
-    if (!bit(safe_, it->h * bins_ + it->s, c.i + it->di, c.j + it->dj)) return false;
+    if (!run_set(safe_, it->h * bins_ + it->s, c.i + it->di, c.j + it->dj, it->n)) return false;
+  const std::vector<std::uint64_t>& footprint = footprint_bits();
   for (auto it = table_.checks_begin(e); it != table_.checks_end(e); ++it)
-    if (!bit(footprint_bits(), it->h, c.i + it->di, c.j + it->dj)) return false;
+    if (!run_set(footprint, it->h, c.i + it->di, c.j + it->dj, it->n)) return false;
   return true;
 }
 

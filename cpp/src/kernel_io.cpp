@@ -1,7 +1,8 @@
-// Kernel files. Little-endian, fixed layout, version 2 (2 added the speed modes' fields):
+// Kernel files. Little-endian, fixed layout, version 3 (2 added the speed modes' fields; 3 hashes
+// the successor table's runs, not its single cells):
 //
 //   "SUPSAFEK"                     8 bytes magic
-//   u32 version                    = 2
+//   u32 version                    = 3
 //   u32 header_bytes               size of the header that follows
 //   header                         every KernelParams field, the map (hash, size, resolution,
 //                                  origin), the kernel grid and bounding box, the build stats, and
@@ -31,7 +32,7 @@ namespace {
 using detail::fnv1a;
 
 constexpr char kMagic[8] = {'S', 'U', 'P', 'S', 'A', 'F', 'E', 'K'};
-constexpr std::uint32_t kVersion = 2;
+constexpr std::uint32_t kVersion = 3;
 
 std::string hex(std::uint64_t v) {
   std::ostringstream s;
@@ -239,20 +240,22 @@ void decode_bits(Reader& r, std::vector<std::uint64_t>& bits, const detail::Kern
 
 std::vector<std::uint8_t> encode_table(const detail::SuccessorTable& t) {
   Writer w;
-  w.u64(t.endpoints().size());
-  w.u64(t.checks().size());
+  w.u64(t.endpoint_runs().size());
+  w.u64(t.check_runs().size());
   for (auto v : t.endpoint_start()) w.u32(v);
   for (auto v : t.check_start()) w.u32(v);
-  for (const auto& s : t.endpoints()) {
-    w.i16(s.di);
+  for (const auto& s : t.endpoint_runs()) {
     w.i16(s.dj);
     w.i16(s.h);
     w.i16(s.s);
+    w.i16(s.di);
+    w.i16(s.n);
   }
-  for (const auto& c : t.checks()) {
-    w.i16(c.di);
+  for (const auto& c : t.check_runs()) {
     w.i16(c.dj);
     w.i16(c.h);
+    w.i16(c.di);
+    w.i16(c.n);
   }
   for (auto u : t.usable_flags()) w.u8(u);
   return std::move(w.buf);

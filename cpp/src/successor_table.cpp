@@ -5,6 +5,9 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -313,10 +316,47 @@ int key_dj(std::uint64_t k) { return static_cast<int>((k >> 32) & 0xffff) - 3276
 int key_h(std::uint64_t k) { return static_cast<int>((k >> 16) & 0xffff); }
 int key_s(std::uint64_t k) { return static_cast<int>(k & 0xffff); }
 
-struct EntryItems {
-  std::vector<KernelSuccessor> end;
-  std::vector<KernelFootprintCheck> checks;
+/// One entry's items as runs along rows (SuccessorTable::endpoints_begin).
+struct EntryRuns {
+  std::vector<SuccessorRun> end;
+  std::vector<CheckRun> checks;
 };
+
+/// Sorts the items `keys` (key(di, dj, h, s), any order, each once) by row (h, s, dj), then di, and
+/// appends make(dj, h, s, di, n) for each run of neighbouring cells of a row.
+template <typename Run, typename Make>
+void append_runs(const std::vector<std::uint64_t>& keys, std::vector<std::uint64_t>& by_row, std::vector<Run>& out,
+                 Make make) {
+  by_row.clear();
+  for (auto k : keys)
+    by_row.push_back((static_cast<std::uint64_t>(key_h(k)) << 48) | (static_cast<std::uint64_t>(key_s(k)) << 32) |
+                     (static_cast<std::uint64_t>(key_dj(k) + 32768) << 16) |
+                     static_cast<std::uint64_t>(key_di(k) + 32768));
+  std::sort(by_row.begin(), by_row.end());
+  for (std::size_t q = 0; q < by_row.size();) {
+    std::size_t r = q + 1;
+    while (r < by_row.size() && (by_row[r] >> 16) == (by_row[q] >> 16) &&
+           (by_row[r] & 0xffff) == (by_row[r - 1] & 0xffff) + 1)
+      ++r;
+    const std::uint64_t k = by_row[q];
+    out.push_back(make(static_cast<std::int16_t>(static_cast<int>((k >> 16) & 0xffff) - 32768),
+                       static_cast<std::int16_t>(k >> 48), static_cast<std::int16_t>((k >> 32) & 0xffff),
+                       static_cast<std::int16_t>(static_cast<int>(k & 0xffff) - 32768),
+                       static_cast<std::int16_t>(r - q)));
+    q = r;
+  }
+}
+
+/// The entry's runs from its endpoint and footprint-check items (keys; checks with s = 0).
+EntryRuns to_runs(const std::vector<std::uint64_t>& end_keys, const std::vector<std::uint64_t>& check_keys) {
+  EntryRuns out;
+  std::vector<std::uint64_t> by_row;
+  append_runs(end_keys, by_row, out.end, [](std::int16_t dj, std::int16_t h, std::int16_t s, std::int16_t di,
+                                             std::int16_t n) { return SuccessorRun{dj, h, s, di, n}; });
+  append_runs(check_keys, by_row, out.checks, [](std::int16_t dj, std::int16_t h, std::int16_t, std::int16_t di,
+                                                 std::int16_t n) { return CheckRun{dj, h, di, n}; });
+  return out;
+}
 
 void sort_unique(std::vector<std::uint64_t>& v) {
   std::sort(v.begin(), v.end());
@@ -328,7 +368,7 @@ int wrap_bin(int h, int n) { return ((h % n) + n) % n; }
 /// Robust items of entry (h, s, u, m) from the mode's samples: every cell / heading bin / steering
 /// bin that the continuous start set (cell × heading split × steering split × histories × FIFO)
 /// can reach. Sub-cell u = heading split kh × steer_splits + steering split ks.
-EntryItems robust_items(const KernelParams& p, int h, int kh, int ks, const ModeSamples& ms,
+EntryRuns robust_items(const KernelParams& p, int h, int kh, int ks, const ModeSamples& ms,
                         const std::vector<Summary>& sums, KeySet& end_set, KeySet& check_set) {
   const double cs = p.cell_size();
   const double bw = p.heading_bin_width();
@@ -405,20 +445,12 @@ EntryItems robust_items(const KernelParams& p, int h, int kh, int ks, const Mode
                                     return std::binary_search(end_cells.begin(), end_cells.end(), k);
                                   }),
                    check_keys.end());
-  EntryItems out;
-  for (auto k : end_keys)
-    out.end.push_back(KernelSuccessor{static_cast<std::int16_t>(key_di(k)), static_cast<std::int16_t>(key_dj(k)),
-                                      static_cast<std::int16_t>(key_h(k)), static_cast<std::int16_t>(key_s(k))});
-  for (auto k : check_keys)
-    out.checks.push_back(KernelFootprintCheck{static_cast<std::int16_t>(key_di(k)),
-                                              static_cast<std::int16_t>(key_dj(k)),
-                                              static_cast<std::int16_t>(key_h(k))});
-  return out;
+  return to_runs(end_keys, check_keys);
 }
 
 /// Paper items of entry (h, m): the authors' kinematic bicycle from the cell centre, steering = mode,
 /// Euler substeps; the cell and the nearest heading bin at each recorded instant.
-EntryItems paper_items(const KernelParams& p, int h, int m, const std::vector<int>& record_at) {
+EntryRuns paper_items(const KernelParams& p, int h, int m, const std::vector<int>& record_at) {
   const double cs = p.cell_size();
   const double wheelbase = p.vehicle.lf + p.vehicle.lr;
   const double delta = p.mode_steer(m);
@@ -439,15 +471,7 @@ EntryItems paper_items(const KernelParams& p, int h, int m, const std::vector<in
     }
   }
   sort_unique(check_keys);
-  EntryItems out;
-  for (auto k : end_keys)
-    out.end.push_back(KernelSuccessor{static_cast<std::int16_t>(key_di(k)), static_cast<std::int16_t>(key_dj(k)),
-                                      static_cast<std::int16_t>(key_h(k)), 0});
-  for (auto k : check_keys)
-    out.checks.push_back(KernelFootprintCheck{static_cast<std::int16_t>(key_di(k)),
-                                              static_cast<std::int16_t>(key_dj(k)),
-                                              static_cast<std::int16_t>(key_h(k))});
-  return out;
+  return to_runs(end_keys, check_keys);
 }
 
 int resolve_threads(int threads) {
@@ -482,7 +506,7 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
   p.validate();
   const std::vector<int> record_at = recorded_steps(p);
   const int nh = p.headings, ns = p.actuator_bins(), nu = p.sub_cells(), nm = p.mode_count();
-  std::vector<EntryItems> items(static_cast<std::size_t>(nh) * ns * nu * nm);
+  std::vector<EntryRuns> items(static_cast<std::size_t>(nh) * ns * nu * nm);
   // Per (actuator bin, mode): whether the mode keeps within the friction limit from that bin.
   std::vector<std::uint8_t> usable(static_cast<std::size_t>(ns) * nm, 1);
   const int nt = std::max(1, std::min(resolve_threads(threads), nh));
@@ -515,10 +539,12 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
                                sums[s * nm + m], end_set, check_set);
             }
     };
+    const auto t0 = std::chrono::steady_clock::now();
     std::vector<std::thread> pool;
     for (int t = 1; t < nt; ++t) pool.emplace_back(sample_work, t);
     sample_work(0);
     for (auto& th : pool) th.join();
+    const auto t1 = std::chrono::steady_clock::now();
     for (std::size_t e = 0; e < samples.size(); ++e) usable[e] = samples[e].feasible ? 1 : 0;
     for (const auto& su : sums)
       for (const auto& x : su) {
@@ -529,6 +555,10 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
     for (int t = 1; t < nt; ++t) pool.emplace_back(project_work, t);
     project_work(0);
     for (auto& th : pool) th.join();
+    if (std::getenv("SUPSAFE_KERNEL_DEBUG"))
+      std::fprintf(stderr, "supsafe successor table: sampling %.2f s, projection %.2f s\n",
+                   std::chrono::duration<double>(t1 - t0).count(),
+                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
   } else {
     for (int h = 0; h < nh; ++h)
       for (int m = 0; m < nm; ++m) items[static_cast<std::size_t>(h) * nm + m] = paper_items(p, h, m, record_at);
@@ -559,7 +589,7 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
     t.checks_.insert(t.checks_.end(), it.checks.begin(), it.checks.end());
     t.endpoint_start_.push_back(static_cast<std::uint32_t>(t.endpoints_.size()));
     t.check_start_.push_back(static_cast<std::uint32_t>(t.checks_.size()));
-    it = EntryItems{};
+    it = EntryRuns{};
   }
   t.finish();
   return t;
@@ -567,14 +597,24 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
 
 void SuccessorTable::finish() {
   max_di_ = max_dj_ = min_di_ = max_di_pos_ = 0;
-  auto take = [this](int di, int dj) {
-    max_di_ = std::max(max_di_, std::abs(di));
+  auto take = [this](int di, int n, int dj) {
+    max_di_ = std::max({max_di_, std::abs(di), std::abs(di + n - 1)});
     max_dj_ = std::max(max_dj_, std::abs(dj));
     min_di_ = std::min(min_di_, di);
-    max_di_pos_ = std::max(max_di_pos_, di);
+    max_di_pos_ = std::max(max_di_pos_, di + n - 1);
   };
-  for (const auto& s : endpoints_) take(s.di, s.dj);
-  for (const auto& c : checks_) take(c.di, c.dj);
+  for (const auto& s : endpoints_) take(s.di, s.n, s.dj);
+  for (const auto& c : checks_) take(c.di, c.n, c.dj);
+}
+
+void SuccessorTable::expand(int e, std::vector<KernelSuccessor>& endpoints,
+                            std::vector<KernelFootprintCheck>& checks) const {
+  for (auto it = endpoints_begin(e); it != endpoints_end(e); ++it)
+    for (int k = 0; k < it->n; ++k)
+      endpoints.push_back(KernelSuccessor{static_cast<std::int16_t>(it->di + k), it->dj, it->h, it->s});
+  for (auto it = checks_begin(e); it != checks_end(e); ++it)
+    for (int k = 0; k < it->n; ++k)
+      checks.push_back(KernelFootprintCheck{static_cast<std::int16_t>(it->di + k), it->dj, it->h});
 }
 
 bool SuccessorTable::operator==(const SuccessorTable& o) const noexcept {

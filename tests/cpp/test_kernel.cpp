@@ -21,6 +21,7 @@ namespace {
 using detail::KernelLayout;
 using detail::KernelStorage;
 using detail::KernelSuccessor;
+using detail::KernelFootprintCheck;
 using detail::SuccessorTable;
 
 constexpr double kRes = 0.05;
@@ -61,8 +62,12 @@ KernelParams small_paper() {
   return p;
 }
 
+/// A file name of the running test's own: ctest runs each test of this file as its own process, in
+/// parallel, so two tests must never share a path.
 std::string temp_path(const std::string& name) {
-  return ::testing::TempDir() + "supsafe_kernel_" + name;
+  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const std::string test = info ? std::string(info->test_suite_name()) + "_" + info->name() + "_" : "";
+  return ::testing::TempDir() + "supsafe_kernel_" + test + name;
 }
 
 std::vector<std::uint8_t> read_bytes(const std::string& path) {
@@ -187,14 +192,20 @@ TEST(SuccessorTableTest, PaperIsTheKinematicCellCentreEndpoint) {
   EXPECT_EQ(t.entries(), p.headings * p.modes);
   // Straight ahead at heading 0: 0.8 m along +x from the cell centre.
   const int e = t.entry(0, 0, 0, p.modes / 2);
-  ASSERT_EQ(t.endpoints_end(e) - t.endpoints_begin(e), 1);
-  const KernelSuccessor& s = *t.endpoints_begin(e);
+  std::vector<KernelSuccessor> ends;
+  std::vector<KernelFootprintCheck> checks;
+  t.expand(e, ends, checks);
+  ASSERT_EQ(ends.size(), 1u);
+  const KernelSuccessor& s = ends[0];
   EXPECT_EQ(s.di, static_cast<int>(std::floor(0.5 + 0.8 * p.cells_per_metre)));
   EXPECT_EQ(s.dj, 0);
   EXPECT_EQ(s.h, 0);
-  EXPECT_EQ(t.checks_end(e) - t.checks_begin(e), 0);
+  EXPECT_TRUE(checks.empty());
   // Full left lock turns left: positive dj and heading.
-  const KernelSuccessor& l = *t.endpoints_begin(t.entry(0, 0, 0, p.modes - 1));
+  ends.clear();
+  t.expand(t.entry(0, 0, 0, p.modes - 1), ends, checks);
+  ASSERT_EQ(ends.size(), 1u);
+  const KernelSuccessor& l = ends[0];
   EXPECT_GT(l.dj, 0);
   EXPECT_GT(l.h, 0);
   EXPECT_LT(l.h, p.headings / 2);
@@ -210,18 +221,27 @@ TEST(SuccessorTableTest, RobustCoversTheNominalSuccessorAndIsTranslationFree) {
     const int e = t.entry(0, p.modes / 2, u, p.modes / 2);
     bool nominal = false;
     int hmin = 1 << 20, hmax = -(1 << 20);
-    for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it) {
-      nominal |= it->di == static_cast<int>(std::floor(0.5 + reach / cs)) && it->dj == 0 && it->h == 0 &&
-                 it->s == p.modes / 2;
-      const int dh = it->h > p.headings / 2 ? it->h - p.headings : it->h;
+    std::vector<KernelSuccessor> ends;
+    std::vector<KernelFootprintCheck> checks;
+    t.expand(e, ends, checks);
+    for (const KernelSuccessor& it : ends) {
+      nominal |= it.di == static_cast<int>(std::floor(0.5 + reach / cs)) && it.dj == 0 && it.h == 0 &&
+                 it.s == p.modes / 2;
+      const int dh = it.h > p.headings / 2 ? it.h - p.headings : it.h;
       hmin = std::min(hmin, dh);
       hmax = std::max(hmax, dh);
-      EXPECT_GT(it->di, 0);
+      EXPECT_GT(it.di, 0);
     }
     EXPECT_TRUE(nominal) << "sub-cell " << u;
     EXPECT_GE(hmin, -1);
     EXPECT_LE(hmax, 1);
-    EXPECT_GT(t.checks_end(e) - t.checks_begin(e), 0);  // the path in between is checked
+    EXPECT_FALSE(checks.empty());  // the path in between is checked
+    // Runs: each lies in one row, and no two neighbouring runs of a row could have been one.
+    for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it) {
+      EXPECT_GE(it->n, 1);
+      if (it + 1 != t.endpoints_end(e) && it[1].h == it->h && it[1].s == it->s && it[1].dj == it->dj)
+        EXPECT_GT(it[1].di, it->di + it->n);
+    }
   }
   EXPECT_EQ(t, SuccessorTable::generate(p, 1));  // threads do not change the table
 }

@@ -20,7 +20,13 @@
 namespace supsafe {
 namespace {
 
-std::string temp_path(const std::string& name) { return ::testing::TempDir() + "supsafe_regression_" + name; }
+/// A file name of the running test's own: ctest runs each test of this file as its own process, in
+/// parallel, so two tests must never share a path.
+std::string temp_path(const std::string& name) {
+  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const std::string test = info ? std::string(info->test_suite_name()) + "_" + info->name() + "_" : "";
+  return ::testing::TempDir() + "supsafe_regression_" + test + name;
+}
 
 void write_bytes(const std::string& path, const std::vector<std::uint8_t>& b) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
@@ -74,7 +80,7 @@ void patch(std::vector<std::uint8_t>& file, std::size_t offset, T value) {
   std::memcpy(file.data() + offset, &value, sizeof(T));  // the format is little-endian, like x86
 }
 
-// Header offsets (kernel_io.cpp, version 2): 16 bytes of magic, version and header size; 260 bytes
+// Header offsets (kernel_io.cpp, version 3): 16 bytes of magic, version and header size; 260 bytes
 // of parameters; then the map hash (u64), map nx, ny (i32), resolution (f64), origin (3 f64), and
 // the kernel grid nx, ny, i0, j0, bw, bh (i32).
 constexpr std::size_t kMapResolution = 16 + 260 + 8 + 8;

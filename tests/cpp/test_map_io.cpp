@@ -19,8 +19,12 @@ namespace {
 
 const std::string kBundle = std::string(SUPSAFE_SOURCE_DIR) + "/examples/data/lab17/";
 
+/// A file name of the running test's own: ctest runs each test of this file as its own process, in
+/// parallel, so two tests must never share a path.
 std::string temp_path(const std::string& name) {
-  return ::testing::TempDir() + "supsafe_map_io_" + name;
+  const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const std::string test = info ? std::string(info->test_suite_name()) + "_" + info->name() + "_" : "";
+  return ::testing::TempDir() + "supsafe_map_io_" + test + name;
 }
 
 void write_text(const std::string& path, const std::string& text) {

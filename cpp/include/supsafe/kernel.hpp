@@ -200,6 +200,8 @@ class ViabilityKernel {
   }
 
   bool bit(const std::vector<std::uint64_t>& bits, int c, int i, int j) const noexcept;
+  /// Whether bits (i .. i + n - 1, j) of class c are all set (false where any is off the grid).
+  bool run_set(const std::vector<std::uint64_t>& bits, int c, int i, int j, int n) const noexcept;
   bool locate_pose(double x, double y, double yaw, int& i, int& j, int& h) const noexcept;
   /// Sets what follows from params_ (build and load).
   void cache_modes() noexcept { bins_ = params_.actuator_bins(); }

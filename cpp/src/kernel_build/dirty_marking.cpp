@@ -20,7 +20,7 @@ void FixedPoint::find_readers() {
   for (int e = 0; e < entries; ++e) {
     const int c = e / (nu * nm);
     for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it)
-      reads[it->h * ns + it->s].emplace_back(c, it->dj);
+      reads[it->h * ns + it->s].emplace_back(c, it->dj);  // a run lies in one row
   }
   const int widen = use_e ? kE - 1 : 0;
   for (int c2 = 0; c2 < nc; ++c2) {

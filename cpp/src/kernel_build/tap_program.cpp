@@ -137,8 +137,9 @@ TapProgram compile_taps(const SuccessorTable& t, const KernelLayout& L, int ns, 
       ends.clear();
       chks.clear();
       for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it)
-        ends.push_back({it->h * ns + it->s, {it->di, it->dj}});
-      for (auto it = t.checks_begin(e); it != t.checks_end(e); ++it) chks.push_back({it->h, {it->di, it->dj}});
+        for (int k = 0; k < it->n; ++k) ends.push_back({it->h * ns + it->s, {it->di + k, it->dj}});
+      for (auto it = t.checks_begin(e); it != t.checks_end(e); ++it)
+        for (int k = 0; k < it->n; ++k) chks.push_back({it->h, {it->di + k, it->dj}});
       std::sort(ends.begin(), ends.end());
       std::sort(chks.begin(), chks.end());
       for (std::size_t q = 0; q < ends.size();) {

@@ -5,8 +5,8 @@
 /// Successor table of a viability kernel. The dynamics are translation-invariant, so what a mode
 /// does from a cell depends only on the heading bin and the actuator bin (steering bin and speed
 /// bin, KernelParams::actuator_bin): the table lists, for each (heading bin h, actuator bin a,
-/// sub-cell u, mode m), the cell offsets and bins that must be safe. Sub-cells split the heading
-/// and steering bins (KernelParams::sub_cell); the paper profile has one.
+/// sub-cell u, mode m), the cell offsets and bins that must be safe, as runs of cells along rows.
+/// Sub-cells split the heading and steering bins (KernelParams::sub_cell); the paper profile has one.
 
 #include <cstdint>
 #include <vector>
@@ -28,6 +28,21 @@ struct KernelSuccessor {
 struct KernelFootprintCheck {
   std::int16_t di, dj, h;
   bool operator==(const KernelFootprintCheck& o) const noexcept { return di == o.di && dj == o.dj && h == o.h; }
+};
+
+/// Endpoint successors (i + di .. i + di + n - 1, j + dj) in heading bin h, actuator bin s: a run of
+/// neighbouring cells along a row, which the kernel stores as neighbouring bits (one word test).
+struct SuccessorRun {
+  std::int16_t dj, h, s, di, n;
+  bool operator==(const SuccessorRun& o) const noexcept {
+    return dj == o.dj && h == o.h && s == o.s && di == o.di && n == o.n;
+  }
+};
+
+/// Footprint checks (i + di .. i + di + n - 1, j + dj) at check heading bin h.
+struct CheckRun {
+  std::int16_t dj, h, di, n;
+  bool operator==(const CheckRun& o) const noexcept { return dj == o.dj && h == o.h && di == o.di && n == o.n; }
 };
 
 class SuccessorTable {
@@ -55,15 +70,22 @@ class SuccessorTable {
   bool usable(int a, int m) const noexcept { return usable_[static_cast<std::size_t>(a) * modes_ + m] != 0; }
   const std::vector<std::uint8_t>& usable_flags() const noexcept { return usable_; }
 
-  const KernelSuccessor* endpoints_begin(int e) const noexcept { return endpoints_.data() + endpoint_start_[e]; }
-  const KernelSuccessor* endpoints_end(int e) const noexcept { return endpoints_.data() + endpoint_start_[e + 1]; }
-  const KernelFootprintCheck* checks_begin(int e) const noexcept { return checks_.data() + check_start_[e]; }
-  const KernelFootprintCheck* checks_end(int e) const noexcept { return checks_.data() + check_start_[e + 1]; }
+  /// Entry e's items as runs along rows: [begin, end). Endpoint runs are sorted by (h, s, dj, di),
+  /// check runs by (h, dj, di); each cell occurs once, and footprint checks implied by an endpoint
+  /// (the kernel lies inside K⁰, and K⁰_f contains K⁰ on the fine bins of each kernel bin) are left
+  /// out. Runs, not cells, because a speed kernel's table has ~400 cells per entry in ~70 runs.
+  const SuccessorRun* endpoints_begin(int e) const noexcept { return endpoints_.data() + endpoint_start_[e]; }
+  const SuccessorRun* endpoints_end(int e) const noexcept { return endpoints_.data() + endpoint_start_[e + 1]; }
+  const CheckRun* checks_begin(int e) const noexcept { return checks_.data() + check_start_[e]; }
+  const CheckRun* checks_end(int e) const noexcept { return checks_.data() + check_start_[e + 1]; }
 
-  /// Flat storage: entry e's items are [start[e], start[e + 1]).
-  const std::vector<KernelSuccessor>& endpoints() const noexcept { return endpoints_; }
+  /// Entry e's runs expanded into single items (in run order), appended to the vectors.
+  void expand(int e, std::vector<KernelSuccessor>& endpoints, std::vector<KernelFootprintCheck>& checks) const;
+
+  /// Flat storage: entry e's runs are [start[e], start[e + 1]).
+  const std::vector<SuccessorRun>& endpoint_runs() const noexcept { return endpoints_; }
   const std::vector<std::uint32_t>& endpoint_start() const noexcept { return endpoint_start_; }
-  const std::vector<KernelFootprintCheck>& checks() const noexcept { return checks_; }
+  const std::vector<CheckRun>& check_runs() const noexcept { return checks_; }
   const std::vector<std::uint32_t>& check_start() const noexcept { return check_start_; }
 
   /// Largest |di| and |dj| over all items (sizes the zero padding of the bit rows).
@@ -80,9 +102,9 @@ class SuccessorTable {
   int headings_ = 0, bins_ = 0, sub_cells_ = 0, modes_ = 0, check_headings_ = 0;
   std::vector<std::uint8_t> usable_;  // [a * modes + m]
   std::vector<std::uint32_t> endpoint_start_{0};
-  std::vector<KernelSuccessor> endpoints_;
+  std::vector<SuccessorRun> endpoints_;
   std::vector<std::uint32_t> check_start_{0};
-  std::vector<KernelFootprintCheck> checks_;
+  std::vector<CheckRun> checks_;
   int max_di_ = 0, max_dj_ = 0, min_di_ = 0, max_di_pos_ = 0;
 };
 
