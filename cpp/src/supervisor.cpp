@@ -198,13 +198,22 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
   }
 
   // Pure pursuit at the highest speed level that passes (constant-speed kernels: the one speed).
-  const double pp = pure_pursuit_.steer(state[kX], state[kY], state[kYaw]);
   const KernelParams& kp = kernel_->params();
-  for (int level = kp.speeds; level >= 1; --level) {
-    const double v = kp.speed_level(level);
-    if (is_action_safe(state, {pp, v}, pending_steer_))
-      return apply(pp, v, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
-  }
+  auto pure_pursuit = [&](double& steer, double& speed) {
+    steer = pure_pursuit_.steer(state[kX], state[kY], state[kYaw]);
+    for (int level = kp.speeds; level >= 1; --level) {
+      speed = kp.speed_level(level);
+      if (is_action_safe(state, {steer, speed}, pending_steer_)) return true;
+    }
+    return false;
+  };
+  double pp_steer = 0.0, pp_speed = 0.0;
+  // The paper's order (constant-speed kernels): pure pursuit, then the modes. An agent choosing its
+  // speed is given the nearest mode the kernel vouches for first (issue 12's order), then pure
+  // pursuit, then the other modes: what it gets stays close to what it asked for, and one mode's
+  // rollout replaces pure pursuit's, one per speed level.
+  if (!speed_modes_ && pure_pursuit(pp_steer, pp_speed))
+    return apply(pp_steer, pp_speed, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
 
   // Modes in order of distance to the agent's action, each given the kernel's own transition.
   // Those the kernel vouches for at this state (safe_modes) go first: one of them normally passes
@@ -219,29 +228,29 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
   int vbin = kp.speed_bin(state[kSpeed]);
   if (vbin < 0) vbin = kp.speed_bins() - 1;
   const double speed_scale = speed_ > 0.0 ? 1.0 / speed_ : 1.0;
-  std::uint64_t tried = 0, skipped = 0;
+  // Modes nearest first (ties: the lower index), the order both passes follow. At most 64 modes
+  // (KernelParams::mode_count).
+  std::array<int, 64> order;
+  std::array<double, 64> gap;
+  for (int m = 0; m < n_modes; ++m) {
+    order[m] = m;
+    gap[m] = std::abs(kernel_->mode_steer(m) - agent_steer) * steer_scale +
+             std::abs(kernel_->mode_speed(m, vbin) - agent_speed) * speed_scale;
+  }
+  std::sort(order.begin(), order.begin() + n_modes,
+            [&gap](int a, int b) { return gap[a] != gap[b] ? gap[a] < gap[b] : a < b; });
+  std::uint64_t skipped = 0;  // modes the kernel did not vouch for: tried in the second pass
   for (int pass = 0; pass < 2; ++pass) {
-    tried &= ~skipped;  // the second pass tries what the kernel did not vouch for
-    for (;;) {
-      int best = -1;
-      double best_gap = 0.0;
-      for (int m = 0; m < n_modes; ++m) {
-        const std::uint64_t bit = std::uint64_t{1} << m;
-        if (tried & bit) continue;
-        const double gap = std::abs(kernel_->mode_steer(m) - agent_steer) * steer_scale +
-                           std::abs(kernel_->mode_speed(m, vbin) - agent_speed) * speed_scale;
-        if (best < 0 || gap < best_gap) {
-          best = m;
-          best_gap = gap;
-        }
-      }
-      if (best < 0) break;
+    if (pass == 1 && speed_modes_ && pure_pursuit(pp_steer, pp_speed))
+      return apply(pp_steer, pp_speed, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
+    for (int q = 0; q < n_modes; ++q) {
+      const int best = order[q];
+      const std::uint64_t bit = std::uint64_t{1} << best;
+      if (pass == 1 && !(skipped & bit)) continue;
       if (pass == 0 && !(located && kernel_->mode_safe_cell(cell, best))) {
-        skipped |= std::uint64_t{1} << best;  // not vouched for: tried in the second pass
-        tried |= std::uint64_t{1} << best;
+        skipped |= bit;
         continue;
       }
-      tried |= std::uint64_t{1} << best;
       const double steer = kernel_->mode_steer(best), speed = kernel_->mode_speed(best, vbin);
       // The agent's own (clamped) action failed its check: an intervention applies something else,
       // even where the longer mode check would pass it.
