@@ -10,7 +10,7 @@ import argparse
 import json
 
 from ..errors import SupsafeError
-from ..online.resume import resume_checkpoint
+from ..online.resume import resume_checkpoint, set_aside_session_logs
 from ..ros2.node import DEFAULTS
 from ..ros2.pacing import TICK_ON
 from ..ros2.qos import QOS_PROFILES
@@ -124,7 +124,9 @@ def _run(args: argparse.Namespace) -> int:
         overrides["seed"] = int_option("seed", overrides["seed"], minimum=0)
     overrides.update(kernel_overrides(args))
     if getattr(args, "resume", False):
-        overrides["agent"] = str(_resume_from(args, overrides.get("out_dir", DEFAULTS["out_dir"])))
+        run_dir = overrides.get("out_dir", DEFAULTS["out_dir"])
+        overrides["agent"] = str(_resume_from(args, run_dir))
+        set_aside_session_logs(run_dir)  # the resumed node writes its own at shutdown
     return run_node(args.role, overrides, ros_args=args.ros_args or None)
 
 

@@ -4,7 +4,9 @@ holds the agent and its replay buffer, checked before anything starts.
 The node writes ``checkpoint.pt`` into its run directory every ``checkpoint_every_s`` and at shutdown,
 atomically (a process killed while it writes leaves the previous checkpoint whole), so after any
 fault the directory's checkpoint is the last whole one; a resumed run starts its agent, optimiser
-state and buffer from it and writes its own checkpoints and logs into the same directory.
+state and buffer from it and writes its own checkpoints and logs into the same directory. The logs
+an earlier session left there (its ticks, steps, recording and summary, which the resumed node
+would overwrite at its shutdown) are set aside first as ``<name>.session<k>.<ext>``.
 """
 
 from __future__ import annotations
@@ -14,10 +16,12 @@ from pathlib import Path
 from ..errors import SupsafeError
 from ..rl.checkpoint import load_checkpoint
 
-__all__ = ["CHECKPOINT_NAME", "resume_checkpoint"]
+__all__ = ["CHECKPOINT_NAME", "SESSION_LOGS", "resume_checkpoint", "set_aside_session_logs"]
 
 #: The checkpoint file the ROS 2 node writes into its run directory (``out_dir``).
 CHECKPOINT_NAME = "checkpoint.pt"
+#: The logs the node writes into its run directory at shutdown, one set per session.
+SESSION_LOGS = ("ticks.csv", "steps.csv", "recording.csv", "summary.json")
 
 
 def resume_checkpoint(run_dir, obs_dim: int = 20, act_dim: int = 1) -> Path:
@@ -37,3 +41,22 @@ def resume_checkpoint(run_dir, obs_dim: int = 20, act_dim: int = 1) -> Path:
     if ck.buffer is None:
         raise SupsafeError(f"cannot resume: {path} holds no replay buffer (an agent to drive, not a run to continue)")
     return path
+
+
+def set_aside_session_logs(run_dir) -> list:
+    """Rename the logs of :data:`SESSION_LOGS` in ``run_dir`` to ``<stem>.session<k><suffix>``, ``k``
+    the first number no earlier session took (the same for all of them), so that a resumed session
+    does not overwrite them. Returns the new paths (none when there were no logs)."""
+    run = Path(run_dir)
+    present = [run / name for name in SESSION_LOGS if (run / name).is_file()]
+    if not present:
+        return []
+    k = 1
+    while any((run / f"{Path(n).stem}.session{k}{Path(n).suffix}").exists() for n in SESSION_LOGS):
+        k += 1
+    moved = []
+    for path in present:
+        target = path.with_name(f"{path.stem}.session{k}{path.suffix}")
+        path.rename(target)
+        moved.append(target)
+    return moved

@@ -8,7 +8,7 @@ import pytest
 from supsafe.cli.main import main
 from supsafe.errors import SupsafeError
 from supsafe.online import messages as M
-from supsafe.online.resume import resume_checkpoint
+from supsafe.online.resume import SESSION_LOGS, resume_checkpoint, set_aside_session_logs
 from supsafe.rl.checkpoint import load_checkpoint
 from supsafe.ros2 import node
 from supsafe.track.maps import load_map
@@ -69,6 +69,21 @@ def test_ros2_train_resume_continues_from_the_last_checkpoint(tmp_path, cache, f
     assert len(after.buffer) == 29 + 9  # the resumed run's first tick closes no transition
     assert after.agent.updates > before.agent.updates
     np.testing.assert_array_equal(after.buffer.transitions().obs[:29], before.buffer.transitions().obs)
+    # the first session's logs were set aside, not overwritten by the resumed one's
+    first_ticks = (run / "ticks.session1.csv").read_text().splitlines()
+    assert len(first_ticks) == 1 + 30 and len((run / "ticks.csv").read_text().splitlines()) == 1 + 10
+    assert {p.name for p in run.iterdir()} == {"checkpoint.pt", *SESSION_LOGS,
+                                               *(n.replace(".", ".session1.") for n in SESSION_LOGS)}
+
+
+def test_set_aside_session_logs_numbers_the_sessions(tmp_path):
+    assert set_aside_session_logs(tmp_path) == []
+    for k in (1, 2):
+        (tmp_path / "ticks.csv").write_text(f"session {k}")
+        (tmp_path / "summary.json").write_text("{}")
+        moved = set_aside_session_logs(tmp_path)
+        assert sorted(p.name for p in moved) == [f"summary.session{k}.json", f"ticks.session{k}.csv"]
+    assert (tmp_path / "ticks.session2.csv").read_text() == "session 2"
 
 
 def test_ros2_train_resume_refuses_a_directory_without_a_checkpoint(tmp_path, capsys, cache, fake_node):
