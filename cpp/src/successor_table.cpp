@@ -2,6 +2,7 @@
 #include "supsafe/detail/successor_table.hpp"
 
 #include "kernel_internal.hpp"
+#include "supsafe/detail/bits.hpp"
 
 #include <algorithm>
 #include <array>
@@ -265,45 +266,6 @@ std::vector<Summary> summarize(const ModeSamples& ms) {
   return out;
 }
 
-/// Keys (di, dj, h, s) of one entry. Deduplicated on insertion with a stamp per key of a local box
-/// when the box is small (the footprint checks: one bin), else by sort_unique afterwards (the
-/// endpoints over every actuator bin of a speed kernel: a box would take hundreds of MB). One per thread.
-class KeySet {
- public:
-  KeySet(int radius, int headings, int bins)
-      : r_(radius), side_(2 * radius + 1), nh_(headings), ns_(bins) {
-    const double box = static_cast<double>(side_) * side_ * headings * bins;
-    if (box <= kMaxStamps) stamp_.assign(static_cast<std::size_t>(box), 0);
-  }
-  void clear() {
-    if (++gen_ == 0) {  // wrapped: really clear once every 2^32 uses
-      std::fill(stamp_.begin(), stamp_.end(), 0);
-      gen_ = 1;
-    }
-    keys_.clear();
-  }
-  void add(int di, int dj, int h, int s) {
-    if (di < -r_ || di > r_ || dj < -r_ || dj > r_)
-      throw std::logic_error("supsafe: successor outside the table's local box");
-    if (!stamp_.empty()) {
-      const std::size_t i = ((static_cast<std::size_t>(di + r_) * side_ + (dj + r_)) * nh_ + h) * ns_ + s;
-      if (stamp_[i] == gen_) return;
-      stamp_[i] = gen_;
-    }
-    keys_.push_back((static_cast<std::uint64_t>(di + 32768) << 48) |
-                    (static_cast<std::uint64_t>(dj + 32768) << 32) | (static_cast<std::uint64_t>(h) << 16) |
-                    static_cast<std::uint64_t>(s));
-  }
-  std::vector<std::uint64_t>& keys() { return keys_; }
-
- private:
-  static constexpr double kMaxStamps = 1 << 24;  // 64 MB of stamps per thread at most
-  int r_, side_, nh_, ns_;
-  std::uint32_t gen_ = 0;
-  std::vector<std::uint32_t> stamp_;
-  std::vector<std::uint64_t> keys_;
-};
-
 // ---- item collection ------------------------------------------------------------------------------
 
 std::uint64_t key(int di, int dj, int h, int s) {
@@ -365,32 +327,47 @@ void sort_unique(std::vector<std::uint64_t>& v) {
 
 int wrap_bin(int h, int n) { return ((h % n) + n) % n; }
 
-/// Robust items of entry (h, s, u, m) from the mode's samples: every cell / heading bin / steering
-/// bin that the continuous start set (cell × heading split × steering split × histories × FIFO)
-/// can reach. Sub-cell u = heading split kh × steer_splits + steering split ks.
-EntryRuns robust_items(const KernelParams& p, int h, int kh, int ks, const ModeSamples& ms,
-                        const std::vector<Summary>& sums, KeySet& end_set, KeySet& check_set) {
+/// A box of items: cells [i_lo, i_hi] × [j_lo, j_hi] in heading bins [h_lo, h_hi] (unwrapped).
+struct ItemBox {
+  int i_lo, i_hi, j_lo, j_hi, h_lo, h_hi;
+};
+
+/// What entry (h, s, u, m) must check, as boxes: every cell / heading bin / actuator bin that the
+/// continuous start set (cell × heading split × steering split × histories × FIFO) can reach.
+/// Endpoints: kernel heading bins, each box in every actuator bin of [s_lo, s_hi] × [v_lo, v_hi];
+/// checks: the finer footprint-check bins.
+struct EntryBoxes {
+  std::vector<ItemBox> end, checks;
+  int s_lo = 0, s_hi = 0, v_lo = 0, v_hi = 0;
+  void clear() {
+    end.clear();
+    checks.clear();
+  }
+};
+
+/// The boxes of entry (h, s, u, m) from the mode's samples. Sub-cell u = heading split kh ×
+/// steer_splits + steering split ks.
+void robust_boxes(const KernelParams& p, int h, int kh, int ks, const ModeSamples& ms, const std::vector<Summary>& sums,
+                  EntryBoxes& out) {
   const double cs = p.cell_size();
   const double bw = p.heading_bin_width();
-  const int nh = p.headings;
   const double split = bw / p.heading_splits;
   const int nps = p.heading_samples;
   const double sub = split / nps;  // heading interval around each heading sample
-  end_set.clear();
-  check_set.clear();
+  out.clear();
   for (int r = 0; r < ms.nr; ++r) {
     const bool endpoint = r == ms.nr - 1 && !ms.absorbing;
     const Summary& su = sums[static_cast<std::size_t>(ks) * ms.nr + r];
-    int s_lo = 0, s_hi = 0, v_lo = 0, v_hi = 0;
     if (endpoint) {
       const double lo = std::clamp(su.steer0 - su.eps_steer, p.vehicle.s_min, p.vehicle.s_max);
       const double hi = std::clamp(su.steer1 + su.eps_steer, p.vehicle.s_min, p.vehicle.s_max);
-      s_lo = p.steer_bin(lo);
-      s_hi = p.steer_bin(hi);
+      out.s_lo = p.steer_bin(lo);
+      out.s_hi = p.steer_bin(hi);
+      out.v_lo = out.v_hi = 0;
       if (p.speeds > 1) {
         // Speeds stay in [0, top level]: the controller never overshoots its command.
-        v_lo = p.speed_bin(std::clamp(su.speed0 - su.eps_speed, 0.0, p.speed));
-        v_hi = p.speed_bin(std::clamp(su.speed1 + su.eps_speed, 0.0, p.speed));
+        out.v_lo = p.speed_bin(std::clamp(su.speed0 - su.eps_speed, 0.0, p.speed));
+        out.v_hi = p.speed_bin(std::clamp(su.speed1 + su.eps_speed, 0.0, p.speed));
       }
     }
     for (int k = 0; k < nps; ++k) {
@@ -407,35 +384,38 @@ EntryRuns robust_items(const KernelParams& p, int h, int kh, int ks, const ModeS
       // The start heading varies ±sub/2 around psi0: that rotates the displacement by at most
       // reach * sub / 2 and shifts the end heading by sub / 2. The start position spans the cell.
       const double e = su.eps_pos + su.reach * 0.5 * sub;
-      const int i_lo = floor_div(x0 - e, cs), i_hi = floor_div(x1 + e + cs, cs);
-      const int j_lo = floor_div(y0 - e, cs), j_hi = floor_div(y1 + e + cs, cs);
       const double ep = su.eps_psi + 0.5 * sub;
-      // Endpoints: kernel heading bins; checks: the finer footprint-check bins.
       const double hw = endpoint ? bw : bw / p.check_heading_factor;
-      const int nbins = endpoint ? nh : p.check_headings();
-      const int h_lo = static_cast<int>(std::floor((psi0 + su.psi0 - ep) / hw + 0.5));
-      const int h_hi = static_cast<int>(std::floor((psi0 + su.psi1 + ep) / hw + 0.5));
-      for (int di = i_lo; di <= i_hi; ++di)
-        for (int dj = j_lo; dj <= j_hi; ++dj)
-          for (int hh = h_lo; hh <= h_hi; ++hh) {
-            const int hb = wrap_bin(hh, nbins);
-            if (endpoint) {
-              for (int vv = v_lo; vv <= v_hi; ++vv)
-                for (int ss = s_lo; ss <= s_hi; ++ss) end_set.add(di, dj, hb, p.actuator_bin(ss, vv));
-            } else {
-              check_set.add(di, dj, hb, 0);
-            }
-          }
+      ItemBox b{floor_div(x0 - e, cs), floor_div(x1 + e + cs, cs), floor_div(y0 - e, cs), floor_div(y1 + e + cs, cs),
+                static_cast<int>(std::floor((psi0 + su.psi0 - ep) / hw + 0.5)),
+                static_cast<int>(std::floor((psi0 + su.psi1 + ep) / hw + 0.5))};
+      if (std::max({std::abs(b.i_lo), std::abs(b.i_hi), std::abs(b.j_lo), std::abs(b.j_hi)}) > 16000)
+        throw std::logic_error("supsafe: a successor more than 16000 cells away");
+      (endpoint ? out.end : out.checks).push_back(b);
     }
   }
-  std::vector<std::uint64_t>& end_keys = end_set.keys();
-  std::vector<std::uint64_t>& check_keys = check_set.keys();
+}
+
+/// The reference projection: every item of every box, one by one, sorted and deduplicated; the
+/// implied footprint checks (a cell and fine heading bin inside an endpoint successor's bin: the
+/// kernel lies inside K⁰, and K⁰_f contains K⁰ on the fine bins of each kernel bin) removed.
+EntryRuns runs_by_cells(const KernelParams& p, const EntryBoxes& b) {
+  std::vector<std::uint64_t> end_keys, check_keys;
+  const int nh = p.headings, f = p.check_heading_factor, nf = p.check_headings();
+  for (const ItemBox& x : b.end)
+    for (int di = x.i_lo; di <= x.i_hi; ++di)
+      for (int dj = x.j_lo; dj <= x.j_hi; ++dj)
+        for (int hh = x.h_lo; hh <= x.h_hi; ++hh)
+          for (int vv = b.v_lo; vv <= b.v_hi; ++vv)
+            for (int ss = b.s_lo; ss <= b.s_hi; ++ss)
+              end_keys.push_back(key(di, dj, wrap_bin(hh, nh), p.actuator_bin(ss, vv)));
+  for (const ItemBox& x : b.checks)
+    for (int di = x.i_lo; di <= x.i_hi; ++di)
+      for (int dj = x.j_lo; dj <= x.j_hi; ++dj)
+        for (int hh = x.h_lo; hh <= x.h_hi; ++hh) check_keys.push_back(key(di, dj, wrap_bin(hh, nf), 0));
   sort_unique(end_keys);
   sort_unique(check_keys);
-  // A footprint check on a cell and fine heading bin inside an endpoint successor's bin is implied:
-  // the kernel lies inside K⁰, and K⁰_f contains K⁰ on the fine bins of each kernel bin.
   std::vector<std::uint64_t> end_cells;
-  const int f = p.check_heading_factor, nf = p.check_headings();
   for (auto k : end_keys)
     for (int q = -(f - 1) / 2; q <= (f - 1) / 2; ++q)
       end_cells.push_back(key(key_di(k), key_dj(k), wrap_bin(key_h(k) * f + q, nf), 0));
@@ -447,6 +427,135 @@ EntryRuns robust_items(const KernelParams& p, int h, int kh, int ks, const ModeS
                    check_keys.end());
   return to_runs(end_keys, check_keys);
 }
+
+/// The fast projection, equal to runs_by_cells run for run: the boxes are marked as bit rows (one
+/// per wrapped heading bin and dj, bits along di) and the runs read off the rows in order. About
+/// ten times faster on speed kernels, whose endpoint boxes span several actuator bins.
+class RowProjection {
+ public:
+  RowProjection(int kernel_bins, int check_bins) : end_(kernel_bins), checks_(check_bins) {}
+
+  EntryRuns project(const KernelParams& p, const EntryBoxes& b) {
+    EntryRuns out;
+    end_.mark(b.end);
+    checks_.mark(b.checks);
+    // Implied checks: each endpoint cell, in the fine bins of its kernel bin.
+    const int f = p.check_heading_factor, nf = p.check_headings();
+    for (std::size_t q = 0; q < end_.bins.size(); ++q)
+      for (int fine = -(f - 1) / 2; fine <= (f - 1) / 2; ++fine) {
+        const int hc = wrap_bin(end_.bins[q] * f + fine, nf);
+        if (checks_.slot_of[hc] < 0) continue;
+        for (int dj = end_.j0; dj <= end_.j1; ++dj) {
+          if (dj < checks_.j0 || dj > checks_.j1) continue;
+          const std::uint64_t* er = end_.row(static_cast<int>(q), dj);
+          std::uint64_t* cr = checks_.row(checks_.slot_of[hc], dj);
+          for (int w = 0; w < end_.words; ++w)
+            for (std::uint64_t x = er[w]; x; x &= x - 1) {
+              const int ci = end_.i0 + 64 * w + detail::lowest_bit(x) - checks_.i0;
+              if (ci >= 0 && ci < 64 * checks_.words) cr[ci >> 6] &= ~(std::uint64_t{1} << (ci & 63));
+            }
+        }
+      }
+    for (std::size_t q = 0; q < end_.bins.size(); ++q)
+      for (int vv = b.v_lo; vv <= b.v_hi; ++vv)
+        for (int ss = b.s_lo; ss <= b.s_hi; ++ss)
+          for (int dj = end_.j0; dj <= end_.j1; ++dj)
+            end_.runs(static_cast<int>(q), dj, [&](int di, int n) {
+              out.end.push_back(SuccessorRun{static_cast<std::int16_t>(dj), static_cast<std::int16_t>(end_.bins[q]),
+                                             static_cast<std::int16_t>(p.actuator_bin(ss, vv)),
+                                             static_cast<std::int16_t>(di), static_cast<std::int16_t>(n)});
+            });
+    for (std::size_t q = 0; q < checks_.bins.size(); ++q)
+      for (int dj = checks_.j0; dj <= checks_.j1; ++dj)
+        checks_.runs(static_cast<int>(q), dj, [&](int di, int n) {
+          out.checks.push_back(CheckRun{static_cast<std::int16_t>(dj), static_cast<std::int16_t>(checks_.bins[q]),
+                                        static_cast<std::int16_t>(di), static_cast<std::int16_t>(n)});
+        });
+    end_.reset();
+    checks_.reset();
+    return out;
+  }
+
+ private:
+  /// Bit rows over the boxes' bounding box: slot q (wrapped bin bins[q], ascending), row dj, bits
+  /// along di from i0.
+  struct Rows {
+    explicit Rows(int nbins) : slot_of(static_cast<std::size_t>(nbins), -1), nbins_(nbins) {}
+    std::vector<int> slot_of, bins;
+    std::vector<std::uint64_t> bits;
+    int i0 = 0, j0 = 0, j1 = -1, words = 0;
+
+    std::uint64_t* row(int q, int dj) {
+      return bits.data() + (static_cast<std::size_t>(q) * (j1 - j0 + 1) + (dj - j0)) * words;
+    }
+    void mark(const std::vector<ItemBox>& boxes) {
+      if (boxes.empty()) return;
+      int i1 = boxes[0].i_hi;
+      i0 = boxes[0].i_lo;
+      j0 = boxes[0].j_lo;
+      j1 = boxes[0].j_hi;
+      for (const ItemBox& x : boxes) {
+        i0 = std::min(i0, x.i_lo);
+        i1 = std::max(i1, x.i_hi);
+        j0 = std::min(j0, x.j_lo);
+        j1 = std::max(j1, x.j_hi);
+        for (int hh = x.h_lo; hh <= x.h_hi; ++hh) {
+          const int hb = wrap_bin(hh, nbins_);
+          if (slot_of[hb] < 0) {
+            slot_of[hb] = 0;
+            bins.push_back(hb);
+          }
+        }
+      }
+      std::sort(bins.begin(), bins.end());
+      for (std::size_t q = 0; q < bins.size(); ++q) slot_of[bins[q]] = static_cast<int>(q);
+      words = (i1 - i0) / 64 + 1;
+      bits.assign(bins.size() * static_cast<std::size_t>(j1 - j0 + 1) * words, 0);
+      for (const ItemBox& x : boxes)
+        for (int hh = x.h_lo; hh <= x.h_hi; ++hh) {
+          const int q = slot_of[wrap_bin(hh, nbins_)];
+          for (int dj = x.j_lo; dj <= x.j_hi; ++dj) {
+            std::uint64_t* r = row(q, dj);
+            for (int b = x.i_lo - i0; b <= x.i_hi - i0;) {  // bits [b, end of word or of the box]
+              const int take = std::min(64 - (b & 63), x.i_hi - i0 + 1 - b);
+              r[b >> 6] |= (take == 64 ? ~std::uint64_t{0} : ((std::uint64_t{1} << take) - 1)) << (b & 63);
+              b += take;
+            }
+          }
+        }
+    }
+    /// emit(di, n) for each run of set bits of row (q, dj), in order.
+    template <typename Emit>
+    void runs(int q, int dj, Emit emit) {
+      const std::uint64_t* r = row(q, dj);
+      int start = -1;
+      for (int w = 0; w < words; ++w) {
+        const std::uint64_t x = r[w];
+        for (int b = 0; b < 64;) {
+          const std::uint64_t rest = (start < 0 ? x : ~x) >> b;
+          if (!rest) break;
+          b += detail::lowest_bit(rest);
+          if (start < 0) {
+            start = 64 * w + b;
+          } else {
+            emit(i0 + start, 64 * w + b - start);
+            start = -1;
+          }
+        }
+      }
+      if (start >= 0) emit(i0 + start, 64 * words - start);
+    }
+    void reset() {
+      for (int hb : bins) slot_of[hb] = -1;
+      bins.clear();
+      j1 = j0 - 1;
+    }
+
+   private:
+    int nbins_;
+  };
+  Rows end_, checks_;
+};
 
 /// Paper items of entry (h, m): the authors' kinematic bicycle from the cell centre, steering = mode,
 /// Euler substeps; the cell and the nearest heading bin at each recorded instant.
@@ -503,6 +612,12 @@ std::array<double, 2> steady_lateral(double steer, double speed, const KernelPar
 }
 
 SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
+  return generate(p, threads, Projection::Rows);
+}
+
+SuccessorTable SuccessorTable::generate_reference(const KernelParams& p) { return generate(p, 1, Projection::Cells); }
+
+SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads, Projection projection) {
   p.validate();
   const std::vector<int> record_at = recorded_steps(p);
   const int nh = p.headings, ns = p.actuator_bins(), nu = p.sub_cells(), nm = p.mode_count();
@@ -523,20 +638,18 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
         samples[e].snap = std::vector<Snapshot>{};
       }
     };
-    // Local box of the key sets: the farthest displacement plus the cell, the inflation and slack.
-    double reach = 0.0, eps = 0.0;
     auto project_work = [&](int t) {
-      const int radius = static_cast<int>(std::ceil((reach + eps) / p.cell_size())) + 4;
-      KeySet end_set(radius, nh, ns), check_set(radius, p.check_headings(), 1);
+      EntryBoxes boxes;
+      RowProjection rows(nh, p.check_headings());
       for (int h = t; h < nh; h += nt)
         for (int s = 0; s < ns; ++s)
           for (int u = 0; u < nu; ++u)
             for (int m = 0; m < nm; ++m) {
               // A mode beyond the friction limit is never used from this bin: no items needed.
               if (!samples[s * nm + m].feasible) continue;
+              robust_boxes(p, h, u / p.steer_splits, u % p.steer_splits, samples[s * nm + m], sums[s * nm + m], boxes);
               items[((static_cast<std::size_t>(h) * ns + s) * nu + u) * nm + m] =
-                  robust_items(p, h, u / p.steer_splits, u % p.steer_splits, samples[s * nm + m],
-                               sums[s * nm + m], end_set, check_set);
+                  projection == Projection::Rows ? rows.project(p, boxes) : runs_by_cells(p, boxes);
             }
     };
     const auto t0 = std::chrono::steady_clock::now();
@@ -546,11 +659,6 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads) {
     for (auto& th : pool) th.join();
     const auto t1 = std::chrono::steady_clock::now();
     for (std::size_t e = 0; e < samples.size(); ++e) usable[e] = samples[e].feasible ? 1 : 0;
-    for (const auto& su : sums)
-      for (const auto& x : su) {
-        reach = std::max(reach, x.reach);
-        eps = std::max(eps, x.eps_pos);
-      }
     pool.clear();
     for (int t = 1; t < nt; ++t) pool.emplace_back(project_work, t);
     project_work(0);

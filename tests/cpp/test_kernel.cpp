@@ -246,6 +246,33 @@ TEST(SuccessorTableTest, RobustCoversTheNominalSuccessorAndIsTranslationFree) {
   EXPECT_EQ(t, SuccessorTable::generate(p, 1));  // threads do not change the table
 }
 
+// The fast projection (bit rows) against the obvious one (every item, sorted), run for run: the
+// constant-speed robust profile, finer footprint-check bins, and speed kernels live and parking.
+TEST(SuccessorTableTest, RowProjectionEqualsTheCellByCellReference) {
+  std::vector<KernelParams> cases;
+  cases.push_back(small_robust());
+  KernelParams fine = small_robust();
+  fine.check_heading_factor = 3;
+  fine.steer_splits = 2;
+  cases.push_back(fine);
+  KernelParams speed = small_robust();
+  speed.speeds = 3;
+  speed.speed = 3.0;
+  speed.modes = 3;
+  speed.headings = 21;  // the reference is slow on speed kernels
+  speed.intermediate_points = 9;
+  cases.push_back(speed);
+  KernelParams parking = speed;
+  parking.live = 0;
+  cases.push_back(parking);
+  for (const KernelParams& p : cases) {
+    const SuccessorTable fast = SuccessorTable::generate(p, 2), ref = SuccessorTable::generate_reference(p);
+    EXPECT_GT(fast.endpoint_runs().size(), 0u);
+    EXPECT_TRUE(fast == ref) << "speeds " << p.speeds << " live " << p.live << " check factor "
+                             << p.check_heading_factor;
+  }
+}
+
 // ---- construction ------------------------------------------------------------------------------------
 
 TEST(ViabilityKernelTest, PaperRingIsNonTrivialAndThreadIndependent) {

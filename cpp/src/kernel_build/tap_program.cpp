@@ -134,14 +134,13 @@ TapProgram compile_taps(const SuccessorTable& t, const KernelLayout& L, int ns, 
       };
       const int c = e / (nu * nm);
       // Endpoints grouped by successor class, checks by heading: each group is a cell set to cover.
+      // The table's runs come sorted by (h, s) and by h, so each group is already contiguous.
       ends.clear();
       chks.clear();
       for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it)
         for (int k = 0; k < it->n; ++k) ends.push_back({it->h * ns + it->s, {it->di + k, it->dj}});
       for (auto it = t.checks_begin(e); it != t.checks_end(e); ++it)
         for (int k = 0; k < it->n; ++k) chks.push_back({it->h, {it->di + k, it->dj}});
-      std::sort(ends.begin(), ends.end());
-      std::sort(chks.begin(), chks.end());
       for (std::size_t q = 0; q < ends.size();) {
         std::size_t r = q;
         cells.clear();

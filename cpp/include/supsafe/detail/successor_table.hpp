@@ -53,6 +53,9 @@ class SuccessorTable {
   /// whole cell extent can reach (see supsafe/kernel.hpp for the assumptions); paper: the cell centre only.
   /// `threads` <= 0 uses the hardware concurrency. Throws std::invalid_argument for bad params.
   static SuccessorTable generate(const KernelParams& params, int threads = 0);
+  /// The same table by the obvious projection (every item one by one, sorted): the reference the
+  /// tests hold generate() to, entry for entry. Slow on speed kernels; one thread.
+  static SuccessorTable generate_reference(const KernelParams& params);
 
   int headings() const noexcept { return headings_; }
   /// Actuator bins per heading (steering bins × speed bins).
@@ -97,6 +100,8 @@ class SuccessorTable {
   bool operator==(const SuccessorTable& o) const noexcept;
 
  private:
+  enum class Projection { Rows, Cells };
+  static SuccessorTable generate(const KernelParams& params, int threads, Projection projection);
   void finish();  // computes the extents
 
   int headings_ = 0, bins_ = 0, sub_cells_ = 0, modes_ = 0, check_headings_ = 0;
