@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from ..errors import SupsafeError
 from ..online.resume import resume_checkpoint, set_aside_session_logs
@@ -16,6 +17,7 @@ from ..ros2.pacing import TICK_ON
 from ..ros2.qos import QOS_PROFILES
 from .options import (
     CAR_MAX_SPEED_HELP,
+    CommandParser,
     add_json,
     add_kernel_options,
     add_map,
@@ -61,14 +63,40 @@ def _dest(flag: str) -> str:
     return flag.lstrip("-").replace("-", "_")
 
 
+#: Where rclpy's arguments start, on supsafe's command line as on ``ros2 run``'s.
+ROS_ARGS_FLAG = "--ros-args"
+
+
+class RoleParser(CommandParser):
+    """The parser of a ros2 role. With ``takes_ros_args``, everything from the first ``--ros-args`` on is rclpy's
+    and never reaches argparse (which would call ``-p`` unrecognized), so ``--ros-args -p NAME:=VALUE`` works
+    as ``ros2 run`` takes it, and ``-- --ros-args ...`` too; ``ros_args`` is then exactly what rclpy gets."""
+
+    def __init__(self, *args, takes_ros_args: bool = False, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.takes_ros_args = takes_ros_args
+
+    def parse_known_args(self, args=None, namespace=None):  # type: ignore[override]
+        args = list(sys.argv[1:] if args is None else args)
+        if not self.takes_ros_args:
+            return super().parse_known_args(args, namespace)
+        cut = args.index(ROS_ARGS_FLAG) if ROS_ARGS_FLAG in args else len(args)
+        parsed, extras = super().parse_known_args(args[:cut], namespace)
+        before = [a for a in parsed.ros_args or () if a != "--"]  # the "--" that ended supsafe's options
+        if before:
+            self.error(f"unrecognized arguments: {' '.join(before)} (ROS arguments follow {ROS_ARGS_FLAG})")
+        parsed.ros_args = args[cut:]
+        return parsed, extras
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("ros2", help="the ROS 2 node: train online on the car, or drive a trained agent")
-    roles = parser.add_subparsers(dest="role", metavar="ROLE")
+    roles = parser.add_subparsers(dest="role", metavar="ROLE", parser_class=RoleParser)
     roles.required = True
     for role, text in (("train", "train a TD3 agent online under the supervisor (the car never stops)"),
                        ("drive", "drive a trained agent under the supervisor, without training")):
         p = roles.add_parser(role, help=text, description=f"{text}. Other node parameters: --ros-args -p NAME:=VALUE "
-                             "(see supsafe.ros2.node.DEFAULTS).")
+                             "(see supsafe.ros2.node.DEFAULTS).", takes_ros_args=True)
         add_map(p, default_text=_default("map"))
         add_kernel_options(p, profile_default=None, profile_default_text=_default("kernel_profile"))
         add_speed_options(p, default_text="the constant-speed kernel at --speed", help=CAR_MAX_SPEED_HELP)
@@ -87,7 +115,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             if role in where:
                 p.add_argument(flag, type=kind, choices=choices, default=None, metavar=metavar,
                                help=f"{help_text} (default: {_default(param)})")
-        p.add_argument("ros_args", nargs=argparse.REMAINDER, help="--ros-args ... passed to rclpy")
+        p.add_argument("ros_args", nargs=argparse.REMAINDER, metavar="--ros-args ...",
+                       help="the rest of the line goes to rclpy, e.g. --ros-args -p NAME:=VALUE -p ... (after the "
+                       "other options; also after --)")
         p.set_defaults(func=_run)
     w = roles.add_parser("wiretest", help="the node over DDS against a simulated car, on the loopback interface",
                          description="Run a simulated car (scans at 40 Hz, particle-filter poses) and the supervised "
