@@ -24,12 +24,14 @@ from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, Tr
 from ..track.maps import DEFAULT_MAP
 from . import format as fmt
 from .options import (
+    TRAINED_MODES_DEFAULT,
     add_despeckle,
     add_extract_centerline,
     add_force,
     add_json,
     add_kernel_options,
     add_map,
+    add_modes,
     add_out,
     add_seed,
     add_speed_options,
@@ -38,6 +40,8 @@ from .options import (
     extract_centerline_if_asked,
     kernel_max_speed,
     load_kernel_option,
+    modes_option,
+    refuse_modes_with_kernel_file,
     speed_options,
 )
 from .options import int_option as _int
@@ -76,6 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_seed(p)
     add_kernel_options(p, profile_default=None, profile_default_text="robust; with --kernel: the file's")
     add_speed_options(p, default_text="the paper's constant 2 m/s; with a --kernel of speed modes: its top speed")
+    add_modes(p, default_text=TRAINED_MODES_DEFAULT)
     add_force(p)
     add_json(p)
     p.set_defaults(func=_demo)
@@ -92,7 +97,7 @@ def _demo(args: argparse.Namespace) -> int:
         out=args.out, map_name=args.map, steps=_int("steps", args.steps), laps=_int("laps", args.laps),
         seed=_int("seed", args.seed, minimum=0), kernel_profile=args.kernel_profile, kernel=args.kernel,
         force=args.force, progress=sys.stderr.isatty(), say=_say, despeckle=despeckle_option(args),
-        max_speed=max_speed, speeds=speeds, mu=mu,
+        max_speed=max_speed, speeds=speeds, mu=mu, modes=modes_option(args),
     )
     if args.json:
         print(json.dumps(result))
@@ -103,13 +108,14 @@ def _demo(args: argparse.Namespace) -> int:
 
 def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_LAPS, seed=0,
              kernel_profile=None, kernel=None, force=False, progress=False, say=_say, despeckle=None,
-             max_speed=None, speeds=None, mu=None) -> dict:
+             max_speed=None, speeds=None, mu=None, modes=None) -> dict:
     """Run the demo into ``out``; returns a dict of its figures (``report`` is the markdown path).
     ``kernel_profile`` None means robust; ``kernel``, a kernel file built for the map, replaces the
     cached kernel (its profile must agree with ``kernel_profile`` when both are given). ``despeckle``
     is load_map's. ``max_speed`` (with ``speeds``, ``mu``): the agent chooses its speed up to it, over a
     kernel of speed modes (:func:`~supsafe.rl.train_config.speed_kernel_params`); a ``kernel`` file of
-    speed modes gives it."""
+    speed modes gives it. ``modes``: the kernel's steering levels (per speed with ``max_speed``; None: the
+    profile's, for robust at constant speed the ones chosen for the map; not with ``kernel``, which holds its own)."""
     from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
     from ..rl.training import make_training_env, make_validator, read_log, select_every, train
     from ..safety.along_track import kernel_along_track
@@ -130,8 +136,9 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     # Inputs first, then the output folder, then the work: bad input fails before anything is written.
     if max_speed is not None and (kernel_profile or "robust") != "robust":
         raise SupsafeError("--max-speed needs the robust kernel profile (the paper profile has no speed modes)")
-    params = (kernel_params(kernel_profile or "robust") if max_speed is None
-              else speed_kernel_params(max_speed, speeds, mu))
+    refuse_modes_with_kernel_file(kernel, modes)
+    params = (kernel_params(kernel_profile or "robust", modes=modes) if max_speed is None
+              else speed_kernel_params(max_speed, speeds, mu, modes=modes))
     track_map = load_map(map_name or DEFAULT_MAP, despeckle=despeckle, require_centerline=True)
     if kernel is not None:
         kernel_file = kernel
@@ -149,7 +156,7 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
 
     if kernel is None:
         # The robust default is chosen per map (kernel_choice; lab65 keeps 9 modes at 2 m/s).
-        chosen = params.to_dict()["profile"] == "robust" and max_speed is None
+        chosen = params.to_dict()["profile"] == "robust" and max_speed is None and modes is None
         kernel, kinfo = get_kernel(track_map, None if chosen else params)
     kernel_profile = kernel.params.to_dict()["profile"]
     stats = kernel.stats
@@ -162,7 +169,8 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
                          out_dir=str(run_dir), kernel_profile=kernel_profile, eval_laps=laps,
                          progress=progress, tensorboard=False,
                          select_every=select_every(steps, DEFAULT_SELECT_ROUNDS),
-                         update_every=SUPERVISED_UPDATE_EVERY, max_speed=max_speed, speeds=speeds, mu=mu)
+                         update_every=SUPERVISED_UPDATE_EVERY, max_speed=max_speed, speeds=speeds, mu=mu,
+                         kernel_modes=modes)
     say(f"training a random TD3 agent with the supervisor for {fmt.count(steps, 'step')} "
         f"({steps / 10:.0f} s of driving)")
     env, _ = make_training_env(config, track_map=track_map, supervisor=supervisor)

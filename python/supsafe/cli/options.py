@@ -30,6 +30,8 @@ MAX_SPEED_HELP = ("the agent chooses its speed in [0, M_PER_S] (a 2-D action, th
 SPEEDS_HELP = "with --max-speed: speed levels of the kernel up to it (default: one per 0.5 m/s, at least 2)"
 MU_HELP = "with --max-speed: friction of the floor the speed kernel assumes (default: the vehicle model's)"
 MODES_HELP = "steering levels of the kernel (with --max-speed: per speed level)"
+#: what an absent --modes means where the command builds the kernel it trains with (train, demo)
+TRAINED_MODES_DEFAULT = "the profile's; robust at constant speed: chosen for the map; with --kernel: the file's"
 #: --max-speed where the agent steers only (the online loop: the ROS 2 node, `bench online`)
 CAR_MAX_SPEED_HELP = ("supervise over a kernel of (steering, speed) modes up to M_PER_S: the car drives at M_PER_S "
                       "and the supervisor slows it down where it must, stops it and moves it off again (the online "
@@ -198,6 +200,12 @@ def kernel_max_speed(path, kernel, max_speed: float | None) -> float | None:
         raise SupsafeError(f"{path}: a constant-speed kernel ({kernel.params.speed:g} m/s): --max-speed needs a "
                            "kernel of speed modes (supsafe kernel build --max-speed)")
     return None
+
+
+def refuse_modes_with_kernel_file(kernel_file, modes: int | None) -> None:
+    """``--modes`` builds a kernel: refused with ``--kernel FILE``, which holds its own (as on ros2 and bench)."""
+    if kernel_file is not None and modes is not None:
+        raise SupsafeError("--modes: a kernel file (--kernel) holds its own parameters")
 
 
 def refuse_to_replace(path, force: bool) -> None:

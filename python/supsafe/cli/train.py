@@ -16,12 +16,14 @@ from ..track.maps import DEFAULT_MAP
 from . import format as fmt
 from .options import (
     MAP_HELP,
+    TRAINED_MODES_DEFAULT,
     add_despeckle,
     add_extract_centerline,
     add_force,
     add_json,
     add_kernel_options,
     add_map,
+    add_modes,
     add_out,
     add_seed,
     add_speed_options,
@@ -30,6 +32,8 @@ from .options import (
     extract_centerline_if_asked,
     kernel_max_speed,
     load_kernel_option,
+    modes_option,
+    refuse_modes_with_kernel_file,
     speed_options,
 )
 from .options import int_option as _int
@@ -53,6 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="every_step, or paper: 20 steps, then 20 updates (default: %(default)s)")
     add_kernel_options(p, profile_default=None, profile_default_text="robust; with --kernel: the file's")
     add_speed_options(p, default_text="the paper's constant 2 m/s; with a --kernel of speed modes: its top speed")
+    add_modes(p, default_text=TRAINED_MODES_DEFAULT)
     p.add_argument("--log-format", default="csv",
                    help="csv, jsonl, or mcap: the run directory becomes a ROS 2 bag (log.mcap, metadata.yaml; "
                    "needs the mcap extra; docs/logs.md) (default: %(default)s)")
@@ -92,6 +97,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="test the agent trained last (agent_last.pt) instead of the selected one (agent.pt)")
     add_kernel_options(e, profile_default=None, profile_default_text="the run's; with --kernel: the file's")
     add_speed_options(e, default_text="the run's; for an agent file alone: constant speed")
+    add_modes(e, default_text="the run's; needs --with-supervisor")
     e.add_argument("--log-format", default=None, choices=("mcap",),
                    help="mcap: also record the laps as a ROS 2 bag, DIR/eval<suffix>_bag/ (default: none)")
     add_json(e)
@@ -117,6 +123,7 @@ def _train(args: argparse.Namespace) -> int:
 
     if args.resume and args.force:
         raise SupsafeError("choose either --resume or --force, not both")
+    refuse_modes_with_kernel_file(args.kernel, modes_option(args))
     if args.resume:
         saved = load_run_config(args.out)
         config = saved
@@ -125,7 +132,8 @@ def _train(args: argparse.Namespace) -> int:
         despeckle = despeckle_option(args)
         max_speed, speeds, mu = speed_options(args)
         for flag, name in ((args.map, "map"), (args.method, "method"), (despeckle, "despeckle"),
-                           (max_speed, "max_speed"), (speeds, "speeds"), (mu, "mu")):
+                           (max_speed, "max_speed"), (speeds, "speeds"), (mu, "mu"),
+                           (modes_option(args), "kernel_modes")):
             if flag is not None and flag != getattr(saved, name):
                 raise SupsafeError(
                     f"{args.out}: the run was started with {name}={getattr(saved, name)!r}, not {flag!r}")
@@ -157,6 +165,7 @@ def _train(args: argparse.Namespace) -> int:
             max_speed=max_speed,
             speeds=speeds,
             mu=mu,
+            kernel_modes=modes_option(args),
         )
     config.out_dir = args.out
     config.progress = not args.no_progress and sys.stderr.isatty()
@@ -169,6 +178,8 @@ def _train(args: argparse.Namespace) -> int:
         config.kernel_profile = kernel.params.to_dict()["profile"]
         config.max_speed = kernel_max_speed(args.kernel, kernel, config.max_speed)
     config.validate()
+    if args.kernel is None:
+        config.supervisor_kernel_params()  # a kernel value out of range (--modes 100): one line, before any work
     env = validator = None
     if args.kernel is not None:
         env, _ = make_training_env(config, track_map, kernel=kernel)
@@ -199,6 +210,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     laps = _int("laps", args.laps) if args.laps is not None else None
     if args.kernel is not None and not args.with_supervisor:
         raise SupsafeError("--kernel is for the supervisor: give --with-supervisor too")
+    modes = modes_option(args)
+    if modes is not None and not args.with_supervisor:
+        raise SupsafeError("--modes is the supervisor's kernel: give --with-supervisor too")
+    refuse_modes_with_kernel_file(args.kernel, modes)
     if args.extract_centerline:
         map_name = args.map or (load_run_config(args.run_dir).map if Path(args.run_dir).is_dir() else None)
         if map_name is None:
@@ -208,7 +223,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     result = evaluate_run(
         args.run_dir, map_name=args.map, laps=laps, with_supervisor=args.with_supervisor,
         kernel_profile=args.kernel_profile, kernel=args.kernel, last=args.last, despeckle=despeckle_option(args),
-        log_format=args.log_format, max_speed=max_speed, speeds=speeds, mu=mu,
+        log_format=args.log_format, max_speed=max_speed, speeds=speeds, mu=mu, modes=modes,
     )
     metrics = result["metrics"]
     if args.json:

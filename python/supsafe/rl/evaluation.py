@@ -354,13 +354,15 @@ class Validator:
         return (score["clean_laps"], -score["interventions_per_lap"], score["alone_fraction"])
 
 
-def _speed_settings(config, max_speed, speeds, mu):
-    """The run's speed settings (a :class:`~supsafe.rl.train_config.TrainConfig`) with the given ones
-    replacing them; checked."""
+def _speed_settings(config, max_speed, speeds, mu, modes=None, profile=None):
+    """The run's speed and kernel settings (a :class:`~supsafe.rl.train_config.TrainConfig`) with the given
+    ones replacing them; checked."""
     base = config if config is not None else TrainConfig()
     chosen = TrainConfig(max_speed=base.max_speed if max_speed is None else max_speed,
                          speeds=base.speeds if speeds is None else speeds, mu=base.mu if mu is None else mu,
-                         td3=base.td3)
+                         kernel_cells_per_metre=base.kernel_cells_per_metre,
+                         kernel_modes=base.kernel_modes if modes is None else modes,
+                         kernel_profile=base.kernel_profile if profile is None else profile, td3=base.td3)
     chosen.validate_speed()
     return chosen
 
@@ -411,6 +413,7 @@ def evaluate_run(
     max_speed: float | None = None,
     speeds: int | None = None,
     mu: float | None = None,
+    modes: int | None = None,
 ) -> dict:
     """Evaluate the agent of a training run directory (``agent.pt``, the run's result, else
     ``checkpoint.pt``; with ``last``, ``agent_last.pt``, the agent trained last of a run with agent
@@ -420,7 +423,8 @@ def evaluate_run(
     ``despeckle`` is load_map's (None: the run's, on the run's map). ``log_format="mcap"`` records the
     laps as a ROS 2 bag, ``eval<suffix>_bag/`` (:mod:`supsafe.logs.eval_recorder`; a run directory only).
     ``max_speed``, ``speeds``, ``mu``: an agent that chooses its speed and its supervisor's speed kernel
-    (None: the run's; an agent file alone that chooses its speed needs ``max_speed``)."""
+    (None: the run's; an agent file alone that chooses its speed needs ``max_speed``); ``modes``: the steering
+    levels of the supervisor's kernel (None: the run's; not with ``kernel``, which holds its own)."""
     if log_format not in (None, "mcap"):
         raise SupsafeError(f"unknown evaluation log format {log_format!r} (expected mcap; the laps' own files are "
                            "always written)")
@@ -451,7 +455,9 @@ def evaluate_run(
     if despeckle is None and config is not None and name == config.map:
         despeckle = config.despeckle
     track_map = load_map(name, despeckle=despeckle, require_centerline=True)
-    speed = _speed_settings(config, max_speed, speeds, mu)
+    if modes is not None and kernel is not None:
+        raise SupsafeError("modes build the supervisor's kernel: a kernel file holds its own steering levels")
+    speed = _speed_settings(config, max_speed, speeds, mu, modes, kernel_profile)
     # run_laps applies its own limit
     env = F1TenthEnv(track_map=track_map, time_limit=None, max_speed=speed.max_speed)
     try:
@@ -465,8 +471,7 @@ def evaluate_run(
         )
         supervisor = None
         if with_supervisor:
-            profile = kernel_profile or (config.kernel_profile if config is not None else "robust")
-            supervisor = make_supervisor(track_map, kernel, profile=profile,
+            supervisor = make_supervisor(track_map, kernel, profile=speed.kernel_profile,
                                          cache_dir=config.kernel_cache_dir if config is not None else None,
                                          params=None if kernel is not None else speed.supervisor_kernel_params())
         same_map = config is None or map_name is None or map_name == config.map

@@ -135,7 +135,8 @@ class TrainConfig:
     """Grid resolution of the speed kernel (with ``max_speed``; None: the robust profile's 40 cells/m).
     Coarser cells cut a speed kernel's build time and memory several times (the speed study uses 20)."""
     kernel_modes: int | None = None
-    """Steering levels per speed of the speed kernel (with ``max_speed``; None: the robust profile's)."""
+    """Steering levels of the supervisor's kernel (with ``max_speed``: per speed level); None: the profile's
+    (the robust profile at constant speed: the ones chosen for the map)."""
     progress_reward: float = 0.0
     """Supervised method only: add ``progress_reward`` x the baseline's progress term (the distance
     along the centerline as a fraction of a lap) to the reward of every step without an intervention
@@ -207,9 +208,10 @@ class TrainConfig:
         """Raise :class:`SupsafeError` for a bad ``max_speed``, ``speeds`` or ``mu`` (part of :meth:`validate`)."""
         v = self.max_speed
         if v is None:
-            if any(getattr(self, f) is not None for f in ("speeds", "mu", "kernel_cells_per_metre", "kernel_modes")):
-                raise SupsafeError("speeds, mu, kernel_cells_per_metre and kernel_modes are the speed kernel's: "
-                                   "give max_speed too")
+            if any(getattr(self, f) is not None for f in ("speeds", "mu", "kernel_cells_per_metre")):
+                raise SupsafeError("speeds, mu and kernel_cells_per_metre are the speed kernel's: give max_speed too")
+            if self.kernel_modes is not None:
+                positive_int("kernel_modes", self.kernel_modes)
             return
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
             raise SupsafeError(f"max_speed must be a positive number of m/s, got {v!r}")
@@ -236,10 +238,11 @@ class TrainConfig:
             raise SupsafeError(f"unknown progress_reward_unit {self.progress_reward_unit!r} (expected lap or metre)")
 
     def supervisor_kernel_params(self):
-        """The supervisor's kernel parameters: the speed kernel's with ``max_speed``, else None (the
-        profile's, or for the robust profile the ones chosen for the map)."""
+        """The supervisor's kernel parameters: the speed kernel's with ``max_speed``; else the profile's with
+        ``kernel_modes`` steering levels when given, else None (the profile's, or for the robust profile the
+        ones chosen for the map)."""
         if self.max_speed is None:
-            return None
+            return None if self.kernel_modes is None else kernel_params(self.kernel_profile, modes=self.kernel_modes)
         return speed_kernel_params(self.max_speed, self.speeds, self.mu, cells_per_metre=self.kernel_cells_per_metre,
                                    modes=self.kernel_modes)
 
