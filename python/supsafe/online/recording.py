@@ -20,8 +20,8 @@ from ..errors import SupsafeError
 from ..safety.kernel import PROFILES, kernel_params
 from ..track.maps import load_map
 
-__all__ = ["RECORDING_COLUMNS", "save_recording", "load_recording", "write_columns", "export_driver_bundle",
-           "kernel_profile_of", "bundle_kernel_profile"]
+__all__ = ["RECORDING_COLUMNS", "save_recording", "load_recording", "write_columns", "write_text_atomically",
+           "export_driver_bundle", "kernel_profile_of", "bundle_kernel_profile"]
 
 #: Columns of a recording (:func:`save_recording`), then ``obs_0 .. obs_{n-1}``.
 RECORDING_COLUMNS = ("tick", "time", "x", "y", "steer", "speed", "yaw", "yaw_rate", "slip", "pending_steer",
@@ -41,6 +41,14 @@ def _atomic_text(path: Path) -> Iterator:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def write_text_atomically(path, text: str) -> Path:
+    """``text`` as the file ``path``, which a run killed while it writes leaves as it was."""
+    path = Path(path)
+    with _atomic_text(path) as fh:
+        fh.write(text)
+    return path
 
 
 def write_columns(path, cols: dict) -> Path:

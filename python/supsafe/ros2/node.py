@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -125,26 +126,107 @@ class Session:
     tuning: Any = None  #: the :class:`~supsafe.online.tuning.LoopTuning` of the node's loop
     pacer: Any = None  #: the :class:`~supsafe.ros2.pacing.DrivePacer`: when to tick, when to send again
 
-    def save(self, final: bool = False) -> None:
-        """Checkpoint (train) and logs. ``final``: also stops the trainer and writes the summary."""
-        from ..online.recording import save_recording, write_columns
+    def __post_init__(self) -> None:
+        # the checkpoint there was before this session: one rewritten since is this session's trainer's
+        self._checkpoint_at_start = _file_stamp(self.checkpoint_path)
 
-        tr = self.trainer
+    @property
+    def checkpoint_path(self) -> Path | None:
+        return None if self.out_dir is None else self.out_dir / "checkpoint.pt"
+
+    def save(self, final: bool = False) -> str:
+        """Checkpoint (train; a failure raises). ``final``: :meth:`shut_down` instead, whose line it returns."""
         if final:
-            tr.stop()
+            return self.shut_down()
+        tr = self.trainer
         if self.out_dir is None:
-            return
+            return ""
         self.out_dir.mkdir(parents=True, exist_ok=True)
         if self.role == "train":
-            tr.checkpoint(self.out_dir / "checkpoint.pt", extra={"ros_params": self.params},
-                          wait=final or not tr.running)
-        if final:
-            write_columns(self.out_dir / "ticks.csv", tr.tick_log())
+            tr.checkpoint(self.checkpoint_path, extra={"ros_params": self.params}, wait=not tr.running)
+        return ""
+
+    def shut_down(self) -> str:
+        """Stop the trainer, then write the final checkpoint (train), ``ticks.csv``, ``steps.csv``,
+        ``recording.csv`` and ``summary.json`` (each atomically), each on its own: a dead trainer or a full
+        disk costs only what it must. After the trainer died the checkpoint holds every transition (this
+        process's copy of them) and the newest agent this process can reach (:meth:`_newest_agent`).
+        Returns "" when all went well, else one line: what failed and what was not written (also in
+        ``summary.json``: ``trainer_error``, ``final_checkpoint``, ``not_written``). Never raises for these."""
+        from ..online.recording import save_recording, write_columns, write_text_atomically
+
+        tr = self.trainer
+        trainer_error = None
+        try:
+            tr.stop()  # a dead trainer's process answers at once (it raises, naming the signal)
+        except Exception as exc:  # noqa: BLE001 - whatever stopped the trainer must not cost the files
+            trainer_error = str(exc) if isinstance(exc, SupsafeError) else f"{type(exc).__name__}: {exc}"
+        out = self.out_dir
+        if out is None:
+            return trainer_error or ""
+        not_written: list = []
+        final_checkpoint = None
+
+        def attempt(name: str, write) -> None:
+            try:
+                write()
+            except Exception as exc:  # noqa: BLE001 - one file lost, not the others
+                not_written.append(f"{name} ({' '.join(str(exc).split()) or type(exc).__name__})")
+
+        attempt("the run directory", lambda: out.mkdir(parents=True, exist_ok=True))
+        if not not_written:
+            if self.role == "train":
+                def checkpoint() -> None:
+                    nonlocal final_checkpoint
+                    agent = self._newest_agent() if trainer_error is not None else "the trained agent"
+                    tr.checkpoint(self.checkpoint_path, extra={"ros_params": self.params}, wait=True)
+                    final_checkpoint = f"{agent} and all {len(tr.buffer)} transitions"
+
+                attempt("checkpoint.pt", checkpoint)
             steps = tr.step_log()
-            write_columns(self.out_dir / "steps.csv", {k: v for k, v in steps.items() if k != "obs"})
-            save_recording(self.out_dir / "recording.csv", steps)
-            summary = {**tr.summary(), **self.bridge.counters(), "role": self.role}
-            (self.out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+            columns = {k: v for k, v in steps.items() if k != "obs"}
+            attempt("ticks.csv", lambda: write_columns(out / "ticks.csv", tr.tick_log()))
+            attempt("steps.csv", lambda: write_columns(out / "steps.csv", columns))
+            attempt("recording.csv", lambda: save_recording(out / "recording.csv", steps))
+            summary = {**tr.summary(), **self.bridge.counters(), "role": self.role, "trainer_error": trainer_error,
+                       "final_checkpoint": final_checkpoint, "not_written": list(not_written)}
+            attempt("summary.json", lambda: write_text_atomically(out / "summary.json",
+                                                                  json.dumps(summary, indent=2) + "\n"))
+        if trainer_error is None and not not_written:
+            return ""
+        parts = [trainer_error] if trainer_error is not None else []
+        if trainer_error is not None and final_checkpoint is not None:
+            parts.append(f"checkpoint.pt holds {final_checkpoint}")
+        parts.append(f"not written: {', '.join(not_written)}" if not_written else "the logs are written")
+        return "; ".join(parts)
+
+    def _newest_agent(self) -> str:
+        """After the trainer died: make the trainer's agent the newest one this process can reach, and say which:
+        this process's own (a dead trainer *process*'s agent is lost with it: this process holds the agent the
+        process started from) or, when it has more updates, the one in this session's last checkpoint."""
+        from ..rl.checkpoint import load_checkpoint
+
+        tr, path = self.trainer, self.checkpoint_path
+        own = int(tr.agent.updates)
+        if path is None or _file_stamp(path) in (None, self._checkpoint_at_start):
+            return f"this process's agent ({own} updates)"
+        try:
+            last = load_checkpoint(path, obs_dim=tr.agent.obs_dim, act_dim=tr.agent.act_dim).agent
+        except SupsafeError:
+            return f"this process's agent ({own} updates; the last checkpoint is unreadable)"
+        if int(last.updates) <= own:
+            return f"this process's agent ({own} updates)"
+        tr.agent = last
+        return f"the agent of the last checkpoint ({int(last.updates)} updates)"
+
+
+def _file_stamp(path: Path | None) -> tuple | None:
+    """What tells one version of a file from the next (an atomic rewrite is a new inode)."""
+    try:
+        st = path.stat() if path is not None else None
+    except OSError:
+        return None
+    return None if st is None else (st.st_ino, st.st_mtime_ns, st.st_size)
 
 
 def _check(params: dict) -> dict:
@@ -279,7 +361,7 @@ def run_node(role: str, overrides: dict | None = None, ros_args: list | None = N
             if role == "train":
                 self.session.trainer.start(params["trainer_mode"])
                 if params["checkpoint_every_s"] > 0:
-                    self.create_timer(float(params["checkpoint_every_s"]), lambda: self.session.save())
+                    self.create_timer(float(params["checkpoint_every_s"]), self._on_checkpoint_timer)
             self._ticks = 0
             self._manual_gc = self.session.tuning.gc == "manual"
             self.get_logger().info(
@@ -312,6 +394,12 @@ def run_node(role: str, overrides: dict | None = None, ros_args: list | None = N
             self.pacer.ticked(now, drive)
             self._repeat_timer.reset()
 
+        def _on_checkpoint_timer(self) -> None:
+            try:
+                self.session.save()
+            except (SupsafeError, OSError) as exc:  # a dead trainer, a full disk: the node goes on, the ticks stop
+                self.get_logger().error(f"checkpoint not written: {exc}")
+
         def _on_odom(self, msg) -> None:
             if not self.session.bridge.on_odom(msg, self._now()):
                 self.get_logger().warn(self.session.bridge.last_error, throttle_duration_sec=1.0)
@@ -338,6 +426,7 @@ def run_node(role: str, overrides: dict | None = None, ros_args: list | None = N
     gc.freeze()  # what the set-up built stays out of the collector's scans during the run
     tuned = AppliedTuning(node.session.tuning, node.session.trainer).__enter__()
     node.get_logger().info(f"loop tuning: {tuned.applied}")
+    problem = ""
     try:
         rclpy.spin(node)
     except KeyboardInterrupt:
@@ -347,18 +436,31 @@ def run_node(role: str, overrides: dict | None = None, ros_args: list | None = N
         try:
             node._pub.publish(node.session.bridge.drive_stop(node._now()))
         finally:
-            node.session.save(final=True)
+            problem = node.session.save(final=True)  # never raises: says what failed and was not written
+            if problem:
+                node.get_logger().error(problem)
             node.destroy_node()
             if rclpy.ok():
                 rclpy.shutdown()
+    if problem:
+        raise SupsafeError(problem)
     return 0
+
+
+def _one_line_exit(role: str, argv: list | None) -> int:
+    """The colcon executables end like the CLI: an error is one line on stderr and exit status 2."""
+    try:
+        return run_node(role, ros_args=argv)
+    except SupsafeError as exc:
+        print(f"supsafe: error: {exc}", file=sys.stderr)
+        return 2
 
 
 def main_train(argv: list | None = None) -> int:
     """Console entry point of the colcon package: ``ros2 run supsafe_ros train``."""
-    return run_node("train", ros_args=argv)
+    return _one_line_exit("train", argv)
 
 
 def main_drive(argv: list | None = None) -> int:
     """Console entry point of the colcon package: ``ros2 run supsafe_ros drive``."""
-    return run_node("drive", ros_args=argv)
+    return _one_line_exit("drive", argv)
