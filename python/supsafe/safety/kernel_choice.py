@@ -216,11 +216,18 @@ def choose_kernel_params(
     raise KernelChoiceError(_nothing_covers(track_map, base, target_coverage, attempts, best[2]), tuple(attempts))
 
 
-def _help(base: KernelParams, slowest: float) -> str:
-    helps = [f"a speed below {slowest:.1f} m/s (--speed)", "a wider passage there"]
+def _help(base: KernelParams, slowest: float, finest: float | None = None) -> str:
+    """What would help a kernel that covers too little: the choice names the slowest speed and the finest
+    cells it tried (``finest`` None: CHOICE_CELLS' last), an explicit kernel its own."""
+    if int(base.speeds) > 1:
+        # Speed kernels: a live one needs narrow speed bins (more levels) as much as a lower top.
+        helps = [f"a top speed below {slowest:.1f} m/s (--max-speed)",
+                 f"more speed levels than {int(base.speeds)} (--speeds)", "a wider passage there"]
+    else:
+        helps = [f"a speed below {slowest:.1f} m/s (--speed)", "a wider passage there"]
     if base.margin > 0:
         helps.append(f"a smaller margin than {base.margin:g} m (--margin)")
-    finest = max(CHOICE_CELLS[-1], float(base.cells_per_metre))
+    finest = max(CHOICE_CELLS[-1], float(base.cells_per_metre)) if finest is None else finest
     helps.append(f"finer cells than {finest:g} per metre (--cells-per-metre)")
     return ", ".join(helps[:-1]) + " or " + helps[-1]
 
@@ -248,4 +255,4 @@ def empty_kernel_message(kernel: ViabilityKernel, track_map: TrackMap) -> str:
                 "steering modes (--modes) or a wider track")
     where = centerline_coverage(kernel, track_map).narrowest_passage
     return (f"{head}: no state is recursively safe; the narrowest place of the centerline is {where}. "
-            f"What would help: {_help(p, float(p.speed))}")
+            f"What would help: {_help(p, float(p.speed), finest=float(p.cells_per_metre))}")

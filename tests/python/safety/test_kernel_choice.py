@@ -69,6 +69,17 @@ def test_nothing_covers_names_where_and_what_would_help_never_the_paper_profile(
     assert "paper" not in empty_kernel_message(empty, track) and "What would help" in empty_kernel_message(empty, track)
 
 
+def test_an_empty_explicit_kernel_names_its_own_cells_and_for_speed_kernels_the_speed_options(narrow):
+    track, empty, _ = narrow
+    assert "finer cells than 40 per metre" in empty_kernel_message(empty, track)
+    # A coarse live speed kernel of the same loop is empty too (a second or two to build).
+    coarse = build_kernel(track, params=kernel_params("robust", speeds=2, speed=2.0, cells_per_metre=10, modes=3))
+    assert coarse.stats["safe_states"] == 0
+    message = empty_kernel_message(coarse, track)
+    assert "a top speed below 2.0 m/s (--max-speed)" in message and "more speed levels than 2 (--speeds)" in message
+    assert "finer cells than 10 per metre" in message and "(--speed)" not in message
+
+
 def test_the_default_map_keeps_todays_kernel_and_a_cached_choice_does_not_rebuild(tmp_path):
     track = load_map("lab17")
     kernel, info = get_kernel(track, cache_dir=tmp_path, say=None)
