@@ -112,8 +112,12 @@ bool ViabilityKernel::mode_safe_cell(const KernelCell& c, int m) const noexcept 
       !table_.usable(c.s, m))
     return false;
   const int e = table_.entry(c.h, c.s, c.u, m);
+  const detail::ActuatorRange& a = table_.endpoint_bins(e);
   for (auto it = table_.endpoints_begin(e); it != table_.endpoints_end(e); ++it)
-    if (!run_set(safe_, it->h * bins_ + it->s, c.i + it->di, c.j + it->dj, it->n)) return false;
+    for (int v = a.v_lo; v <= a.v_hi; ++v)
+      for (int s = a.s_lo; s <= a.s_hi; ++s)
+        if (!run_set(safe_, it->h * bins_ + table_.actuator_bin(s, v), c.i + it->di, c.j + it->dj, it->n))
+          return false;
   const std::vector<std::uint64_t>& footprint = footprint_bits();
   for (auto it = table_.checks_begin(e); it != table_.checks_end(e); ++it)
     if (!run_set(footprint, it->h, c.i + it->di, c.j + it->dj, it->n)) return false;

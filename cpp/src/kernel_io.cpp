@@ -247,9 +247,14 @@ std::vector<std::uint8_t> encode_table(const detail::SuccessorTable& t) {
   for (const auto& s : t.endpoint_runs()) {
     w.i16(s.dj);
     w.i16(s.h);
-    w.i16(s.s);
     w.i16(s.di);
     w.i16(s.n);
+  }
+  for (const auto& a : t.endpoint_bin_ranges()) {
+    w.i16(a.s_lo);
+    w.i16(a.s_hi);
+    w.i16(a.v_lo);
+    w.i16(a.v_hi);
   }
   for (const auto& c : t.check_runs()) {
     w.i16(c.dj);

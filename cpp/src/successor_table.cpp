@@ -230,8 +230,9 @@ std::vector<std::pair<double, double>> convex_hull(std::vector<std::pair<double,
     while (k >= t && cross(h[k - 2], h[k - 1], pts[i - 1]) <= 0) --k;
     h[k++] = pts[i - 1];
   }
-  h.resize(k - 1);
-  return h;
+  // An exact-size copy: h's capacity is twice the samples, and a speed kernel keeps thousands of
+  // hulls (one per mode, steering split and instant) of a dozen points each until the projection.
+  return std::vector<std::pair<double, double>>(h.begin(), h.begin() + static_cast<std::ptrdiff_t>(k - 1));
 }
 
 std::vector<Summary> summarize(const ModeSamples& ms) {
@@ -280,8 +281,9 @@ int key_s(std::uint64_t k) { return static_cast<int>(k & 0xffff); }
 
 /// One entry's items as runs along rows (SuccessorTable::endpoints_begin).
 struct EntryRuns {
-  std::vector<SuccessorRun> end;
-  std::vector<CheckRun> checks;
+  std::vector<CellRun> end;
+  ActuatorRange bins{0, 0, 0, 0};
+  std::vector<CellRun> checks;
 };
 
 /// Sorts the items `keys` (key(di, dj, h, s), any order, each once) by row (h, s, dj), then di, and
@@ -309,14 +311,18 @@ void append_runs(const std::vector<std::uint64_t>& keys, std::vector<std::uint64
   }
 }
 
-/// The entry's runs from its endpoint and footprint-check items (keys; checks with s = 0).
-EntryRuns to_runs(const std::vector<std::uint64_t>& end_keys, const std::vector<std::uint64_t>& check_keys) {
+/// The entry's runs from its endpoint cells and footprint-check items (keys with s = 0) and the
+/// actuator bins of the endpoints.
+EntryRuns to_runs(const std::vector<std::uint64_t>& end_cells, ActuatorRange bins,
+                  const std::vector<std::uint64_t>& check_keys) {
   EntryRuns out;
+  out.bins = bins;
   std::vector<std::uint64_t> by_row;
-  append_runs(end_keys, by_row, out.end, [](std::int16_t dj, std::int16_t h, std::int16_t s, std::int16_t di,
-                                             std::int16_t n) { return SuccessorRun{dj, h, s, di, n}; });
-  append_runs(check_keys, by_row, out.checks, [](std::int16_t dj, std::int16_t h, std::int16_t, std::int16_t di,
-                                                 std::int16_t n) { return CheckRun{dj, h, di, n}; });
+  const auto cell_run = [](std::int16_t dj, std::int16_t h, std::int16_t, std::int16_t di, std::int16_t n) {
+    return CellRun{dj, h, di, n};
+  };
+  append_runs(end_cells, by_row, out.end, cell_run);
+  append_runs(check_keys, by_row, out.checks, cell_run);
   return out;
 }
 
@@ -342,6 +348,7 @@ struct EntryBoxes {
   void clear() {
     end.clear();
     checks.clear();
+    s_lo = s_hi = v_lo = v_hi = 0;  // an entry without endpoints (a creep) keeps the range 0
   }
 };
 
@@ -425,7 +432,16 @@ EntryRuns runs_by_cells(const KernelParams& p, const EntryBoxes& b) {
                                     return std::binary_search(end_cells.begin(), end_cells.end(), k);
                                   }),
                    check_keys.end());
-  return to_runs(end_keys, check_keys);
+  // The endpoint items are every cell in every actuator bin of the range: the cells of the first.
+  const int a0 = p.actuator_bin(b.s_lo, b.v_lo);
+  std::vector<std::uint64_t> cells;
+  for (auto k : end_keys)
+    if (key_s(k) == a0) cells.push_back(key(key_di(k), key_dj(k), key_h(k), 0));
+  const std::size_t bins = static_cast<std::size_t>(b.s_hi - b.s_lo + 1) * (b.v_hi - b.v_lo + 1);
+  if (cells.size() * bins != end_keys.size())
+    throw std::logic_error("supsafe: an entry's endpoints are not the same cells in each actuator bin");
+  const auto i16 = [](int v) { return static_cast<std::int16_t>(v); };
+  return to_runs(cells, ActuatorRange{i16(b.s_lo), i16(b.s_hi), i16(b.v_lo), i16(b.v_hi)}, check_keys);
 }
 
 /// The fast projection, equal to runs_by_cells run for run: the boxes are marked as bit rows (one
@@ -456,20 +472,17 @@ class RowProjection {
             }
         }
       }
+    const auto i16 = [](int v) { return static_cast<std::int16_t>(v); };
+    out.bins = ActuatorRange{i16(b.s_lo), i16(b.s_hi), i16(b.v_lo), i16(b.v_hi)};
     for (std::size_t q = 0; q < end_.bins.size(); ++q)
-      for (int vv = b.v_lo; vv <= b.v_hi; ++vv)
-        for (int ss = b.s_lo; ss <= b.s_hi; ++ss)
-          for (int dj = end_.j0; dj <= end_.j1; ++dj)
-            end_.runs(static_cast<int>(q), dj, [&](int di, int n) {
-              out.end.push_back(SuccessorRun{static_cast<std::int16_t>(dj), static_cast<std::int16_t>(end_.bins[q]),
-                                             static_cast<std::int16_t>(p.actuator_bin(ss, vv)),
-                                             static_cast<std::int16_t>(di), static_cast<std::int16_t>(n)});
-            });
+      for (int dj = end_.j0; dj <= end_.j1; ++dj)
+        end_.runs(static_cast<int>(q), dj, [&](int di, int n) {
+          out.end.push_back(CellRun{i16(dj), i16(end_.bins[q]), i16(di), i16(n)});
+        });
     for (std::size_t q = 0; q < checks_.bins.size(); ++q)
       for (int dj = checks_.j0; dj <= checks_.j1; ++dj)
         checks_.runs(static_cast<int>(q), dj, [&](int di, int n) {
-          out.checks.push_back(CheckRun{static_cast<std::int16_t>(dj), static_cast<std::int16_t>(checks_.bins[q]),
-                                        static_cast<std::int16_t>(di), static_cast<std::int16_t>(n)});
+          out.checks.push_back(CellRun{i16(dj), i16(checks_.bins[q]), i16(di), i16(n)});
         });
     end_.reset();
     checks_.reset();
@@ -580,7 +593,7 @@ EntryRuns paper_items(const KernelParams& p, int h, int m, const std::vector<int
     }
   }
   sort_unique(check_keys);
-  return to_runs(end_keys, check_keys);
+  return to_runs(end_keys, ActuatorRange{0, 0, 0, 0}, check_keys);
 }
 
 int resolve_threads(int threads) {
@@ -675,6 +688,7 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads, Proj
   SuccessorTable t;
   t.headings_ = nh;
   t.bins_ = ns;
+  t.steer_bins_ = p.steer_bins();
   t.sub_cells_ = nu;
   t.modes_ = nm;
   t.check_headings_ = p.check_headings();
@@ -691,11 +705,13 @@ SuccessorTable SuccessorTable::generate(const KernelParams& p, int threads, Proj
   t.endpoints_.reserve(n_end);
   t.checks_.reserve(n_checks);
   t.endpoint_start_.reserve(items.size() + 1);
+  t.endpoint_bins_.reserve(items.size());
   t.check_start_.reserve(items.size() + 1);
   for (auto& it : items) {
     t.endpoints_.insert(t.endpoints_.end(), it.end.begin(), it.end.end());
     t.checks_.insert(t.checks_.end(), it.checks.begin(), it.checks.end());
     t.endpoint_start_.push_back(static_cast<std::uint32_t>(t.endpoints_.size()));
+    t.endpoint_bins_.push_back(it.bins);
     t.check_start_.push_back(static_cast<std::uint32_t>(t.checks_.size()));
     it = EntryRuns{};
   }
@@ -717,9 +733,18 @@ void SuccessorTable::finish() {
 
 void SuccessorTable::expand(int e, std::vector<KernelSuccessor>& endpoints,
                             std::vector<KernelFootprintCheck>& checks) const {
-  for (auto it = endpoints_begin(e); it != endpoints_end(e); ++it)
-    for (int k = 0; k < it->n; ++k)
-      endpoints.push_back(KernelSuccessor{static_cast<std::int16_t>(it->di + k), it->dj, it->h, it->s});
+  const ActuatorRange& a = endpoint_bins(e);
+  for (auto first = endpoints_begin(e); first != endpoints_end(e);) {
+    auto last = first;  // the runs of one heading bin: [first, last)
+    while (last != endpoints_end(e) && last->h == first->h) ++last;
+    for (int v = a.v_lo; v <= a.v_hi; ++v)
+      for (int s = a.s_lo; s <= a.s_hi; ++s)
+        for (auto it = first; it != last; ++it)
+          for (int k = 0; k < it->n; ++k)
+            endpoints.push_back(KernelSuccessor{static_cast<std::int16_t>(it->di + k), it->dj, it->h,
+                                                static_cast<std::int16_t>(actuator_bin(s, v))});
+    first = last;
+  }
   for (auto it = checks_begin(e); it != checks_end(e); ++it)
     for (int k = 0; k < it->n; ++k)
       checks.push_back(KernelFootprintCheck{static_cast<std::int16_t>(it->di + k), it->dj, it->h});
@@ -728,7 +753,8 @@ void SuccessorTable::expand(int e, std::vector<KernelSuccessor>& endpoints,
 bool SuccessorTable::operator==(const SuccessorTable& o) const noexcept {
   return headings_ == o.headings_ && bins_ == o.bins_ && sub_cells_ == o.sub_cells_ &&
          modes_ == o.modes_ && check_headings_ == o.check_headings_ && usable_ == o.usable_ &&
-         endpoint_start_ == o.endpoint_start_ && endpoints_ == o.endpoints_ && check_start_ == o.check_start_ &&
+         steer_bins_ == o.steer_bins_ && endpoint_start_ == o.endpoint_start_ && endpoints_ == o.endpoints_ &&
+         endpoint_bins_ == o.endpoint_bins_ && check_start_ == o.check_start_ &&
          checks_ == o.checks_;
 }
 

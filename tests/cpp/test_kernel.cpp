@@ -239,7 +239,7 @@ TEST(SuccessorTableTest, RobustCoversTheNominalSuccessorAndIsTranslationFree) {
     // Runs: each lies in one row, and no two neighbouring runs of a row could have been one.
     for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it) {
       EXPECT_GE(it->n, 1);
-      if (it + 1 != t.endpoints_end(e) && it[1].h == it->h && it[1].s == it->s && it[1].dj == it->dj)
+      if (it + 1 != t.endpoints_end(e) && it[1].h == it->h && it[1].dj == it->dj)
         EXPECT_GT(it[1].di, it->di + it->n);
     }
   }

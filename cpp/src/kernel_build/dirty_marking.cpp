@@ -19,8 +19,10 @@ void FixedPoint::find_readers() {
   std::vector<std::vector<std::pair<int, int>>> reads(nc);
   for (int e = 0; e < entries; ++e) {
     const int c = e / (nu * nm);
-    for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it)
-      reads[it->h * ns + it->s].emplace_back(c, it->dj);  // a run lies in one row
+    const detail::ActuatorRange& a = t.endpoint_bins(e);
+    for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it)  // a run lies in one row
+      for (int v = a.v_lo; v <= a.v_hi; ++v)
+        for (int s = a.s_lo; s <= a.s_hi; ++s) reads[it->h * ns + t.actuator_bin(s, v)].emplace_back(c, it->dj);
   }
   const int widen = use_e ? kE - 1 : 0;
   for (int c2 = 0; c2 < nc; ++c2) {

@@ -134,11 +134,20 @@ TapProgram compile_taps(const SuccessorTable& t, const KernelLayout& L, int ns, 
       };
       const int c = e / (nu * nm);
       // Endpoints grouped by successor class, checks by heading: each group is a cell set to cover.
-      // The table's runs come sorted by (h, s) and by h, so each group is already contiguous.
+      // The table's runs come sorted by h, so each group is contiguous as collected here.
       ends.clear();
       chks.clear();
-      for (auto it = t.endpoints_begin(e); it != t.endpoints_end(e); ++it)
-        for (int k = 0; k < it->n; ++k) ends.push_back({it->h * ns + it->s, {it->di + k, it->dj}});
+      const detail::ActuatorRange& a = t.endpoint_bins(e);
+      for (auto first = t.endpoints_begin(e); first != t.endpoints_end(e);) {
+        auto last = first;  // the runs of one heading bin, in each actuator bin in turn
+        while (last != t.endpoints_end(e) && last->h == first->h) ++last;
+        for (int v = a.v_lo; v <= a.v_hi; ++v)
+          for (int s = a.s_lo; s <= a.s_hi; ++s)
+            for (auto it = first; it != last; ++it)
+              for (int k = 0; k < it->n; ++k)
+                ends.push_back({it->h * ns + t.actuator_bin(s, v), {it->di + k, it->dj}});
+        first = last;
+      }
       for (auto it = t.checks_begin(e); it != t.checks_end(e); ++it)
         for (int k = 0; k < it->n; ++k) chks.push_back({it->h, {it->di + k, it->dj}});
       for (std::size_t q = 0; q < ends.size();) {

@@ -30,19 +30,22 @@ struct KernelFootprintCheck {
   bool operator==(const KernelFootprintCheck& o) const noexcept { return di == o.di && dj == o.dj && h == o.h; }
 };
 
-/// Endpoint successors (i + di .. i + di + n - 1, j + dj) in heading bin h, actuator bin s: a run of
-/// neighbouring cells along a row, which the kernel stores as neighbouring bits (one word test).
-struct SuccessorRun {
-  std::int16_t dj, h, s, di, n;
-  bool operator==(const SuccessorRun& o) const noexcept {
-    return dj == o.dj && h == o.h && s == o.s && di == o.di && n == o.n;
-  }
+/// Cells (i + di .. i + di + n - 1, j + dj) in heading bin h: a run of neighbouring cells along a
+/// row, which the kernel stores as neighbouring bits (one word test). Endpoint runs are in kernel
+/// heading bins, footprint-check runs in check heading bins.
+struct CellRun {
+  std::int16_t dj, h, di, n;
+  bool operator==(const CellRun& o) const noexcept { return dj == o.dj && h == o.h && di == o.di && n == o.n; }
 };
 
-/// Footprint checks (i + di .. i + di + n - 1, j + dj) at check heading bin h.
-struct CheckRun {
-  std::int16_t dj, h, di, n;
-  bool operator==(const CheckRun& o) const noexcept { return dj == o.dj && h == o.h && di == o.di && n == o.n; }
+/// The actuator bins an entry's endpoint cells must be safe in: steering bins [s_lo, s_hi] of speed
+/// bins [v_lo, v_hi] (every cell in every one of them: the successor's steering and speed ranges do
+/// not depend on where in the cell it lands).
+struct ActuatorRange {
+  std::int16_t s_lo, s_hi, v_lo, v_hi;
+  bool operator==(const ActuatorRange& o) const noexcept {
+    return s_lo == o.s_lo && s_hi == o.s_hi && v_lo == o.v_lo && v_hi == o.v_hi;
+  }
 };
 
 class SuccessorTable {
@@ -73,22 +76,29 @@ class SuccessorTable {
   bool usable(int a, int m) const noexcept { return usable_[static_cast<std::size_t>(a) * modes_ + m] != 0; }
   const std::vector<std::uint8_t>& usable_flags() const noexcept { return usable_; }
 
-  /// Entry e's items as runs along rows: [begin, end). Endpoint runs are sorted by (h, s, dj, di),
-  /// check runs by (h, dj, di); each cell occurs once, and footprint checks implied by an endpoint
-  /// (the kernel lies inside K⁰, and K⁰_f contains K⁰ on the fine bins of each kernel bin) are left
-  /// out. Runs, not cells, because a speed kernel's table has ~400 cells per entry in ~70 runs.
-  const SuccessorRun* endpoints_begin(int e) const noexcept { return endpoints_.data() + endpoint_start_[e]; }
-  const SuccessorRun* endpoints_end(int e) const noexcept { return endpoints_.data() + endpoint_start_[e + 1]; }
-  const CheckRun* checks_begin(int e) const noexcept { return checks_.data() + check_start_[e]; }
-  const CheckRun* checks_end(int e) const noexcept { return checks_.data() + check_start_[e + 1]; }
+  /// Entry e's items as runs along rows: [begin, end). Endpoint runs, sorted by (h, dj, di), must
+  /// be safe in every actuator bin of endpoint_bins(e); check runs are sorted by (h, dj, di). Each
+  /// cell occurs once, and footprint checks implied by an endpoint (the kernel lies inside K⁰, and
+  /// K⁰_f contains K⁰ on the fine bins of each kernel bin) are left out. Runs and a range of
+  /// actuator bins, not single items, because a speed kernel's entry has hundreds to thousands of
+  /// items: a 6 m/s kernel's endpoints span a dozen actuator bins with the same cells in each.
+  const CellRun* endpoints_begin(int e) const noexcept { return endpoints_.data() + endpoint_start_[e]; }
+  const CellRun* endpoints_end(int e) const noexcept { return endpoints_.data() + endpoint_start_[e + 1]; }
+  const ActuatorRange& endpoint_bins(int e) const noexcept { return endpoint_bins_[e]; }
+  const CellRun* checks_begin(int e) const noexcept { return checks_.data() + check_start_[e]; }
+  const CellRun* checks_end(int e) const noexcept { return checks_.data() + check_start_[e + 1]; }
+  /// Actuator bin of steering bin s and speed bin v (KernelParams::actuator_bin).
+  int actuator_bin(int s, int v) const noexcept { return v * steer_bins_ + s; }
 
-  /// Entry e's runs expanded into single items (in run order), appended to the vectors.
+  /// Entry e's items, one by one in the order (h, actuator bin, dj, di) for the endpoints and
+  /// (h, dj, di) for the checks, appended to the vectors.
   void expand(int e, std::vector<KernelSuccessor>& endpoints, std::vector<KernelFootprintCheck>& checks) const;
 
   /// Flat storage: entry e's runs are [start[e], start[e + 1]).
-  const std::vector<SuccessorRun>& endpoint_runs() const noexcept { return endpoints_; }
+  const std::vector<CellRun>& endpoint_runs() const noexcept { return endpoints_; }
+  const std::vector<ActuatorRange>& endpoint_bin_ranges() const noexcept { return endpoint_bins_; }
   const std::vector<std::uint32_t>& endpoint_start() const noexcept { return endpoint_start_; }
-  const std::vector<CheckRun>& check_runs() const noexcept { return checks_; }
+  const std::vector<CellRun>& check_runs() const noexcept { return checks_; }
   const std::vector<std::uint32_t>& check_start() const noexcept { return check_start_; }
 
   /// Largest |di| and |dj| over all items (sizes the zero padding of the bit rows).
@@ -104,12 +114,13 @@ class SuccessorTable {
   static SuccessorTable generate(const KernelParams& params, int threads, Projection projection);
   void finish();  // computes the extents
 
-  int headings_ = 0, bins_ = 0, sub_cells_ = 0, modes_ = 0, check_headings_ = 0;
+  int headings_ = 0, bins_ = 0, steer_bins_ = 1, sub_cells_ = 0, modes_ = 0, check_headings_ = 0;
   std::vector<std::uint8_t> usable_;  // [a * modes + m]
   std::vector<std::uint32_t> endpoint_start_{0};
-  std::vector<SuccessorRun> endpoints_;
+  std::vector<CellRun> endpoints_;
+  std::vector<ActuatorRange> endpoint_bins_;  // [e]
   std::vector<std::uint32_t> check_start_{0};
-  std::vector<CheckRun> checks_;
+  std::vector<CellRun> checks_;
   int max_di_ = 0, max_dj_ = 0, min_di_ = 0, max_di_pos_ = 0;
 };
 
