@@ -21,6 +21,7 @@ from pathlib import Path
 from ..errors import SupsafeError
 from ..output_dir import prepare_output_dir
 from ..rl.train_config import DEFAULT_SELECT_ROUNDS, SUPERVISED_UPDATE_EVERY, TrainConfig, speed_kernel_params
+from ..studies.speed import SpeedStudyConfig
 from ..track.maps import DEFAULT_MAP
 from . import format as fmt
 from .options import (
@@ -106,6 +107,15 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _speed_reward(max_speed) -> dict:
+    """An agent choosing its speed is trained with the speed study's reward (the paper's -1 at an
+    intervention and nothing else makes standing still optimal); at constant speed, the paper's."""
+    if max_speed is None:
+        return {}
+    return {"progress_reward": SpeedStudyConfig.progress_reward,
+            "progress_reward_unit": SpeedStudyConfig.progress_reward_unit, "step_cost": SpeedStudyConfig.step_cost}
+
+
 def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_LAPS, seed=0,
              kernel_profile=None, kernel=None, force=False, progress=False, say=_say, despeckle=None,
              max_speed=None, speeds=None, mu=None, modes=None) -> dict:
@@ -113,8 +123,9 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     ``kernel_profile`` None means robust; ``kernel``, a kernel file built for the map, replaces the
     cached kernel (its profile must agree with ``kernel_profile`` when both are given). ``despeckle``
     is load_map's. ``max_speed`` (with ``speeds``, ``mu``): the agent chooses its speed up to it, over a
-    kernel of speed modes (:func:`~supsafe.rl.train_config.speed_kernel_params`); a ``kernel`` file of
-    speed modes gives it. ``modes``: the kernel's steering levels (per speed with ``max_speed``; None: the
+    kernel of speed modes (:func:`~supsafe.rl.train_config.speed_kernel_params`), trained with the speed
+    study's reward (:class:`~supsafe.studies.speed.SpeedStudyConfig`); a ``kernel`` file of speed modes
+    gives it. ``modes``: the kernel's steering levels (per speed with ``max_speed``; None: the
     profile's, for robust at constant speed the ones chosen for the map; not with ``kernel``, which holds its own)."""
     from ..rl.evaluation import EvalConfig, evaluate_agent, save_laps
     from ..rl.training import make_training_env, make_validator, read_log, select_every, train
@@ -170,7 +181,7 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
                          progress=progress, tensorboard=False,
                          select_every=select_every(steps, DEFAULT_SELECT_ROUNDS),
                          update_every=SUPERVISED_UPDATE_EVERY, max_speed=max_speed, speeds=speeds, mu=mu,
-                         kernel_modes=modes)
+                         kernel_modes=modes, **_speed_reward(max_speed))
     say(f"training a random TD3 agent with the supervisor for {fmt.count(steps, 'step')} "
         f"({steps / 10:.0f} s of driving)")
     env, _ = make_training_env(config, track_map=track_map, supervisor=supervisor)
@@ -215,7 +226,8 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     report = _write_report(out / "report.md", track_map, kernel_profile, kinfo, stats, summary, metrics, log,
                            figures, wall, places=places, along=along,
                            speed_text="constant 2 m/s" if max_speed is None else
-                           f"speed chosen by the agent in [0, {max_speed:g}] m/s")
+                           f"speed chosen by the agent in [0, {max_speed:g}] m/s",
+                           reward_text=_reward_text(config))
     return {
         "report": str(report),
         "map": track_map.name,
@@ -267,8 +279,19 @@ def _intervention_places_line(places) -> str:
                             f"(x {busiest['x']:.1f}, y {busiest['y']:.1f})"))
 
 
+def _reward_text(config: TrainConfig) -> str:
+    """What the report says the agent was rewarded for."""
+    if not config.progress_reward and not config.step_cost:
+        return "its only reward was -1 whenever the supervisor had to intervene"
+    per = "metre along the centerline" if config.progress_reward_unit == "metre" else "lap"
+    return (f"its reward was -1 whenever the supervisor had to intervene, else {config.progress_reward:g} per {per} "
+            f"driven minus {config.step_cost:g} a step (the speed study's reward: the paper's alone makes standing "
+            "still optimal for an agent that chooses its speed)")
+
+
 def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metrics, log, figures, wall, *,
-                  places=None, along=None, speed_text: str = "constant 2 m/s") -> Path:
+                  places=None, along=None, speed_text: str = "constant 2 m/s",
+                  reward_text: str = "its only reward was -1 whenever the supervisor had to intervene") -> Path:
     n = len(log["reward"])
     chunks = []
     for a in range(0, n, 1000):
@@ -278,8 +301,8 @@ def _write_report(path: Path, track_map, profile, kinfo, kstats, summary, metric
         "# supsafe demo: online training with a safety supervisor",
         "",
         f"Map `{track_map.name}` ({track_map.centerline.length:.1f} m loop), {speed_text}, 10 Hz. A randomly "
-        f"initialised TD3 agent learned to drive with the supervisor checking every action; its only reward was "
-        f"-1 whenever the supervisor had to intervene. It was then tested with the supervisor removed. "
+        f"initialised TD3 agent learned to drive with the supervisor checking every action; {reward_text}. "
+        f"It was then tested with the supervisor removed. "
         f"Total wall time {wall:.0f} s.",
         "",
         "## Kernel",
