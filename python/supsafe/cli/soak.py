@@ -11,6 +11,7 @@ import math
 
 from ..errors import SupsafeError
 from ..rl.train_config import speed_kernel_params
+from ..safety.kernel import kernel_params
 from ..safety.soak import AGENTS, PROFILES, SoakConfig, run_soak
 from ..track.maps import load_map
 from .format import count, seconds
@@ -20,6 +21,7 @@ from .options import (
     add_json,
     add_kernel_options,
     add_map,
+    add_modes,
     add_seed,
     add_speed_options,
     add_steps,
@@ -28,6 +30,8 @@ from .options import (
     int_option,
     kernel_max_speed,
     load_kernel_option,
+    modes_option,
+    refuse_modes_with_kernel_file,
     speed_options,
 )
 
@@ -62,6 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="let the agent drive alone (shows that the contact check finds contacts)")
     add_kernel_options(parser)
     add_speed_options(parser, default_text="a constant-speed kernel; with a --kernel of speed modes: its top speed")
+    add_modes(parser, default_text="the profile's; robust at constant speed: the ones chosen for the map")
     add_seed(parser)
     add_json(parser)
     parser.set_defaults(func=_soak)
@@ -75,6 +80,8 @@ def _soak(args: argparse.Namespace) -> int:
         raise SupsafeError(f"--mu-scale must be a positive number, got {args.mu_scale}")
     extract_centerline_if_asked(args, args.map)
     max_speed, speeds, mu = speed_options(args)
+    modes = modes_option(args)
+    refuse_modes_with_kernel_file(args.kernel, modes)
     if max_speed is not None and args.kernel_profile not in (None, "robust"):
         raise SupsafeError("--max-speed needs the robust kernel profile (the paper profile has no speed modes)")
     track_map = load_map(args.map, despeckle=despeckle_option(args), require_centerline=True)
@@ -87,7 +94,9 @@ def _soak(args: argparse.Namespace) -> int:
     else:
         kernel = None
         if max_speed is not None:
-            params = speed_kernel_params(max_speed, speeds, mu)
+            params = speed_kernel_params(max_speed, speeds, mu, modes=modes)
+        elif modes is not None:
+            params = kernel_params(args.kernel_profile or "robust", modes=modes)
     config = SoakConfig(steps=steps, agent=args.agent, profile=args.sim_profile, mu_scale=args.mu_scale, seed=seed,
                         cars=cars, supervised=not args.no_supervisor)
     result = run_soak(track_map, kernel, config, kernel_profile=args.kernel_profile, kernel_params=params)

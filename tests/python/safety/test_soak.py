@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+import supsafe.cli.soak as soak_cli
 from supsafe import _core
 from supsafe.cli.main import main
 from supsafe.errors import SupsafeError
@@ -133,3 +134,21 @@ def test_cli_json(track, kernel, tmp_path, capsys):
     assert r["steps"] == 800 and r["contacts"] == 0
     assert main(["soak", "--map", "lab17", "--kernel", str(path), "--steps", "0"]) == 2
     assert "--steps must be a positive integer" in capsys.readouterr().err
+    # --modes builds a kernel: refused with a kernel file, and checked like any count.
+    assert main(["soak", "--map", "lab17", "--kernel", str(path), "--steps", "10", "--modes", "5"]) == 2
+    assert "a kernel file (--kernel) holds its own parameters" in capsys.readouterr().err
+    assert main(["soak", "--map", "lab17", "--steps", "10", "--modes", "zero"]) == 2
+    assert "--modes" in capsys.readouterr().err
+
+
+def test_cli_modes_reach_the_kernel(monkeypatch):
+    seen = {}
+
+    def fake_run_soak(track_map, kernel, config, *, kernel_profile, kernel_params):
+        seen["params"] = kernel_params
+        return {"steps": 1, "physics_steps": 1, "contacts": 0, "interventions": 0, "no_safe_action": 0, "stops": 0,
+                "wall_s": 0.0, "speed_modes": False}
+
+    monkeypatch.setattr(soak_cli, "run_soak", fake_run_soak)
+    assert main(["soak", "--map", "lab17", "--steps", "10", "--modes", "5", "--json"]) == 0
+    assert seen["params"].modes == 5 and seen["params"].speeds == 1
