@@ -208,11 +208,11 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
     return false;
   };
   double pp_steer = 0.0, pp_speed = 0.0;
-  // The paper's order (constant-speed kernels): pure pursuit, then the modes. An agent choosing its
-  // speed is given the nearest mode the kernel vouches for first (issue 12's order), then pure
-  // pursuit, then the other modes: what it gets stays close to what it asked for, and one mode's
-  // rollout replaces pure pursuit's, one per speed level.
-  if (!speed_modes_ && pure_pursuit(pp_steer, pp_speed))
+  // Pure pursuit first, then the modes nearest the agent's action (the paper's order, with speed
+  // kernels too). Tried the other way round (the nearest vouched mode first), an unsafe request's
+  // nearest mode was often a stop: 31-47 % of the quick speed study's interventions set a speed
+  // under 0.05 m/s (0.3-13 % this way), and an adversarial agent's soak car stood (results.md).
+  if (pure_pursuit(pp_steer, pp_speed))
     return apply(pp_steer, pp_speed, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
 
   // Modes in order of distance to the agent's action, each given the kernel's own transition.
@@ -241,8 +241,6 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
             [&gap](int a, int b) { return gap[a] != gap[b] ? gap[a] < gap[b] : a < b; });
   std::uint64_t skipped = 0;  // modes the kernel did not vouch for: tried in the second pass
   for (int pass = 0; pass < 2; ++pass) {
-    if (pass == 1 && speed_modes_ && pure_pursuit(pp_steer, pp_speed))
-      return apply(pp_steer, pp_speed, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
     for (int q = 0; q < n_modes; ++q) {
       const int best = order[q];
       const std::uint64_t bit = std::uint64_t{1} << best;

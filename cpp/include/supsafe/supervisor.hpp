@@ -7,12 +7,11 @@
 ///
 /// With a constant-speed kernel every action is checked (and applied) at the kernel's speed. With
 /// a speed kernel (KernelParams::speeds >= 2) the agent's speed is checked as given (clamped to
-/// [0, top speed]); the modes are (steering, speed) pairs, nearest to the agent's action first by
-/// |Δsteer| / max_steer + |Δspeed| / top speed, and those the kernel vouches for at the state are
-/// tried before pure pursuit (at the speed levels from the top down), the others after it (the
-/// paper's order, pure pursuit first, stays for constant-speed kernels); braking to a standstill is
-/// a mode too, and a live kernel keeps a standstill only where the car can move off, so from a stop
-/// the car moves off again as soon as a moving mode is certified.
+/// [0, top speed]); pure pursuit is tried at the speed levels from the top down; the modes are
+/// (steering, speed) pairs, nearest to the agent's action first by |Δsteer| / max_steer +
+/// |Δspeed| / top speed; braking to a standstill is a mode too, and a live kernel keeps a standstill
+/// only where the car can move off, so from a stop the car moves off again as soon as a moving mode
+/// is certified.
 
 #include <array>
 #include <cstdint>
