@@ -25,6 +25,24 @@ def _default(config_cls, field: str) -> str:
     return text(full) if full == quick else f"{text(full)}; --quick {text(quick)}"
 
 
+def _add_study_grid(p: argparse.ArgumentParser, config, *, maps_default: str, quick_help: str) -> None:
+    """The options sim and speed share: the output, the maps x seeds grid, --quick, the workers, the
+    training steps and test laps (defaults from the study's ``config`` class)."""
+    add_out(p, "output directory")
+    p.add_argument("--maps", nargs="+", default=None, metavar="MAP", help=f"maps (default: {maps_default})")
+    p.add_argument("--seeds", default=None, metavar="N",
+                   help=f"seeds per map and method (default: {_default(config, 'seeds')})")
+    p.add_argument("--quick", action="store_true", help=quick_help)
+    p.add_argument("--jobs", default=None, metavar="N",
+                   help="worker processes, or the CPUs of a local Ray cluster (default: the CPU count)")
+    p.add_argument("--baseline-steps", default=None, metavar="N",
+                   help=f"the baseline's training steps (default: {_default(config, 'baseline_steps')})")
+    p.add_argument("--supervisor-steps", default=None, metavar="N",
+                   help=f"the supervised training steps (default: {_default(config, 'supervisor_steps')})")
+    p.add_argument("--laps", default=None, metavar="N",
+                   help=f"test laps per agent (default: {_default(config, 'eval_laps')})")
+
+
 def _add_sim(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "sim",
@@ -33,20 +51,8 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
         "and writes DIR/report.md with figures. Reads the paper's maps from <repo>/../shared/maps. Each run is a row "
         "of DIR/results.json as soon as it ends: a second call on the same DIR skips the finished runs.",
     )
-    add_out(p, "output directory")
-    p.add_argument("--maps", nargs="+", default=None, metavar="MAP",
-                   help=f"maps (default: {' '.join(PAPER_MAPS)})")
-    p.add_argument("--seeds", default=None, metavar="N",
-                   help=f"seeds per map and method (default: {_default(StudyConfig, 'seeds')})")
-    p.add_argument("--quick", action="store_true", help="a few-minute version of the same pipeline")
-    p.add_argument("--jobs", default=None, metavar="N",
-                   help="worker processes, or the CPUs of a local Ray cluster (default: the CPU count)")
-    p.add_argument("--baseline-steps", default=None, metavar="N",
-                   help=f"the baseline's training steps (default: {_default(StudyConfig, 'baseline_steps')})")
-    p.add_argument("--supervisor-steps", default=None, metavar="N",
-                   help=f"the supervised training steps (default: {_default(StudyConfig, 'supervisor_steps')})")
-    p.add_argument("--laps", default=None, metavar="N",
-                   help=f"test laps per agent (default: {_default(StudyConfig, 'eval_laps')})")
+    _add_study_grid(p, StudyConfig, maps_default=" ".join(PAPER_MAPS),
+                    quick_help="a few-minute version of the same pipeline")
     add_kernel_options(p, kernel_file=False)
     p.add_argument("--select-rounds", default=None, metavar="N",
                    help="agent-selection rounds per run, both methods; 0: test the agent trained last "
@@ -120,20 +126,8 @@ def _add_speed(sub: argparse._SubParsersAction) -> None:
         "writes DIR/report.md with figures. Kernels are built once per map before any run; each run is a row of "
         "DIR/results.json as soon as it ends: a second call on the same DIR skips the finished runs.",
     )
-    add_out(p, "output directory")
-    p.add_argument("--maps", nargs="+", default=None, metavar="MAP",
-                   help=f"maps (default: {_default(SpeedStudyConfig, 'maps')})")
-    p.add_argument("--seeds", default=None, metavar="N",
-                   help=f"seeds per map and method (default: {_default(SpeedStudyConfig, 'seeds')})")
-    p.add_argument("--quick", action="store_true", help="the same pipeline on the lab maps, short training")
-    p.add_argument("--jobs", default=None, metavar="N",
-                   help="worker processes, or the CPUs of a local Ray cluster (default: the CPU count)")
-    p.add_argument("--supervisor-steps", default=None, metavar="N",
-                   help=f"supervised training steps (default: {_default(SpeedStudyConfig, 'supervisor_steps')})")
-    p.add_argument("--baseline-steps", default=None, metavar="N",
-                   help=f"the baseline's training steps (default: {_default(SpeedStudyConfig, 'baseline_steps')})")
-    p.add_argument("--laps", default=None, metavar="N",
-                   help=f"test laps per agent (default: {_default(SpeedStudyConfig, 'eval_laps')})")
+    _add_study_grid(p, SpeedStudyConfig, maps_default=_default(SpeedStudyConfig, "maps"),
+                    quick_help="the same pipeline on the lab maps, short training")
     p.add_argument("--max-speed", default=None, metavar="V",
                    help=f"the speed kernel's and the agents' top speed [m/s] "
                    f"(default: {_default(SpeedStudyConfig, 'max_speed')})")
