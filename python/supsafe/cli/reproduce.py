@@ -186,12 +186,22 @@ def _sim(args: argparse.Namespace) -> int:
     config = StudyConfig.quick_version(**overrides) if args.quick else StudyConfig(**overrides)
     backend = backend_from_args(args, config.jobs)
     result = run_study(config, args.out, force=args.force, log=_log, backend=backend)
+    return _finish(args, result, "study")
+
+
+def _finish(args: argparse.Namespace, result: dict, study: str, runs: str = "run(s)", count_runs: bool = True) -> int:
+    """What every study prints at its end (one JSON object with --json) and its exit status: 1 when a
+    run failed. ``count_runs``: the JSON's run count (not the real-car study's, whose results are per
+    agent and schedule)."""
     if args.json:
-        print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"], "runs": len(result["results"]),
-                          "failed": len(result["failed"])}))
+        out = {"report": str(result["report"]), "wall_s": result["wall_s"]}
+        if count_runs:
+            out["runs"] = len(result["results"])
+        out["failed"] = len(result["failed"])
+        print(json.dumps(out))
     else:
-        failed = f"; {len(result['failed'])} run(s) failed (see results.json)" if result["failed"] else ""
-        print(f"study done in {result['wall_s']:.0f} s; report: {result['report']}{failed}")
+        failed = f"; {len(result['failed'])} {runs} failed (see results.json)" if result["failed"] else ""
+        print(f"{study} done in {result['wall_s']:.0f} s; report: {result['report']}{failed}")
     return 1 if result["failed"] else 0
 
 
@@ -206,13 +216,7 @@ def _real(args: argparse.Namespace) -> int:
     config = RealStudyConfig.quick_version(**overrides) if args.quick else RealStudyConfig(**overrides)
     backend = backend_from_args(args, _int("jobs", args.jobs) or 1)
     result = run_real_study(config, args.out, force=args.force, log=_log, backend=backend)
-    if args.json:
-        print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"],
-                          "failed": len(result["failed"])}))
-    else:
-        failed = f"; {len(result['failed'])} agent run(s) failed (see results.json)" if result["failed"] else ""
-        print(f"real-car study done in {result['wall_s']:.0f} s; report: {result['report']}{failed}")
-    return 1 if result["failed"] else 0
+    return _finish(args, result, "real-car study", runs="agent run(s)", count_runs=False)
 
 
 def _speed(args: argparse.Namespace) -> int:
@@ -235,11 +239,5 @@ def _speed(args: argparse.Namespace) -> int:
     config = SpeedStudyConfig.quick_version(**overrides) if args.quick else SpeedStudyConfig(**overrides)
     backend = backend_from_args(args, config.jobs)
     result = run_speed_study(config, args.out, force=args.force, log=_log, backend=backend)
-    if args.json:
-        print(json.dumps({"report": str(result["report"]), "wall_s": result["wall_s"], "runs": len(result["results"]),
-                          "failed": len(result["failed"])}))
-    else:
-        failed = f"; {len(result['failed'])} run(s) failed (see results.json)" if result["failed"] else ""
-        print(f"speed study done in {result['wall_s']:.0f} s; report: {result['report']}{failed}")
-    return 1 if result["failed"] else 0
+    return _finish(args, result, "speed study")
 
