@@ -197,23 +197,18 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
     return apply(agent_steer, agent_speed, SupervisorStatus::Intervened, Fallback::Clamped, -1, params_.horizon);
   }
 
-  // Pure pursuit at the highest speed level that passes (constant-speed kernels: the one speed).
+  // Pure pursuit at the highest speed level that passes (constant-speed kernels: the one speed), then
+  // the modes nearest the agent's action: the paper's order, with speed kernels too. Tried the other
+  // way round (the nearest vouched mode first), an unsafe request's nearest mode was often a stop:
+  // 31-47 % of the quick speed study's interventions set a speed under 0.05 m/s (0.3-13 % this way),
+  // and an adversarial agent's soak car stood (results.md).
+  const double pp = pure_pursuit_.steer(state[kX], state[kY], state[kYaw]);
   const KernelParams& kp = kernel_->params();
-  auto pure_pursuit = [&](double& steer, double& speed) {
-    steer = pure_pursuit_.steer(state[kX], state[kY], state[kYaw]);
-    for (int level = kp.speeds; level >= 1; --level) {
-      speed = kp.speed_level(level);
-      if (is_action_safe(state, {steer, speed}, pending_steer_)) return true;
-    }
-    return false;
-  };
-  double pp_steer = 0.0, pp_speed = 0.0;
-  // Pure pursuit first, then the modes nearest the agent's action (the paper's order, with speed
-  // kernels too). Tried the other way round (the nearest vouched mode first), an unsafe request's
-  // nearest mode was often a stop: 31-47 % of the quick speed study's interventions set a speed
-  // under 0.05 m/s (0.3-13 % this way), and an adversarial agent's soak car stood (results.md).
-  if (pure_pursuit(pp_steer, pp_speed))
-    return apply(pp_steer, pp_speed, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
+  for (int level = kp.speeds; level >= 1; --level) {
+    const double v = kp.speed_level(level);
+    if (is_action_safe(state, {pp, v}, pending_steer_))
+      return apply(pp, v, SupervisorStatus::Intervened, Fallback::PurePursuit, -1, params_.horizon);
+  }
 
   // Modes in order of distance to the agent's action, each given the kernel's own transition.
   // Those the kernel vouches for at this state (safe_modes) go first: one of them normally passes
