@@ -31,7 +31,8 @@ from ..errors import SupsafeError
 from ..track.maps import TrackMap
 from .coverage import centerline_coverage
 from .kernel import build_kernel, kernel_params, load_kernel
-from .kernel_choice import DEFAULT_TARGET_COVERAGE, KernelChoice, choose_kernel_params, describe_params
+from .kernel_choice import (DEFAULT_TARGET_COVERAGE, KernelChoice, candidate_params, choose_kernel_params,
+                            describe_params)
 
 __all__ = ["default_cache_dir", "kernel_cache_path", "choice_cache_path", "get_kernel"]
 
@@ -85,7 +86,9 @@ def kernel_cache_path(track_map: TrackMap, params: _core.KernelParams, cache_dir
 def choice_cache_path(track_map: TrackMap, base: _core.KernelParams, target: float,
                       cache_dir: PathLike | None = None) -> Path:
     """Where the per-map choice of the robust kernel's parameters (from ``base``) is cached."""
-    return _root(cache_dir) / f"choice-{_digest(track_map, base, {'target': float(target)})}.json"
+    # The candidates are part of the key: a changed order of candidates makes a new choice.
+    ladder = [describe_params(p) for p in candidate_params(base)]
+    return _root(cache_dir) / f"choice-{_digest(track_map, base, {'target': float(target), 'ladder': ladder})}.json"
 
 
 def get_kernel(track_map: TrackMap, params: _core.KernelParams | None = None, *, profile: str = "robust",
@@ -137,6 +140,7 @@ def _chosen_kernel(track_map: TrackMap, base: _core.KernelParams, *, cache_dir, 
     record = _read_record(record_path)
     if record is not None:
         params = kernel_params("robust", modes=int(record["modes"]), speed=float(record["speed"]),
+                               headings=int(record.get("headings", base.headings)),
                                cells_per_metre=float(record.get("cells_per_metre", base.cells_per_metre)))
         kernel, info = _cached_kernel(track_map, params, cache_dir=cache_dir, use_cache=use_cache,
                                       threads=threads, say=say)
@@ -160,7 +164,8 @@ def _chosen_kernel(track_map: TrackMap, base: _core.KernelParams, *, cache_dir, 
     if record_path is not None:
         try:
             _write_text_atomically(record_path, json.dumps(
-                {"modes": choice.modes, "speed": choice.speed, "cells_per_metre": float(choice.params.cells_per_metre),
+                {"modes": choice.modes, "speed": choice.speed, "headings": int(choice.params.headings),
+                 "cells_per_metre": float(choice.params.cells_per_metre),
                  "reasons": list(choice.reasons)}) + "\n")
         except OSError as exc:
             _warn_unwritable(record_path.parent, exc, say)

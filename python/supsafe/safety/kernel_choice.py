@@ -4,22 +4,26 @@ Today's robust default (9 steering modes at 2 m/s) covers the paper's tracks and
 but on narrow lab hallways (0.7–1.6 m corridors) it comes out empty: the discretisation, not the
 track, is what fails (issue 12). :func:`choose_kernel_params` therefore tries, in order,
 
-    2.0 m/s with 9, 13, 17 modes, then 1.5 m/s with 9, 13, 17, then 1.0 m/s with 9, 13, 17,
-    then 1.0 m/s with 9 modes on finer cells (60, then 80 cells per metre)
+    at 2.0 m/s: 9, 13, 17 modes, then 17 modes with 121 heading bins; the same at 1.5, then 1.0 m/s;
+    then 1.0 m/s, 17 modes, 121 heading bins on finer cells (60, then 80 cells per metre)
 
-(starting from ``base``'s speed, mode count and cells) and keeps the first kernel whose
+(starting from ``base``'s speed, mode count, heading bins and cells) and keeps the first kernel whose
 :func:`~supsafe.safety.coverage.centerline_coverage` reaches ``target_coverage``. Why this order:
 the speed is what the car drives at — a slower kernel is a slower car on the whole track, for the
-whole run — whereas finer steering costs only build time and memory (states ∝ modes, successor
-table ∝ modes²). So every mode count is tried at a speed before the next slower speed, and the
-result is the fastest kernel that covers the track, with the fewest modes at that speed. Finer
-cells come last: they cost memory and time quadratically (80/m is 4x the states of 40/m), but in a
-corridor under ~1 m the cell extent is what empties the kernel (measured on the narrow test
-tracks: a 0.9 m loop is empty at 40/m for every speed and mode count tried, and fully covered at
-1 m/s with 80/m). A map the default covers needs one build (the shipped maps, the paper's tracks);
-the worst case is eleven. A steering × speed kernel is not among the candidates: measured on the
-narrow test tracks that no constant candidate covers, its live form covers them no better (a 0.85 m
-hairpin and a 0.9 m loop: 0 % at 40 cells/m, with 0.5 or 0.25 m/s levels) — the spread of a
+whole run — whereas finer steering and headings cost only build time and memory (states ∝ modes ×
+headings, successor table ∝ modes² × headings). So every refinement is tried at a speed before the
+next slower speed, and the result is the fastest kernel that covers the track, with the coarsest
+bins at that speed. Finer heading bins come after the modes: each transition of the kernel's car can
+lose up to half a heading bin of turning, which in a tight corridor adds up faster than the car can
+correct it (measured on the narrow test tracks: a 1.2 m loop is covered at 2 m/s with 121 headings
+and at no speed above 1 m/s with 61). Finer cells come last: they cost memory and time
+quadratically (80/m is 4x the states of 40/m), but in a corridor under ~0.8 m or a hairpin near the
+car's turning radius the cell extent is what empties the kernel (a 0.7 m loop and a 1.0 m hairpin of
+0.95 m radius: empty at 40 cells/m, covered at 80 with 121 headings). A map the default covers
+needs one build (the shipped maps, the paper's tracks); the worst case is fourteen, most of them of
+kernels that empty within seconds. A steering × speed kernel is not among the candidates: measured
+on the narrow test tracks that no constant candidate covered, its live form covers them no better (a
+0.85 m hairpin and a 0.9 m loop: 0 % at 40 cells/m, with 0.5 or 0.25 m/s levels) — the spread of a
 speed bin costs more than its slower levels gain — at several times the build time and memory.
 
 If no candidate reaches the target, a :class:`KernelChoiceError` names the map coordinates of the
@@ -44,6 +48,7 @@ __all__ = [
     "CHOICE_MODES",
     "CHOICE_SPEEDS",
     "CHOICE_CELLS",
+    "CHOICE_HEADINGS",
     "Attempt",
     "KernelChoice",
     "KernelChoiceError",
@@ -58,7 +63,9 @@ DEFAULT_TARGET_COVERAGE = 0.9
 #: Speeds [m/s] and mode counts tried, fastest and coarsest first (see the module docstring).
 CHOICE_SPEEDS = (2.0, 1.5, 1.0)
 CHOICE_MODES = (9, 13, 17)
-#: Finer cells [1/m], tried last, at the slowest speed with the base's mode count.
+#: Heading bins tried at each speed after the finest mode count.
+CHOICE_HEADINGS = 121
+#: Finer cells [1/m], tried last, at the slowest speed with the finest modes and headings.
 CHOICE_CELLS = (60.0, 80.0)
 
 Build = Callable[[KernelParams], tuple]
@@ -118,6 +125,7 @@ class KernelChoice:
             "modes": self.modes,
             "speed": self.speed,
             "speeds": int(self.params.speeds),
+            "headings": int(self.params.headings),
             "cells_per_metre": float(self.params.cells_per_metre),
             "target_coverage": self.target,
             "coverage": self.coverage.fraction,
@@ -139,24 +147,33 @@ def describe_params(params: KernelParams) -> str:
         text = f"{params.modes} steering levels, {params.speeds} speeds to {params.speed:.1f} m/s"
     else:
         text = f"{params.modes} modes at {params.speed:.1f} m/s"
+    if params.headings != KernelParams.robust().headings:
+        text = f"{text}, {params.headings} headings"
     return text if params.cells_per_metre == 40.0 else f"{text}, {params.cells_per_metre:g} cells/m"
 
 
 def candidate_params(base: KernelParams | None = None) -> list:
-    """The parameters tried, in order: ``base`` with each (speed, modes) of the module docstring's
-    order that is no faster and no coarser than ``base`` (``base`` itself first). A speed kernel as
-    ``base`` is the only candidate: its speeds are chosen by the kernel itself."""
+    """The parameters tried, in order: ``base`` with each (speed, modes, headings) of the module
+    docstring's order that is no faster and no coarser than ``base`` (``base`` itself first), then the
+    finer cells. A speed kernel as ``base`` is the only candidate: its speeds are chosen by the
+    kernel itself."""
     base = base if base is not None else KernelParams.robust()
     if base.speeds > 1:
         base.validate()
         return [base]
     speeds = [float(base.speed)] + [v for v in CHOICE_SPEEDS if v < base.speed - 1e-9]
     modes = [int(base.modes)] + [m for m in CHOICE_MODES if m > base.modes]
-    order = [(v, m, float(base.cells_per_metre)) for v in speeds for m in modes]
-    order += [(speeds[-1], int(base.modes), c) for c in CHOICE_CELLS if c > base.cells_per_metre]
+    headings = int(base.headings)
+    steps = [(m, headings) for m in modes]
+    if CHOICE_HEADINGS > headings:
+        steps.append((modes[-1], CHOICE_HEADINGS))
+    finest_modes, finest_headings = steps[-1]
+    cells = float(base.cells_per_metre)
+    order = [(v, m, h, cells) for v in speeds for m, h in steps]
+    order += [(speeds[-1], finest_modes, finest_headings, c) for c in CHOICE_CELLS if c > cells]
     out = []
-    for v, m, c in order:
-        p = KernelParams(**{**_fields(base), "modes": m, "speed": v, "cells_per_metre": c})
+    for v, m, h, c in order:
+        p = KernelParams(**{**_fields(base), "modes": m, "speed": v, "headings": h, "cells_per_metre": c})
         p.validate()
         out.append(p)
     return out
@@ -225,6 +242,8 @@ def _help(base: KernelParams, slowest: float, finest: float | None = None) -> st
                  f"more speed levels than {int(base.speeds)} (--speeds)", "a wider passage there"]
     else:
         helps = [f"a speed below {slowest:.1f} m/s (--speed)", "a wider passage there"]
+    if int(base.headings) < CHOICE_HEADINGS:
+        helps.append(f"more heading bins than {int(base.headings)} (--headings)")
     if base.margin > 0:
         helps.append(f"a smaller margin than {base.margin:g} m (--margin)")
     finest = max(CHOICE_CELLS[-1], float(base.cells_per_metre)) if finest is None else finest

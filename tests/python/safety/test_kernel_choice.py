@@ -10,10 +10,11 @@ from supsafe.errors import SupsafeError
 from supsafe.safety.coverage import centerline_coverage
 from supsafe.safety.kernel import build_kernel, kernel_params
 from supsafe.safety.kernel_cache import get_kernel, kernel_cache_path
-from supsafe.safety.kernel_choice import KernelChoiceError, candidate_params, choose_kernel_params, empty_kernel_message
+from supsafe.safety.kernel_choice import (KernelChoiceError, candidate_params, choose_kernel_params, describe_params,
+                                          empty_kernel_message)
 from supsafe.track.generator import write_track
 from supsafe.track.maps import load_map
-from supsafe.track.narrow import narrow_loop
+from supsafe.track.narrow import hairpin_loop, narrow_loop
 
 
 @pytest.fixture(scope="module")
@@ -29,14 +30,28 @@ def narrow(tmp_path_factory):
 
 def test_candidates_go_through_modes_before_slowing_down_and_refine_cells_last():
     candidates = candidate_params()
-    order = [(p.speed, p.modes, p.cells_per_metre) for p in candidates]
-    assert order[:4] == [(2.0, 9, 40.0), (2.0, 13, 40.0), (2.0, 17, 40.0), (1.5, 9, 40.0)]
-    assert order[-2:] == [(1.0, 9, 60.0), (1.0, 9, 80.0)] and len(order) == 11
+    order = [(p.speed, p.modes, p.headings, p.cells_per_metre) for p in candidates]
+    assert order[:5] == [(2.0, 9, 61, 40.0), (2.0, 13, 61, 40.0), (2.0, 17, 61, 40.0), (2.0, 17, 121, 40.0),
+                         (1.5, 9, 61, 40.0)]
+    assert order[-3:] == [(1.0, 17, 121, 40.0), (1.0, 17, 121, 60.0), (1.0, 17, 121, 80.0)] and len(order) == 14
     assert all(p.speeds == 1 for p in candidates)
     # A speed kernel as the base is taken as it is.
     assert len(candidate_params(kernel_params("robust", speeds=3, speed=1.5))) == 1
-    assert [(p.speed, p.modes) for p in candidate_params(kernel_params("robust", speed=1.5, modes=17))][:2] == [
-        (1.5, 17), (1.0, 17)]
+    assert [(p.speed, p.modes, p.headings) for p in candidate_params(kernel_params("robust", speed=1.5, modes=17))][
+        :3] == [(1.5, 17, 61), (1.5, 17, 121), (1.0, 17, 61)]
+
+
+def test_finer_headings_cover_a_hairpin_that_the_default_headings_leave_empty(tmp_path):
+    # Why the choice refines headings: a 0.9 m corridor around 1.5 m radius U-turns is drivable (pure
+    # pursuit clears it by 0.1 m at 1 m/s), but with 61 heading bins each transition loses up to half
+    # a bin of turning and the kernel empties; 121 bins cover it (about 3 s of builds).
+    write_track(hairpin_loop(1.5, 0.9, 1.0), tmp_path / "hairpin")
+    track = load_map(tmp_path / "hairpin.yaml", require_centerline=True)
+    coarse = build_kernel(track, params=kernel_params("robust", speed=1.0, modes=17))
+    fine = build_kernel(track, params=kernel_params("robust", speed=1.0, modes=17, headings=121))
+    assert coarse.stats["safe_states"] == 0 and centerline_coverage(fine, track).fraction >= 0.9
+    assert "more heading bins than 61 (--headings)" in empty_kernel_message(coarse, track)
+    assert "121 headings" in [c for c in map(describe_params, candidate_params()) if "121" in c][0]
 
 
 def test_the_first_candidate_that_covers_is_kept_with_its_reasons(narrow):
@@ -51,7 +66,7 @@ def test_the_first_candidate_that_covers_is_kept_with_its_reasons(narrow):
 
     lines = []
     choice = choose_kernel_params(track, progress=lines.append, build=build)
-    assert asked == [(9, 2.0), (13, 2.0), (17, 2.0), (9, 1.5)]
+    assert asked == [(9, 2.0), (13, 2.0), (17, 2.0), (17, 2.0), (9, 1.5)]
     assert (choice.modes, choice.speed) == (9, 1.5) and choice.kernel is covered
     assert choice.reasons[0].startswith("9 modes at 2.0 m/s covered 0 % of the centerline: narrowest uncovered place (")
     assert "m wide" in choice.reasons[0] and "9 modes at 1.5 m/s covered 100 %" in choice.reasons[-1]
@@ -65,7 +80,7 @@ def test_nothing_covers_names_where_and_what_would_help_never_the_paper_profile(
     message = str(info.value)
     assert "narrowest uncovered place is (" in message and "m wide" in message
     assert "a speed below 1.0 m/s" in message and "paper" not in message
-    assert len(info.value.attempts) == 11
+    assert len(info.value.attempts) == 14
     assert "paper" not in empty_kernel_message(empty, track) and "What would help" in empty_kernel_message(empty, track)
 
 
