@@ -74,7 +74,17 @@ double KernelParams::max_steer_at(double v) const noexcept {
 
 bool KernelParams::over_friction_limit(double v, double steer) const noexcept {
   const double wheelbase = vehicle.lf + vehicle.lr;
-  return v * v * std::abs(std::tan(steer)) > wheelbase * vehicle.mu * kGravity * (1.0 + 1e-9);
+  const double limit = wheelbase * vehicle.mu * kGravity * (1.0 + 1e-9);
+  // |tan δ| lies between |δ| and |δ|·tan(s)/s for |δ| <= s < π/2 (tan is convex there): most calls
+  // are decided by those bounds without the tangent (it runs at every rollout step). Only the band
+  // between them, and NaN, take the exact test, so every answer is the exact test's.
+  const double a = std::abs(steer), v2 = v * v;
+  const double s = std::max(std::abs(vehicle.s_min), std::abs(vehicle.s_max));
+  if (a <= s) {
+    if (v2 * a > limit) return true;
+    if (v2 * a * (std::tan(s) / s) * (1.0 + 1e-12) <= limit) return false;
+  }
+  return v2 * std::abs(std::tan(steer)) > limit;
 }
 
 int KernelParams::mode_speed_level(int m, int b) const noexcept {
@@ -119,6 +129,13 @@ double KernelParams::heading_bin_width() const noexcept { return kTwoPi / headin
 int KernelParams::heading_bin(double heading) const noexcept {
   if (!std::isfinite(heading)) return -1;
   const double f = std::floor(heading / heading_bin_width() + 0.5);
+  // f is a whole number. Within ±2^31 the integer remainder is fmod's, exactly, at a fraction of its
+  // cost (this runs at every physics step of every supervisor rollout).
+  if (std::abs(f) < 2147483648.0) {
+    int r = static_cast<int>(static_cast<long long>(f) % headings);
+    if (r < 0) r += headings;
+    return r;
+  }
   // fmod keeps huge angles exact enough and in range before the integer conversion.
   double r = std::fmod(f, static_cast<double>(headings));
   if (r < 0.0) r += headings;

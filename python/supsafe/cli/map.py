@@ -74,6 +74,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_out(chk, "also draw the map, centerline and widths into this PNG", metavar="PNG", required=False,
             default_text="no picture")
     add_despeckle(chk)
+    chk.add_argument("--coverage", action="store_true",
+                     help="also choose the default robust kernel for the map (as train and kernel build do, "
+                          "through the kernel cache: seconds to a minute on a lab map) and report what it covers; "
+                          "exit status 1 when no kernel covers the track")
     add_json(chk)
     add_force(chk)
     chk.set_defaults(func=_check)
@@ -169,10 +173,42 @@ def _check(args: argparse.Namespace) -> int:
     report = check_map(path, despeckle=despeckle_option(args))
     if args.out:
         write_check_png(report, args.out)
+    figures, lines = report.to_dict(), report.lines()
+    status = 0
+    if args.coverage:
+        kernel = _default_kernel_coverage(report)
+        figures["kernel"] = kernel
+        lines.append(f"kernel         {kernel['text']}")
+        status = 0 if kernel["covered"] else 1
     if args.json:
-        print(json.dumps(report.to_dict()))
+        print(json.dumps(figures))
     else:
-        print("\n".join(report.lines()))
+        print("\n".join(lines))
         if args.out:
             print(f"wrote {args.out}")
-    return 0
+    return status
+
+
+def _default_kernel_coverage(report) -> dict:
+    """The per-map choice of the robust kernel on the checked map (its centerline, extracted if the
+    map has none): what was chosen and what it covers, or why nothing covers the track."""
+    import dataclasses
+
+    from .._core import Centerline
+    from ..safety.kernel_cache import get_kernel
+    from ..safety.kernel_choice import KernelChoiceError, describe_params
+
+    track = report.track_map
+    if track.centerline is None:
+        line = report.centerline
+        track = dataclasses.replace(track, centerline=Centerline(line[:, :2], line[:, 2:4]), centerline_array=line)
+    try:
+        _, info = get_kernel(track, say=lambda text: print(text, file=sys.stderr, flush=True))
+    except KernelChoiceError as exc:
+        return {"covered": False, "chosen": None,
+                "coverage": max((a.coverage.fraction for a in exc.attempts), default=0.0),
+                "text": f"none: {exc}"}
+    choice = info["choice"]
+    return {"covered": True, "chosen": describe_params(choice.params), "coverage": choice.coverage.fraction,
+            "choice": choice.to_dict(),
+            "text": f"{describe_params(choice.params)}, covers {100 * choice.coverage.fraction:.0f} % of the centerline"}

@@ -37,10 +37,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from .._core import KernelParams, ViabilityKernel
 from ..errors import SupsafeError
 from ..track.maps import TrackMap
-from .coverage import Coverage, centerline_coverage
+from .coverage import Coverage, centerline_coverage, centerline_samples
 from .kernel import build_kernel
 
 __all__ = [
@@ -233,17 +235,19 @@ def choose_kernel_params(
     raise KernelChoiceError(_nothing_covers(track_map, base, target_coverage, attempts, best[2]), tuple(attempts))
 
 
-def _help(base: KernelParams, slowest: float, finest: float | None = None) -> str:
-    """What would help a kernel that covers too little: the choice names the slowest speed and the finest
-    cells it tried (``finest`` None: CHOICE_CELLS' last), an explicit kernel its own."""
+def _help(base: KernelParams, slowest: float, finest: float | None = None, headings: int | None = None) -> str:
+    """What would help a kernel that covers too little: the choice names the slowest speed, the finest
+    cells (``finest`` None: CHOICE_CELLS' last) and the most heading bins it tried, an explicit kernel
+    its own."""
+    headings = int(base.headings) if headings is None else headings
     if int(base.speeds) > 1:
         # Speed kernels: a live one needs narrow speed bins (more levels) as much as a lower top.
         helps = [f"a top speed below {slowest:.1f} m/s (--max-speed)",
                  f"more speed levels than {int(base.speeds)} (--speeds)", "a wider passage there"]
     else:
         helps = [f"a speed below {slowest:.1f} m/s (--speed)", "a wider passage there"]
-    if int(base.headings) < CHOICE_HEADINGS:
-        helps.append(f"more heading bins than {int(base.headings)} (--headings)")
+    if headings < CHOICE_HEADINGS:
+        helps.append(f"more heading bins than {headings} (--headings)")
     if base.margin > 0:
         helps.append(f"a smaller margin than {base.margin:g} m (--margin)")
     finest = max(CHOICE_CELLS[-1], float(base.cells_per_metre)) if finest is None else finest
@@ -255,11 +259,26 @@ def _nothing_covers(track_map: TrackMap, base: KernelParams, target: float, atte
     where = best.narrowest_uncovered or best.narrowest_passage
     slowest = min(a.speed for a in attempts)
     tried = ", ".join(f"{describe_params(a.params)}: {100 * a.coverage.fraction:.0f} %" for a in attempts)
+    headings = max(int(a.params.headings) for a in attempts)
     return (
         f"no robust kernel of map '{track_map.name}' covers {100 * target:.0f} % of the centerline "
-        f"(tried modes@speed: {tried}); the narrowest uncovered place is {where}. "
-        f"What would help: {_help(base, slowest)}"
+        f"(tried modes@speed: {tried}); the narrowest uncovered place is {where}{_tight_curve(track_map)}. "
+        f"What would help: {_help(base, slowest, headings=headings)}"
     )
+
+
+def _tight_curve(track_map: TrackMap) -> str:
+    """A clause naming the centerline's tightest curve, its width and the car's smallest turning
+    radius: near that radius the car has little room to swing wide, and no candidate may cover it (a
+    0.9 m hairpin of 0.85 m radius is uncovered by every candidate, one of 0.95 m by 1.0 m is covered)."""
+    from ..track.check import smallest_turning_radius
+
+    xy, _, curvature, width = centerline_samples(track_map, 0.1)
+    k = int(np.argmax(np.abs(curvature)))
+    if not abs(curvature[k]) > 0:
+        return ""
+    return (f"; the tightest curve of the centerline has radius {1.0 / abs(curvature[k]):.2f} m at ({xy[k, 0]:.2f}, "
+            f"{xy[k, 1]:.2f}), {width[k]:.2f} m wide (the car turns no tighter than {smallest_turning_radius():.2f} m)")
 
 
 def empty_kernel_message(kernel: ViabilityKernel, track_map: TrackMap) -> str:

@@ -23,6 +23,7 @@ from typing import Union
 import numpy as np
 import yaml
 
+from .._core import KernelParams
 from ..errors import SupsafeError, SupsafeWarning
 from .centerline_checks import closure
 from .centerline_extraction import centerline_widths, extract_centerline
@@ -33,6 +34,15 @@ __all__ = ["MapReport", "check_map", "write_check_png"]
 PathLike = Union[str, "os.PathLike[str]"]
 
 _CURVE_BASE = 0.5  # [m] half-chord of the three-point curvature: pixel steps are not curves
+
+
+def smallest_turning_radius(params: KernelParams | None = None) -> float:
+    """Radius [m] of the tightest circle the car's centre can drive in the kernel's model: kinematic,
+    at the kernel's largest steering mode (``max_steer``; the robust profile's 0.4 rad by default)."""
+    params = params if params is not None else KernelParams.robust()
+    v = params.vehicle
+    rear = (v.lf + v.lr) / math.tan(params.max_steer)  # rear axle's radius: the turn centre is on its line
+    return math.hypot(rear, v.lr)
 
 
 @dataclass
@@ -70,6 +80,7 @@ class MapReport:
                           "y": round(self.narrowest[2], 3)},
             "tightest_curve": {"radius_m": round(self.tightest[0], 3), "x": round(self.tightest[1], 3),
                                "y": round(self.tightest[2], 3)},
+            "car_turning_radius_m": round(smallest_turning_radius(), 3),
             "unknown_fraction": round(self.unknown_fraction, 4),
             "border_free_cells": self.border_free_cells,
             "warnings": list(self.warnings),
@@ -86,7 +97,8 @@ class MapReport:
             f"centerline     {self.centerline_source}, {len(self.centerline)} points, {self.length:.2f} m, "
             + ("closes" if self.closes else f"does NOT close (gap {self.closing_gap:.2f} m)"),
             f"narrowest      {w:.2f} m wide at ({wx:.2f}, {wy:.2f})",
-            f"tightest curve radius {r:.2f} m at ({rx:.2f}, {ry:.2f})",
+            f"tightest curve radius {r:.2f} m at ({rx:.2f}, {ry:.2f}); the car turns no tighter than "
+            f"{smallest_turning_radius():.2f} m",
             f"unknown area   {100.0 * self.unknown_fraction:.1f} % of the cells",
             f"image border   {self.border_free_cells} free cells on the edge",
         ]
@@ -171,10 +183,10 @@ def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False, despec
             + (f" (origin yaw {yaw:g} rad)?" if yaw else "?")
         )
     total = widths.sum(axis=1)
-    k = int(np.argmin(np.where(total > 0, total, np.inf))) if (total > 0).any() else 0
     even = _resample_closed(xy, 0.1)
     kappa = _curvature(even, 0.1)
     j = int(np.argmax(kappa))
+    k = int(np.argmin(np.where(total > 0, total, np.inf))) if (total > 0).any() else 0
     length = float(np.hypot(*np.diff(np.vstack([xy, xy[:1]]), axis=0).T).sum())
     return MapReport(
         name=m.name,

@@ -170,3 +170,28 @@ def test_cli_several_loops_say_start_picks_one(tmp_path, capsys):
 def test_load_map_says_how_to_make_a_centerline(slam_yaml):
     with pytest.raises(SupsafeError, match="supsafe map centerline"):
         load_map(slam_yaml, require_centerline=True)
+
+
+def test_cli_check_coverage_reports_the_default_kernel(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("SUPSAFE_CACHE_DIR", str(tmp_path / "cache"))
+    assert main(["map", "check", "lab17", "--coverage", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["kernel"]["covered"] and d["kernel"]["chosen"] == "9 modes at 2.0 m/s" and d["kernel"]["coverage"] >= 0.9
+    assert d["car_turning_radius_m"] == pytest.approx(0.80, abs=0.01)
+    assert main(["map", "check", "lab17", "--coverage"]) == 0  # the cached choice: no build
+    out = capsys.readouterr().out
+    assert "kernel         9 modes at 2.0 m/s, covers 100 % of the centerline" in out
+    assert "the car turns no tighter than 0.80 m" in out
+
+
+def test_cli_check_coverage_exits_1_and_says_why_when_nothing_covers(tmp_path, capsys, monkeypatch):
+    # The choice itself is tested in safety/test_kernel_choice.py; here: what map check makes of its failure.
+    from supsafe.safety import kernel_cache
+    from supsafe.safety.kernel_choice import KernelChoiceError
+
+    def nothing_covers(track, **_):
+        raise KernelChoiceError(f"no robust kernel of map '{track.name}' covers 90 % of the centerline (...)", ())
+
+    monkeypatch.setattr(kernel_cache, "get_kernel", nothing_covers)
+    assert main(["map", "check", "lab17", "--coverage"]) == 1
+    assert "kernel         none: no robust kernel of map 'lab17' covers 90 %" in capsys.readouterr().out
