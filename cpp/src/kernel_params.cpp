@@ -10,6 +10,8 @@ namespace supsafe {
 namespace {
 
 constexpr double kTwoPi = 6.283185307179586476925286766559;
+constexpr double kPi = 3.14159265358979323846264338327950288;
+constexpr double kQuarterPi = 0.78539816339744830961566084581987572;
 
 std::string num(double x) {
   std::ostringstream s;
@@ -75,14 +77,14 @@ double KernelParams::max_steer_at(double v) const noexcept {
 bool KernelParams::over_friction_limit(double v, double steer) const noexcept {
   const double wheelbase = vehicle.lf + vehicle.lr;
   const double limit = wheelbase * vehicle.mu * kGravity * (1.0 + 1e-9);
-  // |tan δ| lies between |δ| and |δ|·tan(s)/s for |δ| <= s < π/2 (tan is convex there): most calls
-  // are decided by those bounds without the tangent (it runs at every rollout step). Only the band
-  // between them, and NaN, take the exact test, so every answer is the exact test's.
+  // For |δ| <= π/4, |tan δ| lies between |δ| and |δ|·4/π (tan is convex there and tan(π/4) = 1):
+  // most calls are decided by those bounds without the tangent (this runs at every rollout step).
+  // Only the band between them, larger angles and NaN take the exact test, so every answer is the
+  // exact test's (the 1e-12 covers the bounds' rounding).
   const double a = std::abs(steer), v2 = v * v;
-  const double s = std::max(std::abs(vehicle.s_min), std::abs(vehicle.s_max));
-  if (a <= s) {
+  if (a <= kQuarterPi) {
     if (v2 * a > limit) return true;
-    if (v2 * a * (std::tan(s) / s) * (1.0 + 1e-12) <= limit) return false;
+    if (v2 * a * (4.0 / kPi) * (1.0 + 1e-12) <= limit) return false;
   }
   return v2 * std::abs(std::tan(steer)) > limit;
 }

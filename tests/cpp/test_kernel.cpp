@@ -159,6 +159,45 @@ TEST(KernelParamsTest, ValidateNamesTheField) {
   expect_field(p, "mu");
 }
 
+// heading_bin's integer remainder and over_friction_limit's bounds are shortcuts: each answer must be
+// the plain formula's (fmod of the rounded bin index; v² |tan δ| against the limit).
+TEST(KernelParamsTest, ShortcutsAnswerAsThePlainFormulas) {
+  const KernelParams p = KernelParams::robust();
+  const double bw = p.heading_bin_width();
+  auto plain_bin = [&](double heading) {
+    double r = std::fmod(std::floor(heading / bw + 0.5), static_cast<double>(p.headings));
+    if (r < 0.0) r += p.headings;
+    const int h = static_cast<int>(r);
+    return h >= p.headings ? 0 : h;
+  };
+  for (double heading : {0.0, -0.0, 1e-300, -1e-300, 0.5 * bw, -0.5 * bw, 3.14159, -3.14159, 6.283185307179586,
+                         -6.283185307179586, 1e3, -1e3, 1e8 + 0.3, -1e8 - 0.3, 1.3e10, -1.3e10, 1e300, -1e300})
+    EXPECT_EQ(p.heading_bin(heading), plain_bin(heading)) << heading;
+  for (int k = -4000; k <= 4000; ++k) {
+    const double heading = k * (bw / 8.0) + 1e-3 * std::sin(k);
+    EXPECT_EQ(p.heading_bin(heading), plain_bin(heading)) << heading;
+  }
+  const double wheelbase = p.vehicle.lf + p.vehicle.lr;
+  const double limit = wheelbase * p.vehicle.mu * kGravity * (1.0 + 1e-9);
+  int over = 0, under = 0;
+  for (int i = 0; i <= 400; ++i) {
+    for (int j = -300; j <= 300; ++j) {
+      const double v = 0.02 * i, steer = 0.0035 * j;  // 0..8 m/s, ±1.05 rad (beyond π/4 too)
+      const bool plain = v * v * std::abs(std::tan(steer)) > limit;
+      ASSERT_EQ(p.over_friction_limit(v, steer), plain) << v << " " << steer;
+      (plain ? over : under) += 1;
+    }
+    // right at the limit, from both sides
+    const double v = 1.0 + 0.01 * i, edge = std::atan(limit / (v * v));
+    for (double steer : {std::nextafter(edge, 0.0), edge, std::nextafter(edge, 1.0), -edge})
+      EXPECT_EQ(p.over_friction_limit(v, steer), v * v * std::abs(std::tan(steer)) > limit) << v << " " << steer;
+  }
+  EXPECT_GT(over, 1000);
+  EXPECT_GT(under, 1000);
+  EXPECT_FALSE(p.over_friction_limit(std::numeric_limits<double>::quiet_NaN(), 0.3));
+  EXPECT_FALSE(p.over_friction_limit(3.0, std::numeric_limits<double>::quiet_NaN()));
+}
+
 TEST(KernelParamsTest, BinsOfHeadingAndSteering) {
   const KernelParams p = KernelParams::robust();
   const double bw = p.heading_bin_width();
