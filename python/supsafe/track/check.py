@@ -29,7 +29,7 @@ from .centerline_checks import closure
 from .centerline_extraction import centerline_widths, extract_centerline
 from .maps import TrackMap, load_map
 
-__all__ = ["MapReport", "check_map", "write_check_png"]
+__all__ = ["MapReport", "check_map", "smallest_turning_radius", "write_check_png"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
