@@ -209,6 +209,6 @@ def _default_kernel_coverage(report) -> dict:
                 "coverage": max((a.coverage.fraction for a in exc.attempts), default=0.0),
                 "text": f"none: {exc}"}
     choice = info["choice"]
-    return {"covered": True, "chosen": describe_params(choice.params), "coverage": choice.coverage.fraction,
-            "choice": choice.to_dict(),
-            "text": f"{describe_params(choice.params)}, covers {100 * choice.coverage.fraction:.0f} % of the centerline"}
+    chosen, covered = describe_params(choice.params), choice.coverage.fraction
+    return {"covered": True, "chosen": chosen, "coverage": covered, "choice": choice.to_dict(),
+            "text": f"{chosen}, covers {100 * covered:.0f} % of the centerline"}

@@ -31,8 +31,13 @@ from ..errors import SupsafeError
 from ..track.maps import TrackMap
 from .coverage import centerline_coverage
 from .kernel import build_kernel, kernel_params, load_kernel
-from .kernel_choice import (DEFAULT_TARGET_COVERAGE, KernelChoice, candidate_params, choose_kernel_params,
-                            describe_params)
+from .kernel_choice import (
+    DEFAULT_TARGET_COVERAGE,
+    KernelChoice,
+    candidate_params,
+    choose_kernel_params,
+    describe_params,
+)
 
 __all__ = ["default_cache_dir", "kernel_cache_path", "choice_cache_path", "get_kernel"]
 

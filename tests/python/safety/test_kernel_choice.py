@@ -10,8 +10,13 @@ from supsafe.errors import SupsafeError
 from supsafe.safety.coverage import centerline_coverage
 from supsafe.safety.kernel import build_kernel, kernel_params
 from supsafe.safety.kernel_cache import get_kernel, kernel_cache_path
-from supsafe.safety.kernel_choice import (KernelChoiceError, candidate_params, choose_kernel_params, describe_params,
-                                          empty_kernel_message)
+from supsafe.safety.kernel_choice import (
+    KernelChoiceError,
+    candidate_params,
+    choose_kernel_params,
+    describe_params,
+    empty_kernel_message,
+)
 from supsafe.track.generator import write_track
 from supsafe.track.maps import load_map
 from supsafe.track.narrow import hairpin_loop, narrow_loop
