@@ -75,8 +75,11 @@ class SpeedStudyConfig:
     """Training steps of each baseline agent."""
     eval_laps: int = 10
     """Test laps per agent, supervisor removed."""
-    max_speed: float = 3.0
-    """Top speed of the speed kernel and of every speed-choosing agent [m/s]."""
+    max_speed: float = 6.0
+    """Top speed of the speed kernel and of every speed-choosing agent [m/s]: the authors' follow-up work's
+    top, and high enough for the issue's target (a lap in 0.55 × the constant 2 m/s agents' time needs a
+    mean of 3.6 m/s). On this 2-core machine the whole study takes 13.5 min at this top, 8 GB peak (the
+    four speed kernels 1-2 min each; docs/results.md)."""
     speeds: int | None = None
     """Speed levels of the speed kernel (None: one per 0.5 m/s)."""
     kernel_cells_per_metre: float = 30.0
