@@ -218,6 +218,8 @@ def _build(args: argparse.Namespace) -> int:
         "speeds": int(kernel.params.speeds),
         "speed": float(kernel.params.speed),
         "max_speed": float(kernel.params.speed),
+        "headings": int(kernel.params.headings),
+        "cells_per_metre": float(kernel.params.cells_per_metre),
         "mu": float(kernel.params.vehicle.mu),
         "centerline_coverage": None if coverage is None else coverage.to_dict(),
         "choice": None if choice is None else choice.to_dict(),

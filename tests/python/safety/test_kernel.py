@@ -303,6 +303,7 @@ def test_cli_build_audit_export_show(tmp_path, capsys):
     for key in ("build_s", "iterations", "states", "safe_fraction", "file_bytes", "peak_rss_mb"):
         assert key in figures
     assert figures["file_bytes"] == out.stat().st_size and 0 < figures["safe_fraction"] < 1
+    assert (figures["headings"], figures["cells_per_metre"]) == (24, 10.0)
     assert any(line.startswith("safe:") for line in lines)
 
     assert main(["kernel", "audit", str(out), "--map", str(yaml_path), "--samples", "500", "--json"]) == 0
