@@ -16,8 +16,9 @@ next slower speed, and the result is the fastest kernel that covers the track, w
 bins at that speed. Finer heading bins come after the modes: each transition of the kernel's car can
 lose up to half a heading bin of turning, which in a tight corridor adds up faster than the car can
 correct it (measured on the narrow test tracks: a 1.2 m loop is covered at 2 m/s with 121 headings,
-with 61 only from 1.5 m/s down; a 0.9 m corridor around 1.5 m-radius U-turns at 1 m/s only with 121). Finer cells come last: they cost memory and time
-quadratically (80/m is 4x the states of 40/m), but in a corridor under ~0.8 m or a hairpin near the
+with 61 only from 1.5 m/s down; a 0.9 m corridor around 1.5 m-radius U-turns at 1 m/s only with 121).
+Finer cells come last: they cost memory and time quadratically (80/m is 4x the states of 40/m), but in
+a corridor under ~0.8 m or a hairpin near the
 car's turning radius the cell extent is what empties the kernel (a 0.7 m loop and a 1.0 m hairpin of
 0.95 m radius: empty at 40 cells/m, covered at 80 with 121 headings). A map the default covers
 needs one build (the shipped maps, the paper's tracks); the worst case is fourteen, most of them of
