@@ -183,10 +183,10 @@ def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False, despec
             + (f" (origin yaw {yaw:g} rad)?" if yaw else "?")
         )
     total = widths.sum(axis=1)
+    k = int(np.argmin(np.where(total > 0, total, np.inf))) if (total > 0).any() else 0
     even = _resample_closed(xy, 0.1)
     kappa = _curvature(even, 0.1)
     j = int(np.argmax(kappa))
-    k = int(np.argmin(np.where(total > 0, total, np.inf))) if (total > 0).any() else 0
     length = float(np.hypot(*np.diff(np.vstack([xy, xy[:1]]), axis=0).T).sum())
     return MapReport(
         name=m.name,
