@@ -48,15 +48,16 @@ def test_candidates_go_through_modes_before_slowing_down_and_refine_cells_last()
 
 def test_finer_headings_cover_a_hairpin_that_the_default_headings_leave_empty(tmp_path):
     # Why the choice refines headings: a 0.9 m corridor around 1.5 m radius U-turns is drivable (pure
-    # pursuit clears it by 0.1 m at 1 m/s), but with 61 heading bins each transition loses up to half
-    # a bin of turning and the kernel empties; 121 bins cover it (about 3 s of builds).
+    # pursuit drives even 0.85 m-radius ones of that width 0.1 m clear of the walls at 1 m/s), but with
+    # 61 heading bins each transition loses up to half a bin of turning and the kernel empties; 121
+    # bins cover it (about 3 s of builds).
     write_track(hairpin_loop(1.5, 0.9, 1.0), tmp_path / "hairpin")
     track = load_map(tmp_path / "hairpin.yaml", require_centerline=True)
     coarse = build_kernel(track, params=kernel_params("robust", speed=1.0, modes=17))
     fine = build_kernel(track, params=kernel_params("robust", speed=1.0, modes=17, headings=121))
     assert coarse.stats["safe_states"] == 0 and centerline_coverage(fine, track).fraction >= 0.9
     assert "more heading bins than 61 (--headings)" in empty_kernel_message(coarse, track)
-    assert "121 headings" in [c for c in map(describe_params, candidate_params()) if "121" in c][0]
+    assert describe_params(fine.params) == "17 modes at 1.0 m/s, 121 headings"
 
 
 def test_the_first_candidate_that_covers_is_kept_with_its_reasons(narrow):
