@@ -25,6 +25,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Optional, Union
 
+import numpy as np
+
 from .. import _core
 from ..cache import default_cache_dir  # the folder it shares with extracted centerlines
 from ..errors import SupsafeError
@@ -91,9 +93,13 @@ def kernel_cache_path(track_map: TrackMap, params: _core.KernelParams, cache_dir
 def choice_cache_path(track_map: TrackMap, base: _core.KernelParams, target: float,
                       cache_dir: PathLike | None = None) -> Path:
     """Where the per-map choice of the robust kernel's parameters (from ``base``) is cached."""
-    # The candidates are part of the key: a changed order of candidates makes a new choice.
+    # The candidates and the centerline are part of the key: a changed order of candidates, or the
+    # same map with another centerline (what the coverage is measured along), makes a new choice.
     ladder = [describe_params(p) for p in candidate_params(base)]
-    return _root(cache_dir) / f"choice-{_digest(track_map, base, {'target': float(target), 'ladder': ladder})}.json"
+    line = track_map.centerline_array
+    centerline = None if line is None else hashlib.sha256(np.ascontiguousarray(line, np.float64).tobytes()).hexdigest()
+    extra = {"target": float(target), "ladder": ladder, "centerline": centerline}
+    return _root(cache_dir) / f"choice-{_digest(track_map, base, extra)}.json"
 
 
 def get_kernel(track_map: TrackMap, params: _core.KernelParams | None = None, *, profile: str = "robust",

@@ -146,3 +146,19 @@ def test_the_choice_is_for_the_robust_profile(narrow):
     track, _, _ = narrow
     with pytest.raises(SupsafeError, match="robust profile only"):
         choose_kernel_params(track, base=kernel_params("paper"))
+
+
+def test_the_cached_choice_is_keyed_by_the_centerline_too(tmp_path):
+    # Coverage is measured along the centerline: the same map with another centerline must choose again.
+    import dataclasses
+
+    from supsafe._core import Centerline
+    from supsafe.safety.kernel_cache import choice_cache_path
+
+    track = load_map("lab17")
+    line = track.centerline_array.copy()
+    line[:, 1] += 0.05
+    moved = dataclasses.replace(track, centerline=Centerline(line[:, :2], line[:, 2:4]), centerline_array=line)
+    base = kernel_params("robust")
+    assert choice_cache_path(track, base, 0.9, tmp_path) == choice_cache_path(load_map("lab17"), base, 0.9, tmp_path)
+    assert choice_cache_path(moved, base, 0.9, tmp_path) != choice_cache_path(track, base, 0.9, tmp_path)
