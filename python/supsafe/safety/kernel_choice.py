@@ -43,7 +43,7 @@ import numpy as np
 from .._core import KernelParams, ViabilityKernel
 from ..errors import SupsafeError
 from ..track.maps import TrackMap
-from .coverage import Coverage, centerline_coverage, centerline_samples
+from .coverage import Coverage, centerline_coverage
 from .kernel import build_kernel
 
 __all__ = [
@@ -269,17 +269,22 @@ def _nothing_covers(track_map: TrackMap, base: KernelParams, target: float, atte
 
 
 def _tight_curve(track_map: TrackMap) -> str:
-    """A clause naming the centerline's tightest curve, its width and the car's smallest turning
-    radius: near that radius the car has little room to swing wide, and no candidate may cover it (a
-    0.9 m hairpin of 0.85 m radius is uncovered by every candidate, one of 0.95 m by 1.0 m is covered)."""
-    from ..track.check import smallest_turning_radius
+    """A clause naming the centerline's tightest curve (as ``supsafe map check`` measures it), its width
+    and the car's smallest turning radius: near that radius the car has little room to swing wide, and
+    no candidate may cover it (a 0.9 m hairpin of 0.85 m radius is uncovered by every candidate, one of
+    0.95 m by 1.0 m is covered)."""
+    from ..track.check import smallest_turning_radius, tightest_curve
 
-    xy, _, curvature, width = centerline_samples(track_map, 0.1)
-    k = int(np.argmax(np.abs(curvature)))
-    if not abs(curvature[k]) > 0:
+    line = track_map.centerline_array
+    if line is None:  # the choice needs a centerline; an empty explicit kernel may have none
         return ""
-    return (f"; the tightest curve of the centerline has radius {1.0 / abs(curvature[k]):.2f} m at ({xy[k, 0]:.2f}, "
-            f"{xy[k, 1]:.2f}), {width[k]:.2f} m wide (the car turns no tighter than {smallest_turning_radius():.2f} m)")
+    radius, x, y = tightest_curve(line)
+    if not np.isfinite(radius):
+        return ""
+    nearest = int(np.argmin(np.hypot(line[:, 0] - x, line[:, 1] - y)))
+    return (f"; the tightest curve of the centerline has radius {radius:.2f} m at ({x:.2f}, {y:.2f}), "
+            f"{line[nearest, 2] + line[nearest, 3]:.2f} m wide (the car turns no tighter than "
+            f"{smallest_turning_radius():.2f} m)")
 
 
 def empty_kernel_message(kernel: ViabilityKernel, track_map: TrackMap) -> str:

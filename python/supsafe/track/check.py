@@ -29,7 +29,7 @@ from .centerline_checks import closure
 from .centerline_extraction import centerline_widths, extract_centerline
 from .maps import TrackMap, load_map
 
-__all__ = ["MapReport", "check_map", "smallest_turning_radius", "write_check_png"]
+__all__ = ["MapReport", "check_map", "smallest_turning_radius", "tightest_curve", "write_check_png"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -136,6 +136,15 @@ def _curvature(xy: np.ndarray, spacing: float) -> np.ndarray:
     return 2.0 * np.abs(cross) / np.maximum(ab * bc * ca, 1e-12)
 
 
+def tightest_curve(xy: np.ndarray) -> tuple:
+    """``(radius [m], x, y)`` of the tightest curve of the closed line ``xy`` ((N, >=2), driving order),
+    measured by circles through points ±0.5 m apart (pixel steps are not curves); inf where straight."""
+    even = _resample_closed(np.asarray(xy, dtype=np.float64)[:, :2], 0.1)
+    kappa = _curvature(even, 0.1)
+    j = int(np.argmax(kappa))
+    return (float(1.0 / kappa[j]) if kappa[j] > 0 else math.inf, float(even[j, 0]), float(even[j, 1]))
+
+
 def _resample_closed(xy: np.ndarray, spacing: float) -> np.ndarray:
     closed = np.vstack([xy, xy[:1]])
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(closed, axis=0).T))])
@@ -184,9 +193,6 @@ def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False, despec
         )
     total = widths.sum(axis=1)
     k = int(np.argmin(np.where(total > 0, total, np.inf))) if (total > 0).any() else 0
-    even = _resample_closed(xy, 0.1)
-    kappa = _curvature(even, 0.1)
-    j = int(np.argmax(kappa))
     length = float(np.hypot(*np.diff(np.vstack([xy, xy[:1]]), axis=0).T).sum())
     return MapReport(
         name=m.name,
@@ -198,7 +204,7 @@ def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False, despec
         closes=bool(closes),
         closing_gap=closing_gap,
         narrowest=(float(total[k]), float(xy[k, 0]), float(xy[k, 1])),
-        tightest=(float(1.0 / kappa[j]) if kappa[j] > 0 else math.inf, float(even[j, 0]), float(even[j, 1])),
+        tightest=tightest_curve(xy),
         unknown_fraction=float(np.count_nonzero(unknown)) / unknown.size,
         border_free_cells=border_free,
         warnings=warnings,
