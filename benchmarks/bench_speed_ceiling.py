@@ -43,7 +43,7 @@ def _laps(track, env, config, ask: float | None, supervisor=None) -> dict:
     top = float(base.speed_range[1]) if ask is not None else None
 
     def policy(obs):
-        s = np.asarray(base._sim.state(0))
+        s = np.asarray(base.vehicle_state())
         steer = float(np.clip(pure_pursuit.steer(s[0], s[1], s[4]) / float(base.max_steer), -1.0, 1.0))
         return np.array([steer]) if top is None else np.array([steer, 2.0 * ask / top - 1.0])
 
