@@ -82,7 +82,7 @@ std::array<double, 2> lateral_after_history(double delta0, double rate, double v
 
 /// Simulates mode (steer, speed) from steering delta0 and speed v0 with (r, β) and the FIFO commands
 /// replaced by their only effect on a bang-bang actuator: a steering rate of sign[k] * sv (k < delay).
-/// Records snapshots; returns false when some step exceeds the friction limit.
+/// Records snapshots; returns false at the first step that exceeds the friction limit.
 bool simulate_robust(const KernelParams& p, double delta0, double v0, const std::array<double, 2>& lateral,
                      const int* signs, double mode, double mode_speed, const std::vector<int>& record_at,
                      Snapshot* out) {
@@ -93,12 +93,11 @@ bool simulate_robust(const KernelParams& p, double delta0, double v0, const std:
   x << 0.0, 0.0, delta0, v0, kPi, lateral[0], lateral[1];
   double yaw_prev = kPi, yaw = kPi;
   std::size_t r = 0;
-  bool feasible = true;
   for (int k = 0; k < n; ++k) {
     ActuatorInput u = actuator_input(mode, mode_speed, x, vp);
     if (k < p.steer_delay_steps) u.steer_rate = signs[k] > 0 ? vp.sv_max : (signs[k] < 0 ? vp.sv_min : 0.0);
     x = integrate(x, u, p.dt, p.integrator, vp);
-    if (p.over_friction_limit(x[kSpeed], x[kSteer])) feasible = false;
+    if (p.over_friction_limit(x[kSpeed], x[kSteer])) return false;  // the snapshots are then of no use
     yaw += wrap_pi(x[kYaw] - yaw_prev);
     yaw_prev = x[kYaw];
     if (r < record_at.size() && record_at[r] == k + 1) {
@@ -106,7 +105,7 @@ bool simulate_robust(const KernelParams& p, double delta0, double v0, const std:
       ++r;
     }
   }
-  return feasible;
+  return true;
 }
 
 /// All snapshots of one (actuator bin, mode): samples over delta0 (a), history (b), FIFO signs (c),
@@ -165,8 +164,13 @@ ModeSamples sample_mode(const KernelParams& p, int act, int m, const std::vector
           int signs[4] = {0, 0, 0, 0};
           for (int k = 0, code = c; k < d; ++k, code /= 3) signs[k] = code % 3 - 1;
           const std::size_t at = (((static_cast<std::size_t>(v) * ms.na + a) * ms.nb + b) * ms.nc + c) * ms.nr;
-          if (!simulate_robust(p, delta0, v0, lateral, signs, mode, mode_speed, record_at, &ms.snap[at]))
-            ms.feasible = false;
+          if (!simulate_robust(p, delta0, v0, lateral, signs, mode, mode_speed, record_at, &ms.snap[at])) {
+            // Beyond the friction limit from this bin: never used, so nothing else about it is needed.
+            ModeSamples unusable;
+            unusable.absorbing = ms.absorbing;
+            unusable.feasible = false;
+            return unusable;
+          }
         }
       }
     }

@@ -16,7 +16,7 @@ MaskPool::MaskPool(int threads) : blocks_(kMaxBlocks), threads_(threads) {
 
 bool MaskPool::next_block(Share& sh) noexcept {
   if (sh.next == sh.end) return false;
-  Node* b = new (std::nothrow) Node[kBlockSize];
+  Block* b = new (std::nothrow) Block;
   if (!b) return false;
   blocks_[sh.next++].reset(b);
   sh.used = 0;

@@ -16,7 +16,8 @@
 //  - the E upkeep (erosion.cpp, FixedPoint::store_change): E, K eroded by a kE × kE square, lets one
 //    tap read a block of endpoint cells; E is kept exact as K shrinks, within the same sweep.
 //  - the memo (footprint_memo.cpp, Memo): per word and sub-cell, the modes that are dead for good,
-//    whose footprint checks passed for good, and what the others passed (MaskPool).
+//    whose footprint checks passed for good, and what the others passed (MaskPool); kept only for
+//    words that survive their evaluation (MemoStore).
 //  - the skip test (word_evaluation.cpp, first_changed_subcell): a sub-cell keeps every bit while no
 //    K or E word read by the modes that kept it has changed.
 //  - the sweep (sweep.cpp): Gauss–Seidel in place over dirty rows only, multi-threaded; any order
@@ -27,6 +28,7 @@
 // tests/python/safety/test_kernel.py requires this build to equal it bit for bit (both profiles,
 // one and two threads). Keep that test passing with every change here.
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <cstdlib>
@@ -190,7 +192,10 @@ class MaskPool {
     Share& sh = threads_[t];
     if (sh.used == kBlockSize && !next_block(sh)) return false;
     const std::uint32_t id = static_cast<std::uint32_t>(sh.next - 1) * kBlockSize + sh.used++;
-    blocks_[id / kBlockSize][id % kBlockSize] = Node{mask, head, static_cast<std::uint32_t>(mode)};
+    Block& b = *blocks_[id / kBlockSize];
+    b.mask[id % kBlockSize] = mask;
+    b.next[id % kBlockSize] = head;
+    b.mode[id % kBlockSize] = static_cast<std::uint8_t>(mode);
     head = id + 1;
     return true;
   }
@@ -198,9 +203,10 @@ class MaskPool {
   /// The mask stored for `mode` in the list at `head`, or nullptr.
   const std::uint64_t* find(std::uint32_t head, int mode) const noexcept {
     for (std::uint32_t id = head; id != 0;) {
-      const Node& n = blocks_[(id - 1) / kBlockSize][(id - 1) % kBlockSize];
-      if (static_cast<int>(n.mode) == mode) return &n.mask;
-      id = n.next;
+      const Block& b = *blocks_[(id - 1) / kBlockSize];
+      const std::uint32_t k = (id - 1) % kBlockSize;
+      if (b.mode[k] == mode) return &b.mask[k];
+      id = b.next[k];
     }
     return nullptr;
   }
@@ -209,12 +215,14 @@ class MaskPool {
   std::size_t nodes() const noexcept;
 
  private:
-  struct Node {
-    std::uint64_t mask;
-    std::uint32_t next;  // id + 1 of the next node, 0 at the end
-    std::uint32_t mode;
-  };
   static constexpr std::uint32_t kBlockSize = 1u << 16;
+  /// Nodes as arrays (13 bytes a node; a struct would be padded to 16, and a big speed kernel keeps
+  /// tens of millions of nodes).
+  struct Block {
+    std::uint64_t mask[kBlockSize];
+    std::uint32_t next[kBlockSize];  // id + 1 of the next node, 0 at the end
+    std::uint8_t mode[kBlockSize];   // modes are < 64
+  };
   static constexpr int kMaxBlocks = 1 << 15;  // ids (and ids + 1) fit in 32 bits
   /// A thread's blocks [first, end): the next to allocate and the nodes used in the current one.
   /// One cache line each: every push writes it.
@@ -225,7 +233,7 @@ class MaskPool {
   /// Allocates the thread's next block; false when its share is used up or memory is short.
   bool next_block(Share& sh) noexcept;
 
-  std::vector<std::unique_ptr<Node[]>> blocks_;
+  std::vector<std::unique_ptr<Block>> blocks_;
   std::vector<Share> threads_;
 };
 
@@ -237,18 +245,83 @@ class MaskPool {
 ///  - clear: m's footprint checks passed for every bit the word still had when they were first
 ///    read. They are static and the word only loses bits, so they never need reading again.
 ///  - blocked: those checks were read once and failed some bit; what they passed is in the
-///    mask pool (list `masks`), or, once the pool is full, they are read again. (A read cut
-///    short — the checks had failed every bit the successors left — sets neither.)
+///    mask pool (the sub-cell's list, whose head MemoStore keeps beside the memo), or, once the
+///    pool is full, they are read again. (A read cut short — the checks had failed every bit the
+///    successors left — sets neither.)
 template <typename ModeSet>
 struct Memo {
   ModeSet live, support, clear, blocked;
-  std::uint32_t masks;
 };
 
 /// Memo slots exist only for words where K⁰ has a bit (K⁰ is shared by a heading's steering bins):
 /// slot of (h, j, w) at [(h * bh + j) * words + w], -1 for none; `count` receives the number used.
 std::vector<std::int32_t> memo_slots(const KernelLayout& L, const std::vector<std::uint64_t>& drivable, int headings,
                                      std::size_t& count);
+
+/// The memos of the words that survived an evaluation: one group of `sub_cells` Memo per word of K
+/// (slot × actuator bin), allocated when the word first keeps a bit. Most words of a speed kernel
+/// lose every bit in their first evaluation and are never evaluated again: they need no memo (on
+/// MCO to 6 m/s, a group for every word with a drivable bit took 2.4 GB; the survivors' take 1.0).
+/// An evaluation works on a per-thread copy (WordEvaluator). A word's group is read and written only by the
+/// thread evaluating it (once per sweep; the sweeps are joined in between), each thread allocates
+/// blocks from a shared counter, and blocks never move.
+template <typename ModeSet>
+class MemoStore {
+ public:
+  /// Room for a group per word of `words`, allocated by at most `threads` threads.
+  MemoStore(std::size_t words, int sub_cells, int threads)
+      : sub_cells_(sub_cells), group_of_(words, 0), blocks_(words / kGroupsPerBlock + 1 + threads) {}
+
+  /// A thread's current block: the next group to allocate is used within block.
+  struct Cursor {
+    std::uint32_t block = 0, used = kGroupsPerBlock;
+  };
+
+  /// Word q's group (slot × actuator bin) + 1, or 0 before the word first kept a bit.
+  std::uint32_t group(std::size_t q) const noexcept { return group_of_[q]; }
+  /// The sub-cells' memos of group g (+ 1, as group() gives it), and their mask-pool list heads.
+  Memo<ModeSet>* memo(std::uint32_t g) const noexcept {
+    return &blocks_[(g - 1) / kGroupsPerBlock].memo[offset(g)];
+  }
+  std::uint32_t* masks(std::uint32_t g) const noexcept {
+    return &blocks_[(g - 1) / kGroupsPerBlock].masks[offset(g)];
+  }
+
+  /// Allocates word q's group (q has none yet) from the thread's cursor; returns it (+ 1).
+  /// Throws std::bad_alloc.
+  std::uint32_t add(std::size_t q, Cursor& cur) {
+    if (cur.used == kGroupsPerBlock) {
+      cur.block = next_.fetch_add(1, std::memory_order_relaxed);  // < blocks_.size(): one group per word
+      const std::size_t n = static_cast<std::size_t>(kGroupsPerBlock) * sub_cells_;
+      blocks_[cur.block].memo.reset(new Memo<ModeSet>[n]);
+      blocks_[cur.block].masks.reset(new std::uint32_t[n]);
+      cur.used = 0;
+    }
+    const std::uint32_t g = cur.block * kGroupsPerBlock + cur.used++ + 1;
+    group_of_[q] = g;
+    return g;
+  }
+
+  /// Bytes of the groups allocated, used or not (for the debug output).
+  std::size_t bytes() const noexcept {
+    return static_cast<std::size_t>(next_.load()) * kGroupsPerBlock * sub_cells_ *
+           (sizeof(Memo<ModeSet>) + sizeof(std::uint32_t));
+  }
+
+ private:
+  static constexpr std::uint32_t kGroupsPerBlock = 1u << 12;
+  std::size_t offset(std::uint32_t g) const noexcept {
+    return static_cast<std::size_t>((g - 1) % kGroupsPerBlock) * sub_cells_;
+  }
+  struct Block {
+    std::unique_ptr<Memo<ModeSet>[]> memo;
+    std::unique_ptr<std::uint32_t[]> masks;  // apart from the memos: a Memo of 64-bit sets would pad them to 8 bytes
+  };
+  int sub_cells_;
+  std::vector<std::uint32_t> group_of_;  // 0: none, else group + 1
+  std::vector<Block> blocks_;
+  std::atomic<std::uint32_t> next_{0};
+};
 
 // ---- the fixed point (sweep.cpp, with word_evaluation.cpp, dirty_marking.cpp, erosion.cpp) ------
 
@@ -353,6 +426,10 @@ class RowEvaluator {
   /// Re-evaluates the words of `row` in the groups marked dirty, stores the changes, and records
   /// them in `out` (sweep `iter`, 1-based; thread th).
   virtual void evaluate_row(int th, ThreadOut& out, std::size_t row, int iter) = 0;
+  /// Bytes the words' memos take, and would take with a memo for every word with a drivable bit
+  /// (for the debug output).
+  virtual std::size_t memo_bytes() const = 0;
+  virtual std::size_t memo_bytes_every_word() const = 0;
 };
 std::unique_ptr<RowEvaluator> make_row_evaluator(FixedPoint& fp);
 

@@ -87,7 +87,9 @@ int FixedPoint::run(const KernelProgress& progress) {
       return std::abs(p.mode_speed(x, b) - vref) < std::abs(p.mode_speed(y, b) - vref);
     });
   }
+  const auto t_readers = Clock::now();
   find_readers();
+  const double readers_s = seconds_since(t_readers);
   out.assign(threads, ThreadOut{});
   base[kKernelTap] = K.data();
   base[kErodedKernelTap] = E.data();
@@ -97,7 +99,9 @@ int FixedPoint::run(const KernelProgress& progress) {
     tp[kind] = program.taps[kind].data();
     st[kind] = program.start[kind].data();
   }
+  const auto t_memo = Clock::now();
   evaluator = make_row_evaluator(*this);
+  const double memo_s = seconds_since(t_memo);
   changed_k.assign((K.size() + 63) / 64, 0);
   changed_e.assign(use_e ? changed_k.size() : 0, 0);
   changed_k_next.assign(changed_k.size(), 0);
@@ -106,7 +110,8 @@ int FixedPoint::run(const KernelProgress& progress) {
   todo.reserve(dirty.size());
 
   if (debug_)
-    std::fprintf(stderr, "supsafe kernel set-up done at %.2f s into the fixed point\n", seconds_since(t_taps));
+    std::fprintf(stderr, "supsafe kernel set-up done at %.2f s into the fixed point (readers %.2f s, memo %.2f s)\n",
+                 seconds_since(t_taps), readers_s, memo_s);
   for (int iter = 1;; ++iter) {
     // Heading-major, then row, then steering bin: the steering bins of a heading read nearly the
     // same words (successor headings, footprint bins), so they run while those are in cache.
@@ -152,8 +157,11 @@ int FixedPoint::run(const KernelProgress& progress) {
     std::fill(changed_e_next.begin(), changed_e_next.end(), 0);
     mark_dirty_rows();
     if (debug_)
-      std::fprintf(stderr, "supsafe kernel marking for sweep %d: %.3f s; %zu footprint masks kept\n", iter + 1,
-                   seconds_since(t_mark), pool.nodes());
+      std::fprintf(stderr,
+                   "supsafe kernel marking for sweep %d: %.3f s; %zu footprint masks kept, memos %.0f MB (%.0f MB "
+                   "for every drivable word)\n",
+                   iter + 1, seconds_since(t_mark), pool.nodes(), evaluator->memo_bytes() / 1e6,
+                   evaluator->memo_bytes_every_word() / 1e6);
     if (progress) progress(iter, removed);
   }
 }

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cstdint>
 #include <memory>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "kernel_build.hpp"
@@ -18,12 +20,25 @@ class WordEvaluator final : public RowEvaluator {
   explicit WordEvaluator(FixedPoint& fp) : f(fp) {
     slot = memo_slots(f.L, f.K0, f.nh, nslots);
     // A mode the actuator bin cannot use (the friction limit) is dead from the start.
-    std::vector<ModeSet> usable(f.ns, 0);
+    usable.assign(f.ns, 0);
     for (int a = 0; a < f.ns; ++a)
       for (int m = 0; m < f.nm; ++m)
         if (f.t.usable(a, m)) usable[a] = static_cast<ModeSet>(usable[a] | (ModeSet{1} << m));
-    memo.assign(nslots * f.ns * f.nu, Memo<ModeSet>{0, 0, 0, 0, 0});
-    for (std::size_t q = 0; q < memo.size(); ++q) memo[q].live = usable[(q / f.nu) % f.ns];
+    const std::size_t words = nslots * static_cast<std::size_t>(f.ns);
+    if (words >= (std::size_t{1} << 31))
+      throw std::length_error("supsafe: the kernel has too many words for its memo (" + std::to_string(words) + ")");
+    store = std::make_unique<MemoStore<ModeSet>>(words, f.nu, f.threads);
+    scratch.resize(f.threads);
+    for (auto& sc : scratch) {
+      sc.memo.resize(f.nu);
+      sc.masks.resize(f.nu);
+      sc.pending.reserve(static_cast<std::size_t>(f.nu) * f.nm);
+    }
+  }
+
+  std::size_t memo_bytes() const override { return store->bytes(); }
+  std::size_t memo_bytes_every_word() const override {
+    return nslots * f.ns * f.nu * (sizeof(Memo<ModeSet>) + sizeof(std::uint32_t));
   }
 
   void evaluate_row(int th, ThreadOut& o, std::size_t row, int iter) override {
@@ -39,10 +54,13 @@ class WordEvaluator final : public RowEvaluator {
         const std::size_t idx = L.word_index(c, j, w);
         const std::uint64_t cur = f.base[kKernelTap][idx];  // only this thread writes this word
         if (!cur) continue;
-        const int first = iter > 1 ? first_changed_subcell(c, j, w, idx) : 0;
+        const std::size_t q = memo_word(c, j, w);
+        const std::uint32_t kept = store->group(q);
+        const int first = iter > 1 && kept ? first_changed_subcell(c, idx, store->memo(kept)) : 0;
         if (first == f.nu) continue;
-        const std::uint64_t nv = eval(th, o, c, j, w, first);
+        const std::uint64_t nv = eval(th, o, c, j, w, first, kept);
         ++o.evals;
+        if (nv) keep_memo(th, q, kept);
         if (nv != cur) {
           f.store_change(idx, nv);
           o.removed += detail::count_bits(cur & ~nv);
@@ -58,10 +76,21 @@ class WordEvaluator final : public RowEvaluator {
     return (bits[i >> 6] >> (i & 63)) & 1u;
   }
 
-  Memo<ModeSet>* memo_of(int c, int j, int w) {
+  /// The memo store's index of word w of row j of class c.
+  std::size_t memo_word(int c, int j, int w) const {
     const int h = c / f.ns, s = c % f.ns;
-    return &memo[(static_cast<std::size_t>(slot[(static_cast<std::size_t>(h) * f.bh + j) * f.words + w]) * f.ns + s) *
-                 f.nu];
+    return static_cast<std::size_t>(slot[(static_cast<std::size_t>(h) * f.bh + j) * f.words + w]) * f.ns + s;
+  }
+
+  /// After an evaluation that left the word some bit: the thread's scratch memo becomes the word's
+  /// (its group allocated on the first such evaluation), and the masks it found go to the pool.
+  void keep_memo(int th, std::size_t q, std::uint32_t kept) {
+    Scratch& sc = scratch[th];
+    if (!kept) kept = store->add(q, sc.cursor);
+    std::copy(sc.memo.begin(), sc.memo.end(), store->memo(kept));
+    std::uint32_t* heads = store->masks(kept);
+    std::copy(sc.masks.begin(), sc.masks.end(), heads);
+    for (const Pending& pm : sc.pending) f.pool.push(th, heads[pm.u], pm.mode, pm.mask);
   }
 
   /// The skip test: a sub-cell of a word still keeps every bit of the word when none of the K or E
@@ -86,8 +115,7 @@ class WordEvaluator final : public RowEvaluator {
   }
 
   /// The first sub-cell of the word that may have lost a bit (nu: none, the word keeps its value).
-  int first_changed_subcell(int c, int j, int w, std::size_t idx) {
-    const Memo<ModeSet>* mv = memo_of(c, j, w);
+  int first_changed_subcell(int c, std::size_t idx, const Memo<ModeSet>* mv) const {
     int u = 0;
     while (u < f.nu && subcell_unchanged(c, u, idx, mv[u])) ++u;
     return u;
@@ -95,8 +123,10 @@ class WordEvaluator final : public RowEvaluator {
 
   /// The word's new value: a bit survives when every sub-cell has some mode whose successors are
   /// all still safe. Sub-cells before `first` are known unchanged (first_changed_subcell); later
-  /// ones are tested.
-  std::uint64_t eval(int th, ThreadOut& cost, int c, int j, int w, int first) {
+  /// ones are tested. Works on the thread's scratch copy of the word's memo (`kept`, or a fresh one
+  /// when the word has none yet) and collects the masks to remember in its `pending`: keep_memo
+  /// stores both if the word keeps a bit.
+  std::uint64_t eval(int th, ThreadOut& cost, int c, int j, int w, int first, std::uint32_t kept) {
     const KernelLayout& L = f.L;
     const int nu = f.nu, nm = f.nm;
     const std::size_t idx = L.word_index(c, j, w);
@@ -115,7 +145,17 @@ class WordEvaluator final : public RowEvaluator {
       st[kind] = f.st[kind];
     }
     const int* o = &f.order[static_cast<std::size_t>(c) * nm];
-    Memo<ModeSet>* mv = memo_of(c, j, w);
+    Scratch& sc = scratch[th];
+    Memo<ModeSet>* mv = sc.memo.data();
+    const std::uint32_t* heads = sc.masks.data();
+    sc.pending.clear();
+    if (kept) {
+      std::copy(store->memo(kept), store->memo(kept) + nu, mv);
+      std::copy(store->masks(kept), store->masks(kept) + nu, sc.masks.data());
+    } else {
+      std::fill(mv, mv + nu, Memo<ModeSet>{usable[c % f.ns], 0, 0, 0});
+      std::fill(sc.masks.begin(), sc.masks.end(), 0);
+    }
     // Counted in locals (registers), added to the thread's totals once.
     std::int64_t modes = 0, endpoint_reads = 0, footprint_evals = 0, footprint_reads = 0;
     for (int u = 0; u < nu && alive; ++u) {
@@ -140,7 +180,7 @@ class WordEvaluator final : public RowEvaluator {
           for (const TapKind kind : kEndpointReadOrder)
             x = and_taps(x, at[kind], tp[kind] + st[kind][e], tp[kind] + st[kind][e + 1], endpoint_reads);
           if (x && !(mu.clear & mb)) {
-            const std::uint64_t* known = (mu.blocked & mb) ? f.pool.find(mu.masks, m) : nullptr;
+            const std::uint64_t* known = (mu.blocked & mb) ? f.pool.find(heads[u], m) : nullptr;
             std::uint64_t fm = alive;
             bool complete = true;
             if (known) {
@@ -163,7 +203,7 @@ class WordEvaluator final : public RowEvaluator {
               }
               if (complete && fm != alive && fm) {
                 mu.blocked = static_cast<ModeSet>(mu.blocked | mb);
-                f.pool.push(th, mu.masks, m, fm);
+                sc.pending.push_back(Pending{fm, u, m});
               }
             }
             if (complete && fm == alive) mu.clear = static_cast<ModeSet>(mu.clear | mb);
@@ -186,10 +226,25 @@ class WordEvaluator final : public RowEvaluator {
     return alive;
   }
 
+  /// A mask to remember for sub-cell u and mode m once the evaluation is over.
+  struct Pending {
+    std::uint64_t mask;
+    int u, mode;
+  };
+  /// Per thread: the memo of the word being evaluated, its masks to remember, where it allocates.
+  struct alignas(64) Scratch {
+    std::vector<Memo<ModeSet>> memo;
+    std::vector<std::uint32_t> masks;
+    std::vector<Pending> pending;
+    typename MemoStore<ModeSet>::Cursor cursor;
+  };
+
   FixedPoint& f;
   std::vector<std::int32_t> slot;
   std::size_t nslots = 0;
-  std::vector<Memo<ModeSet>> memo;
+  std::vector<ModeSet> usable;  // per actuator bin
+  std::unique_ptr<MemoStore<ModeSet>> store;
+  std::vector<Scratch> scratch;
 };
 
 }  // namespace
