@@ -80,6 +80,20 @@ def test_fast_build_equals_reference_with_speed_modes(live):
     assert np.array_equal(kernel_array(k1), fast)
 
 
+def test_fast_build_equals_reference_with_more_than_32_modes():
+    # 7 steering levels x 5 speed actions = 35 modes: the builder's memo then holds 64-bit mode sets
+    # (the speed study's kernels are of this kind), and the sweeps keep memos only for the words
+    # that survive an evaluation.
+    k = build_kernel(_open_square(3.0), "robust", threads=2, live=0,
+                     **dict(COARSE, modes=7, headings=12, speeds=2, speed=1.0))
+    table = k.successor_table()
+    assert table["modes"] == 35
+    ref, _ = reference_kernel(k.drivable_array(), k.footprint_array(), table)
+    fast = kernel_array(k)
+    assert np.array_equal(fast, ref), f"{np.sum(fast != ref)} states differ"
+    assert 0 < k.stats["safe_states"] < k.stats["drivable_states"]
+
+
 def test_friction_makes_modes_unusable_and_the_reference_still_agrees():
     # Slippery floor, 2 m/s top: full steering at the top level exceeds the friction limit.
     params = dict(COARSE, speed=2.0, live=0, vehicle=_core.VehicleParams(mu=0.3))
