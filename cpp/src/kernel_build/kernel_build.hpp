@@ -261,10 +261,10 @@ std::vector<std::int32_t> memo_slots(const KernelLayout& L, const std::vector<st
 /// The memos of the words that survived an evaluation: one group of `sub_cells` Memo per word of K
 /// (slot × actuator bin), allocated when the word first keeps a bit. Most words of a speed kernel
 /// lose every bit in their first evaluation and are never evaluated again: they need no memo (on
-/// MCO to 6 m/s, a group for every word with a drivable bit took 2.4 GB; the survivors' take 1.0).
-/// An evaluation works on a per-thread copy (WordEvaluator). A word's group is read and written only by the
-/// thread evaluating it (once per sweep; the sweeps are joined in between), each thread allocates
-/// blocks from a shared counter, and blocks never move.
+/// MCO to 6 m/s a group for every word with a drivable bit would take 2.3 GB; the survivors take
+/// 1.0). An evaluation works on a per-thread copy (WordEvaluator). A word's group is read and
+/// written only by the thread evaluating it (once per sweep; the sweeps are joined in between);
+/// threads allocate blocks from a shared counter, and blocks never move.
 template <typename ModeSet>
 class MemoStore {
  public:
@@ -315,7 +315,8 @@ class MemoStore {
   }
   struct Block {
     std::unique_ptr<Memo<ModeSet>[]> memo;
-    std::unique_ptr<std::uint32_t[]> masks;  // apart from the memos: a Memo of 64-bit sets would pad them to 8 bytes
+    // Apart from the memos: in a Memo of 64-bit sets each 4-byte head would be padded to 8 bytes.
+    std::unique_ptr<std::uint32_t[]> masks;
   };
   int sub_cells_;
   std::vector<std::uint32_t> group_of_;  // 0: none, else group + 1
