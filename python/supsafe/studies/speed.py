@@ -78,8 +78,8 @@ class SpeedStudyConfig:
     max_speed: float = 6.0
     """Top speed of the speed kernel and of every speed-choosing agent [m/s]: the authors' follow-up work's
     top, and high enough for the issue's target (a lap in 0.55 × the constant 2 m/s agents' time needs a
-    mean of 3.6 m/s). On this 2-core machine the whole study takes 13.5 min at this top, 8 GB peak (the
-    four speed kernels 1-2 min each; docs/results.md)."""
+    mean of 3.6 m/s). On this 2-core machine the whole study takes 9.6 min at this top, 6.3 GB peak (the
+    four speed kernels 36-85 s each; docs/results.md)."""
     speeds: int | None = None
     """Speed levels of the speed kernel (None: one per 0.5 m/s)."""
     kernel_cells_per_metre: float = 30.0
