@@ -156,6 +156,7 @@ KernelAuditResult audit_kernel(const ViabilityKernel& kernel, const OccupancyGri
   }
   const KernelParams& p = kernel.params();
   const VehicleParams& vp = p.vehicle;
+  const ModelTerms model(vp);
   const bool robust = p.profile == KernelProfile::Robust;
   const Footprint footprint(map, vp.length, vp.width, robust ? p.margin : 0.0);
   const int steps = p.steps_per_transition();
@@ -211,17 +212,17 @@ KernelAuditResult audit_kernel(const ViabilityKernel& kernel, const OccupancyGri
       for (int k = 0; k < 1000 && s[kSteer] != delta0; ++k) {
         const double diff = delta0 - s[kSteer];
         const double sv = std::copysign(std::min(rate, std::abs(diff) / p.dt), diff);
-        s = integrate(s, ActuatorInput{sv, 0.0}, p.dt, p.integrator, vp);
+        s = integrate(s, ActuatorInput{sv, 0.0}, p.dt, p.integrator, model);
         if (std::abs(delta0 - s[kSteer]) < 1e-12) s[kSteer] = delta0;
       }
       if (v_start != v0) {
         const int n_ramp = std::max(1, static_cast<int>(std::ceil(std::abs(v0 - v_start) / (vp.a_max * p.dt))));
         const double accel = (v0 - v_start) / (n_ramp * p.dt);
-        for (int k = 0; k < n_ramp; ++k) s = integrate(s, ActuatorInput{0.0, accel}, p.dt, p.integrator, vp);
+        for (int k = 0; k < n_ramp; ++k) s = integrate(s, ActuatorInput{0.0, accel}, p.dt, p.integrator, model);
         s[kSpeed] = v0;
       }
       const int dwell = static_cast<int>(rng.uniform() * 6.0);
-      for (int k = 0; k < dwell; ++k) s = integrate(s, ActuatorInput{0.0, 0.0}, p.dt, p.integrator, vp);
+      for (int k = 0; k < dwell; ++k) s = integrate(s, ActuatorInput{0.0, 0.0}, p.dt, p.integrator, model);
       s[kX] = x;
       s[kY] = y;
       s[kYaw] = yaw;

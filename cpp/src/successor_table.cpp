@@ -62,6 +62,7 @@ std::vector<int> recorded_steps(const KernelParams& p, bool absorbing = false) {
 /// the actuator's full rate bound how far r and β can lag the steering.
 std::array<double, 2> lateral_after_history(double delta0, double rate, double v0, const KernelParams& p) {
   const VehicleParams& vp = p.vehicle;
+  const ModelTerms model(vp);
   const double ramp_time = 0.2;  // several time constants of the lateral dynamics at 2 m/s
   double start = std::clamp(delta0 - rate * ramp_time, vp.s_min, vp.s_max);
   State x = State::Zero();
@@ -73,7 +74,7 @@ std::array<double, 2> lateral_after_history(double delta0, double rate, double v
   for (int k = 0; k < 100000 && x[kSteer] != delta0; ++k) {
     const double diff = delta0 - x[kSteer];
     const double sv = std::copysign(std::min(std::abs(rate), std::abs(diff) / p.dt), diff);
-    x = integrate(x, ActuatorInput{sv, 0.0}, p.dt, p.integrator, vp);
+    x = integrate(x, ActuatorInput{sv, 0.0}, p.dt, p.integrator, model);
     x[kSpeed] = v0;  // held: the history is steering only
     if (std::abs(delta0 - x[kSteer]) < 1e-12) x[kSteer] = delta0;
   }
@@ -87,6 +88,7 @@ bool simulate_robust(const KernelParams& p, double delta0, double v0, const std:
                      const int* signs, double mode, double mode_speed, const std::vector<int>& record_at,
                      Snapshot* out) {
   const VehicleParams& vp = p.vehicle;
+  const ModelTerms model(vp);
   const int n = record_at.back();
   State x;
   // Start facing π so the yaw stays far from f1tenth_gym's [0, 2π) wrap during the transition.
@@ -96,7 +98,7 @@ bool simulate_robust(const KernelParams& p, double delta0, double v0, const std:
   for (int k = 0; k < n; ++k) {
     ActuatorInput u = actuator_input(mode, mode_speed, x, vp);
     if (k < p.steer_delay_steps) u.steer_rate = signs[k] > 0 ? vp.sv_max : (signs[k] < 0 ? vp.sv_min : 0.0);
-    x = integrate(x, u, p.dt, p.integrator, vp);
+    x = integrate(x, u, p.dt, p.integrator, model);
     if (p.over_friction_limit(x[kSpeed], x[kSteer])) return false;  // the snapshots are then of no use
     yaw += wrap_pi(x[kYaw] - yaw_prev);
     yaw_prev = x[kYaw];

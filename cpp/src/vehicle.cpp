@@ -2,6 +2,8 @@
 // (f110_gym 0.2.1) step for step: same constraint order, same kinematic switch, same integrators.
 #include "supsafe/vehicle.hpp"
 
+#include "supsafe/detail/model_sincos.hpp"
+
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -76,31 +78,51 @@ double constrain_accel(double speed, double accel, const VehicleParams& p) noexc
   return accel;
 }
 
-State dynamics(const State& x, double steer_rate, double accel, const VehicleParams& p) noexcept {
+ModelTerms::ModelTerms(const VehicleParams& p) noexcept
+    : params(p),
+      inv_wheelbase(1.0 / (p.lf + p.lr)),
+      yaw_gain(p.mu * p.m / (p.I * (p.lf + p.lr))),
+      slip_gain(p.mu / (p.lf + p.lr)),
+      front_static(p.C_Sf * kGravity * p.lr),
+      front_per_a(p.C_Sf * p.h),
+      rear_static(p.C_Sr * kGravity * p.lf),
+      rear_per_a(p.C_Sr * p.h) {}
+
+State dynamics(const State& x, double steer_rate, double accel, const ModelTerms& model) noexcept {
+  const VehicleParams& p = model.params;
   const double sv = constrain_steer_rate(x[kSteer], steer_rate, p);
   const double a = constrain_accel(x[kSpeed], accel, p);
   const double delta = x[kSteer], v = x[kSpeed], psi = x[kYaw], r = x[kYawRate], beta = x[kSlip];
-  const double lwb = p.lf + p.lr;
   State f;
+  double sin_heading, cos_heading;
   if (std::abs(v) < kKinematicSpeed) {
     // Kinematic single-track model; the yaw-rate derivative keeps r consistent with the kinematic
     // yaw rate so the hand-over to the dynamic model is smooth. Slip is frozen.
-    const double c = std::cos(delta);
-    f << v * std::cos(psi), v * std::sin(psi), sv, a, v / lwb * std::tan(delta),
-        a / lwb * std::tan(delta) + v / (lwb * c * c) * sv, 0.0;
+    double sin_delta, cos_delta;
+    detail::model_sincos(psi, sin_heading, cos_heading);
+    detail::model_sincos(delta, sin_delta, cos_delta);
+    const double tan_delta = sin_delta / cos_delta;
+    f << v * cos_heading, v * sin_heading, sv, a, v * model.inv_wheelbase * tan_delta,
+        a * model.inv_wheelbase * tan_delta + v * model.inv_wheelbase * sv / (cos_delta * cos_delta), 0.0;
     return f;
   }
-  // CommonRoad single-track model with load transfer through h.
-  const double front = p.C_Sf * (kGravity * p.lr - a * p.h);  // front axle force factor
-  const double rear = p.C_Sr * (kGravity * p.lf + a * p.h);   // rear axle force factor
-  const double k = p.mu * p.m / (p.I * lwb);
-  const double r_dot = -k / v * (p.lf * p.lf * front + p.lr * p.lr * rear) * r +
+  // CommonRoad single-track model with load transfer through h; one division (1/v) per call.
+  const double front = model.front_static - model.front_per_a * a;  // front axle force factor
+  const double rear = model.rear_static + model.rear_per_a * a;     // rear axle force factor
+  const double inv_v = 1.0 / v;
+  const double k = model.yaw_gain;
+  const double r_dot = -k * inv_v * (p.lf * p.lf * front + p.lr * p.lr * rear) * r +
                        k * (p.lr * rear - p.lf * front) * beta + k * p.lf * front * delta;
-  const double q = p.mu / (v * lwb);
-  const double beta_dot = (q / v * (rear * p.lr - front * p.lf) - 1.0) * r -
+  const double q = model.slip_gain * inv_v;
+  const double beta_dot = (q * inv_v * (rear * p.lr - front * p.lf) - 1.0) * r -
                           q * (rear + front) * beta + q * front * delta;
-  f << v * std::cos(beta + psi), v * std::sin(beta + psi), sv, a, r, r_dot, beta_dot;
+  detail::model_sincos(beta + psi, sin_heading, cos_heading);
+  f << v * cos_heading, v * sin_heading, sv, a, r, r_dot, beta_dot;
   return f;
+}
+
+State dynamics(const State& x, double steer_rate, double accel, const VehicleParams& p) noexcept {
+  return dynamics(x, steer_rate, accel, ModelTerms(p));
 }
 
 ActuatorInput actuator_input(double steer_cmd, double speed_cmd, const State& x,
@@ -129,7 +151,7 @@ ActuatorInput actuator_input(double steer_cmd, double speed_cmd, const State& x,
 }
 
 State integrate(const State& x, const ActuatorInput& u, double dt, Integrator integrator,
-                const VehicleParams& p) noexcept {
+                const ModelTerms& p) noexcept {
   State next;
   if (integrator == Integrator::Euler) {
     next = x + dt * dynamics(x, u.steer_rate, u.accel, p);
@@ -146,9 +168,14 @@ State integrate(const State& x, const ActuatorInput& u, double dt, Integrator in
   return next;
 }
 
+State integrate(const State& x, const ActuatorInput& u, double dt, Integrator integrator,
+                const VehicleParams& p) noexcept {
+  return integrate(x, u, dt, integrator, ModelTerms(p));
+}
+
 Vehicle::Vehicle(const VehicleParams& params, Integrator integrator, double dt, int steer_delay_steps)
-    : params_(params), integrator_(integrator), dt_(dt), delay_(steer_delay_steps) {
-  params_.validate();
+    : model_(params), integrator_(integrator), dt_(dt), delay_(steer_delay_steps) {
+  params.validate();
   if (!(std::isfinite(dt) && dt > 0.0))
     throw std::invalid_argument("supsafe: Vehicle dt must be finite and > 0, got " + std::to_string(dt));
   if (steer_delay_steps < 0 || steer_delay_steps > kMaxSteerDelay)
@@ -178,8 +205,8 @@ void Vehicle::step(double steer_cmd, double speed_cmd) noexcept {
     for (int i = 1; i < delay_; ++i) fifo_[i - 1] = fifo_[i];
     fifo_[delay_ - 1] = steer_cmd;
   }
-  const ActuatorInput u = actuator_input(applied, speed_cmd, state_, params_);
-  state_ = integrate(state_, u, dt_, integrator_, params_);
+  const ActuatorInput u = actuator_input(applied, speed_cmd, state_, model_.params);
+  state_ = integrate(state_, u, dt_, integrator_, model_);
 }
 
 }  // namespace supsafe

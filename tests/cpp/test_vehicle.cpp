@@ -3,9 +3,11 @@
 
 #include <cmath>
 #include <limits>
+#include <random>
 #include <stdexcept>
 #include <string>
 
+#include "supsafe/detail/model_sincos.hpp"
 #include "supsafe/vehicle.hpp"
 
 namespace supsafe {
@@ -98,6 +100,67 @@ TEST(VehicleDynamics, DynamicAtSwitchSpeed) {
   const State fr = dynamics(make_state(0.2, -0.3, 0.0, 0.4, 0.1), 0.0, 0.0, kP);
   EXPECT_EQ(fr[kSlip], 0.0);
   EXPECT_DOUBLE_EQ(fr[kYaw], -0.3 / (kP.lf + kP.lr) * std::tan(0.2));
+}
+
+// The model's derivative against the CommonRoad single-track formula written out plainly (libm's
+// sin/cos, every division as written): the precomputed terms, the one 1/v and model_sincos change
+// rounding only.
+TEST(VehicleDynamics, DynamicModelIsThePlainFormula) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const double lwb = kP.lf + kP.lr;
+  for (int i = 0; i < 20000; ++i) {
+    const double delta = 0.4 * u(rng), v = 0.5 + 9.0 * (u(rng) + 1.0), psi = 4.0 * u(rng) + 3.0;
+    const double r = 3.0 * u(rng), beta = 0.3 * u(rng), asked = 8.0 * u(rng);
+    const State f = dynamics(make_state(delta, v, psi, r, beta), 0.0, asked, kP);
+    const double a = constrain_accel(v, asked, kP);
+    const double front = kP.C_Sf * (kGravity * kP.lr - a * kP.h), rear = kP.C_Sr * (kGravity * kP.lf + a * kP.h);
+    const double k = kP.mu * kP.m / (kP.I * lwb);
+    const double r_dot = -k / v * (kP.lf * kP.lf * front + kP.lr * kP.lr * rear) * r +
+                         k * (kP.lr * rear - kP.lf * front) * beta + k * kP.lf * front * delta;
+    const double q = kP.mu / (v * lwb);
+    const double beta_dot =
+        (q / v * (rear * kP.lr - front * kP.lf) - 1.0) * r - q * (rear + front) * beta + q * front * delta;
+    const double scale_r = 1.0 + std::abs(k / v * (kP.lf * kP.lf * front + kP.lr * kP.lr * rear) * r) +
+                           std::abs(k * kP.lf * front) + std::abs(k * (kP.lr * rear - kP.lf * front));
+    ASSERT_NEAR(f[kX], v * std::cos(beta + psi), 1e-14 * v);
+    ASSERT_NEAR(f[kY], v * std::sin(beta + psi), 1e-14 * v);
+    ASSERT_EQ(f[kSpeed], a);
+    ASSERT_EQ(f[kYaw], r);
+    ASSERT_NEAR(f[kYawRate], r_dot, 1e-13 * scale_r);
+    ASSERT_NEAR(f[kSlip], beta_dot, 1e-13 * scale_r);
+  }
+}
+
+// The sine and cosine the model uses are libm's to 2 ulp: over the angles a rollout meets, near
+// every multiple of π/4 (where the reduction cancels), far out, and non-finite (libm's answer).
+TEST(ModelSincos, WithinTwoUlpOfLibm) {
+  auto ulps = [](double got, double want) {
+    if (got == want) return 0.0;
+    const double ulp = std::nextafter(std::abs(want), std::numeric_limits<double>::infinity()) - std::abs(want);
+    return std::abs(got - want) / ulp;
+  };
+  auto check = [&](double x) {
+    double s = 0.0, c = 0.0;
+    detail::model_sincos(x, s, c);
+    ASSERT_LE(ulps(s, std::sin(x)), 2.0) << "sin " << x;
+    ASSERT_LE(ulps(c, std::cos(x)), 2.0) << "cos " << x;
+  };
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> near(-10.0, 10.0), far(-1e5, 1e5);
+  for (int i = 0; i < 400000; ++i) check(near(rng));
+  for (int i = 0; i < 100000; ++i) check(far(rng));
+  for (int k = -40; k <= 40; ++k)
+    for (int j = -200; j <= 200; ++j) check(k * 0.78539816339744830962 + j * 1e-13);
+  check(0.0);
+  check(-0.0);
+  check(1e-300);
+  check(1e6);  // beyond 2^19: libm itself
+  double s = 0.0, c = 0.0;
+  detail::model_sincos(std::numeric_limits<double>::quiet_NaN(), s, c);
+  EXPECT_TRUE(std::isnan(s) && std::isnan(c));
+  detail::model_sincos(std::numeric_limits<double>::infinity(), s, c);
+  EXPECT_TRUE(std::isnan(s) && std::isnan(c));
 }
 
 TEST(VehicleDynamics, ConstraintsAppliedInsideDynamics) {

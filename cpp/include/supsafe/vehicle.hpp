@@ -52,7 +52,22 @@ double constrain_steer_rate(double steer, double steer_rate, const VehicleParams
 /// Acceleration constraint: power-limited above v_switch, zero at v_min/v_max, clipped to ±a_max.
 double constrain_accel(double speed, double accel, const VehicleParams& p) noexcept;
 
+/// The parameter combinations the model's derivative uses, computed once from VehicleParams: the
+/// derivative is the inner loop of every supervisor check and of the kernel's table sampling.
+struct ModelTerms {
+  explicit ModelTerms(const VehicleParams& params = {}) noexcept;
+  VehicleParams params;
+  double inv_wheelbase;  ///< 1 / (lf + lr)
+  double yaw_gain;       ///< μ m / (I (lf + lr))
+  double slip_gain;      ///< μ / (lf + lr)
+  double front_static;   ///< C_Sf g lr: the front axle's force factor at a = 0
+  double front_per_a;    ///< C_Sf h: its load transfer per unit acceleration
+  double rear_static;    ///< C_Sr g lf
+  double rear_per_a;     ///< C_Sr h
+};
+
 /// State derivative of the single-track model under (steering rate, acceleration); constraints applied.
+State dynamics(const State& x, double steer_rate, double accel, const ModelTerms& model) noexcept;
 State dynamics(const State& x, double steer_rate, double accel, const VehicleParams& p) noexcept;
 
 /// Actuator inputs for a (steering, speed) command. A non-finite command (NaN, ±inf) gives a NaN
@@ -66,6 +81,8 @@ ActuatorInput actuator_input(double steer_cmd, double speed_cmd, const State& x,
 
 /// One integration step of dt under constant actuator inputs (constraints re-applied in each RK4
 /// stage). Yaw is wrapped into [0, 2π) the way f1tenth_gym does it.
+State integrate(const State& x, const ActuatorInput& u, double dt, Integrator integrator,
+                const ModelTerms& model) noexcept;
 State integrate(const State& x, const ActuatorInput& u, double dt, Integrator integrator,
                 const VehicleParams& p) noexcept;
 
@@ -90,7 +107,7 @@ class Vehicle {
   void step(double steer_cmd, double speed_cmd) noexcept;
 
   const State& state() const noexcept { return state_; }
-  const VehicleParams& params() const noexcept { return params_; }
+  const VehicleParams& params() const noexcept { return model_.params; }
   Integrator integrator() const noexcept { return integrator_; }
   double dt() const noexcept { return dt_; }
   int steer_delay_steps() const noexcept { return delay_; }
@@ -98,7 +115,7 @@ class Vehicle {
   const std::array<double, kMaxSteerDelay>& pending_steer() const noexcept { return fifo_; }
 
  private:
-  VehicleParams params_;
+  ModelTerms model_;
   Integrator integrator_;
   double dt_;
   int delay_;
