@@ -281,6 +281,19 @@ def positive_float_option(name: str, text) -> float | None:
     return value
 
 
+def non_negative_float_option(name: str, text) -> float | None:
+    """``text`` as a finite number >= 0, None when not given, or a SupsafeError naming ``--name``."""
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not (0.0 <= value < float("inf")):
+        raise SupsafeError(f"--{name} must be a number >= 0, got {text!r}")
+    return value
+
+
 def int_option(name: str, text, minimum: int = 1) -> int:
     """`text` as an integer ≥ `minimum`, or a SupsafeError naming the option `--name`."""
     try:

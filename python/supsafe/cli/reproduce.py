@@ -11,9 +11,18 @@ from typing import Any
 
 from ..studies.real import RealStudyConfig, run_real_study
 from ..studies.sim import PAPER_MAPS, StudyConfig, run_study
-from ..studies.speed import SpeedStudyConfig, run_speed_study
+from ..studies.speed import SPEED_METHODS, SpeedStudyConfig, run_speed_study
 from .backend_options import add_backend_options, backend_from_args
-from .options import add_force, add_json, add_kernel_options, add_out, add_seed, int_option, positive_float_option
+from .options import (
+    add_force,
+    add_json,
+    add_kernel_options,
+    add_out,
+    add_seed,
+    int_option,
+    non_negative_float_option,
+    positive_float_option,
+)
 from .options import optional_int_option as _int
 from .train import noise_final_option
 
@@ -143,6 +152,14 @@ def _add_speed(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--select-rounds", default=None, metavar="N",
                    help="agent-selection rounds per run; 0: test the agent trained last "
                    f"(default: {_default(SpeedStudyConfig, 'select_rounds')})")
+    p.add_argument("--methods", nargs="+", default=None, metavar="METHOD", choices=SPEED_METHODS,
+                   help=f"the methods to run, some of {', '.join(SPEED_METHODS)} (default: all three)")
+    p.add_argument("--progress-reward", default=None, metavar="W",
+                   help="the speed-choosing supervised agents' reward per metre of progress (0: the paper's reward) "
+                   f"(default: {_default(SpeedStudyConfig, 'progress_reward')})")
+    p.add_argument("--step-cost", default=None, metavar="C",
+                   help="their cost per step without an intervention (0: none) "
+                   f"(default: {_default(SpeedStudyConfig, 'step_cost')})")
     p.add_argument("--shared", default=None, metavar="DIR", help="directory holding maps/ (default: <repo>/../shared)")
     add_backend_options(p)
     add_force(p)
@@ -232,9 +249,13 @@ def _speed(args: argparse.Namespace) -> int:
         "max_speed": positive_float_option("max-speed", args.max_speed),
         "kernel_cells_per_metre": positive_float_option("cells-per-metre", args.cells_per_metre),
         "mu": positive_float_option("mu", args.mu),
+        "progress_reward": non_negative_float_option("progress-reward", args.progress_reward),
+        "step_cost": non_negative_float_option("step-cost", args.step_cost),
     }.items() if v is not None}
     if args.maps:
         overrides["maps"] = tuple(args.maps)
+    if args.methods:
+        overrides["methods"] = tuple(dict.fromkeys(args.methods))
     overrides["shared_dir"] = args.shared
     config = SpeedStudyConfig.quick_version(**overrides) if args.quick else SpeedStudyConfig(**overrides)
     backend = backend_from_args(args, config.jobs)

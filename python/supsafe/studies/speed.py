@@ -68,6 +68,9 @@ class SpeedStudyConfig:
 
     maps: tuple = PAPER_MAPS
     """Map names under the shared maps directory, or shipped map names."""
+    methods: tuple = SPEED_METHODS
+    """The methods to run, a subset of :data:`SPEED_METHODS` (to try a reward on ``supervised_speed`` alone:
+    a run's result does not depend on the other methods')."""
     seeds: int = 3
     supervisor_steps: int = 6000
     """Training steps of each supervised agent (both supervised methods)."""
@@ -78,7 +81,7 @@ class SpeedStudyConfig:
     max_speed: float = 6.0
     """Top speed of the speed kernel and of every speed-choosing agent [m/s]: the authors' follow-up work's
     top, and high enough for the issue's target (a lap in 0.55 × the constant 2 m/s agents' time needs a
-    mean of 3.6 m/s). On this 2-core machine the whole study takes 9.6 min at this top, 6.3 GB peak (the
+    mean of 3.6 m/s). On this 2-core machine the whole study takes 8.3 min at this top, 6.3 GB peak (the
     four speed kernels 36-85 s each; docs/results.md)."""
     speeds: int | None = None
     """Speed levels of the speed kernel (None: one per 0.5 m/s)."""
@@ -131,6 +134,9 @@ class SpeedStudyConfig:
     def validate(self) -> SpeedStudyConfig:
         if not self.maps:
             raise SupsafeError("the speed study needs at least one map")
+        if not self.methods or any(m not in SPEED_METHODS for m in self.methods):
+            raise SupsafeError(f"the speed study's methods must be some of {', '.join(SPEED_METHODS)}, "
+                               f"got {', '.join(map(str, self.methods)) or 'none'}")
         for name in ("seeds", "supervisor_steps", "baseline_steps", "eval_laps", "select_laps",
                      "supervisor_update_every", "kernel_modes"):
             positive_int(name, getattr(self, name))
@@ -196,7 +202,7 @@ def _run_specs(config: SpeedStudyConfig, maps_dir: Path | None) -> list[RunSpec]
     specs = []
     for name in config.maps:
         path = _map_path(name, maps_dir)
-        for method in SPEED_METHODS:
+        for method in (m for m in SPEED_METHODS if m in config.methods):
             for seed in range(config.seeds):
                 tc = _train_config(config, path, method, seed)
                 run = f"{Path(name).stem}-{method}-s{seed}"
@@ -208,6 +214,7 @@ def _run_specs(config: SpeedStudyConfig, maps_dir: Path | None) -> list[RunSpec]
 def _config_dict(config: SpeedStudyConfig) -> dict:
     d = asdict(config)
     d["maps"] = list(config.maps)
+    d["methods"] = list(config.methods)
     return d
 
 
@@ -280,9 +287,9 @@ def make_speed_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Path | 
                 paths[METHOD_LABELS[method]] = (laps["paths"][0], laps["speeds"][0])
         figures[f"speed_paths_{name}"] = plot_speed_paths(track_map, paths, fig_dir / f"speed_paths_{name}.png",
                                                           title=f"{name}: seed {rows[0]['seed']}, first test lap")
+    ran = [METHOD_LABELS[m] for m in SPEED_METHODS if any(study_method(r) == m for r in results)]
     bars = [{"map": r["map"], "method": METHOD_LABELS[study_method(r)], **r["eval"]} for r in results]
-    figures["lap_times"] = plot_lap_time_bars(bars, fig_dir / "lap_times.png",
-                                              methods=[METHOD_LABELS[m] for m in SPEED_METHODS])
+    figures["lap_times"] = plot_lap_time_bars(bars, fig_dir / "lap_times.png", methods=ran)
     series = []
     window = max(20, min(r["train"]["steps"] for r in results) // 20)
     for r in results:
@@ -290,8 +297,7 @@ def make_speed_figures(results: Sequence[dict], fig_dir: Path, maps_dir: Path | 
         flag = log["intervened"] if study_method(r) != "baseline_speed" else log["collision"]
         series.append({"map": r["map"], "method": METHOD_LABELS[study_method(r)], "events": flag})
     figures["interventions_training"] = plot_interventions_over_training(
-        series, fig_dir / "interventions_training.png", methods=[METHOD_LABELS[m] for m in SPEED_METHODS],
-        window=window)
+        series, fig_dir / "interventions_training.png", methods=ran, window=window)
     return figures
 
 

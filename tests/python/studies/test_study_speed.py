@@ -24,6 +24,45 @@ def test_quick_version_is_the_same_pipeline_smaller():
         SpeedStudyConfig(maps=()).validate()
     with pytest.raises(SupsafeError, match="max_speed must be a positive number"):
         SpeedStudyConfig(maps=("lab17",), max_speed=-1.0).validate()
+    for methods in ((), ("supervised_speed", "paper")):
+        with pytest.raises(SupsafeError, match="methods must be some of supervised_2ms"):
+            SpeedStudyConfig(maps=("lab17",), methods=methods).validate()
+
+
+def test_a_study_of_some_methods_runs_only_those():
+    from supsafe.studies.speed import _run_specs
+
+    config = SpeedStudyConfig(maps=("lab17",), seeds=2, methods=("supervised_speed",), progress_reward=5.0,
+                              step_cost=0.0).validate()
+    specs = _run_specs(config, None)
+    assert [s.name for s in specs] == ["lab17-supervised_speed-s0", "lab17-supervised_speed-s1"]
+    assert specs[0].payload["config"]["progress_reward"] == 5.0 and specs[0].payload["config"]["step_cost"] == 0.0
+    assert len(_run_specs(SpeedStudyConfig(maps=("lab17",), seeds=2), None)) == 2 * len(SPEED_METHODS)
+
+
+def test_the_cli_passes_methods_and_the_reward(monkeypatch, tmp_path, capsys):
+    from supsafe.cli import reproduce
+    from supsafe.cli.main import main
+
+    seen = {}
+
+    def fake_study(config, out, **kwargs):
+        seen["config"] = config
+        raise SupsafeError("stopped here")
+
+    monkeypatch.setattr(reproduce, "run_speed_study", fake_study)
+    rc = main(["reproduce", "speed", "--out", str(tmp_path / "s"), "--methods", "supervised_speed",
+               "supervised_2ms", "--progress-reward", "5", "--step-cost", "0"])
+    assert rc != 0 and "stopped here" in capsys.readouterr().err
+    config = seen["config"]
+    assert config.methods == ("supervised_speed", "supervised_2ms")
+    assert (config.progress_reward, config.step_cost) == (5.0, 0.0)
+    for bad, message in ((["--progress-reward", "x"], "--progress-reward must be a number >= 0"),
+                         (["--step-cost", "-1"], "--step-cost must be a number >= 0")):
+        rc = main(["reproduce", "speed", "--out", str(tmp_path / "t"), *bad])
+        err = capsys.readouterr().err
+        assert rc != 0 and message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "t").exists()
 
 
 def test_progress_reward_is_the_supervised_methods_and_off_by_default():
