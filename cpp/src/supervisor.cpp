@@ -223,17 +223,26 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
   int vbin = kp.speed_bin(state[kSpeed]);
   if (vbin < 0) vbin = kp.speed_bins() - 1;
   const double speed_scale = speed_ > 0.0 ? 1.0 / speed_ : 1.0;
-  // Modes nearest first (ties: the lower index), the order both passes follow. At most 64 modes
-  // (KernelParams::mode_count).
+  // Modes nearest first (ties: the lower index), the order both passes follow; for an agent asking
+  // to move, within each pass the modes that keep moving before those that brake to a stop. By
+  // distance alone a stop was often nearer than the moving mode that passed (the soak's random agent
+  // was stopped 1.9 times a lap, results.md). A stop the kernel vouches for still comes before a
+  // moving mode it does not: trying every unvouched moving mode first took the check's p99 from
+  // 7-11 to 20-35 us for no stop fewer where it counts. At most 64 modes (KernelParams::mode_count).
+  const bool keep_moving = speed_modes_ && agent_speed > 0.0;
   std::array<int, 64> order;
   std::array<double, 64> gap;
+  std::array<bool, 64> brakes;  // the mode brakes to a stop (and the agent asked to move)
   for (int m = 0; m < n_modes; ++m) {
     order[m] = m;
     gap[m] = std::abs(kernel_->mode_steer(m) - agent_steer) * steer_scale +
              std::abs(kernel_->mode_speed(m, vbin) - agent_speed) * speed_scale;
+    brakes[m] = keep_moving && kernel_->mode_speed(m, vbin) == 0.0;
   }
-  std::sort(order.begin(), order.begin() + n_modes,
-            [&gap](int a, int b) { return gap[a] != gap[b] ? gap[a] < gap[b] : a < b; });
+  std::sort(order.begin(), order.begin() + n_modes, [&gap, &brakes](int a, int b) {
+    if (brakes[a] != brakes[b]) return brakes[b];
+    return gap[a] != gap[b] ? gap[a] < gap[b] : a < b;
+  });
   std::uint64_t skipped = 0;  // modes the kernel did not vouch for: tried in the second pass
   for (int pass = 0; pass < 2; ++pass) {
     for (int q = 0; q < n_modes; ++q) {

@@ -151,15 +151,15 @@ ActuatorInput actuator_input(double steer_cmd, double speed_cmd, const State& x,
 }
 
 State integrate(const State& x, const ActuatorInput& u, double dt, Integrator integrator,
-                const ModelTerms& p) noexcept {
+                const ModelTerms& model) noexcept {
   State next;
   if (integrator == Integrator::Euler) {
-    next = x + dt * dynamics(x, u.steer_rate, u.accel, p);
+    next = x + dt * dynamics(x, u.steer_rate, u.accel, model);
   } else {
-    const State k1 = dynamics(x, u.steer_rate, u.accel, p);
-    const State k2 = dynamics(x + dt * (k1 / 2.0), u.steer_rate, u.accel, p);
-    const State k3 = dynamics(x + dt * (k2 / 2.0), u.steer_rate, u.accel, p);
-    const State k4 = dynamics(x + dt * k3, u.steer_rate, u.accel, p);
+    const State k1 = dynamics(x, u.steer_rate, u.accel, model);
+    const State k2 = dynamics(x + dt * (k1 / 2.0), u.steer_rate, u.accel, model);
+    const State k3 = dynamics(x + dt * (k2 / 2.0), u.steer_rate, u.accel, model);
+    const State k4 = dynamics(x + dt * k3, u.steer_rate, u.accel, model);
     next = x + dt * (1.0 / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
   }
   // f1tenth_gym wraps once per step (a step never turns more than 2π).

@@ -9,9 +9,10 @@
 /// a speed kernel (KernelParams::speeds >= 2) the agent's speed is checked as given (clamped to
 /// [0, top speed]); pure pursuit is tried at the speed levels from the top down; the modes are
 /// (steering, speed) pairs, nearest to the agent's action first by |Δsteer| / max_steer +
-/// |Δspeed| / top speed; braking to a standstill is a mode too, and a live kernel keeps a standstill
-/// only where the car can move off, so from a stop the car moves off again as soon as a moving mode
-/// is certified.
+/// |Δspeed| / top speed, the modes the kernel vouches for first, and for an agent asking to move
+/// those that keep moving before those that brake to a stop; braking to a standstill is a mode
+/// too, and a live kernel keeps a standstill only where the car can move off, so from a stop the
+/// car moves off again as soon as a moving mode is certified.
 
 #include <array>
 #include <cstdint>

@@ -62,6 +62,7 @@ CHECK_EVERY = 50
 #: Below this speed [m/s] a car that was told to stop counts as stopped.
 AT_REST = 0.05
 _INTERVENED, _NO_SAFE_ACTION = _core.SupervisorStatus.INTERVENED, _core.SupervisorStatus.NO_SAFE_ACTION
+_FALLBACK_NAMES = {f: f.name.lower() for f in _core.Fallback.__members__.values()}
 
 
 @dataclass(frozen=True)
@@ -277,7 +278,13 @@ class _Standstills:
         self.since: np.ndarray = np.full(cars, -1, dtype=np.int64)        # step the car came to rest; -1: not stopped
         self.mode_since: np.ndarray = np.full(cars, -1, dtype=np.int64)   # first step of the stop with a moving mode
         self.counts = {"stops": 0, "restarts": 0, "stops_with_moving_mode": 0, "stops_unfinished": 0,
-                       "stops_unfinished_with_moving_mode": 0}
+                       "stops_unfinished_with_moving_mode": 0, "stops_asked_slow": 0}
+        # Why cars stopped: the supervisor's fallback in the period the car came to rest.
+        self.by_fallback: dict = {}
+        # An ask below half the slowest moving level is nearer a stop than any moving mode: when the
+        # agent's own action fails, the nearest mode is then a stop (0 for a constant-speed kernel).
+        p = kernel.params
+        self.slow_ask = 0.5 * float(p.speed_level(1)) if p.speeds >= 2 else 0.0
         self.max_stop = self.max_move_off = self.total = 0
         self.unfinished: list = []
 
@@ -291,9 +298,11 @@ class _Standstills:
             if self.kernel.safe_modes(x, y, yaw, steer, v) & self.moving_mask:
                 self.mode_since[k] = now
 
-    def came_to_rest(self, k: int, now: int) -> None:
+    def came_to_rest(self, k: int, now: int, asked: float, fallback: str) -> None:
         self.since[k], self.mode_since[k] = now, -1
         self.counts["stops"] += 1
+        self.counts["stops_asked_slow"] += int(asked < self.slow_ask)
+        self.by_fallback[fallback] = self.by_fallback.get(fallback, 0) + 1
 
     def end(self, k: int, now: int, *, moved: bool, state=None) -> None:
         """Car ``k``'s stop ends at step ``now``: it moved (a restart), or its episode or the soak ended."""
@@ -321,6 +330,7 @@ class _Standstills:
         return {**self.counts, "max_stop_s": round(self.max_stop * self.period, 3),
                 "stopped_s_total": round(self.total * self.period, 3),
                 "max_move_off_s": round(self.max_move_off * self.period, 3),
+                "stops_by_fallback": dict(sorted(self.by_fallback.items())),
                 "unfinished_stops": self.unfinished}
 
 
@@ -337,7 +347,10 @@ def run_soak(track_map, kernel=None, config: SoakConfig | None = None,
     ``stopped_s_total``, ``stops_with_moving_mode``, ``max_move_off_s`` (from the first planner step of
     a stop where the kernel had a moving mode to the end of the period in which the car moved; for
     an unfinished stop, until it ended), ``stops_unfinished``, ``stops_unfinished_with_moving_mode``
-    and ``unfinished_stops`` (the first few); ``speed_modes``, ``top_speed``, ``kernel_mu``,
+    and ``unfinished_stops`` (the first few); ``stops_by_fallback`` (the supervisor's fallback in the
+    period each car came to rest: ``nearest_mode``, ``stop``, ...) and ``stops_asked_slow`` (stops
+    while the agent asked for less than half the slowest moving level: the stop was then the mode
+    nearest its ask); ``speed_modes``, ``top_speed``, ``kernel_mu``,
     ``floor_mu``, ``mean_speed``; and the settings. ``progress(done_steps)`` is called now and then."""
     config = (config or SoakConfig()).validate()
     if kernel is None:
@@ -382,6 +395,7 @@ def run_soak(track_map, kernel=None, config: SoakConfig | None = None,
     steer = np.zeros(config.cars)
     cmd_speed = np.zeros(config.cars)
     decided_steer, decided_speed = [0.0] * config.cars, [0.0] * config.cars
+    fallbacks = [_core.Fallback.NONE] * config.cars  # each car's decision's fallback (why a car stopped)
     start = time.perf_counter()
 
     def check() -> None:
@@ -408,6 +422,7 @@ def run_soak(track_map, kernel=None, config: SoakConfig | None = None,
             for k, supervisor in enumerate(supervisors):
                 d = supervisor.supervise(rows[k], wanted[k], speeds_asked[k])
                 decided_steer[k], decided_speed[k] = d.steer, d.speed
+                fallbacks[k] = d.fallback
                 status = d.status
                 if status == _INTERVENED:
                     intervened += 1
@@ -440,7 +455,7 @@ def run_soak(track_map, kernel=None, config: SoakConfig | None = None,
             standstills.end(int(car), step, moved=True)
         new_stops = np.nonzero(~standing & at_rest & stopping)[0]
         for car in new_stops:
-            standstills.came_to_rest(int(car), step)
+            standstills.came_to_rest(int(car), step, float(asked[car]), _FALLBACK_NAMES[fallbacks[car]])
         counts["sim_collisions"] += int(collided.sum())
         # Over a constant-speed kernel a stopped car cannot be certified to move off: restart it elsewhere.
         again = collided | (age >= config.episode_steps)

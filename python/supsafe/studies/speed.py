@@ -72,8 +72,10 @@ class SpeedStudyConfig:
     """The methods to run, a subset of :data:`SPEED_METHODS` (to try a reward on ``supervised_speed`` alone:
     a run's result does not depend on the other methods')."""
     seeds: int = 3
-    supervisor_steps: int = 6000
-    """Training steps of each supervised agent (both supervised methods)."""
+    supervisor_steps: int = 20_000
+    """Training steps of each supervised agent (both supervised methods): the baseline's budget. At 6000 the
+    speed-choosing agents completed 33-100 % of their test laps per track, at 20,000 every one of them
+    (12 of 12 seeds; docs/results.md, the speed study)."""
     baseline_steps: int = 20_000
     """Training steps of each baseline agent."""
     eval_laps: int = 10
@@ -81,8 +83,9 @@ class SpeedStudyConfig:
     max_speed: float = 6.0
     """Top speed of the speed kernel and of every speed-choosing agent [m/s]: the authors' follow-up work's
     top, and high enough for the issue's target (a lap in 0.55 × the constant 2 m/s agents' time needs a
-    mean of 3.6 m/s). On this 2-core machine the whole study takes 8.3 min at this top, 6.3 GB peak (the
-    four speed kernels 36-85 s each; docs/results.md)."""
+    mean of 3.6 m/s). On this 2-core machine the whole study takes 6.5 min at this top with its kernels
+    cached (2.6 GB peak), and building them about 5 min more (6.3 GB peak; the four speed kernels 30-86 s each;
+    docs/results.md)."""
     speeds: int | None = None
     """Speed levels of the speed kernel (None: one per 0.5 m/s)."""
     kernel_cells_per_metre: float = 30.0

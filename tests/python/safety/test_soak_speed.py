@@ -22,7 +22,9 @@ from supsafe.track.maps import load_map
 TOP = 2.0  # the kernel's top speed [m/s]
 MOVE_OFF_S = 2.0  # issue 12's target: moving again within 2 s where the kernel has a moving mode
 STOP_KEYS = ("stops", "restarts", "max_stop_s", "stopped_s_total", "stops_with_moving_mode", "max_move_off_s",
-             "stops_unfinished", "stops_unfinished_with_moving_mode", "unfinished_stops")
+             "stops_unfinished", "stops_unfinished_with_moving_mode", "unfinished_stops", "stops_asked_slow",
+             "stops_by_fallback")
+FALLBACKS = {"none", "pure_pursuit", "nearest_mode", "continue", "stop", "clamped"}
 
 
 @pytest.fixture(scope="module")
@@ -57,6 +59,10 @@ def _check_stop_keys(r: dict) -> None:
     assert r["max_stop_s"] <= r["episode_steps"] * 0.1 + 1e-9
     assert (r["stopped_s_total"] == 0.0) == (r["stops"] == 0)
     assert len(r["unfinished_stops"]) <= r["stops_unfinished"]
+    # Every stop has the fallback that stopped it; a stop is a speed command of 0, never the agent's own action.
+    assert sum(r["stops_by_fallback"].values()) == r["stops"] and set(r["stops_by_fallback"]) <= FALLBACKS
+    assert "none" not in r["stops_by_fallback"] and "pure_pursuit" not in r["stops_by_fallback"]
+    assert 0 <= r["stops_asked_slow"] <= r["stops"]
 
 
 @pytest.mark.parametrize("agent,mu_scale", [("random", 1.0), ("adversarial", 0.5)])

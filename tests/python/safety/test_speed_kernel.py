@@ -213,3 +213,32 @@ def test_from_a_standstill_it_moves_off_again(square_kernel):
     near = _state(4.5, 2.5, 0.0, 0.0)
     d = sup.supervise(near, 0.0, 1.5)
     assert d.status != _core.SupervisorStatus.SAFE
+
+
+def test_an_agent_asking_to_move_is_stopped_only_when_no_vouched_moving_mode_passes(square_kernel):
+    # The nearest mode to the agent's action that passes is applied, the modes the kernel vouches for
+    # first and among them those that keep moving before those that brake to a stop: a substitute stop
+    # means every moving mode the kernel vouches for at the state failed its check.
+    sup = _supervisor(square_kernel)
+    k = square_kernel
+    rng = np.random.default_rng(3)
+    stops = moving = 0
+    for _ in range(3000):
+        s = _state(rng.uniform(0.4, 4.6), rng.uniform(0.4, 4.6), rng.uniform(0, 2 * math.pi),
+                   rng.uniform(0.3, 1.5), rng.uniform(-0.4, 0.4))
+        sup.reset(s[2])
+        ask_steer, ask_speed = rng.uniform(-0.4, 0.4), rng.uniform(0.3, 1.5)
+        d = sup.supervise(s, ask_steer, ask_speed)
+        if d.fallback != _core.Fallback.NEAREST_MODE:
+            continue
+        if d.speed > 0.0:
+            moving += 1
+            continue
+        stops += 1
+        vbin = k.speed_bin(s[3])
+        vouched = k.safe_modes(s[0], s[1], s[4], s[2], s[3])
+        for m in range(k.modes):
+            speed = k.mode_speed(m, vbin)
+            if speed > 0.0 and vouched >> m & 1:
+                assert not sup.is_mode_safe(s, k.mode_steer(m), s[2], speed), (s, m)
+    assert moving > 20 and stops > 0  # both kinds of substitute occur here
