@@ -268,30 +268,28 @@ def kernel_settings(args: argparse.Namespace) -> dict:
     return {"max_speed": max_speed, "speeds": speeds, "mu": mu, "modes": modes_option(args)}
 
 
-def positive_float_option(name: str, text) -> float | None:
-    """``text`` as a finite number > 0, None when not given, or a SupsafeError naming ``--name``."""
+def _number_option(name: str, text, in_range, wanted: str) -> float | None:
+    """``text`` as a finite number for which ``in_range`` holds, None when not given, or a SupsafeError
+    naming ``--name`` and what it must be."""
     if text is None:
         return None
     try:
         value = float(text)
     except (TypeError, ValueError):
         value = float("nan")
-    if not (0.0 < value < float("inf")):
-        raise SupsafeError(f"--{name} must be a positive number, got {text!r}")
+    if not (value < float("inf") and in_range(value)):
+        raise SupsafeError(f"--{name} must be {wanted}, got {text!r}")
     return value
 
 
 def non_negative_float_option(name: str, text) -> float | None:
     """``text`` as a finite number >= 0, None when not given, or a SupsafeError naming ``--name``."""
-    if text is None:
-        return None
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        value = float("nan")
-    if not (0.0 <= value < float("inf")):
-        raise SupsafeError(f"--{name} must be a number >= 0, got {text!r}")
-    return value
+    return _number_option(name, text, lambda v: v >= 0.0, "a number >= 0")
+
+
+def positive_float_option(name: str, text) -> float | None:
+    """``text`` as a finite number > 0, None when not given, or a SupsafeError naming ``--name``."""
+    return _number_option(name, text, lambda v: v > 0.0, "a positive number")
 
 
 def int_option(name: str, text, minimum: int = 1) -> int:
