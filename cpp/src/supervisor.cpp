@@ -234,10 +234,11 @@ Decision Supervisor::supervise(const State& state, const Action& agent) noexcept
   std::array<double, 64> gap;
   std::array<bool, 64> brakes;  // the mode brakes to a stop (and the agent asked to move)
   for (int m = 0; m < n_modes; ++m) {
+    const double mode_speed = kernel_->mode_speed(m, vbin);
     order[m] = m;
     gap[m] = std::abs(kernel_->mode_steer(m) - agent_steer) * steer_scale +
-             std::abs(kernel_->mode_speed(m, vbin) - agent_speed) * speed_scale;
-    brakes[m] = keep_moving && kernel_->mode_speed(m, vbin) == 0.0;
+             std::abs(mode_speed - agent_speed) * speed_scale;
+    brakes[m] = keep_moving && mode_speed == 0.0;
   }
   std::sort(order.begin(), order.begin() + n_modes, [&gap, &brakes](int a, int b) {
     if (brakes[a] != brakes[b]) return brakes[b];
