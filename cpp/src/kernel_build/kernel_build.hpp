@@ -396,7 +396,10 @@ class FixedPoint {
 
   TapProgram program;
   bool use_e = false;
-  std::vector<std::uint64_t> E;
+  /// K eroded (kE × kE), K's size. Not a vector: allocated without zeroing, so that its pages are
+  /// first touched by the threads that copy into it (a 6 m/s kernel's E is 1.9 GB, and faulting
+  /// it in on one thread took 6 s of the build).
+  std::unique_ptr<std::uint64_t[]> E;
   std::array<std::vector<std::uint64_t>, kFootprintBlockCount> FE;
   /// Per kind: the array it reads, its taps, the entries' starts.
   const std::uint64_t* base[kTapKinds] = {};

@@ -53,7 +53,19 @@ int FixedPoint::run(const KernelProgress& progress) {
   // The eroded copies, only those some tap reads (the paper profile needs none).
   const auto t_erode = Clock::now();
   use_e = program.reads(kErodedKernelTap);
-  if (use_e) erode_rect(K, E, L, nc, kE, kE, threads);
+  if (use_e) {
+    // K starts as K⁰ repeated over the actuator bins of each heading, so E does too: erode K⁰'s
+    // classes once (a 6 m/s kernel has 91 actuator bins) and copy them, on all threads.
+    std::vector<std::uint64_t> e0;
+    erode_rect(K0, e0, L, nh, kE, kE, threads);
+    E.reset(new std::uint64_t[K.size()]);  // every word is written below
+    parallel(threads, [&](int th) {
+      for (int c = th; c < nc; c += threads)
+        std::copy(e0.begin() + static_cast<std::ptrdiff_t>((c / ns) * cw),
+                  e0.begin() + static_cast<std::ptrdiff_t>((c / ns + 1) * cw),
+                  E.get() + static_cast<std::ptrdiff_t>(c * cw));
+    });
+  }
   for (int q = 0; q < kFootprintBlockCount; ++q)
     if (program.reads(kFootprintBlockTap + q))
       erode_rect(F0, FE[q], L, nf, kFootprintBlocks[q].w, kFootprintBlocks[q].h, threads);
@@ -92,7 +104,7 @@ int FixedPoint::run(const KernelProgress& progress) {
   const double readers_s = seconds_since(t_readers);
   out.assign(threads, ThreadOut{});
   base[kKernelTap] = K.data();
-  base[kErodedKernelTap] = E.data();
+  base[kErodedKernelTap] = E.get();
   base[kFootprintTap] = F0.data();
   for (int q = 0; q < kFootprintBlockCount; ++q) base[kFootprintBlockTap + q] = FE[q].data();
   for (int kind = 0; kind < kTapKinds; ++kind) {
