@@ -14,7 +14,8 @@
 //  - the double-width fetch (Tap, fetch): bits i + di of 64 neighbouring cells are one shift of a word
 //    pair (detail/bits.hpp shift_pair: x86 shrd), so a successor is checked for a whole word at once.
 //  - the E upkeep (erosion.cpp, FixedPoint::store_change): E, K eroded by a kE × kE square, lets one
-//    tap read a block of endpoint cells; E is kept exact as K shrinks, within the same sweep.
+//    tap read a block of endpoint cells; E is kept exact as K shrinks, within the same sweep. It
+//    starts as K⁰'s erosion repeated over the actuator bins (sweep.cpp), as K starts as K⁰.
 //  - the memo (footprint_memo.cpp, Memo): per word and sub-cell, the modes that are dead for good,
 //    whose footprint checks passed for good, and what the others passed (MaskPool); kept only for
 //    words that survive their evaluation (MemoStore).
