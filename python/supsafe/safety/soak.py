@@ -47,6 +47,7 @@ from ..validation import float_in_range, positive_int
 from .footprint_check import FootprintChecker
 from .kernel import load_kernel
 from .kernel_cache import get_kernel
+from .supervised_action import FALLBACK_NAMES
 from .supervisor import make_supervisor
 
 __all__ = ["AGENTS", "PROFILES", "KernelStarts", "SoakConfig", "moving_modes_mask", "run_soak", "start_speed"]
@@ -62,7 +63,6 @@ CHECK_EVERY = 50
 #: Below this speed [m/s] a car that was told to stop counts as stopped.
 AT_REST = 0.05
 _INTERVENED, _NO_SAFE_ACTION = _core.SupervisorStatus.INTERVENED, _core.SupervisorStatus.NO_SAFE_ACTION
-_FALLBACK_NAMES = {f: f.name.lower() for f in _core.Fallback.__members__.values()}
 
 
 @dataclass(frozen=True)
@@ -455,7 +455,7 @@ def run_soak(track_map, kernel=None, config: SoakConfig | None = None,
             standstills.end(int(car), step, moved=True)
         new_stops = np.nonzero(~standing & at_rest & stopping)[0]
         for car in new_stops:
-            standstills.came_to_rest(int(car), step, float(asked[car]), _FALLBACK_NAMES[fallbacks[car]])
+            standstills.came_to_rest(int(car), step, float(asked[car]), FALLBACK_NAMES[fallbacks[car]])
         counts["sim_collisions"] += int(collided.sum())
         # Over a constant-speed kernel a stopped car cannot be certified to move off: restart it elsewhere.
         again = collided | (age >= config.episode_steps)
