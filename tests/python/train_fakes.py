@@ -33,6 +33,9 @@ class _Line:
     def heading_at(self, s):
         return 0.0
 
+    def project(self, x, y):
+        return (float(x) % LAP_LENGTH, float(y), 0)
+
 
 class FakeCorridorEnv(gym.Env):
     metadata = {"render_modes": []}
@@ -136,3 +139,18 @@ class FakeSupervisor:
         self.pending_steer = safe
         return SimpleNamespace(steer=safe, speed=speed, status=_core.SupervisorStatus.INTERVENED,
                                fallback=_core.Fallback.PURE_PURSUIT, mode=-1, intervened=True)
+
+
+class UnsafeBefore(FakeSupervisor):
+    """No safe action (a stop) while the car is before x = ``start``; FakeSupervisor's rule after."""
+
+    def __init__(self, start=1.0):
+        super().__init__()
+        self.start = start
+
+    def supervise(self, state, steer, speed):
+        if np.all(np.isfinite(state)) and state[0] < self.start:
+            self.calls += 1
+            return SimpleNamespace(steer=0.0, speed=0.0, status=_core.SupervisorStatus.NO_SAFE_ACTION,
+                                   fallback=_core.Fallback.STOP, mode=-1, intervened=True)
+        return super().supervise(state, steer, speed)

@@ -27,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..errors import SupsafeError
+from ..safety.safe_start import first_safe_pose, has_safe_action, stopped_for_good
 from ..safety.supervised_action import supervise_action
 from .drive_command import DriveCommand
 from .env_options import action_of_speed, speed_of_action
@@ -65,6 +66,17 @@ class SupervisorWrapper(gym.Wrapper):
     ``reset()`` after an intervention continues from the current state and returns the latest
     observation (``info["continued"] = True``); ``reset(seed=...)`` or ``reset(options=...)`` always
     resets the car. Counters: ``interventions``, ``no_safe_action``, ``crashes``, ``steps``.
+
+    Two cases where the car would only stand still, so the wrapper starts it elsewhere:
+
+    * a start outside the kernel. A reset that puts the car on the centerline (no ``pose`` or
+      ``state`` option: the track's start, or a random start) moves it forward along the centerline to
+      the first pose from which the supervisor has a safe action
+      (:func:`~supsafe.safety.safe_start.first_safe_pose`), and says how far in ``info["start_shift"]``
+      [m]. A track with no such pose raises SupsafeError.
+    * a stop for good: no safe action, the car at a standstill, and a constant-speed kernel (it has no
+      mode to move off with). The step is an intervention as any other (``info["stopped"] = True``) and
+      the next ``reset()`` puts the car back at the start. A speed kernel moves off by itself.
     """
 
     def __init__(self, env: gym.Env, supervisor) -> None:
@@ -106,10 +118,32 @@ class SupervisorWrapper(gym.Wrapper):
             self._continue = False
             return self._last_obs.copy(), {"continued": True}
         obs, info = self.env.reset(seed=seed, options=_at_speed(options, self._constant_speed))
+        if not (options and ("pose" in options or "state" in options)):
+            obs, info = self._safe_start(obs, info, options)
         self.supervisor.reset(pending_steer=pending_steer(self.env))
         self._continue = False
         self._last_obs = np.array(obs, copy=True)
         self._last_laps = int(info.get("laps", 0))
+        return obs, info
+
+    def _safe_start(self, obs, info, options: dict | None):
+        """The reset's start, or the first pose forward along the centerline with a safe action."""
+        state = true_state(self.env)
+        pose, speed = (float(state[0]), float(state[1]), float(state[4])), float(state[3])
+        info["start_shift"] = 0.0
+        if has_safe_action(self.supervisor, pose, speed, pending_steer(self.env)):
+            return obs, info
+        track_map = self.env.get_wrapper_attr("track_map")
+        cl = track_map.centerline
+        found = first_safe_pose(self.supervisor, cl, float(cl.project(pose[0], pose[1])[0]), speed)
+        if found is None:
+            raise SupsafeError(
+                f"SupervisorWrapper: no pose along the centerline of map '{track_map.name}' at {speed:g} m/s "
+                "from which the supervisor has a safe action: the kernel does not cover the track "
+                "(supsafe map check MAP --coverage)")
+        moved = {k: v for k, v in (options or {}).items() if k != "random"}
+        obs, info = self.env.reset(options={**moved, "pose": found[1], "speed": speed})
+        info["start_shift"] = found[0]
         return obs, info
 
     def step(self, action):
@@ -152,7 +186,10 @@ class SupervisorWrapper(gym.Wrapper):
             self._continue = False
             terminated = bool(terminated or collision)
         elif act.intervened:
-            self._continue = True
+            # Stopped for good: a real reset, not a continue.
+            stopped = stopped_for_good(act.status, self._speed_modes, true_state(self.env)[3])
+            info["stopped"] = stopped
+            self._continue = not stopped
             terminated = True
         return obs, reward, terminated, truncated, info
 

@@ -22,7 +22,7 @@ from supsafe.sim.wrappers import (
     true_state,
 )
 from supsafe.track.maps import load_map
-from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
+from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor, UnsafeBefore
 
 
 def _drift_to_wall(env, steer=1.0, limit=200):
@@ -85,6 +85,46 @@ def test_no_safe_action_stops_the_car_and_is_counted():
     assert info["applied_speed"] == 0.0 and base.v == 0.0
     assert reward == -1.0 and terminated
     assert env.no_safe_action == 1
+
+
+def test_a_start_without_a_safe_action_moves_forward_along_the_centerline():
+    base = FakeCorridorEnv()
+    env = SupervisorWrapper(base, UnsafeBefore(1.0))
+    obs, info = env.reset(seed=0)
+    assert base.x == pytest.approx(1.0) and info["start_shift"] == pytest.approx(1.0)
+    assert base.v == pytest.approx(2.0)  # at the driving speed still
+    _, reward, terminated, _, info = env.step(np.array([0.0], np.float32))
+    assert info["supervisor_status"] == "safe" and reward == 0.0 and not terminated
+    # a safe start stays where it is; an explicit pose is taken as given, safe or not
+    env = SupervisorWrapper(FakeCorridorEnv(), FakeSupervisor())
+    assert env.reset(seed=0)[1]["start_shift"] == 0.0
+    base = FakeCorridorEnv()
+    env = SupervisorWrapper(base, UnsafeBefore(1.0))
+    env.reset(options={"pose": (0.2, 0.0, 0.0)})
+    assert base.x == pytest.approx(0.2)
+
+
+def test_a_track_without_a_safe_start_is_an_error():
+    env = SupervisorWrapper(FakeCorridorEnv(), UnsafeBefore(math.inf))
+    with pytest.raises(SupsafeError, match="no pose along the centerline of map 'fake'.*kernel does not cover"):
+        env.reset(seed=0)
+
+
+def test_a_car_stopped_for_good_is_reset_not_continued():
+    base = FakeCorridorEnv()
+    env = SupervisorWrapper(base, FakeSupervisor())
+    env.reset(seed=0)
+    env.step(np.array([0.0], np.float32))
+    _, reward, terminated, _, info = env.step(np.array([np.nan], np.float32))  # no safe action: a stop
+    assert info["supervisor_status"] == "no_safe_action" and base.v == 0.0
+    assert reward == -1.0 and terminated and info["stopped"] is True
+    resets = base.resets
+    _, info = env.reset()
+    assert base.resets == resets + 1 and "continued" not in info and base.x == 0.0  # back at the start
+    # an ordinary intervention continues (the car still moves)
+    _drift_to_wall(env)
+    resets = base.resets
+    assert env.reset()[1].get("continued") is True and base.resets == resets
 
 
 def test_a_collision_under_the_wrapper_ends_the_car_episode():
