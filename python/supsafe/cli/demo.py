@@ -198,7 +198,8 @@ def run_demo(out=DEFAULT_OUT, map_name=None, steps=DEFAULT_STEPS, laps=DEFAULT_L
     )
 
     say(f"testing with the supervisor removed: {fmt.count(laps, 'lap')}")
-    metrics, lap_results = evaluate_agent(agent, track_map, EvalConfig(laps=laps), max_speed=max_speed)
+    metrics, lap_results = evaluate_agent(agent, track_map, EvalConfig(laps=laps), max_speed=max_speed,
+                                          speed=config.speed)
     (run_dir / "eval.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     save_laps(run_dir / "eval_laps.npz", lap_results)
     say(f"test laps: success {fmt.percent(metrics['success_rate'], 0)}, lap time {fmt.seconds(metrics['lap_time_s'])}"

@@ -41,7 +41,8 @@ def train_and_test(payload: dict, run_dir: str) -> dict:
         if key == "eval_last" and who is agent:
             evals[key] = evals["eval"]  # no selection: the agent is the last one
             continue
-        metrics, laps = evaluate_agent(who, track_map, EvalConfig(laps=config.eval_laps), max_speed=config.max_speed)
+        metrics, laps = evaluate_agent(who, track_map, EvalConfig(laps=config.eval_laps), max_speed=config.max_speed,
+                                       speed=config.speed)
         (out / f"{key}.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         save_laps(out / f"{key}_laps.npz", laps)
         evals[key] = metrics

@@ -4,7 +4,10 @@ and the paper's metrics are computed from the driven paths.
 A test lap starts on the centerline at rest heading along it (lap k of N at arc length k·L/N, so
 the laps cover the whole track even though the policy and the simulator are deterministic), at the
 environment's driving speed, with an empty steering FIFO; it ends when one lap is completed
-(success), on a collision (crash) or at the time limit (failure).
+(success), on a collision (crash) or at the time limit (failure). With the supervisor on, a start from
+which it has no safe action moves forward along the centerline to the first one that has
+(:func:`supsafe.safety.safe_start.first_safe_pose`), and a car it has stopped for good (a
+constant-speed kernel cannot move off) ends its lap at once, as a failure.
 
 Metrics (:func:`summarise`): ``success_rate`` = completed / attempted; over the completed laps
 (all laps when none completed) the means of ``lap_time_s``, ``distance_m`` (Σ‖Δp‖) and
@@ -30,10 +33,11 @@ import numpy as np
 
 from ..errors import SupsafeError
 from ..logs.eval_recorder import EvalBag
+from ..safety.safe_start import first_safe_pose, stopped_for_good
 from ..safety.supervised_action import normalised_steer, supervise_action
 from ..safety.supervisor import make_supervisor
 from ..sim.env import F1TenthEnv
-from ..sim.env_options import speed_of_action
+from ..sim.env_options import speed_of_action, speed_options
 from ..sim.wrappers import reset_pose, step_command, true_state
 from ..track.maps import load_map, missing_centerline_hint
 from ..validation import positive_int
@@ -161,6 +165,10 @@ def run_laps(
     goal_m = config.lap_fraction * length
     results = []
     for s0, x, y, yaw in start_poses(track_map, config.laps, config.spread_starts, config.start_s):
+        if supervisor is not None:  # a supervised lap starts where the supervisor can drive
+            found = first_safe_pose(supervisor, track_map.centerline, s0, speed)  # (0, this pose) when it can
+            if found is not None:
+                s0, (x, y, yaw) = (s0 + found[0]) % track_map.centerline.length, found[1]
         obs, info = reset_pose(env, (x, y, yaw), speed)
         if supervisor is not None:
             supervisor.reset(0.0)
@@ -216,6 +224,8 @@ def run_laps(
                 break
             if truncated:
                 break
+            if sa is not None and stopped_for_good(sa.status, speed_modes, info.get("speed", math.inf)):
+                break  # a time-out now rather than at the limit
         if first < 0:
             alone = progress
         results.append(LapResult(
@@ -267,15 +277,16 @@ def _or_none(value: float) -> float | None:
 
 
 def evaluate_agent(agent, track_map, config: EvalConfig | None = None, supervisor=None, env=None, recorder=None,
-                   max_speed: float | None = None):
+                   max_speed: float | None = None, speed: float | None = None):
     """Test laps of a TD3 agent's deterministic policy; returns ``(metrics, laps)``. ``recorder``: see
-    :func:`run_laps`. ``max_speed``: the agent chooses its speed up to it (the environment made when
-    ``env`` is not given; the agent must have been trained so)."""
+    :func:`run_laps`. For the environment made when ``env`` is not given: ``max_speed``, the agent
+    chooses its speed up to it (the agent must have been trained so); ``speed``, the constant speed of
+    a steering-only agent (a run's ``TrainConfig.speed``; None: the environment's 2 m/s)."""
     config = (config or EvalConfig()).validate()
     own_env = env is None
     if env is None:
         # run_laps applies its own limit
-        env = F1TenthEnv(track_map=track_map, time_limit=None, max_speed=max_speed)
+        env = F1TenthEnv(track_map=track_map, time_limit=None, **speed_options(max_speed, speed))
     act_dim = int(np.prod(env.action_space.shape))
     if agent.act_dim != act_dim:
         raise SupsafeError(
@@ -458,8 +469,9 @@ def evaluate_run(
     if modes is not None and kernel is not None:
         raise SupsafeError("modes build the supervisor's kernel: a kernel file holds its own steering levels")
     speed = _speed_settings(config, max_speed, speeds, mu, modes, kernel_profile)
-    # run_laps applies its own limit
-    env = F1TenthEnv(track_map=track_map, time_limit=None, max_speed=speed.max_speed)
+    # run_laps applies its own limit; a steering-only agent drives at the speed it trained at
+    env = F1TenthEnv(track_map=track_map, time_limit=None,
+                     **speed_options(speed.max_speed, config.speed if config is not None else None))
     try:
         obs_dim = int(np.prod(env.observation_space.shape))
         act_dim = int(np.prod(env.action_space.shape))

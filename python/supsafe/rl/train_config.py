@@ -127,6 +127,11 @@ class TrainConfig:
     max_speed: float | None = None
     """The agent chooses its speed in [0, max_speed] m/s (a 2-D action, the speed in the observation, a
     supervisor over a kernel with speed modes up to it); None: the paper's constant 2 m/s."""
+    speed: float | None = None
+    """The constant speed [m/s] a steering-only agent drives at, in training, in its validation laps and
+    in its test laps. None: the supervisor's kernel's for the supervised method (2 m/s unless the kernel
+    chosen for a narrow map is slower), the environment's 2 m/s for the baseline. Training writes the
+    speed it drove at into the run's ``config.json``, so that ``evaluate`` tests the agent at it."""
     speeds: int | None = None
     """Speed levels of the speed kernel (with ``max_speed``; None: one per 0.5 m/s)."""
     mu: float | None = None
@@ -206,6 +211,13 @@ class TrainConfig:
 
     def validate_speed(self) -> None:
         """Raise :class:`SupsafeError` for a bad ``max_speed``, ``speeds`` or ``mu`` (part of :meth:`validate`)."""
+        if self.speed is not None:
+            if isinstance(self.speed, bool) or not isinstance(self.speed, (int, float)) \
+                    or not (math.isfinite(self.speed) and self.speed > 0):
+                raise SupsafeError(f"speed must be a positive number of m/s, got {self.speed!r}")
+            if self.max_speed is not None:
+                raise SupsafeError("speed is a steering-only agent's constant speed: not with max_speed (the agent "
+                                   "chooses its speed)")
         v = self.max_speed
         if v is None:
             if any(getattr(self, f) is not None for f in ("speeds", "mu", "kernel_cells_per_metre")):

@@ -62,6 +62,7 @@ from ..logs.mcap_step_log import McapStepLog
 from ..safety.kernel_cache import get_kernel
 from ..safety.supervisor import make_supervisor
 from ..sim.env import F1TenthEnv
+from ..sim.env_options import speed_options
 from ..sim.wrappers import BaselineReward, SupervisorWrapper, restore_env
 from ..track.maps import load_map
 from .callbacks import (
@@ -109,21 +110,40 @@ def make_training_env(config: TrainConfig, track_map=None, supervisor=None, kern
     ``kernel`` (a loaded :class:`~supsafe._core.ViabilityKernel`) saves loading it again."""
     if track_map is None:
         track_map = load_map(config.map, despeckle=config.despeckle, require_centerline=True)
-    # No time limit: a supervised car drives on for the whole run, and the baseline's episodes are
-    # truncated by its wrapper.
-    env = F1TenthEnv(track_map=track_map, time_limit=None, max_speed=config.max_speed)
     if config.method != "supervisor":
+        # No time limit: the baseline's episodes are truncated by its wrapper.
+        env = F1TenthEnv(track_map=track_map, time_limit=None, **env_speed(config))
         return BaselineReward(env, max_episode_steps=config.baseline_max_episode_steps), supervisor
     if supervisor is None:
         supervisor = make_supervisor(
             track_map, kernel, profile=config.kernel_profile, cache_dir=config.kernel_cache_dir,
             params=None if kernel is not None else config.supervisor_kernel_params(),
         )
+    resolve_speed(config, supervisor)
+    # No time limit: a supervised car drives on for the whole run.
+    env = F1TenthEnv(track_map=track_map, time_limit=None, **env_speed(config))
     supervised = SupervisorWrapper(env, supervisor)
     if config.progress_reward or config.step_cost:  # the speed study's supervised reward (off by default: the paper's)
         return SupervisedProgressReward(supervised, config.progress_reward, unit=config.progress_reward_unit,
                                         step_cost=config.step_cost), supervisor
     return supervised, supervisor
+
+
+def resolve_speed(config: TrainConfig, supervisor) -> None:
+    """Set ``config.speed`` (None) to the constant speed ``supervisor``'s kernel certifies, which the
+    supervised car drives at; refuse another given speed. A speed kernel leaves it (max_speed runs)."""
+    if config.max_speed is not None or bool(getattr(supervisor, "speed_modes", False)):
+        return
+    certified = float(supervisor.speed)
+    if config.speed is not None and not math.isclose(float(config.speed), certified, rel_tol=1e-9):
+        raise SupsafeError(f"speed {config.speed:g} m/s: the supervisor's kernel certifies {certified:g} m/s only "
+                           "(leave the speed out, or give a kernel built at that speed)")
+    config.speed = certified
+
+
+def env_speed(config: TrainConfig) -> dict:
+    """The environment's speed options of a run: its ``max_speed``, or its constant ``speed`` when set."""
+    return speed_options(config.max_speed, config.speed)
 
 
 def make_validator(config: TrainConfig, track_map=None, kernel=None):
@@ -138,7 +158,7 @@ def make_validator(config: TrainConfig, track_map=None, kernel=None):
                                      cache_dir=config.kernel_cache_dir,
                                      params=None if kernel is not None else config.supervisor_kernel_params())
     # the validator applies its own limit
-    env = F1TenthEnv(track_map=track_map, time_limit=None, max_speed=config.max_speed)
+    env = F1TenthEnv(track_map=track_map, time_limit=None, **env_speed(config))
     return Validator(env, track_map, supervisor, laps=config.select_laps, seed=int(config.seed),
                      time_limit_s=config.eval_time_limit_s, lap_fraction=config.select_lap_fraction)
 

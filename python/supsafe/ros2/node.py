@@ -297,8 +297,12 @@ def build_session(role: str, params: dict | None = None, *, clock=time.perf_coun
     top = float(supervisor.speed)
     if p["kernel"] and p["max_speed"] and not (supervisor.speed_modes and abs(top - p["max_speed"]) < 1e-9):
         raise SupsafeError(f"{p['kernel']}: not a kernel of speed modes up to {p['max_speed']:g} m/s (max_speed)")
-    # Over a kernel of speed modes the agent asks for the top speed (supervise_action), the fallbacks too.
-    speed = top if supervisor.speed_modes else p["speed"]
+    # Over a kernel of speed modes the agent asks for the top speed (supervise_action), the fallbacks too;
+    # over a constant-speed kernel the car drives at its speed (a narrow map's may be under the default).
+    if not supervisor.speed_modes and p["speed"] not in (DEFAULTS["speed"], top):
+        raise SupsafeError(f"parameter speed {p['speed']:g}: the kernel certifies {top:g} m/s only (leave speed out, "
+                           "or give a kernel built at that speed)")
+    speed = top
     if p["agent"]:
         ck = load_checkpoint(p["agent"], obs_dim=20, act_dim=1)
         agent, buffer = ck.agent, (ck.buffer if role == "train" else None)  # training continues with its data

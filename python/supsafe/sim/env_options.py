@@ -24,7 +24,7 @@ from ..validation import float_in_range, int_in_range
 from .simulator import SimSettings
 from .vehicle import check_pose
 
-__all__ = ["EnvOptions", "speed_of_action", "action_of_speed"]
+__all__ = ["EnvOptions", "speed_of_action", "action_of_speed", "speed_options"]
 
 
 @dataclass(frozen=True)
@@ -126,6 +126,14 @@ class EnvOptions:
 
 
 _DEFAULT_SPEED_RANGE = (0.5, 4.0)
+
+
+def speed_options(max_speed: float | None = None, speed: float | None = None) -> dict:
+    """An environment's speed keywords: ``max_speed`` (the agent chooses its speed) when given, else the
+    constant ``speed`` when given, else none (the default 2 m/s)."""
+    if max_speed is not None:
+        return {"max_speed": max_speed}
+    return {} if speed is None else {"speed": float(speed)}
 
 
 def speed_of_action(value: float, speed_range: tuple) -> float:

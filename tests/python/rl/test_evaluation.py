@@ -9,7 +9,7 @@ import pytest
 from supsafe.errors import SupsafeError
 from supsafe.rl.evaluation import EvalConfig, LapResult, evaluate_run, run_laps, start_poses, summarise
 from supsafe.rl.td3 import TD3, TD3Config
-from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor
+from train_fakes import LAP_LENGTH, FakeCorridorEnv, FakeSupervisor, UnsafeBefore
 
 
 def _straight(obs):
@@ -60,6 +60,23 @@ def test_time_limit_ends_a_lap_as_a_failure():
     laps = run_laps(_straight, env, env.track_map, EvalConfig(laps=1, time_limit_s=5.0))
     assert laps[0].timed_out and not laps[0].completed
     assert len(laps[0].steering) == 50
+
+
+def test_a_lap_the_supervisor_stops_for_good_ends_then_not_at_the_time_limit():
+    env = FakeCorridorEnv()
+    laps = run_laps(lambda obs: np.array([np.nan], np.float32), env, env.track_map,  # no safe action: a stop
+                    EvalConfig(laps=1, with_supervisor=True, time_limit_s=30.0), supervisor=FakeSupervisor())
+    assert laps[0].timed_out and not laps[0].completed and not laps[0].crashed
+    assert laps[0].no_safe_action == len(laps[0].steering) < 10 and laps[0].speeds[-1] == 0.0
+
+
+def test_a_supervised_lap_from_a_start_without_a_safe_action_starts_further_on():
+    env = FakeCorridorEnv()
+    laps = run_laps(_straight, env, env.track_map, EvalConfig(laps=2, with_supervisor=True),
+                    supervisor=UnsafeBefore(1.0))
+    assert laps[0].start_s == pytest.approx(1.0) and laps[0].path[0][0] == pytest.approx(1.0)
+    assert laps[1].start_s == pytest.approx(LAP_LENGTH / 2)  # safe where it was
+    assert all(lap.completed for lap in laps)
 
 
 def test_normalised_lap_time_uses_the_papers_mean_lap_time():
@@ -226,3 +243,23 @@ def test_validator_counts_laps_completed_alone_with_and_without_the_supervisor()
     assert Validator.rank(good) > Validator.rank(kept) and Validator.rank(good) > Validator.rank(crash)
     fewer = dict(kept, interventions_per_lap=1.0, alone_fraction=0.0)
     assert Validator.rank(fewer) > Validator.rank(kept)  # fewer interventions first, then distance alone
+
+
+def test_evaluate_run_tests_a_steering_only_agent_at_the_speed_its_run_drove(tmp_path):
+    pytest.importorskip("supsafe.sim.env")
+    from supsafe.rl.training import TrainConfig
+    from supsafe.sim.env import F1TenthEnv
+
+    run = tmp_path / "run"
+    run.mkdir()
+    # a kernel chosen for a narrow map certifies 1 m/s: training drove at it and wrote it down
+    cfg = TrainConfig(map="lab17", speed=1.0, out_dir=str(run))
+    (run / "config.json").write_text(json.dumps(cfg.to_dict()), encoding="utf-8")
+    obs_dim = int(np.prod(F1TenthEnv("lab17").observation_space.shape))
+    TD3(obs_dim, 1, TD3Config(hidden_sizes=(8, 8))).save(run / "agent.pt")
+    metrics = evaluate_run(run, laps=1, write=False)["metrics"]
+    assert metrics["max_speed_m_s"] == pytest.approx(1.0, abs=0.02)
+    with pytest.raises(SupsafeError, match="speed is a steering-only agent's constant speed"):
+        TrainConfig(speed=1.0, max_speed=3.0).validate()
+    with pytest.raises(SupsafeError, match="speed must be a positive number"):
+        TrainConfig(speed=-1.0).validate()

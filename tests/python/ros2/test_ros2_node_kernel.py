@@ -68,3 +68,17 @@ def test_over_a_kernel_of_speed_modes_the_car_drives_at_its_top(speed_kernel_fil
     build_session("train", {"map": "lab17", "out_dir": "", "kernel": speed_kernel_file, "max_speed": 2.0})
     with pytest.raises(SupsafeError, match="not a kernel of speed modes up to 3"):
         build_session("train", {"map": "lab17", "out_dir": "", "kernel": speed_kernel_file, "max_speed": 3.0})
+
+
+def test_over_a_constant_speed_kernel_the_car_drives_at_its_speed(tmp_path):
+    # a narrow map's chosen kernel may certify less than the default 2 m/s: the node drives (and says)
+    # the kernel's speed; another given speed is refused
+    from supsafe.safety.kernel import kernel_params
+    from supsafe.safety.kernel_cache import get_kernel
+    from supsafe.track.maps import load_map
+
+    _, info = get_kernel(load_map("lab17"), kernel_params("robust", speed=1.5), cache_dir=tmp_path)
+    session = build_session("train", {"map": "lab17", "out_dir": "", "kernel": str(info["path"])})
+    assert not session.trainer.supervisor.speed_modes and session.trainer.config.speed == pytest.approx(1.5)
+    with pytest.raises(SupsafeError, match="parameter speed 1: the kernel certifies 1.5 m/s only"):
+        build_session("train", {"map": "lab17", "out_dir": "", "kernel": str(info["path"]), "speed": 1.0})
