@@ -213,9 +213,20 @@ def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False, despec
     )
 
 
+def check_png_coordinates(xy: np.ndarray, origin: tuple) -> np.ndarray:
+    """World points -> the axes of :func:`write_check_png`: the image's axes through the origin, in
+    metres; with no yaw in the origin that is the world frame itself."""
+    ox, oy, yaw = origin
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = np.atleast_2d(np.asarray(xy, dtype=float)) - [ox, oy]
+    return np.column_stack([ox + c * d[:, 0] + s * d[:, 1], oy - s * d[:, 0] + c * d[:, 1]])
+
+
 def write_check_png(report: MapReport, path: PathLike) -> Path:
-    """A PNG of the map (in its own frame, metres from the origin) with the centerline, its two width
-    bounds, the start and driving direction, the narrowest passage and the tightest curve."""
+    """A PNG of the map with the centerline, its two width bounds, the start and driving direction, the
+    narrowest passage and the tightest curve. The axes are world metres (the coordinates the report
+    prints) when the origin has no yaw, as in every other figure; with a yaw they are the image's
+    axes, rotated about the origin, so the image stays upright."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -225,11 +236,9 @@ def write_check_png(report: MapReport, path: PathLike) -> Path:
     if m is None:
         raise SupsafeError("write_check_png: the report holds no map")
     ox, oy, yaw = m.origin
-    c, s = math.cos(yaw), math.sin(yaw)
 
-    def to_map(xy: np.ndarray) -> np.ndarray:  # world -> metres along the image axes
-        d = np.atleast_2d(xy) - [ox, oy]
-        return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+    def to_map(xy: np.ndarray) -> np.ndarray:
+        return check_png_coordinates(xy, m.origin)
 
     cl = report.centerline
     xy = cl[:, :2]
@@ -239,7 +248,7 @@ def write_check_png(report: MapReport, path: PathLike) -> Path:
     h, w = m.image.shape
     fig_w = 10.0
     fig, ax = plt.subplots(figsize=(fig_w, max(3.0, fig_w * h / w)), dpi=120)
-    ax.imshow(m.image, cmap="gray", vmin=0, vmax=255, extent=(0, w * m.resolution, 0, h * m.resolution),
+    ax.imshow(m.image, cmap="gray", vmin=0, vmax=255, extent=(ox, ox + w * m.resolution, oy, oy + h * m.resolution),
               interpolation="nearest")
     for side, sign, colour in ((cl[:, 3], 1.0, "tab:blue"), (cl[:, 2], -1.0, "tab:orange")):
         bound = to_map(xy + sign * side[:, None] * left)
@@ -255,8 +264,8 @@ def write_check_png(report: MapReport, path: PathLike) -> Path:
     tx, ty = to_map(np.array(report.tightest[1:]))[0]
     ax.plot(nx_, ny_, "s", mfc="none", mec="magenta", ms=12, mew=1.5, label=f"narrowest {report.narrowest[0]:.2f} m")
     ax.plot(tx, ty, "D", mfc="none", mec="cyan", ms=12, mew=1.5, label=f"tightest r {report.tightest[0]:.2f} m")
-    ax.set_xlabel("map x [m]" + (f" (origin yaw {yaw:g} rad)" if yaw else ""))
-    ax.set_ylabel("map y [m]")
+    ax.set_xlabel("x [m]" + (f" along the image, rotated by the origin's yaw {yaw:g} rad" if yaw else ""))
+    ax.set_ylabel("y [m]" + (" along the image" if yaw else ""))
     ax.set_title(f"{report.name}: {report.length:.1f} m, {'closed' if report.closes else 'NOT closed'}, "
                  f"{len(report.warnings)} warning(s)")
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)

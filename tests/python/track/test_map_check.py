@@ -2,6 +2,7 @@
 figures, warnings, and one clear error line with nothing written for unsuitable maps."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ from PIL import Image
 
 from supsafe.cli.main import main
 from supsafe.errors import SupsafeError
-from supsafe.track.check import check_map, write_check_png
+from supsafe.track.check import check_map, check_png_coordinates, write_check_png
 from supsafe.track.generator import generate_track
 from supsafe.track.maps import load_centerline_csv, load_map
 from supsafe.track.slamlike import slamlike_from_generated, write_slamlike
@@ -59,6 +60,16 @@ def test_check_slamlike_map_extracts_and_draws(tmp_path, slam_yaml, narrow_loop)
     png = write_check_png(r, tmp_path / "check.png")
     with Image.open(png) as im:
         assert im.format == "PNG" and im.size[0] > 600
+
+
+def test_check_png_is_drawn_in_the_coordinates_the_report_prints():
+    pts = np.array([[2.55, -0.23], [-1.5, -2.0]])
+    # no yaw: world coordinates, whatever the origin (the text report's narrowest/tightest read the same)
+    np.testing.assert_allclose(check_png_coordinates(pts, (-1.5, -2.0, 0.0)), pts)
+    # a yaw: the image's axes through the origin; the origin stays put, a point along world +y at
+    # yaw pi/2 lies along the image's +x
+    np.testing.assert_allclose(check_png_coordinates([[-1.5, -1.0]], (-1.5, -2.0, math.pi / 2)), [[-0.5, -2.0]],
+                               atol=1e-12)
 
 
 def test_unknown_yaml_key_warning(tmp_path, narrow_loop):
