@@ -5,7 +5,8 @@ but on narrow lab hallways (0.7–1.6 m corridors) it comes out empty: the discr
 track, is what fails (issue 12). :func:`choose_kernel_params` therefore tries, in order,
 
     at 2.0 m/s: 9, 13, 17 modes, then 17 modes with 121 heading bins; the same at 1.5, then 1.0 m/s;
-    then 1.0 m/s, 17 modes, 121 heading bins on finer cells (60, then 80 cells per metre)
+    then 1.0 m/s, 17 modes, 121 heading bins on finer cells (60, 80, then 120 cells per metre);
+    last, 1.0 m/s, 17 modes, 241 heading bins at 80 cells per metre
 
 (starting from ``base``'s speed, mode count, heading bins and cells) and keeps the first kernel whose
 :func:`~supsafe.safety.coverage.centerline_coverage` reaches ``target_coverage``. Why this order:
@@ -20,8 +21,13 @@ with 61 only from 1.5 m/s down; a 0.9 m corridor around 1.5 m-radius U-turns at 
 Finer cells come last: they cost memory and time quadratically (80/m is 4x the states of 40/m), but in
 a corridor under ~0.8 m or a hairpin near the
 car's turning radius the cell extent is what empties the kernel (a 0.7 m loop and a 1.0 m hairpin of
-0.95 m radius: empty at 40 cells/m, covered at 80 with 121 headings). A map the default covers
-needs one build (the shipped maps, the paper's tracks); the worst case is fourteen, most of them of
+0.95 m radius: empty at 40 cells/m, covered at 80 with 121 headings). The last two candidates are
+for tight hairpins in narrow corridors: a 0.8 m corridor round U-turns of 1.0 m radius is empty at
+80 cells/m, covered at 120 cells/m (94 %) or with 241 headings at 80 (99 %; also with 25 modes and 181
+headings, 93 %; not with 33 modes, a 0.4 or 0.5 s hold or 0.5 m/s). They cost the most (hallway-64 at
+120 cells/m: 10e9 states, 56 s, 4.7 GB), so they come only after everything else, and a candidate of
+more than :data:`CHOICE_MAX_STATES` (:func:`estimated_states`) is skipped. A map the default covers
+needs one build (the shipped maps, the paper's tracks); the worst case is sixteen, most of them of
 kernels that empty within seconds. A steering × speed kernel is not among the candidates: measured
 on the narrow test tracks that no constant candidate covered, its live form covers them no better (a
 0.85 m hairpin and a 0.9 m loop: 0 % at 40 cells/m, with 0.5 or 0.25 m/s levels) — the spread of a
@@ -59,6 +65,7 @@ __all__ = [
     "choose_kernel_params",
     "describe_params",
     "empty_kernel_message",
+    "estimated_states",
 ]
 
 #: Fraction of the centerline a chosen kernel must cover.
@@ -69,7 +76,14 @@ CHOICE_MODES = (9, 13, 17)
 #: Heading bins tried at each speed after the finest mode count.
 CHOICE_HEADINGS = 121
 #: Finer cells [1/m], tried last, at the slowest speed with the finest modes and headings.
-CHOICE_CELLS = (60.0, 80.0)
+CHOICE_CELLS = (60.0, 80.0, 120.0)
+#: The last resort: twice the heading bins, at the finest cells but one (see the module docstring).
+CHOICE_LAST_HEADINGS = 241
+#: A candidate with more states than this (:func:`estimated_states`) is skipped: about 6 GB of peak
+#: memory (hallway-64 at 120 cells/m, 8.8e9 states estimated, 10.1e9 built, peaked at 4.7 GB).
+CHOICE_MAX_STATES = 12e9
+#: Peak build memory per estimated state [bytes] (the same measurement).
+_BYTES_PER_STATE = 0.53
 
 Build = Callable[[KernelParams], tuple]
 
@@ -121,7 +135,10 @@ class KernelChoice:
         head = f"kernel: {describe_params(self.params)}"
         if len(self.reasons) <= 1:
             return f"{head} ({self.reasons[0] if self.reasons else 'the default'})"
-        return f"{head}, chosen because " + "; ".join(self.reasons)
+        # The rejected candidates' reasons are each a line of the build's progress (and all in
+        # to_dict); one line names how many there were and the closest of them, the last.
+        return (f"{head}, chosen because {self.reasons[-1]}, after {len(self.reasons) - 1} candidate(s) that did not "
+                f"reach {self.target * 100:.0f} % (the last: {self.reasons[-2]})")
 
     def to_dict(self) -> dict:
         return {
@@ -173,13 +190,28 @@ def candidate_params(base: KernelParams | None = None) -> list:
     finest_modes, finest_headings = steps[-1]
     cells = float(base.cells_per_metre)
     order = [(v, m, h, cells) for v in speeds for m, h in steps]
-    order += [(speeds[-1], finest_modes, finest_headings, c) for c in CHOICE_CELLS if c > cells]
+    finer = [c for c in CHOICE_CELLS if c > cells]
+    order += [(speeds[-1], finest_modes, finest_headings, c) for c in finer]
+    if CHOICE_LAST_HEADINGS > finest_headings and len(finer) >= 2:
+        order.append((speeds[-1], finest_modes, CHOICE_LAST_HEADINGS, finer[-2]))
     out = []
     for v, m, h, c in order:
         p = KernelParams(**{**_fields(base), "modes": m, "speed": v, "headings": h, "cells_per_metre": c})
         p.validate()
         out.append(p)
     return out
+
+
+def estimated_states(track_map: TrackMap, params: KernelParams) -> float:
+    """About how many states a constant-speed kernel of ``params`` has on ``track_map``: cells over the
+    free space's bounding box × heading bins × steering bins (the build's own box is the drivable
+    cells', a little smaller)."""
+    rows, cols = np.nonzero(np.asarray(track_map.free))
+    if rows.size == 0:
+        return 0.0
+    side = track_map.resolution * float(params.cells_per_metre)
+    cells = (rows.max() - rows.min() + 1) * side * (cols.max() - cols.min() + 1) * side
+    return float(cells) * int(params.headings) * int(params.steer_bins) * int(params.speed_bins)
 
 
 def _fields(params: KernelParams) -> dict:
@@ -219,7 +251,13 @@ def choose_kernel_params(
     say = progress if progress is not None else (lambda line: None)
     attempts: list = []
     best: tuple | None = None
-    for params in candidate_params(base):
+    for k, params in enumerate(candidate_params(base)):
+        states = estimated_states(track_map, params)
+        if k > 0 and states > CHOICE_MAX_STATES:
+            say(f"skipping {describe_params(params)}: about {states / 1e9:.0f}e9 states, "
+                f"{_BYTES_PER_STATE * states / 1e9:.0f} GB to build (more than the choice's "
+                f"{CHOICE_MAX_STATES / 1e9:.0f}e9)")
+            continue
         say(f"building the robust kernel of {track_map.name} with {describe_params(params)} ...")
         kernel, info = build(params)
         coverage = centerline_coverage(kernel, track_map)

@@ -12,10 +12,15 @@ per-side widths) that :func:`~supsafe.track.generator.write_track` writes as yam
   (radius ``corner_radius``), moved to the middle of the gap beside each box with smooth ramps.
 * :func:`hairpin_loop` — a paperclip: two straights joined by U-turns of a radius close to the
   car's smallest turning radius (0.33 m / tan 0.4 ≈ 0.78 m).
+* :func:`square_room` — a hallway round a block as a SLAM map has it: square corners everywhere (no
+  rounded centerline: the centerline is the one :func:`~supsafe.track.centerline_extraction.extract_centerline`
+  finds), a box against a wall, and the world origin — where an extracted centerline starts — in a
+  corner, where a car started facing along the centerline has no safe action at 1 m/s (measured:
+  13 modes, and 9 modes with 121 headings; 0.2 m further on it has).
 
 :data:`NARROW_TRACKS` names the set the tests and ``benchmarks/bench_kernel_choice.py`` use;
-:func:`write_narrow_tracks` writes them into a folder. Every track starts at the world origin
-facing +x on a straight, driven counter-clockwise.
+:func:`write_narrow_tracks` writes them into a folder. Every track but the room starts at the world
+origin facing +x on a straight, driven counter-clockwise.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ import numpy as np
 
 from .._core import OccupancyGrid
 from ..errors import SupsafeError
-from .centerline_extraction import centerline_widths
+from .centerline_extraction import centerline_widths, extract_centerline
 from .generator import GeneratedTrack, generate_track, write_track
 
 __all__ = [
@@ -42,6 +47,7 @@ __all__ = [
     "hallway_loop",
     "make_narrow_track",
     "narrow_loop",
+    "square_room",
     "write_narrow_tracks",
 ]
 
@@ -252,6 +258,28 @@ def hairpin_loop(radius: float = 0.95, width: float = 1.0, straight: float = 5.0
     return _track(free, xy, resolution, origin, width=width, seed=0, kappa_limit=_car_turn_limit())
 
 
+def square_room(width: float = 1.2, box: float = 0.3, *, start_before_corner: float = -0.2,
+                resolution: float = 0.05) -> GeneratedTrack:
+    """A ``width`` m hallway round a block in an 8 x 4.5 m room, square corners, a ``box`` m box against
+    the bottom wall (0 for none); the world origin lies in the middle of the left corridor,
+    ``start_before_corner`` m before it meets the bottom one (negative: inside the corner square), and
+    the centerline is the extracted one (counter-clockwise, started there)."""
+    w = float(width)
+    if not 0.5 <= w <= 1.8 or not 0.0 <= box <= w - MIN_GAP:
+        raise SupsafeError(f"square room: width {width} m needs 0.5..1.8 m and a box leaving {MIN_GAP} m")
+    # outer walls (0, 0)-(8, 4.5) in room coordinates, shifted so that the world origin is at (0.5 w, w + d)
+    shift = np.array([0.5 * w, w + float(start_before_corner)])
+    lo, hi = -shift, np.array([8.0, 4.5]) - shift
+    origin, nx, ny, X, Y = _frame(lo, hi, resolution)
+    U, V = X + shift[0], Y + shift[1]  # room coordinates of the cell centres
+    free = (U > 0) & (U < 8.0) & (V > 0) & (V < 4.5) & ~((U > w) & (U < 8.0 - w) & (V > w) & (V < 4.5 - w))
+    if box > 0:
+        free &= ~((U > 3.0) & (U < 3.0 + box) & (V < box))
+    grid = OccupancyGrid(np.ascontiguousarray(free.astype(np.uint8)), resolution, origin)
+    xy = extract_centerline(grid, start=(0.0, 0.0))[:, :2]
+    return _track(free, xy, resolution, origin, width=w, seed=0, kappa_limit=_car_turn_limit())
+
+
 # ---------------------------------------------------------------------------------------------
 # the named set
 
@@ -275,6 +303,8 @@ NARROW_TRACKS: dict[str, Callable[[], GeneratedTrack]] = {
     ),
     "hairpin-1.0": lambda: hairpin_loop(0.95, 1.0, 5.0),
     "hairpin-0.9": lambda: hairpin_loop(0.85, 0.9, 4.0),
+    "hairpin-0.8": lambda: hairpin_loop(1.0, 0.8, 4.0),  # covered only by the choice's last candidates
+    "room-1.2": lambda: square_room(1.2, 0.3),
 }
 
 

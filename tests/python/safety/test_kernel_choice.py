@@ -16,6 +16,7 @@ from supsafe.safety.kernel_choice import (
     choose_kernel_params,
     describe_params,
     empty_kernel_message,
+    estimated_states,
 )
 from supsafe.track.generator import write_track
 from supsafe.track.maps import load_map
@@ -38,7 +39,8 @@ def test_candidates_go_through_modes_before_slowing_down_and_refine_cells_last()
     order = [(p.speed, p.modes, p.headings, p.cells_per_metre) for p in candidates]
     assert order[:5] == [(2.0, 9, 61, 40.0), (2.0, 13, 61, 40.0), (2.0, 17, 61, 40.0), (2.0, 17, 121, 40.0),
                          (1.5, 9, 61, 40.0)]
-    assert order[-3:] == [(1.0, 17, 121, 40.0), (1.0, 17, 121, 60.0), (1.0, 17, 121, 80.0)] and len(order) == 14
+    assert order[-5:] == [(1.0, 17, 121, 40.0), (1.0, 17, 121, 60.0), (1.0, 17, 121, 80.0), (1.0, 17, 121, 120.0),
+                          (1.0, 17, 241, 80.0)] and len(order) == 16
     assert all(p.speeds == 1 for p in candidates)
     # A speed kernel as the base is taken as it is.
     assert len(candidate_params(kernel_params("robust", speeds=3, speed=1.5))) == 1
@@ -77,6 +79,10 @@ def test_the_first_candidate_that_covers_is_kept_with_its_reasons(narrow):
     assert choice.reasons[0].startswith("9 modes at 2.0 m/s covered 0 % of the centerline: narrowest uncovered place (")
     assert "m wide" in choice.reasons[0] and "9 modes at 1.5 m/s covered 100 %" in choice.reasons[-1]
     assert "chosen because" in choice.describe() and any("building" in line for line in lines)
+    # one line that names the rejected candidates' count and the last of them, not all their reasons
+    assert "after 4 candidate(s) that did not reach 90 % (the last: 17 modes at 2.0 m/s, 121 headings covered 0 %" \
+        in choice.describe()
+    assert choice.describe().count("covered 0 %") == 1
 
 
 def test_nothing_covers_names_where_and_what_would_help_never_the_paper_profile(narrow):
@@ -86,8 +92,27 @@ def test_nothing_covers_names_where_and_what_would_help_never_the_paper_profile(
     message = str(info.value)
     assert "narrowest uncovered place is (" in message and "m wide" in message
     assert "a speed below 1.0 m/s" in message and "paper" not in message
-    assert len(info.value.attempts) == 14
+    assert len(info.value.attempts) == 16
     assert "paper" not in empty_kernel_message(empty, track) and "What would help" in empty_kernel_message(empty, track)
+
+
+def test_a_candidate_too_big_to_build_is_skipped_with_a_line(narrow, monkeypatch):
+    import supsafe.safety.kernel_choice as choice
+
+    track, empty, covered = narrow
+    # the loop's 120 cells/m candidates are about 2e9 states: with a 1e9 budget they are skipped
+    assert 1e9 < estimated_states(track, candidate_params()[-2]) < 4e9
+    monkeypatch.setattr(choice, "CHOICE_MAX_STATES", 1e9)
+    lines, built = [], []
+
+    def build(params):
+        built.append(params.cells_per_metre)
+        return empty, {"build_s": 0.0}
+
+    with pytest.raises(KernelChoiceError) as info:
+        choose_kernel_params(track, build=build, progress=lines.append)
+    assert 120.0 not in built and len(info.value.attempts) == len(built) < 16
+    assert any(line.startswith("skipping 17 modes at 1.0 m/s, 121 headings, 120 cells/m: about ") for line in lines)
 
 
 def test_an_empty_explicit_kernel_names_its_own_cells_and_for_speed_kernels_the_speed_options(narrow):

@@ -31,8 +31,11 @@ def test_every_track_loads_with_a_centerline_inside_its_free_space(written):
     assert set(written) == set(NARROW_TRACKS)
     for name, track in written.items():
         c = track.centerline_array
-        assert np.allclose(c[0, :2], 0.0, atol=1e-6), name
-        assert abs(track.centerline.heading_at(0.0)) < 0.05, name  # facing +x
+        if name.startswith("room"):  # starts as an extracted centerline does: nearest the world origin
+            assert np.hypot(*c[0, :2]) < 0.05 and abs(track.centerline.heading_at(0.0) + math.pi / 2) < 0.3, name
+        else:
+            assert np.allclose(c[0, :2], 0.0, atol=1e-6), name
+            assert abs(track.centerline.heading_at(0.0)) < 0.05, name  # facing +x
         for x, y in c[:, :2]:
             cell = track.grid.world_to_cell(float(x), float(y))
             assert cell is not None and track.grid.is_free(*cell), (name, x, y)
