@@ -120,9 +120,10 @@ class RealtimeDriver:
     def run(self, *, laps: float | None = None, seconds: float | None = None,
             max_ticks: int | None = None, on_tick: Callable[[int, object], None] | None = None) -> dict:
         """Drive until ``laps`` laps were driven (progress along the centerline), ``seconds`` of
-        wall time passed, ``max_ticks`` ticks ran, or the car crashed. Returns the trainer's
-        summary plus ``wall_s``, ``laps``, ``progress_m``, ``crashed``, ``overruns`` (ticks more than
-        a period late, rescheduled), ``late_ticks`` (latency above the deadline, this run), the
+        wall time passed, ``max_ticks`` ticks ran, the car crashed, or the supervisor stopped it for good
+        (:attr:`OnlineTrainer.stopped_for_good`: it would stand for ever). Returns the trainer's
+        summary plus ``wall_s``, ``laps``, ``progress_m``, ``crashed``, ``stopped_for_good``, ``overruns``
+        (ticks more than a period late, rescheduled), ``late_ticks`` (latency above the deadline, this run), the
         lateness breakdown (:meth:`timing_summary`), ``tuning`` (what of :class:`LoopTuning` took
         effect) and the bridge's counters."""
         if laps is None and seconds is None and max_ticks is None:
@@ -199,6 +200,8 @@ class RealtimeDriver:
                 if st.collided:
                     crashed = True
                     break
+                if tr.stopped_for_good:  # nothing moves it now but the operator (the caller)
+                    break
                 progress = st.progress - start_progress
                 if laps is not None and progress >= laps * length:
                     break
@@ -226,6 +229,7 @@ class RealtimeDriver:
             "laps": (st.progress - start_progress) / length,
             "progress_m": st.progress - start_progress,
             "crashed": crashed,
+            "stopped_for_good": bool(tr.stopped_for_good),
             "overruns": overruns,
             "late_ticks": late,
             **self.timing_summary(cfg.deadline_s),

@@ -481,6 +481,7 @@ class _Run:
                     return
                 active = True
             now = fault.now(t, active)
+            repeats = tr.stopped_ticks - tr.stops_for_good
             try:
                 cmd, drive = bridge.tick(now)
                 source, error = cmd.source, None
@@ -490,7 +491,9 @@ class _Run:
             steer, speed, _ = M.drive_to_command(drive)
             env.hold(steer, speed)
             self.commands.append({"t": t, "source": source, "steer": steer, "speed": speed, "error": error,
-                                  "matches": cmd is None or (cmd.steer, cmd.speed) == (steer, speed)})
+                                  "matches": cmd is None or (cmd.steer, cmd.speed) == (steer, speed),
+                                  # a repeat of a stop for good: the trainer stores no step for it
+                                  "repeat_stop": tr.stopped_ticks - tr.stops_for_good > repeats})
             if self.fault.mode == "interleaved":
                 tr.train_until(self.clock() + 0.09)
             if env.simulator.status(0).collided:
@@ -537,9 +540,11 @@ def _odom_msg(o: dict):
 
 def _expected_transitions(commands: list) -> int:
     """Transitions the records imply: an agent step closed by the next tick, unless that tick was a
-    watchdog stop (stale inputs break the chain) or raised."""
+    watchdog stop (stale inputs break the chain) or raised, or the step repeated a stop for good (the
+    car standing without a safe action: only the first such step is a transition)."""
     return sum(1 for a, b in zip(commands, commands[1:])
-               if a["source"] in _STEP_SOURCES and b["source"] not in ("watchdog", "error_stop"))
+               if a["source"] in _STEP_SOURCES and not a.get("repeat_stop")
+               and b["source"] not in ("watchdog", "error_stop"))
 
 
 def _check_commands(run: _Run, out: dict) -> None:

@@ -52,6 +52,7 @@ import numpy as np
 
 from .. import _core
 from ..errors import SupsafeError
+from ..safety.safe_start import stopped_for_good
 from ..safety.supervised_action import normalised_steer, supervise_action
 from .config import COMMAND_SOURCES, SCHEDULES, Command, OnlineConfig
 from .estimator import StateEstimator
@@ -139,6 +140,13 @@ class OnlineTrainer:
         self._backend: ProcessBackend | None = None
         self.interventions = 0
         self.no_safe_action = 0
+        # A car the supervisor stopped with no safe action, standing, over a constant-speed kernel: it
+        # cannot move off by itself (no slow mode), so an operator must move it (stop_message()).
+        self.stopped_for_good = False
+        self.stops_for_good = 0      # times the car came to be stopped for good
+        self.stopped_ticks = 0       # ticks it stood so (their transitions are not stored but the first)
+        self._speed_modes = bool(getattr(supervisor, "speed_modes", False))
+        self._told_stopped = False   # what operator_notice() last said
         self.missed_deadlines = 0
         self.watchdog_stops = 0
         self.training_stops = 0     # paper schedule: stops to train
@@ -280,6 +288,7 @@ class OnlineTrainer:
             if self.supervisor is not None:
                 d = self.supervisor.supervise(state, steer, cfg.speed)
                 steer, speed = d.steer, d.speed
+                self._note_stop("no_safe_action" if d.status == _core.SupervisorStatus.NO_SAFE_ACTION else "", state)
             else:
                 speed = cfg.speed
             self._since_pause += 1  # the paper schedule's stop rhythm counts driving periods
@@ -297,13 +306,16 @@ class OnlineTrainer:
             a_norm, steer, speed = sa.agent_steer, sa.steer, sa.speed
             agent_steer = a_norm * cfg.max_steer
             source = _SOURCE_OF_STATUS[sa.status]
+        # a car standing without a safe action: its first such step is a transition like any other,
+        # the repeats (the same observation, until someone moves the car) are not
+        repeat = self._note_stop(sa.status if sa is not None else "", state)
         intervened = source != "agent"
         self.interventions += intervened
         self.no_safe_action += source == "no_safe_action"
         self.steps += 1
         self._since_pause += 1
         reward = -1.0 if intervened else 0.0
-        if cfg.train:
+        if cfg.train and not repeat:
             self._pending = (obs, np.array([a_norm], dtype=np.float32), reward, intervened)
             if intervened:
                 self.episodes += 1
@@ -319,6 +331,37 @@ class OnlineTrainer:
         if ring.obs is not None:  # always: the step ring is made with the agent's obs_dim
             ring.obs[i] = obs
         return self._finish(cmd, c0, now, state)
+
+    def _note_stop(self, status: str, state) -> bool:
+        """Update :attr:`stopped_for_good` from a supervised tick's status (a name of
+        :data:`~supsafe.safety.supervised_action.STATUS_NAMES`) and state; True when the car was
+        already stopped for good at the tick before and still is."""
+        was = self.stopped_for_good
+        now = self.supervisor is not None and stopped_for_good(status, self._speed_modes, float(state[3]),
+                                                                standstill=self.config.stop_speed)
+        self.stopped_for_good = now
+        self.stops_for_good += now and not was
+        self.stopped_ticks += now
+        return was and now
+
+    def stop_message(self) -> str:
+        """What an operator must be told while :attr:`stopped_for_good` (empty otherwise)."""
+        if not self.stopped_for_good:
+            return ""
+        return ("the car stands where the supervisor has no safe action, and its constant-speed kernel has no mode "
+                f"to move off with: move the car back onto the track (stop {self.stops_for_good}; it drives on by "
+                "itself once the supervisor has a safe action there)")
+
+    def operator_notice(self) -> str:
+        """A line for the operator when the car has come to be stopped for good since the last call
+        (:meth:`stop_message`), or drives again after such a stop; empty otherwise. The ROS 2 node logs
+        it after every tick, so the car standing at the side of the track is said once, not every tick."""
+        if self.stopped_for_good == self._told_stopped:
+            return ""
+        self._told_stopped = self.stopped_for_good
+        if self.stopped_for_good:
+            return self.stop_message()
+        return f"the car drives again after stop {self.stops_for_good}"
 
     def _finish(self, cmd: Command, c0: float, now: float, state) -> Command:
         self.estimator.command(now, cmd.steer, cmd.speed)
@@ -612,6 +655,8 @@ class OnlineTrainer:
             "lost_transitions": self.lost_transitions,
             "interventions": self.interventions,
             "no_safe_action": self.no_safe_action,
+            "stops_for_good": self.stops_for_good,
+            "stopped_ticks": self.stopped_ticks,
             "missed_deadlines": self.missed_deadlines,
             "missed_deadlines_late_start": self.missed_late_start,
             "late_ticks": self.late_ticks,

@@ -422,6 +422,9 @@ def run_node(role: str, overrides: dict | None = None, ros_args: list | None = N
             self._ticks += 1
             if cmd.source == "watchdog":
                 self.get_logger().warn("no fresh scan/pose for 0.2 s: stopping", throttle_duration_sec=1.0)
+            notice = self.session.trainer.operator_notice()  # stopped for good, or driving again
+            if notice:
+                self.get_logger().warn(notice)
 
     node = SupsafeNode()
     import gc

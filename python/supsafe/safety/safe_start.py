@@ -47,9 +47,10 @@ def first_safe_pose(supervisor, centerline, s0: float, speed: float, step: float
     return None
 
 
-def stopped_for_good(status: str, speed_modes: bool, speed: float) -> bool:
+def stopped_for_good(status: str, speed_modes: bool, speed: float, standstill: float = STANDSTILL) -> bool:
     """Whether a car is stopped for good: the supervisor found no safe action (``status``, a name of
-    :data:`~supsafe.safety.supervised_action.STATUS_NAMES`), the car stands still at ``speed``, and the
-    kernel has no speed modes (a constant-speed kernel has no mode to move off with; a speed kernel
+    :data:`~supsafe.safety.supervised_action.STATUS_NAMES`), the car stands still at ``speed`` (slower
+    than ``standstill``: a measured speed on a real car needs more than the simulator's default), and
+    the kernel has no speed modes (a constant-speed kernel has no mode to move off with; a speed kernel
     moves off as soon as a slow mode is certified)."""
-    return bool(status == "no_safe_action" and not speed_modes and abs(float(speed)) < STANDSTILL)
+    return bool(status == "no_safe_action" and not speed_modes and abs(float(speed)) < standstill)

@@ -203,6 +203,7 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
     from ..online.driver import LATE_CAUSES, RealtimeDriver, SimulatedClock
     from ..online.recording import save_recording, write_columns
     from ..rl.td3 import TD3, TD3Config
+    from ..safety.safe_start import first_safe_pose
     from ..sim.reality import RealityEnv
 
     run = out / f"online-{schedule}"
@@ -224,7 +225,7 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
         bridge = recorder = RecordingBridge(bridge, run)
     length = track.centerline.length
     driven = 0.0
-    crashes = 0
+    crashes = stops = 0
     wall = 0.0
     segments: list[dict] = []
     trajectory: list[np.ndarray] = []
@@ -235,6 +236,22 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
         trajectory.append(driver.trajectory_array())
         driven += res["progress_m"]
         wall += res["wall_s"]
+        if res["stopped_for_good"]:
+            # What the operator does: carry the car forward along the centerline to where the
+            # supervisor has a safe action again, and put it down at rest.
+            stops += 1
+            if stops > 20:
+                log(f"online {schedule}: stopped for good {stops} times; giving up")
+                break
+            st = env.simulator.status(0)
+            found = first_safe_pose(supervisor, track.centerline, st.s, 0.0)  # put down at rest
+            if found is None:
+                log(f"online {schedule}: stopped for good, and no pose along the centerline has a safe action; "
+                    "giving up")
+                break
+            env.reset(options={"pose": found[1], "speed": 0.0})
+            log(f"online {schedule}: {trainer.stop_message()}; car carried {found[0]:.2f} m on after {driven:.1f} m")
+            continue
         if not res["crashed"]:
             break
         crashes += 1
@@ -249,7 +266,8 @@ def _train_online(config: RealStudyConfig, schedule: str, track, supervisor, out
     if recorder is not None:
         recorder.close()
     summary = trainer.summary()
-    summary.update({"laps": driven / length, "progress_m": driven, "crashes": crashes, "wall_s": wall,
+    summary.update({"laps": driven / length, "progress_m": driven, "crashes": crashes, "carried": stops,
+                    "wall_s": wall,
                     "late_ticks": sum(r["late_ticks"] for r in segments),
                     "overruns": sum(r["overruns"] for r in segments), "mode": mode,
                     "late_causes": {c: sum(r.get("late_causes", {}).get(c, 0) for r in segments)

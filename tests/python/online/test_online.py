@@ -317,3 +317,49 @@ def test_make_trainer_uses_the_car_model(kernel, track):
     tr = make_trainer(TD3(20, 1), supervisor_of(kernel, track), track, OnlineConfig())
     assert tr.estimator.params.mu == pytest.approx(car_vehicle_params().mu) == pytest.approx(0.523)
     assert tr.estimator.predict
+
+
+def _stopped_trainer(kernel, track, **cfg):
+    """A trainer whose supervisor has no safe action before x = 1 (the car there is stopped for good:
+    standing, and the fake certifies one speed)."""
+    from train_fakes import UnsafeBefore
+
+    agent = TD3(20, 1, TD3Config.car(learning_starts=0, seed=1))
+    return OnlineTrainer(agent, UnsafeBefore(start=1.0), track.centerline, OnlineConfig(learning_starts=0, **cfg),
+                         clock=FakeClock(), pure_pursuit_params=_core.PurePursuitParams())
+
+
+def _tick_at(tr, x, speed, t):
+    tr.observe_scan(np.zeros(20, dtype=np.float32), t)
+    tr.observe_state(np.array([x, 0.0, 0.0, speed, 0.0, 0.0, 0.0]), t)
+    return tr.tick(now=t)
+
+
+def test_a_car_stopped_for_good_is_told_once_and_its_repeats_are_not_stored(kernel, track):
+    tr = _stopped_trainer(kernel, track)
+    # braking: no safe action, but still moving -> not yet stopped for good
+    assert _tick_at(tr, 0.0, 0.5, 0.0).source == "no_safe_action" and not tr.stopped_for_good
+    assert tr.operator_notice() == ""
+    for k in range(1, 6):  # standing: stopped for good, said once
+        _tick_at(tr, 0.0, 0.0, 0.1 * k)
+        assert tr.stopped_for_good
+        notice = tr.operator_notice()
+        assert ("move the car back onto the track" in notice) == (k == 1), notice
+    # the braking step and the first standing step are transitions; the four repeats are not
+    _tick_at(tr, 2.0, 0.0, 0.6)  # the operator carried the car on: a safe action again
+    assert not tr.stopped_for_good and tr.operator_notice() == "the car drives again after stop 1"
+    assert tr.transitions == 2
+    s = tr.summary()
+    assert s["stops_for_good"] == 1 and s["stopped_ticks"] == 5 and s["no_safe_action"] == 6
+    # a second stop is a second event
+    _tick_at(tr, 0.0, 0.0, 0.7)
+    assert tr.stops_for_good == 2 and "stop 2" in tr.operator_notice()
+
+
+def test_a_supervisor_with_speed_modes_never_leaves_the_car_stopped_for_good(kernel, track):
+    tr = _stopped_trainer(kernel, track)
+    tr.supervisor.speed_modes = True
+    tr._speed_modes = True  # read once at construction: rebuild as a speed supervisor would be
+    for k in range(3):
+        _tick_at(tr, 0.0, 0.0, 0.1 * k)
+    assert not tr.stopped_for_good and tr.stops_for_good == 0 and tr.operator_notice() == ""

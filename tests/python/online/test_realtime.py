@@ -132,3 +132,18 @@ def test_bad_tuning_raises(kernel, track, field, value, match):
         LoopTuning(**{field: value}).validate()
     with pytest.raises(SupsafeError, match=match):
         make_driver(kernel, track, tuning=LoopTuning(**{field: value}))
+
+
+def test_the_driver_ends_when_the_supervisor_has_stopped_the_car_for_good(kernel, track):
+    """Put down at rest facing the wall beside the track, the car has no safe action: the supervisor
+    stops it, nothing moves it again (one certified speed), so the run ends at once rather than
+    standing until its limit, and says why."""
+    driver = make_driver(kernel, track)
+    cl = track.centerline
+    x, y = cl.point_at(0.0)
+    yaw = cl.heading_at(0.0) + math.pi / 2  # across the track, towards its left wall
+    driver.env.reset(options={"pose": (float(x), float(y), float(yaw)), "speed": 0.0})
+    out = driver.run(max_ticks=200)
+    assert out["stopped_for_good"] and not out["crashed"] and out["ticks"] < 200
+    assert out["stops_for_good"] == 1 and driver.trainer.stopped_for_good
+    assert "move the car back onto the track" in driver.trainer.operator_notice()
