@@ -29,10 +29,17 @@ from .._core import ViabilityKernel
 from ..errors import SupsafeError
 from ..track.maps import TrackMap, missing_centerline_hint
 
-__all__ = ["CURVATURE_WINDOW", "Coverage", "Place", "Stretch", "centerline_coverage", "centerline_samples"]
+__all__ = ["CURVATURE_WINDOW", "Coverage", "Place", "Stretch", "centerline_coverage", "centerline_samples",
+           "floor_percent"]
 
 #: Half-length of the window over which the centerline's curvature is measured [m].
 CURVATURE_WINDOW = 0.25
+
+
+def floor_percent(fraction: float) -> int:
+    """A coverage fraction as whole percent, rounded down: 89.6 % reads 89, not the 90 % a target of
+    90 % would then seem to meet."""
+    return int(math.floor(100.0 * float(fraction) + 1e-9))
 
 
 @dataclass(frozen=True)
@@ -78,7 +85,7 @@ class Coverage:
 
     def describe(self) -> str:
         """One line: the fraction and, when something is uncovered, where."""
-        text = f"covered {100 * self.fraction:.0f} % of the centerline"
+        text = f"covered {floor_percent(self.fraction)} % of the centerline"
         if self.narrowest_uncovered is None:
             return text
         return (f"{text}: narrowest uncovered place {self.narrowest_uncovered}; "

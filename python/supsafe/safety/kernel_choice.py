@@ -49,7 +49,7 @@ import numpy as np
 from .._core import KernelParams, ViabilityKernel
 from ..errors import SupsafeError
 from ..track.maps import TrackMap
-from .coverage import Coverage, centerline_coverage
+from .coverage import Coverage, centerline_coverage, floor_percent
 from .kernel import build_kernel
 
 __all__ = [
@@ -285,8 +285,9 @@ def _help(base: KernelParams, slowest: float, finest: float | None = None, headi
                  f"more speed levels than {int(base.speeds)} (--speeds)", "a wider passage there"]
     else:
         helps = [f"a speed below {slowest:.1f} m/s (--speed)", "a wider passage there"]
-    if headings < CHOICE_HEADINGS:
-        helps.append(f"more heading bins than {headings} (--headings)")
+    # Always worth naming: past the choice's candidates, heading bins are what helped most on the
+    # tightest hairpin tried (0.9 m of 0.85 m radius: 241 headings 0 %, 361 at 120 cells/m 90 %).
+    helps.append(f"more heading bins than {headings} (--headings)")
     if base.margin > 0:
         helps.append(f"a smaller margin than {base.margin:g} m (--margin)")
     finest = max(CHOICE_CELLS[-1], float(base.cells_per_metre)) if finest is None else finest
@@ -297,7 +298,7 @@ def _help(base: KernelParams, slowest: float, finest: float | None = None, headi
 def _nothing_covers(track_map: TrackMap, base: KernelParams, target: float, attempts: list, best: Coverage) -> str:
     where = best.narrowest_uncovered or best.narrowest_passage
     slowest = min(a.speed for a in attempts)
-    tried = ", ".join(f"{describe_params(a.params)}: {100 * a.coverage.fraction:.0f} %" for a in attempts)
+    tried = ", ".join(f"{describe_params(a.params)}: {floor_percent(a.coverage.fraction)} %" for a in attempts)
     headings = max(int(a.params.headings) for a in attempts)
     return (
         f"no robust kernel of map '{track_map.name}' covers {100 * target:.0f} % of the centerline "

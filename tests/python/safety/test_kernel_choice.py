@@ -92,6 +92,8 @@ def test_nothing_covers_names_where_and_what_would_help_never_the_paper_profile(
     message = str(info.value)
     assert "narrowest uncovered place is (" in message and "m wide" in message
     assert "a speed below 1.0 m/s" in message and "paper" not in message
+    # past the last candidate (241 headings) more heading bins are still named: they helped most
+    assert "more heading bins than 241 (--headings)" in message
     assert len(info.value.attempts) == 16
     assert "paper" not in empty_kernel_message(empty, track) and "What would help" in empty_kernel_message(empty, track)
 
@@ -187,3 +189,10 @@ def test_the_cached_choice_is_keyed_by_the_centerline_too(tmp_path):
     base = kernel_params("robust")
     assert choice_cache_path(track, base, 0.9, tmp_path) == choice_cache_path(load_map("lab17"), base, 0.9, tmp_path)
     assert choice_cache_path(moved, base, 0.9, tmp_path) != choice_cache_path(track, base, 0.9, tmp_path)
+
+
+def test_coverage_percentages_round_down_so_a_shortfall_never_reads_as_the_target():
+    from supsafe.safety.coverage import floor_percent
+
+    assert floor_percent(0.8957) == 89 and floor_percent(0.9) == 90 and floor_percent(1.0) == 100
+    assert floor_percent(0.0) == 0 and floor_percent(0.99999) == 99
