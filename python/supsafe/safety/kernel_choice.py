@@ -297,6 +297,14 @@ def _help(base: KernelParams, slowest: float, finest: float | None = None, headi
 
 def _nothing_covers(track_map: TrackMap, base: KernelParams, target: float, attempts: list, best: Coverage) -> str:
     where = best.narrowest_uncovered or best.narrowest_passage
+    from ..track.check import car_width
+
+    car = car_width(base)
+    if 0.0 < where.width < car:  # no parameter helps there: say so first
+        return (f"no robust kernel of map '{track_map.name}' covers {100 * target:.0f} % of the centerline: at "
+                f"({where.x:.2f}, {where.y:.2f}) the passage is {where.width:.2f} m wide, narrower than the car "
+                f"({car:.2f} m); no kernel parameter gets the car through there. Check the map (a box, or SLAM "
+                f"noise: --despeckle) with supsafe map check MAP -o PNG (tried {len(attempts)} candidate(s))")
     slowest = min(a.speed for a in attempts)
     tried = ", ".join(f"{describe_params(a.params)}: {floor_percent(a.coverage.fraction)} %" for a in attempts)
     headings = max(int(a.params.headings) for a in attempts)

@@ -29,7 +29,7 @@ from .centerline_checks import closure
 from .centerline_extraction import centerline_widths, extract_centerline
 from .maps import TrackMap, load_map
 
-__all__ = ["MapReport", "check_map", "smallest_turning_radius", "tightest_curve", "write_check_png"]
+__all__ = ["MapReport", "car_width", "check_map", "smallest_turning_radius", "tightest_curve", "write_check_png"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -43,6 +43,13 @@ def smallest_turning_radius(params: KernelParams | None = None) -> float:
     v = params.vehicle
     rear = (v.lf + v.lr) / math.tan(params.max_steer)  # rear axle's radius: the turn centre is on its line
     return math.hypot(rear, v.lr)
+
+
+def car_width(params: KernelParams | None = None) -> float:
+    """The car's body width [m] in the kernel's vehicle model: a passage narrower than this (wall to
+    wall across the centerline) lets no car through."""
+    params = params if params is not None else KernelParams.robust()
+    return float(params.vehicle.width)
 
 
 @dataclass
@@ -193,6 +200,13 @@ def check_map(track_map: TrackMap | PathLike, *, clockwise: bool = False, despec
         )
     total = widths.sum(axis=1)
     k = int(np.argmin(np.where(total > 0, total, np.inf))) if (total > 0).any() else 0
+    car = car_width()
+    if 0.0 < total[k] < car:
+        warnings.append(
+            f"the narrowest passage, {total[k]:.2f} m at ({xy[k, 0]:.2f}, {xy[k, 1]:.2f}), is narrower than the car "
+            f"({car:.2f} m wide): the car does not get through there unless the map is wrong (a box, or SLAM noise: "
+            "see --despeckle)"
+        )
     length = float(np.hypot(*np.diff(np.vstack([xy, xy[:1]]), axis=0).T).sum())
     return MapReport(
         name=m.name,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 
+import numpy as np
 import pytest
 
 from supsafe.errors import SupsafeError
@@ -196,3 +197,31 @@ def test_coverage_percentages_round_down_so_a_shortfall_never_reads_as_the_targe
 
     assert floor_percent(0.8957) == 89 and floor_percent(0.9) == 90 and floor_percent(1.0) == 100
     assert floor_percent(0.0) == 0 and floor_percent(0.99999) == 99
+
+
+def test_a_passage_narrower_than_the_car_is_named_as_what_no_parameter_fixes(tmp_path):
+    """A box leaving 0.25 m of a 0.8 m corridor: the error says the car does not fit there, not which
+    parameters to try."""
+    from PIL import Image
+
+    from supsafe.track.centerline_extraction import extract_centerline, write_centerline_csv
+
+    res, w = 0.05, 0.8
+    yy, xx = (np.mgrid[0:100, 0:180] + 0.5) * res
+    yy = yy[::-1]
+    free = (xx > 0.5) & (xx < 8.5) & (yy > 0.5) & (yy < 4.5) & ~(
+        (xx > 0.5 + w) & (xx < 8.5 - w) & (yy > 0.5 + w) & (yy < 4.5 - w))
+    free &= ~((xx > 4.0) & (xx < 4.3) & (yy < 0.5 + w - 0.25))
+    Image.fromarray(np.where(free, 254, 0).astype(np.uint8)).save(tmp_path / "ring.png")
+    yaml = tmp_path / "ring.yaml"
+    yaml.write_text("image: ring.png\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\noccupied_thresh: 0.65\n"
+                    "free_thresh: 0.196\n")
+    write_centerline_csv(tmp_path / "ring_centerline.csv", extract_centerline(load_map(yaml)))
+    track = load_map(yaml, require_centerline=True)
+    empty = build_kernel(track, params=kernel_params("robust", speed=2.0, modes=9))
+    assert empty.stats["safe_states"] == 0
+    with pytest.raises(KernelChoiceError) as info:
+        choose_kernel_params(track, build=lambda params: (empty, {"build_s": 0.0}))
+    message = str(info.value)
+    assert "narrower than the car (0.31 m); no kernel parameter gets the car through there" in message
+    assert "What would help" not in message and "paper" not in message

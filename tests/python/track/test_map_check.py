@@ -104,6 +104,29 @@ def test_border_warning(tmp_path, narrow_loop):
     assert r.border_free_cells > 0 and any("touches the image border" in w for w in r.warnings)
 
 
+def blocked_ring(gap: float) -> np.ndarray:
+    """A 0.8 m corridor round an 8 x 4 m block (5 cm cells), a box in the bottom corridor leaving
+    ``gap`` m: the image of a loop that a car fits through only where ``gap`` >= its width."""
+    res, w = 0.05, 0.8
+    ny, nx = 100, 180  # 5 x 9 m
+    yy, xx = (np.mgrid[0:ny, 0:nx] + 0.5) * res
+    yy = yy[::-1]  # row 0 is the top
+    free = (xx > 0.5) & (xx < 8.5) & (yy > 0.5) & (yy < 4.5) & ~((xx > 0.5 + w) & (xx < 8.5 - w) & (yy > 0.5 + w)
+                                                                    & (yy < 4.5 - w))
+    free &= ~((xx > 4.0) & (xx < 4.3) & (yy < 0.5 + w - gap))
+    return np.where(free, 254, 0).astype(np.uint8)
+
+
+@pytest.mark.parametrize("gap, warned", [(0.25, True), (0.45, False)])
+def test_a_passage_narrower_than_the_car_is_a_warning(tmp_path, gap, warned):
+    r = check_map(write_plain(tmp_path, "ring", blocked_ring(gap)))
+    assert r.narrowest[0] == pytest.approx(gap, abs=0.06)
+    said = [w for w in r.warnings if "narrower than the car (0.31 m wide)" in w]
+    assert bool(said) == warned, r.warnings
+    if warned:
+        assert f"{r.narrowest[0]:.2f} m at (" in said[0]
+
+
 # ---------------------------------------------------------------- CLI
 
 
