@@ -113,19 +113,97 @@ bool simulate_robust(const KernelParams& p, double delta0, double v0, const std:
 /// All snapshots of one (actuator bin, mode): samples over delta0 (a), history (b), FIFO signs (c),
 /// and v0 (speed kernels: nv samples over the speed bin; else 1 at the kernel speed). The steering
 /// bin is split into `splits` parts sharing their boundary samples; per split and recorded instant,
-/// how far apart neighbouring samples land (the sampling gap). Absorbing: a stopped car braking,
-/// followed over the creep horizon with footprint checks only (no successor).
+/// how far apart neighbouring samples land (the sampling gap), except across a cut (see
+/// steering_samples). Absorbing: a stopped car braking, followed over the creep horizon with
+/// footprint checks only (no successor).
 struct ModeSamples {
-  int na = 0, nb = 0, nc = 0, nv = 1, nr = 0, per_split = 0, splits = 0;
+  int na = 0, nb = 0, nc = 0, nv = 1, nr = 0, splits = 0;
   bool absorbing = false, feasible = true;
+  std::vector<double> delta;         // [a] the sampled start steering, ascending
+  std::vector<char> cut;             // [a]: a and a + 1 lie on either side of a switch (no gap between)
+  std::vector<int> first_a, last_a;  // [split] its first and last sample
   std::vector<Snapshot> snap;  // [((v * na + a) * nb + b) * nc + c][r]
   std::vector<double> eps_pos, eps_psi, eps_steer, eps_speed;  // [split * nr + r]
   const Snapshot& at(int v, int a, int b, int c, int r) const {
     return snap[(((static_cast<std::size_t>(v) * na + a) * nb + b) * nc + c) * nr + r];
   }
-  int first(int split) const { return split * (per_split - 1); }
-  int last(int split) const { return (split + 1) * (per_split - 1); }
+  int first(int split) const { return first_a[static_cast<std::size_t>(split)]; }
+  int last(int split) const { return last_a[static_cast<std::size_t>(split)]; }
 };
+
+/// How far either side of a switch its two samples lie [rad]: the outcome moves by about this much
+/// over the unsampled sliver, which kSwitchSlack covers.
+constexpr double kSwitchOffset = 1e-10;
+constexpr double kSwitchSlack = 1e-8;
+
+/// The start steering samples of steering bin [lo, hi] for mode command `mode`: `steer_samples` evenly
+/// spaced per split (neighbouring splits share their boundary), and both sides of every *switch* in
+/// the bin. The bang-bang actuator steps the steering by whole steps of sv·dt, so where it crosses
+/// the command (± the deadband) — which step pattern the transition follows — depends on the start
+/// steering: at the start steerings mode ± deadband − (i·up + j·down) the pattern changes, and so
+/// the chatter around the command jumps between two phases. Between switches the outcome is smooth
+/// in the start steering, which is what the neighbour-gap bound needs; across one it is not (a 0.3 s
+/// transition's heading change differed by 3 mrad from its sampled neighbours' on either side, on
+/// a 0.9 m hairpin at 1 m/s, where the 361 heading bins are 17 mrad wide), so a switch is sampled
+/// on both sides and no gap is taken across it.
+void steering_samples(const KernelParams& p, double lo, double hi, double mode, int transition_steps,
+                      ModeSamples& ms) {
+  const VehicleParams& vp = p.vehicle;
+  const double up = vp.sv_max * p.dt;
+  const double down = std::min(vp.sv_max, -vp.sv_min) * p.dt;  // the actuator's -sv_max, clipped to sv_min
+  const int n = transition_steps + p.steer_delay_steps;
+  std::vector<double> switches;
+  for (double side : {-kSteerDeadband, kSteerDeadband}) {
+    if (up == down) {  // f1tenth_gym's actuator: one lattice of net step counts
+      for (int k = -n; k <= n; ++k) {
+        const double t = mode + side - k * up;
+        if (t > lo && t < hi) switches.push_back(t);
+      }
+      continue;
+    }
+    for (int i = 0; i <= n; ++i)  // i steps up and j down before the crossing
+      for (int j = 0; i + j <= n; ++j) {
+        const double t = mode + side - i * up + j * down;
+        if (t > lo && t < hi) switches.push_back(t);
+      }
+  }
+  // The same net step count gives the same switch up to rounding: one each (their samples, 1e-10
+  // either side, cover any rounding of 1e-12).
+  std::sort(switches.begin(), switches.end());
+  switches.erase(std::unique(switches.begin(), switches.end(), [](double a, double b) { return b - a < 1e-12; }),
+                 switches.end());
+  // The evenly spaced samples, then both sides of each switch, in one ascending list.
+  std::vector<double> grid;
+  for (int k = 0; k < ms.splits; ++k)
+    for (int q = k == 0 ? 0 : 1; q < p.steer_samples; ++q) {
+      const double a0 = lo + (hi - lo) * k / ms.splits, a1 = lo + (hi - lo) * (k + 1) / ms.splits;
+      grid.push_back(q + 1 == p.steer_samples ? a1 : a0 + (a1 - a0) * q / (p.steer_samples - 1));
+    }
+  ms.delta = grid;
+  for (const double t : switches) {
+    ms.delta.push_back(std::max(lo, t - kSwitchOffset));
+    ms.delta.push_back(std::min(hi, t + kSwitchOffset));
+  }
+  std::sort(ms.delta.begin(), ms.delta.end());
+  ms.delta.erase(std::unique(ms.delta.begin(), ms.delta.end()), ms.delta.end());
+  ms.na = static_cast<int>(ms.delta.size());
+  const auto index_of = [&ms](double x) {
+    return static_cast<int>(std::lower_bound(ms.delta.begin(), ms.delta.end(), x) - ms.delta.begin());
+  };
+  ms.first_a.assign(static_cast<std::size_t>(ms.splits), 0);
+  ms.last_a.assign(static_cast<std::size_t>(ms.splits), 0);
+  for (int k = 0; k < ms.splits; ++k) {
+    ms.first_a[static_cast<std::size_t>(k)] = index_of(grid[static_cast<std::size_t>(k) * (p.steer_samples - 1)]);
+    ms.last_a[static_cast<std::size_t>(k)] = index_of(grid[static_cast<std::size_t>(k + 1) * (p.steer_samples - 1)]);
+  }
+  // No gap across a switch: each interval holding one is at most 2 · kSwitchOffset wide.
+  ms.cut.assign(ms.delta.size(), 0);
+  std::size_t w = 0;
+  for (std::size_t a = 0; a + 1 < ms.delta.size(); ++a) {
+    while (w < switches.size() && switches[w] < ms.delta[a]) ++w;
+    if (w < switches.size() && switches[w] <= ms.delta[a + 1]) ms.cut[a] = 1;
+  }
+}
 
 ModeSamples sample_mode(const KernelParams& p, int act, int m, const std::vector<int>& transition_steps) {
   ModeSamples ms;
@@ -145,8 +223,8 @@ ModeSamples sample_mode(const KernelParams& p, int act, int m, const std::vector
   double lo, hi;
   p.steer_bin_bounds(s, lo, hi);
   ms.splits = p.steer_splits;
-  ms.per_split = p.steer_samples;
-  ms.na = ms.splits * (ms.per_split - 1) + 1;
+  const double mode = p.mode_steer(m), mode_speed = p.mode_speed(m, vb);
+  steering_samples(p, lo, hi, mode, record_at.back(), ms);
   const double sv = p.vehicle.sv_max;
   const std::array<double, 5> rates{-sv, -0.5 * sv, 0.0, 0.5 * sv, sv};  // ordered: neighbours are close
   ms.nb = static_cast<int>(rates.size());
@@ -155,11 +233,10 @@ ModeSamples sample_mode(const KernelParams& p, int act, int m, const std::vector
   for (int k = 0; k < d; ++k) ms.nc *= 3;
   ms.nr = static_cast<int>(record_at.size());
   ms.snap.resize(static_cast<std::size_t>(ms.nv) * ms.na * ms.nb * ms.nc * ms.nr);
-  const double mode = p.mode_steer(m), mode_speed = p.mode_speed(m, vb);
   for (int v = 0; v < ms.nv; ++v) {
     const double v0 = ms.nv > 1 ? v_lo + (v_hi - v_lo) * v / (ms.nv - 1) : p.speed;
     for (int a = 0; a < ms.na; ++a) {
-      const double delta0 = lo + (hi - lo) * a / (ms.na - 1);
+      const double delta0 = ms.delta[static_cast<std::size_t>(a)];
       for (int b = 0; b < ms.nb; ++b) {
         const auto lateral = lateral_after_history(delta0, rates[b], v0, p);
         for (int c = 0; c < ms.nc; ++c) {
@@ -197,14 +274,14 @@ ModeSamples sample_mode(const KernelParams& p, int act, int m, const std::vector
                 g[2] = std::max(g[2], std::abs(o.steer - q.steer));
                 g[3] = std::max(g[3], std::abs(o.speed - q.speed));
               };
-              if (a < ms.last(k)) gap(ms.at(v, a + 1, b, c, r), ga);
+              if (a < ms.last(k) && !ms.cut[static_cast<std::size_t>(a)]) gap(ms.at(v, a + 1, b, c, r), ga);
               if (b + 1 < ms.nb) gap(ms.at(v, a, b + 1, c, r), gb);
               if (v + 1 < ms.nv) gap(ms.at(v + 1, a, b, c, r), gv);
             }
       const std::size_t i = static_cast<std::size_t>(k) * ms.nr + r;
-      ms.eps_pos[i] = 0.5 * (ga[0] + gb[0] + gv[0]) + 1e-9 + (ms.absorbing ? kCreepResidual : 0.0);
-      ms.eps_psi[i] = 0.5 * (ga[1] + gb[1] + gv[1]) + 1e-12;
-      ms.eps_steer[i] = 0.5 * (ga[2] + gb[2] + gv[2]) + 1e-12;
+      ms.eps_pos[i] = 0.5 * (ga[0] + gb[0] + gv[0]) + 1e-9 + kSwitchSlack + (ms.absorbing ? kCreepResidual : 0.0);
+      ms.eps_psi[i] = 0.5 * (ga[1] + gb[1] + gv[1]) + 1e-12 + kSwitchSlack;
+      ms.eps_steer[i] = 0.5 * (ga[2] + gb[2] + gv[2]) + 1e-12 + kSwitchSlack;
       ms.eps_speed[i] = 0.5 * (ga[3] + gb[3] + gv[3]) + 1e-12;
     }
   return ms;

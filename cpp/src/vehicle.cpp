@@ -12,7 +12,6 @@
 namespace supsafe {
 namespace {
 
-constexpr double kSteerDeadband = 1e-4;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 constexpr double kHalfPi = 1.5707963267948966192313216916398;

@@ -50,7 +50,9 @@
 /// How it is established: a cell's x/y extent is handled exactly (translation invariance); the
 /// FIFO is enumerated exactly (a bang-bang actuator only sees the sign of command − steering); the
 /// heading bin, the steering bin and the histories are sampled and every reached box is inflated by
-/// the distance between neighbouring samples. The footprint test (K⁰) covers the rectangle by disks
+/// the distance between neighbouring samples; the steering bin also on both sides of each switch of
+/// the bang-bang actuator's step pattern, where the outcome jumps (no inflation is taken across one).
+/// The footprint test (K⁰) covers the rectangle by disks
 /// and bounds the distance field conservatively over the cell and heading bin. This is a careful
 /// over-approximation, not a proof: audit_kernel() measures it.
 ///

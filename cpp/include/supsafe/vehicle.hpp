@@ -46,6 +46,9 @@ inline constexpr double kGravity = 9.81;
 /// Below this |v| the kinematic model is used (as in f1tenth_gym) [m/s].
 inline constexpr double kKinematicSpeed = 0.5;
 
+/// The bang-bang steering holds still when the command is within this of the steering [rad].
+inline constexpr double kSteerDeadband = 1e-4;
+
 /// Steering-rate constraint: zero at the steering limits, clipped to [sv_min, sv_max].
 double constrain_steer_rate(double steer, double steer_rate, const VehicleParams& p) noexcept;
 
@@ -73,7 +76,7 @@ State dynamics(const State& x, double steer_rate, double accel, const VehiclePar
 /// Actuator inputs for a (steering, speed) command. A non-finite command (NaN, ±inf) gives a NaN
 /// input and so a NaN state, where f1tenth_gym would silently hold or saturate: a caller bug shows.
 struct ActuatorInput {
-  double steer_rate;  ///< bang-bang ±sv_max toward the commanded steering (deadband 1e-4) [rad/s]
+  double steer_rate;  ///< bang-bang ±sv_max toward the commanded steering (deadband kSteerDeadband) [rad/s]
   double accel;       ///< proportional speed control [m/s^2]
 };
 ActuatorInput actuator_input(double steer_cmd, double speed_cmd, const State& x,
