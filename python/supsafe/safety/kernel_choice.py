@@ -6,7 +6,7 @@ track, is what fails (issue 12). :func:`choose_kernel_params` therefore tries, i
 
     at 2.0 m/s: 9, 13, 17 modes, then 17 modes with 121 heading bins; the same at 1.5, then 1.0 m/s;
     then 1.0 m/s, 17 modes, 121 heading bins on finer cells (60, 80, then 120 cells per metre);
-    last, 1.0 m/s, 17 modes, 241 heading bins at 80 cells per metre
+    last, 1.0 m/s, 17 modes, 241 heading bins at 80, then 120 cells per metre
 
 (starting from ``base``'s speed, mode count, heading bins and cells) and keeps the first kernel whose
 :func:`~supsafe.safety.coverage.centerline_coverage` reaches ``target_coverage``. Why this order:
@@ -21,14 +21,15 @@ with 61 only from 1.5 m/s down; a 0.9 m corridor around 1.5 m-radius U-turns at 
 Finer cells come last: they cost memory and time quadratically (80/m is 4x the states of 40/m), but in
 a corridor under ~0.8 m or a hairpin near the
 car's turning radius the cell extent is what empties the kernel (a 0.7 m loop and a 1.0 m hairpin of
-0.95 m radius: empty at 40 cells/m, covered at 80 with 121 headings). The last two candidates are
+0.95 m radius: empty at 40 cells/m, covered at 80 with 121 headings). The last three candidates are
 for tight hairpins in narrow corridors: a 0.8 m corridor round U-turns of 1.0 m radius is empty at
-80 cells/m, covered at 120 cells/m (94 %) or with 241 headings at 80 (99 %; also with 25 modes and 181
-headings, 93 %; not with 33 modes, a 0.4 or 0.5 s hold or 0.5 m/s). They cost the most (hallway-64 at
-120 cells/m: 10e9 states, 56 s, 4.7 GB), so they come only after everything else, and a candidate of
-more than :data:`CHOICE_MAX_STATES` (:func:`estimated_states`) is skipped. A map the default covers
-needs one build (the shipped maps, the paper's tracks); the worst case is sixteen, most of them of
-kernels that empty within seconds. A steering × speed kernel is not among the candidates: measured
+120 cells/m and with 241 headings at 80 or 361 at 80, covered with 241 headings at 120 cells/m (98 %;
+since the successor table samples both sides of the steering actuator's switches — before, 120
+cells/m alone had covered it, by successors that missed some real ends). They cost the most
+(hallway-64 at 120 cells/m: 10e9 states, 56 s, 4.7 GB), so they come only after everything else, and
+a candidate of more than :data:`CHOICE_MAX_STATES` (:func:`estimated_states`) is skipped. A map the
+default covers needs one build (the shipped maps, the paper's tracks); the worst case is seventeen,
+most of them of kernels that empty within seconds. A steering × speed kernel is not among the candidates: measured
 on the narrow test tracks that no constant candidate covered, its live form covers them no better (a
 0.85 m hairpin and a 0.9 m loop: 0 % at 40 cells/m, with 0.5 or 0.25 m/s levels) — the spread of a
 speed bin costs more than its slower levels gain — at several times the build time and memory.
@@ -77,7 +78,8 @@ CHOICE_MODES = (9, 13, 17)
 CHOICE_HEADINGS = 121
 #: Finer cells [1/m], tried last, at the slowest speed with the finest modes and headings.
 CHOICE_CELLS = (60.0, 80.0, 120.0)
-#: The last resort: twice the heading bins, at the finest cells but one (see the module docstring).
+#: The last resort: twice the heading bins, at the finest cells but one, then the finest (see the
+#: module docstring).
 CHOICE_LAST_HEADINGS = 241
 #: A candidate with more states than this (:func:`estimated_states`) is skipped: about 6 GB of peak
 #: memory (hallway-64 at 120 cells/m, 8.8e9 states estimated, 10.1e9 built, peaked at 4.7 GB).
@@ -193,7 +195,7 @@ def candidate_params(base: KernelParams | None = None) -> list:
     finer = [c for c in CHOICE_CELLS if c > cells]
     order += [(speeds[-1], finest_modes, finest_headings, c) for c in finer]
     if CHOICE_LAST_HEADINGS > finest_headings and len(finer) >= 2:
-        order.append((speeds[-1], finest_modes, CHOICE_LAST_HEADINGS, finer[-2]))
+        order += [(speeds[-1], finest_modes, CHOICE_LAST_HEADINGS, c) for c in finer[-2:]]
     out = []
     for v, m, h, c in order:
         p = KernelParams(**{**_fields(base), "modes": m, "speed": v, "headings": h, "cells_per_metre": c})
@@ -286,7 +288,7 @@ def _help(base: KernelParams, slowest: float, finest: float | None = None, headi
     else:
         helps = [f"a speed below {slowest:.1f} m/s (--speed)", "a wider passage there"]
     # Always worth naming: past the choice's candidates, heading bins are what helped most on the
-    # tightest hairpin tried (0.9 m of 0.85 m radius: 241 headings 0 %, 361 at 120 cells/m 90 %).
+    # tight hairpins tried (0.9 m wide of 0.9 m radius: 241 headings 0 %, 361 at 120 cells/m 88 %).
     helps.append(f"more heading bins than {headings} (--headings)")
     if base.margin > 0:
         helps.append(f"a smaller margin than {base.margin:g} m (--margin)")

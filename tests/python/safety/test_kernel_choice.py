@@ -40,8 +40,8 @@ def test_candidates_go_through_modes_before_slowing_down_and_refine_cells_last()
     order = [(p.speed, p.modes, p.headings, p.cells_per_metre) for p in candidates]
     assert order[:5] == [(2.0, 9, 61, 40.0), (2.0, 13, 61, 40.0), (2.0, 17, 61, 40.0), (2.0, 17, 121, 40.0),
                          (1.5, 9, 61, 40.0)]
-    assert order[-5:] == [(1.0, 17, 121, 40.0), (1.0, 17, 121, 60.0), (1.0, 17, 121, 80.0), (1.0, 17, 121, 120.0),
-                          (1.0, 17, 241, 80.0)] and len(order) == 16
+    assert order[-6:] == [(1.0, 17, 121, 40.0), (1.0, 17, 121, 60.0), (1.0, 17, 121, 80.0), (1.0, 17, 121, 120.0),
+                          (1.0, 17, 241, 80.0), (1.0, 17, 241, 120.0)] and len(order) == 17
     assert all(p.speeds == 1 for p in candidates)
     # A speed kernel as the base is taken as it is.
     assert len(candidate_params(kernel_params("robust", speeds=3, speed=1.5))) == 1
@@ -95,7 +95,7 @@ def test_nothing_covers_names_where_and_what_would_help_never_the_paper_profile(
     assert "a speed below 1.0 m/s" in message and "paper" not in message
     # past the last candidate (241 headings) more heading bins are still named: they helped most
     assert "more heading bins than 241 (--headings)" in message
-    assert len(info.value.attempts) == 16
+    assert len(info.value.attempts) == 17
     assert "paper" not in empty_kernel_message(empty, track) and "What would help" in empty_kernel_message(empty, track)
 
 
@@ -104,7 +104,7 @@ def test_a_candidate_too_big_to_build_is_skipped_with_a_line(narrow, monkeypatch
 
     track, empty, covered = narrow
     # the loop's 120 cells/m candidates are about 2e9 states: with a 1e9 budget they are skipped
-    assert 1e9 < estimated_states(track, candidate_params()[-2]) < 4e9
+    assert 1e9 < estimated_states(track, candidate_params()[-3]) < 4e9
     monkeypatch.setattr(choice, "CHOICE_MAX_STATES", 1e9)
     lines, built = [], []
 
@@ -114,7 +114,7 @@ def test_a_candidate_too_big_to_build_is_skipped_with_a_line(narrow, monkeypatch
 
     with pytest.raises(KernelChoiceError) as info:
         choose_kernel_params(track, build=build, progress=lines.append)
-    assert 120.0 not in built and len(info.value.attempts) == len(built) < 16
+    assert 120.0 not in built and len(info.value.attempts) == len(built) < 17
     assert any(line.startswith("skipping 17 modes at 1.0 m/s, 121 headings, 120 cells/m: about ") for line in lines)
 
 
