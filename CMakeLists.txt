@@ -42,7 +42,8 @@ add_library(supsafe::supsafe ALIAS supsafe)
 target_include_directories(supsafe PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(supsafe PUBLIC Eigen3::Eigen PRIVATE Threads::Threads)
+# dl: dladdr, which finds the file the library is linked into (the table cache's build identity).
+target_link_libraries(supsafe PUBLIC Eigen3::Eigen PRIVATE Threads::Threads ${CMAKE_DL_LIBS})
 # -fno-math-errno: nothing here reads errno, and it lets sin/cos of one angle become one sincos and
 # sqrt inline — about 30 % off the supervisor's rollout. Results are unchanged (same libm routines).
 target_compile_options(supsafe PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -fno-math-errno>)

@@ -46,7 +46,7 @@ def _row(path, samples: int, threads: int) -> dict:
 
     def build(params):
         t0 = time.perf_counter()
-        kernel = build_kernel(track, params=params, threads=threads)
+        kernel = build_kernel(track, params=params, threads=threads, table_cache=None)
         builds.append(time.perf_counter() - t0)
         return kernel, {"build_s": builds[-1]}
 

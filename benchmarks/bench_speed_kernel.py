@@ -83,7 +83,7 @@ def _latency(kernel, track, calls: int, seed: int) -> dict:
 
 def _run(track, label: str, params, args) -> dict:
     t = time.perf_counter()
-    kernel = build_kernel(track, params=params, threads=args.threads)
+    kernel = build_kernel(track, params=params, threads=args.threads, table_cache=None)  # cold: table generated
     wall = time.perf_counter() - t
     rss = _peak_rss_mb()
     with tempfile.TemporaryDirectory() as tmp:

@@ -267,7 +267,7 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
       .def_static(
           "build",
           [](const OccupancyGrid& grid, const std::optional<KernelParams>& params, int threads,
-             const py::object& progress) {
+             const py::object& progress, const std::string& table_cache) {
             KernelProgress cb;
             if (!progress.is_none()) {
               // Called between sweeps on the building thread: take the GIL, and call at most every
@@ -285,27 +285,31 @@ exports, save, audit. See kernel.hpp for the state space and the robust guarante
             KernelPtr k;
             {
               py::gil_scoped_release release;
-              k = std::make_shared<Kernel>(Kernel::build(grid, p, threads, cb));
+              k = std::make_shared<Kernel>(Kernel::build(grid, p, threads, cb, table_cache));
             }
             return k;
           },
           py::arg("grid"), py::arg("params") = py::none(), py::arg("threads") = 0, py::arg("progress") = py::none(),
-          "Build to the fixed point (GIL released). progress(iteration, removed) is called between sweeps.")
+          py::arg("table_cache") = "",
+          "Build to the fixed point (GIL released). progress(iteration, removed) is called between sweeps. "
+          "table_cache: a folder for speed kernels' successor tables (\"\": none; see kernel.hpp).")
       .def_static(
           "load",
-          [](const std::string& path, const OccupancyGrid& grid, const std::optional<KernelParams>& params) {
+          [](const std::string& path, const OccupancyGrid& grid, const std::optional<KernelParams>& params,
+             const std::string& table_cache) {
             py::gil_scoped_release release;
-            return std::make_shared<Kernel>(params ? Kernel::load(path, grid, *params) : Kernel::load(path, grid));
+            return std::make_shared<Kernel>(params ? Kernel::load(path, grid, *params, table_cache)
+                                                   : Kernel::load(path, grid, table_cache));
           },
-          py::arg("path"), py::arg("grid"), py::arg("params") = py::none(),
+          py::arg("path"), py::arg("grid"), py::arg("params") = py::none(), py::arg("table_cache") = "",
           "Load a kernel file; RuntimeError names a truncated/corrupt/other-version/other-map/other-params file.")
       .def_static(
           "read",
-          [](const std::string& path) {
+          [](const std::string& path, const std::string& table_cache) {
             py::gil_scoped_release release;
-            return std::make_shared<Kernel>(Kernel::read(path));
+            return std::make_shared<Kernel>(Kernel::read(path, table_cache));
           },
-          py::arg("path"), "Read a kernel file without checking its map (inspection/export only).")
+          py::arg("path"), py::arg("table_cache") = "", "Read a kernel file without checking its map (inspection/export only).")
       .def(
           "save",
           [](const Kernel& k, const std::string& path) {

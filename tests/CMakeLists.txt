@@ -2,6 +2,8 @@ find_package(GTest REQUIRED)
 file(GLOB SUPSAFE_CPP_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cpp/*.cpp)
 add_executable(supsafe_tests ${SUPSAFE_CPP_TESTS})
 target_link_libraries(supsafe_tests PRIVATE supsafe::supsafe GTest::gtest GTest::gtest_main)
+# White-box tests of the library's private parts (the table cache and its byte codec).
+target_include_directories(supsafe_tests PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 target_compile_definitions(supsafe_tests PRIVATE
   SUPSAFE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 include(GoogleTest)

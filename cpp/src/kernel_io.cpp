@@ -12,9 +12,10 @@
 //   u64 checksum                   FNV-1a 64 of every byte before it
 //
 // Runs make a file small: the kernel is a thick band along the track, a few runs per row. The
-// successor table (tens of MB for the robust profile) is not stored: it is a pure function of the
-// parameters, regenerated on load and compared with the FNV-1a hash the header records, so a kernel
-// is never used with a table other than the one it was built with.
+// successor table (tens of MB for the robust profile, hundreds for a speed kernel) is not stored: it
+// is a pure function of the parameters, regenerated on load (or read from the table cache, which
+// holds only what this build generates: table_cache.cpp) and compared with the FNV-1a hash the
+// header records, so a kernel is never used with a table other than the one it was built with.
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -22,6 +23,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "kernel_codec.hpp"
+#include "table_cache.hpp"
 #include "supsafe/detail/bits.hpp"
 #include "supsafe/detail/fnv1a.hpp"
 #include "supsafe/kernel.hpp"
@@ -29,7 +32,12 @@
 namespace supsafe {
 namespace {
 
+using detail::encode_table;
 using detail::fnv1a;
+using detail::read_params;
+using detail::Reader;
+using detail::write_params;
+using detail::Writer;
 
 constexpr char kMagic[8] = {'S', 'U', 'P', 'S', 'A', 'F', 'E', 'K'};
 constexpr std::uint32_t kVersion = 3;
@@ -45,148 +53,6 @@ std::string num(double x) {
   s.precision(17);
   s << x;
   return s.str();
-}
-
-class Writer {
- public:
-  std::vector<std::uint8_t> buf;
-  void u8(std::uint8_t v) { buf.push_back(v); }
-  void u32(std::uint32_t v) {
-    for (int b = 0; b < 4; ++b) buf.push_back(static_cast<std::uint8_t>(v >> (8 * b)));
-  }
-  void u64(std::uint64_t v) {
-    for (int b = 0; b < 8; ++b) buf.push_back(static_cast<std::uint8_t>(v >> (8 * b)));
-  }
-  void i32(int v) { u32(static_cast<std::uint32_t>(v)); }
-  void i16(std::int16_t v) {
-    const auto u = static_cast<std::uint16_t>(v);
-    buf.push_back(static_cast<std::uint8_t>(u));
-    buf.push_back(static_cast<std::uint8_t>(u >> 8));
-  }
-  void f64(double v) {
-    std::uint64_t bits;
-    std::memcpy(&bits, &v, 8);
-    u64(bits);
-  }
-  void varint(std::uint64_t v) {
-    while (v >= 0x80) {
-      buf.push_back(static_cast<std::uint8_t>(v | 0x80));
-      v >>= 7;
-    }
-    buf.push_back(static_cast<std::uint8_t>(v));
-  }
-  void bytes(const std::vector<std::uint8_t>& b) { buf.insert(buf.end(), b.begin(), b.end()); }
-};
-
-/// Bounds-checked reader; `what` names the section in errors.
-class Reader {
- public:
-  Reader(const std::uint8_t* data, std::size_t n, std::string path) : d_(data), n_(n), path_(std::move(path)) {}
-  std::size_t pos() const { return pos_; }
-  std::size_t left() const { return n_ - pos_; }
-  std::uint8_t u8() {
-    need(1);
-    return d_[pos_++];
-  }
-  std::uint32_t u32() {
-    need(4);
-    std::uint32_t v = 0;
-    for (int b = 0; b < 4; ++b) v |= static_cast<std::uint32_t>(d_[pos_++]) << (8 * b);
-    return v;
-  }
-  std::uint64_t u64() {
-    need(8);
-    std::uint64_t v = 0;
-    for (int b = 0; b < 8; ++b) v |= static_cast<std::uint64_t>(d_[pos_++]) << (8 * b);
-    return v;
-  }
-  int i32() { return static_cast<int>(u32()); }
-  double f64() {
-    const std::uint64_t bits = u64();
-    double v;
-    std::memcpy(&v, &bits, 8);
-    return v;
-  }
-  std::uint64_t varint() {
-    std::uint64_t v = 0;
-    for (int shift = 0; shift < 64; shift += 7) {
-      const std::uint8_t b = u8();
-      v |= static_cast<std::uint64_t>(b & 0x7f) << shift;
-      if (!(b & 0x80)) return v;
-    }
-    corrupt("a run length is not a valid varint");
-  }
-  [[noreturn]] void corrupt(const std::string& why) const {
-    throw std::runtime_error("supsafe: kernel file " + path_ + " is corrupt: " + why);
-  }
-
- private:
-  void need(std::size_t k) const {
-    if (k > n_ - pos_) corrupt("a section ends early");
-  }
-  const std::uint8_t* d_;
-  std::size_t n_, pos_ = 0;
-  std::string path_;
-};
-
-void write_params(Writer& w, const KernelParams& p) {
-  w.i32(static_cast<int>(p.profile));
-  w.f64(p.cells_per_metre);
-  w.i32(p.headings);
-  w.i32(p.modes);
-  w.f64(p.max_steer);
-  w.f64(p.speed);
-  w.f64(p.transition_time);
-  w.i32(p.intermediate_points);
-  w.f64(p.dt);
-  w.i32(static_cast<int>(p.integrator));
-  w.i32(p.steer_delay_steps);
-  w.f64(p.margin);
-  w.i32(p.footprint_disks);
-  w.i32(p.check_heading_factor);
-  w.i32(p.heading_splits);
-  w.i32(p.steer_splits);
-  w.i32(p.heading_samples);
-  w.i32(p.steer_samples);
-  w.i32(p.speeds);
-  w.f64(p.stop_speed);
-  w.i32(p.speed_samples);
-  w.i32(p.live);
-  const VehicleParams& v = p.vehicle;
-  for (double x : {v.mu, v.C_Sf, v.C_Sr, v.lf, v.lr, v.h, v.m, v.I, v.s_min, v.s_max, v.sv_min, v.sv_max,
-                   v.v_switch, v.a_max, v.v_min, v.v_max, v.width, v.length})
-    w.f64(x);
-}
-
-KernelParams read_params(Reader& r) {
-  KernelParams p;
-  p.profile = static_cast<KernelProfile>(r.i32());
-  p.cells_per_metre = r.f64();
-  p.headings = r.i32();
-  p.modes = r.i32();
-  p.max_steer = r.f64();
-  p.speed = r.f64();
-  p.transition_time = r.f64();
-  p.intermediate_points = r.i32();
-  p.dt = r.f64();
-  p.integrator = static_cast<Integrator>(r.i32());
-  p.steer_delay_steps = r.i32();
-  p.margin = r.f64();
-  p.footprint_disks = r.i32();
-  p.check_heading_factor = r.i32();
-  p.heading_splits = r.i32();
-  p.steer_splits = r.i32();
-  p.heading_samples = r.i32();
-  p.steer_samples = r.i32();
-  p.speeds = r.i32();
-  p.stop_speed = r.f64();
-  p.speed_samples = r.i32();
-  p.live = r.i32();
-  VehicleParams& v = p.vehicle;
-  for (double* x : {&v.mu, &v.C_Sf, &v.C_Sr, &v.lf, &v.lr, &v.h, &v.m, &v.I, &v.s_min, &v.s_max, &v.sv_min,
-                    &v.sv_max, &v.v_switch, &v.a_max, &v.v_min, &v.v_max, &v.width, &v.length})
-    *x = r.f64();
-  return p;
 }
 
 /// Run-length codes every content row of `bits` (layout L, `classes` classes).
@@ -238,34 +104,6 @@ void decode_bits(Reader& r, std::vector<std::uint64_t>& bits, const detail::Kern
     }
 }
 
-std::vector<std::uint8_t> encode_table(const detail::SuccessorTable& t) {
-  Writer w;
-  w.u64(t.endpoint_runs().size());
-  w.u64(t.check_runs().size());
-  for (auto v : t.endpoint_start()) w.u32(v);
-  for (auto v : t.check_start()) w.u32(v);
-  for (const auto& s : t.endpoint_runs()) {
-    w.i16(s.dj);
-    w.i16(s.h);
-    w.i16(s.di);
-    w.i16(s.n);
-  }
-  for (const auto& a : t.endpoint_bin_ranges()) {
-    w.i16(a.s_lo);
-    w.i16(a.s_hi);
-    w.i16(a.v_lo);
-    w.i16(a.v_hi);
-  }
-  for (const auto& c : t.check_runs()) {
-    w.i16(c.dj);
-    w.i16(c.h);
-    w.i16(c.di);
-    w.i16(c.n);
-  }
-  for (auto u : t.usable_flags()) w.u8(u);
-  return std::move(w.buf);
-}
-
 }  // namespace
 
 struct KernelFile {
@@ -314,7 +152,8 @@ struct KernelFile {
     if (!out) throw std::runtime_error("supsafe: failed writing kernel file " + path);
   }
 
-  static ViabilityKernel load(const std::string& path, const OccupancyGrid* map, const KernelParams* expected) {
+  static ViabilityKernel load(const std::string& path, const OccupancyGrid* map, const KernelParams* expected,
+                              const std::string& table_cache) {
     std::ifstream in(path, std::ios::binary);
     if (!in) throw std::runtime_error("supsafe: cannot open kernel file " + path);
     std::vector<std::uint8_t> data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -420,9 +259,9 @@ struct KernelFile {
     s.build_seconds = r.f64();
     if (r.left() != 32) r.corrupt("header size disagrees with its fields");
 
-    k.table_ = detail::SuccessorTable::generate(k.params_);
-    const auto table = encode_table(k.table_);
-    if (fnv1a(table.data(), table.size()) != table_hash)
+    detail::HashedTable regenerated = detail::cached_table(k.params_, 0, table_cache, true);
+    k.table_ = std::move(regenerated.table);
+    if (regenerated.hash != table_hash)
       throw std::runtime_error("supsafe: kernel file " + path +
                                " was built with a different successor table than this build generates for its "
                                "parameters (another supsafe version?): rebuild the kernel");
@@ -450,15 +289,18 @@ struct KernelFile {
 
 void ViabilityKernel::save(const std::string& path) const { KernelFile::save(*this, path); }
 
-ViabilityKernel ViabilityKernel::load(const std::string& path, const OccupancyGrid& expected_map) {
-  return KernelFile::load(path, &expected_map, nullptr);
+ViabilityKernel ViabilityKernel::load(const std::string& path, const OccupancyGrid& expected_map,
+                                      const std::string& table_cache) {
+  return KernelFile::load(path, &expected_map, nullptr, table_cache);
 }
 
 ViabilityKernel ViabilityKernel::load(const std::string& path, const OccupancyGrid& expected_map,
-                                      const KernelParams& expected_params) {
-  return KernelFile::load(path, &expected_map, &expected_params);
+                                      const KernelParams& expected_params, const std::string& table_cache) {
+  return KernelFile::load(path, &expected_map, &expected_params, table_cache);
 }
 
-ViabilityKernel ViabilityKernel::read(const std::string& path) { return KernelFile::load(path, nullptr, nullptr); }
+ViabilityKernel ViabilityKernel::read(const std::string& path, const std::string& table_cache) {
+  return KernelFile::load(path, nullptr, nullptr, table_cache);
+}
 
 }  // namespace supsafe

@@ -641,17 +641,17 @@ class ViabilityKernel:
     exports, save, audit. See kernel.hpp for the state space and the robust guarantee.
     """
     @staticmethod
-    def build(grid: OccupancyGrid, params: KernelParams | None = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, progress: typing.Any = None) -> ViabilityKernel:
+    def build(grid: OccupancyGrid, params: KernelParams | None = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, progress: typing.Any = None, table_cache: str = '') -> ViabilityKernel:
         """
-        Build to the fixed point (GIL released). progress(iteration, removed) is called between sweeps.
+        Build to the fixed point (GIL released). progress(iteration, removed) is called between sweeps. table_cache: a folder for speed kernels' successor tables ("": none; see kernel.hpp).
         """
     @staticmethod
-    def load(path: str, grid: OccupancyGrid, params: KernelParams | None = None) -> ViabilityKernel:
+    def load(path: str, grid: OccupancyGrid, params: KernelParams | None = None, table_cache: str = '') -> ViabilityKernel:
         """
         Load a kernel file; RuntimeError names a truncated/corrupt/other-version/other-map/other-params file.
         """
     @staticmethod
-    def read(path: str) -> ViabilityKernel:
+    def read(path: str, table_cache: str = '') -> ViabilityKernel:
         """
         Read a kernel file without checking its map (inspection/export only).
         """

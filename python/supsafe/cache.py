@@ -1,5 +1,6 @@
-"""Where supsafe keeps what it builds and reuses: kernel files (safety.kernel_cache) and extracted
-centerlines (track.centerline_cache), side by side in one folder."""
+"""Where supsafe keeps what it builds and reuses: kernel files (safety.kernel_cache), extracted
+centerlines (track.centerline_cache) and, in its ``tables`` folder, speed kernels' successor tables
+(safety.kernel.TableCache), side by side in one folder."""
 
 from __future__ import annotations
 

@@ -115,18 +115,26 @@ class ViabilityKernel {
   /// Builds the kernel of `map` (copies what it needs: the kernel does not keep the map).
   /// `threads` <= 0 uses the hardware concurrency. Throws std::invalid_argument for bad params.
   /// A map with no drivable state gives an empty kernel (stats().safe_states == 0), not an error.
+  /// `table_cache`: a folder for the successor-table cache ("" : none). A speed kernel's table
+  /// takes tens of seconds to generate and is the same for every map; with a cache folder it is
+  /// generated once per parameter set and build of this library, then read back (in build, load
+  /// and read). Only tables this very build wrote for exactly these parameters are read; a
+  /// missing, damaged or unwritable cache just means generating the table.
   static ViabilityKernel build(const OccupancyGrid& map, const KernelParams& params, int threads = 0,
-                               const KernelProgress& progress = {});
+                               const KernelProgress& progress = {}, const std::string& table_cache = {});
 
   /// Loads a file written by save(). Throws std::runtime_error naming the problem: unreadable,
   /// not a kernel file, another format version, truncated, corrupt (checksum), built for another
   /// map (hash or size differs from `expected_map`), or — in the second form — other parameters.
-  static ViabilityKernel load(const std::string& path, const OccupancyGrid& expected_map);
+  /// The successor table is regenerated (or read from `table_cache`, as in build) and must be the
+  /// one the file was built with.
   static ViabilityKernel load(const std::string& path, const OccupancyGrid& expected_map,
-                              const KernelParams& expected_params);
+                              const std::string& table_cache = {});
+  static ViabilityKernel load(const std::string& path, const OccupancyGrid& expected_map,
+                              const KernelParams& expected_params, const std::string& table_cache = {});
   /// Reads a kernel file with the same checks but without knowing its map: for inspection and
   /// export only (the map hash is in the file; a supervisor must use load() with its map).
-  static ViabilityKernel read(const std::string& path);
+  static ViabilityKernel read(const std::string& path, const std::string& table_cache = {});
   /// Writes the kernel (little-endian, fixed layout; see kernel_io.cpp). Throws std::runtime_error.
   void save(const std::string& path) const;
 

@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "kernel_build.hpp"
+#include "../table_cache.hpp"
 
 namespace supsafe {
 namespace {
@@ -30,7 +31,7 @@ int cells_covering(double extent, double cpm) {
 
 }  // namespace
 
-void KernelBuilder::run(const KernelProgress& progress) {
+void KernelBuilder::run(const KernelProgress& progress, const std::string& table_cache) {
   const auto t0 = Clock::now();
   p.validate();
   k.params_ = p;
@@ -45,7 +46,7 @@ void KernelBuilder::run(const KernelProgress& progress) {
   k.layout_.nx = cells_covering(map.nx() * map.resolution(), p.cells_per_metre);
   k.layout_.ny = cells_covering(map.ny() * map.resolution(), p.cells_per_metre);
 
-  k.table_ = detail::SuccessorTable::generate(p, threads);
+  k.table_ = detail::cached_table(p, threads, table_cache, false).table;
   k.stats_.table_seconds = seconds_since(t0);
   const auto t1 = Clock::now();
   kernel_build::compute_drivable(map, p, k.table_, threads, k.layout_, k.drivable_, k.footprint_);
@@ -78,11 +79,11 @@ void KernelBuilder::count() {
 }
 
 ViabilityKernel ViabilityKernel::build(const OccupancyGrid& map, const KernelParams& params, int threads,
-                                       const KernelProgress& progress) {
+                                       const KernelProgress& progress, const std::string& table_cache) {
   params.validate();
   ViabilityKernel k;
   KernelBuilder b(map, params, std::max(1, resolve_threads(threads)), k);
-  b.run(progress);
+  b.run(progress, table_cache);
   return k;
 }
 

@@ -445,7 +445,8 @@ struct KernelBuilder {
   KernelBuilder(const OccupancyGrid& m, const KernelParams& params, int nthreads, ViabilityKernel& kernel)
       : map(m), p(params), threads(nthreads), k(kernel) {}
 
-  void run(const KernelProgress& progress);
+  /// `table_cache`: the successor-table cache folder ("": none; table_cache.hpp).
+  void run(const KernelProgress& progress, const std::string& table_cache);
   void count();
 
   const OccupancyGrid& map;

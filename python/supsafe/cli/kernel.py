@@ -66,6 +66,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="clearance around the car (robust) or track shrink (paper) [m] "
                    f"(default: {_profile_default('margin')})")
     b.add_argument("--threads", type=int, default=0, metavar="N", help="worker threads (default: 0, all cores)")
+    b.add_argument("--no-table-cache", action="store_true",
+                   help="generate a speed kernel's successor table even if the table cache (the 'tables' folder "
+                        "of the kernel cache) holds it, and do not keep it there: to time a cold build")
     add_force(b)
     add_json(b)
     b.set_defaults(func=_build)
@@ -162,6 +165,7 @@ def _build(args: argparse.Namespace) -> int:
     track = load_map(args.map, despeckle=despeckle_option(args))
     validate_track(track)  # a centerline in another frame: one line now, not after the build
     refuse_to_replace(args.out, args.force)
+    tables = None if args.no_table_cache else True
     t0 = time.perf_counter()
     choice = None
     if (args.kernel_profile == "robust" and args.modes is None and args.speed is None and args.max_speed is None
@@ -169,7 +173,7 @@ def _build(args: argparse.Namespace) -> int:
         # The default: modes and speed chosen so that the kernel covers the centerline (kernel_choice).
         def build(p):
             started = time.perf_counter()
-            k = build_kernel(track, params=p, threads=args.threads, progress=_Progress())
+            k = build_kernel(track, params=p, threads=args.threads, progress=_Progress(), table_cache=tables)
             return k, {"build_s": time.perf_counter() - started, "cached": False}
 
         choice = choose_kernel_params(track, base=params, progress=_say, build=build)
@@ -177,7 +181,7 @@ def _build(args: argparse.Namespace) -> int:
         _say(choice.describe())
     else:
         print(f"building the {args.kernel_profile} kernel of {track.yaml_path} ...", file=sys.stderr, flush=True)
-        kernel = build_kernel(track, params=params, threads=args.threads, progress=_Progress())
+        kernel = build_kernel(track, params=params, threads=args.threads, progress=_Progress(), table_cache=tables)
     wall = time.perf_counter() - t0
     if kernel.empty:
         # Nothing to save: an empty kernel supervises nothing. Say where and what would help.
@@ -209,6 +213,7 @@ def _build(args: argparse.Namespace) -> int:
         "safe_fraction_of_free": summ["safe_fraction_of_free"],
         "iterations": summ["iterations"],
         "build_s": summ["build_s"],
+        "table_s": float(kernel.stats["table_seconds"]),
         "wall_s": wall,
         "peak_rss_mb": _peak_rss_mb(),
         "file_bytes": size,

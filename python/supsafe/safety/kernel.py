@@ -16,6 +16,7 @@ from typing import Callable, Union
 import numpy as np
 
 from .._core import KernelParams, OccupancyGrid, ViabilityKernel
+from ..cache import default_cache_dir
 from ..errors import SupsafeError
 from ..track.maps import TrackMap, load_map
 
@@ -30,11 +31,28 @@ __all__ = [
     "load_kernel",
     "plot_kernel",
     "read_kernel",
+    "table_cache_dir",
 ]
 
 PROFILES = ("robust", "paper")
 PathLike = Union[str, "os.PathLike[str]"]
 MapLike = Union[TrackMap, OccupancyGrid, PathLike]
+#: Where a speed kernel's successor table is kept between builds and loads: True (the default) is the
+#: ``tables`` folder of :func:`~supsafe.cache.default_cache_dir`, a path that folder, None or False none.
+#: A kernel file does not store its table (hundreds of MB for a speed kernel): without a cache every
+#: load regenerates it (27 s for lab17 to 6 m/s at 30 cells/m on 2 threads; 0.6 s from the cache). The
+#: C++ side reads a table there only if this very build wrote it for exactly these parameters
+#: (``cpp/src/table_cache.cpp``); a cache folder that cannot be written only costs the time.
+TableCache = Union[PathLike, bool, None]
+
+
+def table_cache_dir(table_cache: TableCache = True) -> str:
+    """The successor-table cache folder for the C++ calls ("" for none); see :data:`TableCache`."""
+    if table_cache is True:
+        return str(default_cache_dir() / "tables")
+    if table_cache is None or table_cache is False:
+        return ""
+    return os.fspath(table_cache)
 
 
 def _clean(exc: Exception) -> str:
@@ -96,44 +114,47 @@ def build_kernel(
     threads: int = 0,
     progress: Callable[[int, int], None] | None = None,
     params: KernelParams | None = None,
+    table_cache: TableCache = True,
     **overrides,
 ) -> ViabilityKernel:
     """Build the kernel of a map (a TrackMap, an OccupancyGrid, or a map yaml path / shipped name).
     ``progress(iteration, removed_states)`` is called between sweeps. A map with no drivable state
-    gives an empty kernel (``kernel.empty``), not an error."""
+    gives an empty kernel (``kernel.empty``), not an error. ``table_cache``: see :data:`TableCache`."""
     if params is None:
         params = kernel_params(profile, **overrides)
     elif overrides:
         raise SupsafeError("give either params or field overrides, not both")
     grid = _grid(track_map)
     try:
-        return ViabilityKernel.build(grid, params, threads=threads, progress=progress)
+        return ViabilityKernel.build(grid, params, threads=threads, progress=progress,
+                                     table_cache=table_cache_dir(table_cache))
     except ValueError as exc:
         raise SupsafeError(_clean(exc)) from None
 
 
-def load_kernel(path: PathLike, track_map: MapLike, *, params: KernelParams | None = None) -> ViabilityKernel:
+def load_kernel(path: PathLike, track_map: MapLike, *, params: KernelParams | None = None,
+                table_cache: TableCache = True) -> ViabilityKernel:
     """The one loader of kernel files (written by ``kernel.save``). It must have been built for this map (and,
     with ``params``, with exactly these parameters); any mismatch, truncation or corruption raises
-    SupsafeError naming it."""
+    SupsafeError naming it. ``table_cache``: see :data:`TableCache`."""
     p = Path(os.fspath(path))
     if not p.is_file():
         raise SupsafeError(f"{p}: kernel file not found")
     grid = _grid(track_map)
     try:
-        return ViabilityKernel.load(str(p), grid, params)
+        return ViabilityKernel.load(str(p), grid, params, table_cache=table_cache_dir(table_cache))
     except (RuntimeError, ValueError, OSError) as exc:
         raise SupsafeError(_about(p, exc)) from None
 
 
-def read_kernel(path: PathLike) -> ViabilityKernel:
+def read_kernel(path: PathLike, *, table_cache: TableCache = True) -> ViabilityKernel:
     """Read a kernel file without checking which map it was built for (to inspect or export it; a
-    supervisor must use :func:`load_kernel` with its map)."""
+    supervisor must use :func:`load_kernel` with its map). ``table_cache``: see :data:`TableCache`."""
     p = Path(os.fspath(path))
     if not p.is_file():
         raise SupsafeError(f"{p}: kernel file not found")
     try:
-        return ViabilityKernel.read(str(p))
+        return ViabilityKernel.read(str(p), table_cache=table_cache_dir(table_cache))
     except (RuntimeError, ValueError, OSError) as exc:
         raise SupsafeError(_about(p, exc)) from None
 

@@ -123,16 +123,18 @@ def get_kernel(track_map: TrackMap, params: _core.KernelParams | None = None, *,
 def _cached_kernel(track_map: TrackMap, params: _core.KernelParams, *, cache_dir, use_cache: bool, threads: int,
                    say: Say, announce: bool = True):
     path = kernel_cache_path(track_map, params, cache_dir) if use_cache else None
+    # Speed kernels' successor tables are cached beside the kernels (the same table serves every map).
+    tables = _root(cache_dir) / "tables" if use_cache else None
     if path is not None and path.is_file():
         try:
-            kernel = load_kernel(path, track_map, params=params)
+            kernel = load_kernel(path, track_map, params=params, table_cache=tables)
             return kernel, {"path": path, "cached": True, "build_s": 0.0}
         except SupsafeError:
             pass  # stale or damaged: rebuild and overwrite below
     if announce and say is not None:
         say(f"building the {params.to_dict()['profile']} kernel of {track_map.name} ({describe_params(params)}) ...")
     start = time.perf_counter()
-    kernel = build_kernel(track_map, params=params, threads=threads)
+    kernel = build_kernel(track_map, params=params, threads=threads, table_cache=tables)
     build_s = time.perf_counter() - start
     if announce and say is not None:
         say(f"  built in {build_s:.1f} s: {100 * kernel.stats['safe_fraction']:.1f} % of drivable states safe")

@@ -110,6 +110,7 @@ class SuccessorTable {
   bool operator==(const SuccessorTable& o) const noexcept;
 
  private:
+  friend struct TableCodec;  // decoding a cached table (kernel_codec.cpp)
   enum class Projection { Rows, Cells };
   static SuccessorTable generate(const KernelParams& params, int threads, Projection projection);
   void finish();  // computes the extents
