@@ -102,6 +102,25 @@ inline KernelParams fuzz_robust_params() {
   return p;
 }
 
+/// A tiny live speed kernel's parameters: the table-cache target's (the cache holds speed tables only).
+inline KernelParams fuzz_speed_params() {
+  KernelParams p = KernelParams::robust();
+  p.cells_per_metre = 10;
+  p.headings = 9;
+  p.modes = 2;
+  p.speeds = 2;
+  p.speed = 1.0;
+  p.speed_samples = 2;
+  p.transition_time = 0.1;
+  p.intermediate_points = 1;
+  p.steer_delay_steps = 1;
+  p.heading_splits = 1;
+  p.heading_samples = 1;
+  p.steer_samples = 2;
+  p.footprint_disks = 3;
+  return p;
+}
+
 /// FNV-1a 64 (the kernel file's checksum): the target rewrites a mutated file's last 8 bytes with
 /// it, so mutations reach the parser behind the checksum instead of stopping at it.
 using detail::fnv1a;

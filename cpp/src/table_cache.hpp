@@ -29,6 +29,14 @@ bool table_cached(const KernelParams& p) noexcept;
 /// unwritable folder leaves the table in memory only. Throws what generate() throws.
 HashedTable cached_table(const KernelParams& p, int threads, const std::string& cache_dir, bool want_hash);
 
+/// Where cached_table keeps the table of `p` in `cache_dir`.
+std::string table_cache_path(const std::string& cache_dir, const KernelParams& p);
+
+/// The table in the cache file `path`, if build `build` wrote it for exactly `p` and it is intact
+/// (checksums, then decode_table's checks); false for anything else, never throws. cached_table's
+/// reader, and the fuzz target's.
+bool read_table_cache(const std::string& path, const KernelParams& p, std::uint64_t build, HashedTable& out);
+
 /// FNV-1a 64 of the file this library is linked into (the Python module, a C++ driver), read once;
 /// 0 where it cannot be read (the cache is then not used). Any change to the code or the compiler
 /// flags that could change a table changes it.
