@@ -371,7 +371,7 @@ def _speed_settings(config, max_speed, speeds, mu, modes=None, profile=None):
     base = config if config is not None else TrainConfig()
     chosen = TrainConfig(max_speed=base.max_speed if max_speed is None else max_speed,
                          speeds=base.speeds if speeds is None else speeds, mu=base.mu if mu is None else mu,
-                         kernel_cells_per_metre=base.kernel_cells_per_metre,
+                         kernel_cells_per_metre=base.kernel_cells_per_metre, kernel_headings=base.kernel_headings,
                          kernel_modes=base.kernel_modes if modes is None else modes,
                          kernel_profile=base.kernel_profile if profile is None else profile, td3=base.td3)
     chosen.validate_speed()

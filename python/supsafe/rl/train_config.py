@@ -142,6 +142,9 @@ class TrainConfig:
     kernel_modes: int | None = None
     """Steering levels of the supervisor's kernel (with ``max_speed``: per speed level); None: the profile's
     (the robust profile at constant speed: the ones chosen for the map)."""
+    kernel_headings: int | None = None
+    """Heading bins of the speed kernel (with ``max_speed``; None: the robust profile's 61). The speed study
+    raises it to 121 on a map whose speed kernel comes out empty or short of the centerline at 61."""
     progress_reward: float = 0.0
     """Supervised method only: add ``progress_reward`` x the baseline's progress term (the distance
     along the centerline as a fraction of a lap) to the reward of every step without an intervention
@@ -220,13 +223,16 @@ class TrainConfig:
                                    "chooses its speed)")
         v = self.max_speed
         if v is None:
-            if any(getattr(self, f) is not None for f in ("speeds", "mu", "kernel_cells_per_metre")):
-                raise SupsafeError("speeds, mu and kernel_cells_per_metre are the speed kernel's: give max_speed too")
+            if any(getattr(self, f) is not None for f in ("speeds", "mu", "kernel_cells_per_metre", "kernel_headings")):
+                raise SupsafeError("speeds, mu, kernel_cells_per_metre and kernel_headings are the speed kernel's: "
+                                   "give max_speed too")
             if self.kernel_modes is not None:
                 positive_int("kernel_modes", self.kernel_modes)
             return
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
             raise SupsafeError(f"max_speed must be a positive number of m/s, got {v!r}")
+        if self.kernel_headings is not None:
+            positive_int("kernel_headings", self.kernel_headings)
         if self.speeds is not None:
             if positive_int("speeds", self.speeds) < 2:
                 raise SupsafeError(f"speeds must be at least 2 (levels up to max_speed), got {self.speeds}")
@@ -256,7 +262,7 @@ class TrainConfig:
         if self.max_speed is None:
             return None if self.kernel_modes is None else kernel_params(self.kernel_profile, modes=self.kernel_modes)
         return speed_kernel_params(self.max_speed, self.speeds, self.mu, cells_per_metre=self.kernel_cells_per_metre,
-                                   modes=self.kernel_modes)
+                                   modes=self.kernel_modes, headings=self.kernel_headings)
 
     @property
     def validates_with_supervisor(self) -> bool:

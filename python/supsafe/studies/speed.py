@@ -83,9 +83,9 @@ class SpeedStudyConfig:
     max_speed: float = 6.0
     """Top speed of the speed kernel and of every speed-choosing agent [m/s]: the authors' follow-up work's
     top, and high enough for the issue's target (a lap in 0.55 × the constant 2 m/s agents' time needs a
-    mean of 3.6 m/s). On this 2-core machine the whole study takes 6.5 min at this top with its kernels
-    cached (2.6 GB peak), and building them about 5 min more (6.3 GB peak; the four speed kernels 30-86 s each;
-    docs/results.md)."""
+    mean of 3.6 m/s). On this 2-core machine the whole study takes 4.9 min at this top with its kernels
+    cached (4.3 GB peak), and building them about 16 min more (11.6 GB peak: GBR's speed kernel needs
+    :data:`FINER_HEADINGS` heading bins, 395 s; the other three 74-114 s; docs/results.md)."""
     speeds: int | None = None
     """Speed levels of the speed kernel (None: one per 0.5 m/s)."""
     kernel_cells_per_metre: float = 30.0
@@ -214,6 +214,45 @@ def _run_specs(config: SpeedStudyConfig, maps_dir: Path | None) -> list[RunSpec]
     return specs
 
 
+#: Heading bins of a map's speed kernel where the study's own (the robust profile's 61) leave it empty or short
+#: of the centerline: GBR to 6 m/s at 30 cells/m and 7 steering levels is empty at 61 (a 1.55 m passage at
+#: (-11.30, 16.10); since the successor table samples both sides of the steering actuator's switches), and at
+#: constant 2 m/s 121 bins did more there than 40 cells/m or 9 levels (docs/results.md, the speed study).
+FINER_HEADINGS = 121
+
+
+def _finer_speed_kernels(specs: list[RunSpec], log) -> tuple[list[RunSpec], list[str]]:
+    """The speed-choosing supervised runs of a map whose speed kernel, at the study's parameters, is empty
+    or covers less than the kernel choice's target of the centerline get one with :data:`FINER_HEADINGS`
+    heading bins instead (``kernel_headings`` in their config), said in the log. The kernels are built
+    (or found in the cache) here, once per map. Returns the specs and those maps."""
+    from ..rl.training import TrainConfig
+    from ..safety.coverage import centerline_coverage
+    from ..safety.kernel_cache import get_kernel
+    from ..safety.kernel_choice import DEFAULT_TARGET_COVERAGE
+    from ..track.maps import load_map
+
+    finer: dict[str, bool] = {}
+    for spec in specs:
+        if spec.payload["options"]["method"] != "supervised_speed":
+            continue
+        name = spec.payload["map"]
+        if name not in finer:
+            tc = TrainConfig.from_dict(spec.payload["config"])
+            track = load_map(tc.map, despeckle=tc.despeckle, require_centerline=True)
+            kernel, _ = get_kernel(track, tc.supervisor_kernel_params(), cache_dir=tc.kernel_cache_dir)
+            coverage = centerline_coverage(kernel, track)
+            finer[name] = kernel.empty or coverage.fraction < DEFAULT_TARGET_COVERAGE
+            if finer[name]:
+                what = "is empty" if kernel.empty else coverage.describe()
+                log(f"speed kernel of {name} at {tc.supervisor_kernel_params().headings} heading bins {what}: "
+                    f"its speed-choosing runs use {FINER_HEADINGS}")
+            del kernel
+        if finer[name]:
+            spec.payload["config"]["kernel_headings"] = FINER_HEADINGS
+    return specs, sorted(name for name, yes in finer.items() if yes)
+
+
 def _config_dict(config: SpeedStudyConfig) -> dict:
     d = asdict(config)
     d["maps"] = list(config.maps)
@@ -232,6 +271,7 @@ def run_speed_study(config: SpeedStudyConfig, out, *, force: bool = False, log=p
     started = time.perf_counter()
     specs = _run_specs(config, maps_dir)
     kernels_started = time.perf_counter()
+    specs, finer = _finer_speed_kernels(specs, log)
     kernels = prepare_kernels([s.payload for s in specs], log)  # once per map and kernel, here, before any run is sent
     kernels_s = time.perf_counter() - kernels_started
     backend = backend if backend is not None else LocalBackend(config.jobs)
@@ -246,7 +286,7 @@ def run_speed_study(config: SpeedStudyConfig, out, *, force: bool = False, log=p
         raise SupsafeError(f"every run of the speed study failed (see {results_file.path}): {done.failed[0]['error']}")
     figures = make_speed_figures(results, out / "figures", maps_dir)
     report = write_speed_report(config, results, figures, out / "report.md", wall, kernels_s, failed=done.failed,
-                                ran=None if backend.name == "local" else backend.describe())
+                                ran=None if backend.name == "local" else backend.describe(), finer_headings=finer)
     return {"report": report, "results": results, "wall_s": wall, "figures": figures, "failed": done.failed}
 
 
@@ -312,8 +352,9 @@ def _progress_text(config: SpeedStudyConfig) -> str:
 
 
 def write_speed_report(config: SpeedStudyConfig, results: Sequence[dict], figures: dict, path: Path, wall_s: float,
-                       kernels_s: float, failed: Sequence[dict] = (), ran: str | None = None) -> Path:
-    """The study's markdown report."""
+                       kernels_s: float, failed: Sequence[dict] = (), ran: str | None = None,
+                       finer_headings: Sequence[str] = ()) -> Path:
+    """The study's markdown report (``finer_headings``: the maps whose speed kernel has FINER_HEADINGS bins)."""
     maps = sorted({r["map"] for r in results})
     constant_kernel = ("the robust one chosen for the map" if config.constant_kernel_profile == "robust"
                        else f"profile {config.constant_kernel_profile}")
@@ -326,7 +367,10 @@ def write_speed_report(config: SpeedStudyConfig, results: Sequence[dict], figure
         f"agent with the supervisor removed; {config.select_rounds} agent-selection round(s) of {config.select_laps} "
         f"laps. Speed kernel: top {config.max_speed:g} m/s, {levels}, "
         f"{config.kernel_modes} steering levels, {config.kernel_cells_per_metre:g} cells/m"
-        f"{'' if config.mu is None else f', mu {config.mu:g}'}; the constant-speed agents' kernel: "
+        f"{'' if config.mu is None else f', mu {config.mu:g}'}"
+        + (f" ({FINER_HEADINGS} heading bins on {', '.join(finer_headings)}, where 61 left it empty or short of the "
+           "centerline)" if finer_headings else "")
+        + "; the constant-speed agents' kernel: "
         f"{constant_kernel}. Speed-choosing supervised reward: -1 at an intervention, else "
         f"{_progress_text(config)}. Wall time {wall_s:.0f} s (kernels {kernels_s:.0f} s) "
         f"{ran or f'with {config.jobs or os.cpu_count()} worker(s)'}.",

@@ -40,6 +40,39 @@ def test_a_study_of_some_methods_runs_only_those():
     assert len(_run_specs(SpeedStudyConfig(maps=("lab17",), seeds=2), None)) == 2 * len(SPEED_METHODS)
 
 
+def test_an_empty_speed_kernel_gets_finer_heading_bins_for_that_map_only(monkeypatch):
+    """A map whose speed kernel is empty at the study's parameters (GBR since the sound switch sampling) has its
+    speed-choosing runs use FINER_HEADINGS bins; the other methods and maps keep theirs."""
+    from types import SimpleNamespace
+
+    from supsafe.safety import coverage, kernel_cache
+    from supsafe.studies.speed import FINER_HEADINGS, _finer_speed_kernels, _run_specs
+
+    built = []
+
+    def fake_get_kernel(track, params, **kwargs):
+        built.append((track.name, params.headings))
+        return SimpleNamespace(empty=track.name == "lab65"), {}
+
+    monkeypatch.setattr(kernel_cache, "get_kernel", fake_get_kernel)
+    monkeypatch.setattr(coverage, "centerline_coverage",
+                        lambda kernel, track: SimpleNamespace(fraction=1.0, describe=lambda: "covered 100 %"))
+    lines = []
+    config = SpeedStudyConfig(maps=("lab17", "lab65"), seeds=2).validate()
+    specs, finer = _finer_speed_kernels(_run_specs(config, None), lines.append)
+    assert finer == ["lab65"] and built == [("lab17", 61), ("lab65", 61)]  # one kernel per map
+    assert lines == [f"speed kernel of lab65 at 61 heading bins is empty: its speed-choosing runs use {FINER_HEADINGS}"]
+    for spec in specs:
+        headings = spec.payload["config"].get("kernel_headings")
+        want = FINER_HEADINGS if spec.name.startswith("lab65-supervised_speed") else None
+        assert headings == want, spec.name
+        tc = TrainConfig.from_dict(spec.payload["config"])
+        if want is not None:
+            assert tc.supervisor_kernel_params().headings == FINER_HEADINGS
+    with pytest.raises(SupsafeError, match="kernel_headings are the speed kernel's"):
+        TrainConfig(kernel_headings=121).validate()
+
+
 def test_the_cli_passes_methods_and_the_reward(monkeypatch, tmp_path, capsys):
     from supsafe.cli import reproduce
     from supsafe.cli.main import main
