@@ -6,23 +6,15 @@ from __future__ import annotations
 
 import numpy as np
 from reference_kernel import kernel_array
+from test_speed_kernel import COARSE as SPEED_COARSE
+from test_speed_kernel import _open_square
 
-from supsafe import _core
 from supsafe.safety.kernel import build_kernel, kernel_params, load_kernel, read_kernel, table_cache_dir
 from supsafe.safety.kernel_cache import get_kernel
 from supsafe.track.maps import load_map
 
-RES = 0.05
-COARSE = dict(cells_per_metre=10, headings=16, modes=3, heading_splits=1, intermediate_points=2, speeds=2, speed=1.0,
-              speed_samples=2)
-
-
-def _open_square(side: float = 4.0) -> _core.OccupancyGrid:
-    n = round(side / RES)
-    free = np.ones((n, n), bool)
-    free[:2, :] = free[-2:, :] = False
-    free[:, :2] = free[:, -2:] = False
-    return _core.OccupancyGrid(free, RES, (0.0, 0.0, 0.0))
+# The speed-kernel tests' open square, with a coarser speed grid still (2 levels to 1 m/s, 2 samples per bin).
+COARSE = dict(SPEED_COARSE, speeds=2, speed=1.0, speed_samples=2)
 
 
 def test_where_the_facade_keeps_tables(monkeypatch, tmp_path):
