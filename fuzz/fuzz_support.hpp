@@ -103,21 +103,12 @@ inline KernelParams fuzz_robust_params() {
 }
 
 /// A tiny live speed kernel's parameters: the table-cache target's (the cache holds speed tables only).
+/// The robust ones above with two speed levels, and the profile's footprint-check bins.
 inline KernelParams fuzz_speed_params() {
-  KernelParams p = KernelParams::robust();
-  p.cells_per_metre = 10;
-  p.headings = 9;
-  p.modes = 2;
+  KernelParams p = fuzz_robust_params();
+  p.check_heading_factor = KernelParams::robust().check_heading_factor;
   p.speeds = 2;
-  p.speed = 1.0;
   p.speed_samples = 2;
-  p.transition_time = 0.1;
-  p.intermediate_points = 1;
-  p.steer_delay_steps = 1;
-  p.heading_splits = 1;
-  p.heading_samples = 1;
-  p.steer_samples = 2;
-  p.footprint_disks = 3;
   return p;
 }
 
